@@ -1,0 +1,1 @@
+"""One module per executable; each is a thin adapter from topics and parameters to the core."""

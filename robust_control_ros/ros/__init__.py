@@ -1,0 +1,1 @@
+"""Node plumbing shared by every node: timing, diagnostics, watchdogs, parameters, bags."""

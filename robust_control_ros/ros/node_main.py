@@ -1,0 +1,102 @@
+"""Process entry point for every node: init, spin, and a quiet, clean exit on SIGINT/SIGTERM.
+
+rclpy's own signal handlers are replaced by ours so that both signals end the process the
+same way: the node's loop is asked to stop, the node is destroyed, the context shut down, and
+the process exits with status 0 and no traceback.  A configuration error found while the node
+is constructed (a parameter out of range, a malformed file) ends the process with status 2 and
+a one-line message naming the offending field.
+"""
+import signal
+import sys
+import threading
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from robust_control_ros.errors import ConfigError
+
+EXIT_CONFIG_ERROR = 2
+
+
+class StopToken:
+    """Set once by SIGINT/SIGTERM; loops poll it and the executor is woken through a guard condition."""
+
+    def __init__(self):
+        self._event = threading.Event()
+        self._wake = None
+
+    def attach(self, node):
+        self._wake = node.create_guard_condition(lambda: None)
+
+    def set(self, *_):
+        self._event.set()
+        if self._wake is not None:
+            self._wake.trigger()
+
+    def is_set(self):
+        return self._event.is_set()
+
+    def wait(self, timeout):
+        return self._event.wait(timeout)
+
+
+def run_node(node_factory, args=None):
+    """Construct a node, run it until SIGINT/SIGTERM, and exit cleanly.
+
+    Parameters
+    ----------
+    node_factory : callable
+        Returns the node.  If the node has a method ``run(executor, stop)`` it is called
+        (nodes with their own fixed-rate loop); otherwise the executor spins until stopped.
+    args : list of str, optional
+        Command-line arguments (``--ros-args ...``); defaults to ``sys.argv``.
+
+    Returns
+    -------
+    int
+        Process exit status: 0 on a signal-requested stop, 2 on a configuration error.
+    """
+    stop = StopToken()
+    signal.signal(signal.SIGINT, stop.set)
+    signal.signal(signal.SIGTERM, stop.set)
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    status = 0
+    try:
+        try:
+            node = node_factory()
+        except ConfigError as exc:
+            print(f'[{_name_of(node_factory)}] configuration error: {exc}', file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        stop.attach(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        runner = getattr(node, 'run', None)
+        if runner is not None:
+            runner(executor, stop)
+        else:
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+def main_for(node_factory):
+    """Return a ``main()`` suitable for a console-script entry point."""
+    def main(args=None):
+        sys.exit(run_node(node_factory, args))
+    return main
+
+
+def _name_of(factory):
+    return getattr(factory, '__name__', 'node')

@@ -1,0 +1,38 @@
+"""Build script of the robust_control_ros ament_python package."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'robust_control_ros'
+
+# One executable per node; `ros2 run robust_control_ros <name>` finds them in
+# lib/robust_control_ros (see setup.cfg).  `robust-control` is the user CLI.
+NODE_EXECUTABLES = {
+    'plant_simulator': 'robust_control_ros.nodes.plant_simulator:main',
+    'barrier_controller': 'robust_control_ros.nodes.barrier_controller:main',
+    'bag_recorder': 'robust_control_ros.nodes.bag_recorder:main',
+}
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/config/barrier', glob('config/barrier/*.yaml')),
+    ],
+    package_data={package_name: ['py.typed']},
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='robust_control_ros maintainers',
+    maintainer_email='maintainers@robust-control-ros.org',
+    description='Robust controllers in closed loop over ROS 2 topics.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [f'{name} = {target}' for name, target in NODE_EXECUTABLES.items()]
+        + ['robust-control = robust_control_ros.cli:main'],
+    },
+)
