@@ -1,0 +1,159 @@
+"""Build the boom-barrier plant, controller and reference from scenario sections.
+
+The same functions serve the scenario loader (to check a file before anything starts), the nodes
+(which receive the sections as flat ROS parameters) and batch mode, so every path builds the
+same objects from the same numbers.
+"""
+from robust_control_ros import config_values as cv
+from robust_control_ros.barrier.control import make_controller
+from robust_control_ros.barrier.params import BarrierParams
+from robust_control_ros.barrier.plant import BarrierPlant
+from robust_control_ros.barrier.reference import BarrierReference
+from robust_control_ros.errors import ConfigError
+
+PLANT_MODES = ('switched', 'paper_avg', 'ideal_avg')
+SPEED_SENSORS = ('ideal', 'enc')
+REFERENCE_KINDS = ('rest_to_rest',)
+FEEDFORWARDS = ('inverse_model', 'none')
+CONTROLLER_NODE_KEYS = ('measurement_timeout',)
+
+
+def resolve_plant(raw, field='plant'):
+    """Check the ``plant`` section and return it with typed values (spec §1.5–§1.8)."""
+    cv.section(raw, field, required=('model', 'mode', 'n_sub', 'mismatch', 'wind', 'restitution', 'sensing',
+                                     'command_wait', 'command_timeout'))
+    cv.choice(raw['model'], f'{field}.model', ('barrier',))
+    mismatch = cv.section(raw['mismatch'], f'{field}.mismatch', required=('J_scale', 'fr_scale'))
+    wind = cv.section(raw['wind'], f'{field}.wind', required=('tau_w0', 'tau_w1', 'f_w'))
+    sensing = cv.section(raw['sensing'], f'{field}.sensing', required=('speed_meas', 'cpr', 'delay'))
+    return {
+        'model': 'barrier',
+        'mode': cv.choice(raw['mode'], f'{field}.mode', PLANT_MODES),
+        'n_sub': cv.integer(raw['n_sub'], f'{field}.n_sub', lo=1, hi=100000),
+        'mismatch': {
+            'J_scale': cv.number(mismatch['J_scale'], f'{field}.mismatch.J_scale', lo=0.1, hi=10.0),
+            'fr_scale': cv.number(mismatch['fr_scale'], f'{field}.mismatch.fr_scale', lo=0.0, hi=10.0),
+        },
+        'wind': {
+            'tau_w0': cv.number(wind['tau_w0'], f'{field}.wind.tau_w0', lo=-1000.0, hi=1000.0, unit='N m'),
+            'tau_w1': cv.number(wind['tau_w1'], f'{field}.wind.tau_w1', lo=-1000.0, hi=1000.0, unit='N m'),
+            'f_w': cv.number(wind['f_w'], f'{field}.wind.f_w', lo=0.0, hi=50.0, unit='Hz'),
+        },
+        'restitution': cv.number(raw['restitution'], f'{field}.restitution', lo=0.0, hi=0.3),
+        'sensing': {
+            'speed_meas': cv.choice(sensing['speed_meas'], f'{field}.sensing.speed_meas', SPEED_SENSORS),
+            'cpr': cv.integer(sensing['cpr'], f'{field}.sensing.cpr', lo=0, hi=10**7),
+            'delay': cv.integer(sensing['delay'], f'{field}.sensing.delay', lo=0, hi=1),
+        },
+        'command_wait': cv.number(raw['command_wait'], f'{field}.command_wait', lo=0.0, hi=0.01, unit='s'),
+        'command_timeout': cv.number(raw['command_timeout'], f'{field}.command_timeout', lo=0.005, hi=10.0,
+                                     unit='s'),
+    }
+
+
+def resolve_controller(raw, params, field='controller'):
+    """Check the ``controller`` section (gains via the controller's own validation)."""
+    if not isinstance(raw, dict):
+        raise ConfigError(field, f'must be a mapping, got {type(raw).__name__}')
+    node_keys = {key: raw[key] for key in CONTROLLER_NODE_KEYS if key in raw}
+    if 'measurement_timeout' not in node_keys:
+        raise ConfigError(f'{field}.measurement_timeout', 'is required but missing')
+    law = {key: value for key, value in raw.items() if key not in CONTROLLER_NODE_KEYS}
+    resolved = {}
+    for key, value in law.items():
+        if key in ('kind', 'bias_correction'):
+            resolved[key] = value
+        else:
+            resolved[key] = cv.number(value, f'{field}.{key}')
+    make_controller(params, resolved, where=field)
+    resolved['measurement_timeout'] = cv.number(node_keys['measurement_timeout'], f'{field}.measurement_timeout',
+                                                lo=0.005, hi=10.0, unit='s')
+    return resolved
+
+
+def resolve_reference(raw, params, duration, field='reference'):
+    """Check the ``reference`` section by building the reference once."""
+    cv.section(raw, field, required=('kind', 't_move', 'theta_target', 'feedforward'))
+    resolved = {
+        'kind': cv.choice(raw['kind'], f'{field}.kind', REFERENCE_KINDS),
+        't_move': cv.number(raw['t_move'], f'{field}.t_move', lo=0.1, hi=600.0, unit='s'),
+        'theta_target': cv.number(raw['theta_target'], f'{field}.theta_target', lo=0.0, hi=params.theta_f,
+                                  lo_open=True, unit='rad'),
+        'feedforward': cv.choice(raw['feedforward'], f'{field}.feedforward', FEEDFORWARDS),
+    }
+    build_reference(params, resolved, duration)
+    return resolved
+
+
+def resolve_sections(raw, duration):
+    """Resolve the ``params``, ``plant``, ``controller`` and ``reference`` sections of a scenario."""
+    params = BarrierParams.from_mapping(raw['params'], where='params')
+    plant = resolve_plant(raw['plant'])
+    build_plant(params, plant, backend='python')
+    return {
+        'params': params.to_mapping(),
+        'plant': plant,
+        'controller': resolve_controller(raw['controller'], params),
+        'reference': resolve_reference(raw['reference'], params, duration),
+    }
+
+
+def build_plant(params, plant, backend='numba'):
+    """The simulated barrier of a resolved ``plant`` section, with the mismatch applied to the plant only."""
+    true_params = params.with_mismatch(**plant['mismatch'])
+    wind = plant['wind']
+    sensing = plant['sensing']
+    return BarrierPlant(true_params, mode=plant['mode'], n_sub=plant['n_sub'],
+                        wind=(wind['tau_w0'], wind['tau_w1'], wind['f_w']),
+                        restitution=plant['restitution'], speed_meas=sensing['speed_meas'],
+                        cpr=sensing['cpr'] or None, delay=sensing['delay'], backend=backend)
+
+
+def build_controller(params, controller):
+    """The control law of a resolved ``controller`` section."""
+    law = {key: value for key, value in controller.items() if key not in CONTROLLER_NODE_KEYS}
+    return make_controller(params, law, where='controller')
+
+
+def build_reference(params, reference, duration):
+    """The reference of a resolved ``reference`` section, sampled on the period grid over ``duration``."""
+    return BarrierReference.rest_to_rest(params, t_move=reference['t_move'], duration=duration,
+                                         theta_target=reference['theta_target'],
+                                         feedforward=reference['feedforward'])
+
+
+def flatten(mapping, prefix=''):
+    """``{'a': {'b': 1}}`` -> ``{'a.b': 1}``: nested sections as dotted ROS parameter names."""
+    flat = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def unflatten(flat, prefix):
+    """Inverse of :func:`flatten` for the parameters below ``prefix`` (e.g. ``'plant'``)."""
+    nested = {}
+    head = prefix + '.'
+    for name, value in flat.items():
+        if not name.startswith(head):
+            continue
+        keys = name[len(head):].split('.')
+        target = nested
+        for key in keys[:-1]:
+            target = target.setdefault(key, {})
+        target[keys[-1]] = value
+    return nested
+
+
+def node_parameters(scenario):
+    """ROS parameters of the barrier nodes for ``scenario``: ``{node: {dotted name: value}}``."""
+    sections = scenario.sections
+    return {
+        'plant_simulator': flatten({'params': sections['params'], 'plant': sections['plant']}),
+        'barrier_controller': flatten({'params': sections['params'], 'controller': sections['controller'],
+                                       'reference': dict(sections['reference'], duration=scenario.duration)}),
+    }

@@ -1,0 +1,182 @@
+"""Results of a boom-barrier opening: per-period arrays, the summary metrics, and the plots.
+
+Works on plain arrays, whether they come from a bag of a ROS run or from batch simulation, so
+both paths report the same figures (spec §6.4).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from robust_control_ros.barrier.metrics import opening_metrics
+from robust_control_ros.barrier.plant import Impact
+
+
+@dataclass
+class OpeningRecord:
+    """One opening, one entry per period k (t_k = k T after the start of the manoeuvre).
+
+    Attributes
+    ----------
+    t : ndarray
+        s, period start times relative to the start of the opening.
+    theta_bar, omega_m : ndarray
+        True bar angle (rad) and motor speed (rad/s) at t_k.
+    theta_m_ref, omega_ref : ndarray
+        Reference motor angle (rad) and speed (rad/s) at t_k (NaN where no controller record).
+    delta : ndarray
+        Duty applied over period k.
+    i_mean, i_max : ndarray
+        Period-mean and maximum instantaneous armature current, A.
+    e_a : ndarray
+        Back-EMF at t_k, V.
+    impact : Impact or None
+        First contact with the open stop.
+    """
+
+    t: np.ndarray
+    theta_bar: np.ndarray
+    omega_m: np.ndarray
+    theta_m_ref: np.ndarray
+    omega_ref: np.ndarray
+    delta: np.ndarray
+    i_mean: np.ndarray
+    i_max: np.ndarray
+    e_a: np.ndarray
+    impact: Impact = None
+
+
+def opening_record_from_rows(plant_rows, controller_rows, duration, period):
+    """Join plant ground truth and controller records of a ROS run into an :class:`OpeningRecord`.
+
+    Parameters
+    ----------
+    plant_rows : list of dict
+        ``plant_state`` messages as label -> value (see :mod:`robust_control_ros.barrier.topics`).
+    controller_rows : list of dict
+        ``controller_state`` messages as label -> value.
+    duration, period : float
+        Length of the manoeuvre and the period T, s.
+
+    Returns
+    -------
+    OpeningRecord or None
+        None if the controller never started an opening.
+
+    Notes
+    -----
+    Both streams carry the stamp of the measurement of t_k, which is the join key: the
+    controller's update answered that measurement and the plant's record describes the period
+    that measurement opened.
+    """
+    active = [row for row in controller_rows if row['active'] > 0.5]
+    if not active:
+        return None
+    start = active[0]['stamp']
+    by_stamp = {round(row['stamp'] * 1e6): row for row in active}
+    n = int(round(duration / period))
+    rows = [row for row in plant_rows if row['stamp'] >= start - 0.5e-6][:n]
+    if not rows:
+        return None
+    t0 = rows[0]['t']
+
+    def column(source, key):
+        return np.array([source[i][key] for i in range(len(source))], dtype=float)
+
+    ref = [by_stamp.get(round(row['stamp'] * 1e6)) for row in rows]
+    theta_m_ref = np.array([r['theta_m_ref'] if r else np.nan for r in ref])
+    omega_ref = np.array([r['omega_ref'] if r else np.nan for r in ref])
+    impact = None
+    for row in rows:
+        if np.isfinite(row['impact_speed_bar']):
+            impact = Impact(t=row['impact_t'] - t0, omega_bar=row['impact_speed_bar'], tip_speed=np.nan)
+            break
+    return OpeningRecord(t=column(rows, 't') - t0, theta_bar=column(rows, 'theta_bar'),
+                         omega_m=column(rows, 'omega_m'), theta_m_ref=theta_m_ref, omega_ref=omega_ref,
+                         delta=column(rows, 'delta'), i_mean=column(rows, 'i_mean'),
+                         i_max=column(rows, 'i_max'), e_a=column(rows, 'e_a'), impact=impact)
+
+
+def opening_summary(record, params):
+    """Spec §6.4 metrics of an opening, plus how many periods lacked a controller record."""
+    impact = record.impact
+    if impact is not None and not np.isfinite(impact.tip_speed):
+        impact = Impact(t=impact.t, omega_bar=impact.omega_bar, tip_speed=params.l_a * impact.omega_bar)
+    metrics = opening_metrics(record.t, record.omega_m, np.nan_to_num(record.omega_ref), record.theta_bar,
+                              record.i_mean, record.i_max, record.delta, impact, params)
+    metrics['periods'] = int(len(record.t))
+    metrics['periods_without_controller_record'] = int(np.count_nonzero(~np.isfinite(record.omega_ref)))
+    return metrics
+
+
+def plot_opening(record, params, out_dir, title=''):
+    """Write angle, speed, current and duty-cycle plots (PNG) of an opening into ``out_dir``.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    deg = 180.0 / np.pi
+    t = record.t
+    panels = {
+        'angle.png': ('bar angle [deg]', [(record.theta_bar * deg, 'bar angle θ'),
+                                         (record.theta_m_ref * params.N_g * deg, 'reference θ*')]),
+        'speed.png': ('motor speed [rad/s]', [(record.omega_m, 'motor speed ω_m'),
+                                             (record.omega_ref, 'reference ω*')]),
+        'current.png': ('armature current [A]', [(record.i_mean, 'period mean'),
+                                                 (record.i_max, 'instantaneous max')]),
+        'duty.png': ('duty cycle δ [-]', [(record.delta, 'δ')]),
+    }
+    written = []
+    for name, (ylabel, curves) in panels.items():
+        fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)
+        for values, label in curves:
+            ax.plot(t, values, label=label, drawstyle='steps-post' if name == 'duty.png' else 'default')
+        if name == 'angle.png':
+            ax.axhline(params.theta_f * deg, color='0.5', lw=0.8, ls='--', label='open stop')
+            if record.impact is not None:
+                ax.axvline(record.impact.t, color='r', lw=0.8, ls=':',
+                           label=f'stop contact {record.impact.omega_bar:.3f} rad/s')
+        ax.set_xlabel('time since open request [s]')
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+        if title:
+            ax.set_title(title, fontsize=9)
+        fig.tight_layout()
+        path = out_dir / name
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+SUMMARY_ROWS = (
+    ('t99', 't99 (θ ≥ 0.99 θ_f)', 's', '{:.2f}'),
+    ('t_stop', 'first contact, open stop', 's', '{:.2f}'),
+    ('impact_speed_bar', 'impact speed (bar)', 'rad/s', '{:.4f}'),
+    ('impact_ok', 'impact ≤ 0.05 rad/s', '', '{}'),
+    ('nrmse_window', 'NRMSE (39), motion window', '', '{:.4f}'),
+    ('nrmse_literal', 'NRMSE (39), r ≠ 0', '', '{:.4f}'),
+    ('max_current_mean', 'max period-mean current', 'A', '{:.1f}'),
+    ('max_current_inst', 'max instantaneous current', 'A', '{:.1f}'),
+    ('final_angle_deg', 'final angle', 'deg', '{:.2f}'),
+    ('speed_peaks', 'speed peaks (1 = no oscillation)', '', '{}'),
+)
+
+
+def summary_table(metrics):
+    """A short fixed-width table of the main figures of an opening, for the terminal."""
+    lines = [f'{"metric":<36} {"value":>10}  unit', '-' * 54]
+    for key, label, unit, fmt in SUMMARY_ROWS:
+        value = metrics.get(key)
+        text = '—' if value is None else fmt.format(value)
+        lines.append(f'{label:<36} {text:>10}  {unit}')
+    return '\n'.join(lines)

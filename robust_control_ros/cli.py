@@ -1,0 +1,104 @@
+"""``robust-control``: the user's command line.
+
+    robust-control run SCENARIO [--out DIR]   run a scenario over ROS 2, record a bag, report
+    robust-control bench [--json]             measure loop timing, latency and compute time
+    robust-control scenarios                  list the scenarios shipped in config/scenarios
+"""
+import argparse
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from robust_control_ros.errors import ConfigError
+
+EXIT_CONFIG_ERROR = 2
+EXIT_RUN_FAILED = 1
+EXIT_INTERRUPTED = 130
+
+
+def _parser():
+    parser = argparse.ArgumentParser(prog='robust-control', description=__doc__.split('\n\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+    run = sub.add_parser('run', help='run a scenario over ROS 2 and write bag, summary.json and plots')
+    run.add_argument('scenario', help='scenario name (see `robust-control scenarios`) or path to a YAML file')
+    run.add_argument('--out', type=Path, default=None,
+                     help='output directory (default: results/<scenario>-<date>-<time>)')
+    run.add_argument('--quiet', action='store_true', help='no progress display')
+    bench = sub.add_parser('bench', help='benchmark: loop timing, plant->controller latency, compute time')
+    bench.add_argument('--json', action='store_true', help='print the results as one JSON object')
+    bench.add_argument('--duration', type=float, default=10.0, help='seconds per loop measurement (default 10)')
+    sub.add_parser('scenarios', help='list the scenarios in config/scenarios')
+    return parser
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == 'run':
+            return _run(args)
+        if args.command == 'bench':
+            from robust_control_ros.bench import run_benchmarks
+            return run_benchmarks(duration_s=args.duration, as_json=args.json)
+        if args.command == 'scenarios':
+            return _list_scenarios()
+    except ConfigError as exc:
+        print(f'robust-control: configuration error: {exc}', file=sys.stderr)
+        return EXIT_CONFIG_ERROR
+    return 0
+
+
+def _run(args):
+    from robust_control_ros.scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    from robust_control_ros.ros.bringup import RunError, run_scenario
+    from robust_control_ros.barrier.report import summary_table
+    out = args.out or Path('results') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
+    interrupt = threading.Event()
+
+    def on_signal(signum, frame):
+        if interrupt.is_set():
+            raise KeyboardInterrupt
+        print('\n[run] stopping: closing the bag (Ctrl-C again to abort)', file=sys.stderr, flush=True)
+        interrupt.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        summary = run_scenario(scenario, out, progress=not args.quiet, interrupt=interrupt)
+    except RunError as exc:
+        print(f'robust-control run: {exc}', file=sys.stderr)
+        return EXIT_RUN_FAILED
+    print(f'\nscenario {scenario.name}: results in {Path(out).resolve()}')
+    print(f'  bag:      {summary["bag"]}')
+    print(f'  summary:  {Path(out) / "summary.json"}')
+    if 'plots' in summary:
+        print(f'  plots:    {", ".join(summary["plots"])}')
+    if 'metrics' in summary:
+        print()
+        print(summary_table(summary['metrics']))
+    if 'error' in summary:
+        print(f'\n{summary["error"]}', file=sys.stderr)
+        return EXIT_RUN_FAILED
+    if summary['interrupted']:
+        print('\nrun interrupted: the bag holds everything recorded until then', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return 0
+
+
+def _list_scenarios():
+    from robust_control_ros.resources import config_path
+    from robust_control_ros.scenario import load_scenario
+    for path in sorted(config_path('scenarios').glob('*.yaml')):
+        try:
+            scenario = load_scenario(path)
+            print(f'{path.stem:<24} {scenario.system:<10} {scenario.description}')
+        except ConfigError as exc:
+            print(f'{path.stem:<24} INVALID: {exc}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""Typed reading of configuration values (YAML scenarios, parameter files), with errors that name the field.
+
+Numbers may be written as plain YAML numbers or as short arithmetic strings, because the sources
+state many values that way ("1/300", "pi/2", "4*pi/3", "sqrt(2)*24").  Only numbers, ``pi``, ``e``,
+``sqrt`` and the operators ``+ - * / **`` are accepted; nothing is ever passed to ``eval``.
+"""
+import ast
+import math
+import operator
+
+from robust_control_ros.errors import ConfigError
+
+_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+           ast.Div: operator.truediv, ast.Pow: operator.pow}
+_UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
+_NAMES = {'pi': math.pi, 'e': math.e}
+_FUNCTIONS = {'sqrt': math.sqrt}
+
+
+def _evaluate(node):
+    if isinstance(node, ast.Expression):
+        return _evaluate(node.body)
+    if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        return float(node.value)
+    if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+        return _BINARY[type(node.op)](_evaluate(node.left), _evaluate(node.right))
+    if isinstance(node, ast.UnaryOp) and type(node.op) in _UNARY:
+        return _UNARY[type(node.op)](_evaluate(node.operand))
+    if isinstance(node, ast.Name) and node.id in _NAMES:
+        return _NAMES[node.id]
+    if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in _FUNCTIONS
+            and len(node.args) == 1 and not node.keywords):
+        return _FUNCTIONS[node.func.id](_evaluate(node.args[0]))
+    raise ValueError('unsupported expression')
+
+
+def number(value, field, *, lo=None, hi=None, unit='', lo_open=False, hi_open=False):
+    """Return ``value`` as a finite float, checked against an optional range.
+
+    Parameters
+    ----------
+    value : int, float or str
+        A YAML number or an arithmetic string such as ``"pi/2"``.
+    field : str
+        Dotted name used in the error message, e.g. ``'controller.k_p'``.
+    lo, hi : float, optional
+        Bounds of the accepted range (closed unless ``lo_open``/``hi_open``).
+    unit : str
+        Unit shown in the error message.
+
+    Raises
+    ------
+    ConfigError
+        If the value is not a number or an accepted expression, is NaN/Inf, or is out of range.
+    """
+    if isinstance(value, bool):
+        raise ConfigError(field, f'must be a number, got {value!r}')
+    if isinstance(value, (int, float)):
+        result = float(value)
+    elif isinstance(value, str):
+        try:
+            result = float(_evaluate(ast.parse(value.strip(), mode='eval')))
+        except (SyntaxError, ValueError, TypeError, ZeroDivisionError, OverflowError):
+            raise ConfigError(field, f'must be a number or an arithmetic expression such as "pi/2", '
+                                     f'got {value!r}') from None
+    else:
+        raise ConfigError(field, f'must be a number, got {type(value).__name__} {value!r}')
+    if not math.isfinite(result):
+        raise ConfigError(field, f'must be finite, got {result}')
+    if lo is not None or hi is not None:
+        below = lo is not None and (result <= lo if lo_open else result < lo)
+        above = hi is not None and (result >= hi if hi_open else result > hi)
+        if below or above:
+            left = '(' if lo_open else '['
+            right = ')' if hi_open else ']'
+            span = f'{left}{lo if lo is not None else "-inf"}, {hi if hi is not None else "inf"}{right}'
+            raise ConfigError(field, f'must be in {span}{" " + unit if unit else ""}, got {result:g}')
+    return result
+
+
+def integer(value, field, *, lo=None, hi=None):
+    """Return ``value`` as an int in ``[lo, hi]``; a float with an integral value is accepted."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
+        raise ConfigError(field, f'must be an integer, got {value!r}')
+    result = int(value)
+    if (lo is not None and result < lo) or (hi is not None and result > hi):
+        raise ConfigError(field, f'must be an integer in [{lo}, {hi}], got {result}')
+    return result
+
+
+def choice(value, field, choices):
+    """Return ``value`` if it is one of ``choices`` (strings)."""
+    if value not in choices:
+        raise ConfigError(field, f'must be one of {", ".join(map(str, choices))}; got {value!r}')
+    return value
+
+
+def flag(value, field):
+    """Return ``value`` if it is a YAML boolean."""
+    if not isinstance(value, bool):
+        raise ConfigError(field, f'must be true or false, got {value!r}')
+    return value
+
+
+def section(mapping, field, required=(), optional=()):
+    """Check that ``mapping`` is a dict with exactly the allowed keys; return it.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``field`` for a non-mapping, a missing required key, or an unknown key
+        (a typo in a scenario must not be silently ignored).
+    """
+    if not isinstance(mapping, dict):
+        raise ConfigError(field, f'must be a mapping, got {type(mapping).__name__}')
+    for key in required:
+        if key not in mapping:
+            raise ConfigError(f'{field}.{key}' if field else key, 'is required but missing')
+    allowed = set(required) | set(optional)
+    for key in mapping:
+        if key not in allowed:
+            raise ConfigError(f'{field}.{key}' if field else str(key),
+                              f'unknown key (allowed: {", ".join(sorted(allowed))})')
+    return mapping

@@ -1,0 +1,102 @@
+"""``bag_recorder``: record topics into a rosbag2 (MCAP) bag that survives Ctrl-C.
+
+Parameters
+----------
+output : str, required
+    Directory of the bag to create; an existing path is refused (a bag is never overwritten).
+topics : string array
+    Topics to record; empty records every topic that appears (except ``/rosout`` and
+    ``/parameter_events``).
+exclude : string array
+    Topics never recorded.
+chunk_flush_period_s : double, [0.05, 60] s, default 1.0
+    How often received data is written through to the file, which bounds what a SIGKILL can
+    lose (``robust_control_ros.ros.bag.salvage_bag`` recovers the rest).
+
+On SIGINT/SIGTERM the node takes what is still queued, completes the bag, and logs its path
+and the message count per topic.
+
+Example::
+
+    ros2 run robust_control_ros bag_recorder --ros-args -p output:=results/run1/bag \\
+        -p "topics:=['/barrier/joint_states', '/barrier/commands']"
+"""
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from robust_control_ros.errors import ConfigError
+from robust_control_ros.ros.bag import BagRecorder
+from robust_control_ros.ros.node_main import main_for
+
+
+class BagRecorderNode(Node):
+    """Node that owns one ``BagRecorder`` for its whole life."""
+
+    def __init__(self):
+        super().__init__('bag_recorder')
+        output = self._declare(
+            'output', Parameter.Type.STRING, 'a path string',
+            'Directory of the bag to create; must not exist.')
+        topics = self._declare(
+            'topics', Parameter.Type.STRING_ARRAY, 'a list of topic names',
+            'Topics to record; empty records every discovered topic.')
+        exclude = self._declare(
+            'exclude', Parameter.Type.STRING_ARRAY, 'a list of topic names',
+            'Topics never recorded.')
+        flush_period = self._declare(
+            'chunk_flush_period_s', 1.0, 'a double in [0.05, 60] s',
+            'Period of writing received data through to the bag file, s.',
+            FloatingPointRange(from_value=0.05, to_value=60.0))
+        if not output:
+            raise ConfigError('output', 'is required: the directory of the bag to create, '
+                              'e.g. -p output:=results/run1/bag')
+        try:
+            self.recorder = BagRecorder(self, output, topics=topics or None, exclude=exclude or (),
+                                        chunk_flush_period_s=flush_period)
+        except FileExistsError:
+            raise ConfigError('output', f'{output} exists already; give a directory that does '
+                              'not exist yet (a bag is never overwritten)') from None
+        except OSError as exc:
+            raise ConfigError('output', f'cannot create {output}: {exc.strerror}') from None
+        self.get_logger().info(
+            f'recording {"all topics" if not topics else ", ".join(topics)} into {self.recorder.path}')
+
+    def run(self, executor, stop):
+        """Spin until a stop is requested, then take what is still queued."""
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        self.recorder.drain(executor)
+
+    def close(self):
+        """Complete the bag and report what it holds."""
+        recorder = getattr(self, 'recorder', None)
+        if recorder is None or recorder.closed:
+            return
+        recorder.close()
+        counts = recorder.counts
+        summary = ', '.join(f'{topic}: {n}' for topic, n in sorted(counts.items())) or 'no topics'
+        self.get_logger().info(f'bag closed: {recorder.path} ({sum(counts.values())} messages; {summary})')
+
+    def _declare(self, name, default, accepted, description, value_range=None):
+        """Declare a read-only parameter; a value of the wrong type or range is a ConfigError."""
+        kinds = {Parameter.Type.STRING: ParameterType.PARAMETER_STRING,
+                 Parameter.Type.STRING_ARRAY: ParameterType.PARAMETER_STRING_ARRAY}
+        descriptor = ParameterDescriptor(
+            description=description, read_only=True,
+            type=kinds.get(default, ParameterType.PARAMETER_DOUBLE),
+            floating_point_range=[value_range] if value_range is not None else [])
+        try:
+            value = self.declare_parameter(name, default, descriptor).value
+        except ParameterException as exc:
+            raise ConfigError(name, f'must be {accepted}: {exc}') from None
+        if isinstance(value, (list, tuple)):
+            return [str(v) for v in value]
+        return value
+
+
+main = main_for(BagRecorderNode)
+
+if __name__ == '__main__':
+    main()

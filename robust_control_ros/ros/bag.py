@@ -1,0 +1,591 @@
+"""Recording topics into rosbag2 bags (MCAP storage) and reading them back.
+
+The recorder writes the serialized CDR bytes it receives straight into the bag: no message is
+deserialized on the receive path, so a 1 kHz control stream costs one callback and one buffer
+copy per message.  The connections carry full message definitions and RIHS01 type hashes from
+the rosbags ROS 2 Kilted typestore, so the bag can be read without ROS (``read_bag``) and,
+with the publishers' offered QoS profiles stored per topic, replayed by ``ros2 bag play`` on a
+full ROS 2 install.
+
+Closing is what makes a bag complete: ``BagRecorder.close`` writes the last chunk, the MCAP
+summary and footer, and ``metadata.yaml``.  Nodes call it from their shutdown path, which
+``robust_control_ros.ros.node_main.run_node`` reaches on SIGINT and SIGTERM alike.  Against a
+hard crash (SIGKILL, power loss of the process) the recorder closes and flushes an MCAP chunk
+every ``chunk_flush_period_s``; ``salvage_bag`` turns what reached the disk into a readable bag.
+"""
+import functools
+import importlib
+import struct
+import threading
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.metadata import parse_qos
+from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
+from rosbags.typesys.base import Nodetype
+
+from robust_control_ros.errors import ConfigError
+
+#: Topics every ROS 2 node publishes for its own plumbing; not recorded unless named explicitly.
+DEFAULT_EXCLUDE = ('/rosout', '/parameter_events')
+
+#: Receive-queue depth of each recording subscription: 1 s of a 1 kHz stream, so that a
+#: discovery pass or a chunk flush on the executor thread never costs a message.
+DEFAULT_QOS_DEPTH = 1000
+
+#: Message definitions come from this rosbags typestore (the ROS distribution of the wheels).
+TYPESTORE = Stores.ROS2_KILTED
+
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
+
+
+def default_bag_path(out_dir):
+    """Return a fresh bag directory name under ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        Directory that holds the bags of a run (created by the writer if missing).
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_dir / 'bag_YYYYmmdd_HHMMSS'`` (local time), with a ``_<n>`` suffix when that
+        name exists already: a recorder never writes into an existing bag.
+    """
+    out_dir = Path(out_dir)
+    stem = 'bag_' + datetime.now().strftime('%Y%m%d_%H%M%S')
+    candidate = out_dir / stem
+    n = 1
+    while candidate.exists():
+        candidate = out_dir / f'{stem}_{n}'
+        n += 1
+    return candidate
+
+
+def subscription_qos(offered, depth=DEFAULT_QOS_DEPTH):
+    """QoS with which a recorder subscribes to a topic, given what its publishers offer.
+
+    Parameters
+    ----------
+    offered : sequence of rclpy.qos.QoSProfile
+        Profiles of the publishers currently on the topic (``get_publishers_info_by_topic``).
+    depth : int
+        Keep-last depth of the subscription's receive queue, > 0.
+
+    Returns
+    -------
+    rclpy.qos.QoSProfile
+        Reliable if every publisher is reliable, best effort otherwise; transient local if
+        every publisher is transient local, volatile otherwise.
+
+    Notes
+    -----
+    A reliable reader matches only reliable writers, a best-effort reader matches both.
+    Best effort for everything would match every publisher but gives up retransmission from
+    reliable ones, so a message lost on the wire would be missing from the bag.  Choosing
+    per topic keeps the delivery guarantee the publishers offer and still records best-effort
+    streams (sensor data).  Durability follows the same rule: a transient-local reader gets
+    the samples a latched publisher sent before the recorder joined, but matches only
+    transient-local writers.  This is the adaptive rule of ``ros2 bag record``.
+    """
+    offered = list(offered)
+    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=int(depth),
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def bag_qos(profile):
+    """Convert an rclpy QoS profile into the rosbags record stored as an offered QoS profile.
+
+    Parameters
+    ----------
+    profile : rclpy.qos.QoSProfile
+        A publisher's profile as reported by discovery.
+
+    Returns
+    -------
+    rosbags.interfaces.Qos
+        Same policies, durations split into (sec, nsec); an infinite duration becomes
+        (9223372036, 854775807), the value of ``RMW_DURATION_INFINITE`` that rosbag2 writes.
+    """
+    def enum(target, policy):
+        return target.__members__.get(policy.name, target.UNKNOWN)
+
+    def duration(d):
+        sec, nsec = divmod(int(d.nanoseconds), 1_000_000_000)
+        return QosTime(sec, nsec)
+
+    return Qos(
+        history=enum(QosHistory, profile.history),
+        depth=int(profile.depth),
+        reliability=enum(QosReliability, profile.reliability),
+        durability=enum(QosDurability, profile.durability),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=enum(QosLiveliness, profile.liveliness),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+@dataclass
+class _Track:
+    """One recorded topic: its bag connection and the subscription feeding it."""
+
+    topic: str
+    msgtype: str
+    connection: object
+    subscription: object
+    reliable: bool
+
+
+class BagRecorder:
+    """Record ROS 2 topics into a new rosbag2 bag with MCAP storage.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Node that owns the subscriptions and timers; its executor must be spun by the owner.
+    path : str or pathlib.Path
+        Bag directory to create; it must not exist (the bag file is ``<path>/<name>.mcap``).
+    topics : iterable of str, optional
+        Topics to record (relative names are resolved in the node's namespace).  None records
+        every topic that is discovered, now or later.  A named topic is subscribed as soon as a
+        publisher announces its type.
+    exclude : iterable of str
+        Topics never recorded, in addition to ``DEFAULT_EXCLUDE`` when ``topics`` is None.
+    discovery_period_s : float
+        Period of the graph query that finds new topics and publishers, in (0, 60] s.
+    qos_depth : int
+        Receive-queue depth per subscription, >= 1 (see ``DEFAULT_QOS_DEPTH``).
+    chunk_flush_period_s : float or None
+        Period after which the pending MCAP chunk is written and flushed to the file, in s,
+        > 0; None keeps rosbags' behaviour (a chunk is written when it reaches 1 MiB).  This
+        bounds what a hard crash can lose (see ``salvage_bag``); it costs one chunk index
+        entry per period.
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` exists already.
+    robust_control_ros.errors.ConfigError
+        A topic name is invalid, or a period or depth is out of range.
+
+    Notes
+    -----
+    Timestamps are receive times on the node's ROS clock in ns (simulated time when
+    ``use_sim_time`` is set), taken in the subscription callback.  Messages arrive as
+    serialized CDR (``raw=True``) and are written unchanged.  Writes are serialized by a lock,
+    so a multi-threaded executor is safe too.
+    """
+
+    def __init__(self, node, path, *, topics=None, exclude=(), discovery_period_s=0.2,
+                 qos_depth=DEFAULT_QOS_DEPTH, chunk_flush_period_s=1.0):
+        if not 0.0 < float(discovery_period_s) <= 60.0:
+            raise ConfigError('discovery_period_s', f'must be in (0, 60] s, got {discovery_period_s}')
+        if int(qos_depth) < 1:
+            raise ConfigError('qos_depth', f'must be >= 1, got {qos_depth}')
+        if chunk_flush_period_s is not None and not float(chunk_flush_period_s) > 0.0:
+            raise ConfigError('chunk_flush_period_s',
+                              f'must be > 0 s or None, got {chunk_flush_period_s}')
+        path = Path(path)
+        if path.exists():
+            raise FileExistsError(f'{path} exists already; a bag is never written into an '
+                                  'existing directory')
+        self._node = node
+        self._path = path
+        self._depth = int(qos_depth)
+        self._wanted = None if topics is None else {self._resolve('topics', t) for t in topics}
+        self._exclude = {self._resolve('exclude', t) for t in exclude}
+        if topics is None:
+            self._exclude.update(DEFAULT_EXCLUDE)
+        self._typestore = get_typestore(TYPESTORE)
+        self._tracks = {}
+        self._counts = {}
+        self._skipped = set()
+        self._lock = threading.Lock()
+        self._writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._timers = [node.create_timer(float(discovery_period_s), self.discover)]
+        if chunk_flush_period_s is not None:
+            self._timers.append(node.create_timer(float(chunk_flush_period_s), self.flush))
+        self.discover()
+
+    @property
+    def path(self):
+        """pathlib.Path: the bag directory."""
+        return self._path
+
+    @property
+    def counts(self):
+        """dict of str to int: messages written so far per recorded topic (0 until the first)."""
+        with self._lock:
+            return dict(self._counts)
+
+    @property
+    def closed(self):
+        """bool: True once ``close`` has run."""
+        return self._writer is None
+
+    def discover(self):
+        """Subscribe to topics that appeared since the last pass; adapt QoS to new publishers.
+
+        Called by the discovery timer; callable directly to record at once after construction.
+        A topic whose publishers became best effort after it was subscribed reliably is
+        re-subscribed best effort (a new reliable reader would not match them); the new
+        subscription is created before the old one is destroyed, so no message is lost while
+        switching, at the price of possible duplicates in that instant.
+        """
+        if self._writer is None:
+            return
+        for topic, types in self._node.get_topic_names_and_types():
+            if not self._selected(topic) or not types:
+                continue
+            track = self._tracks.get(topic)
+            if track is not None and not track.reliable:
+                continue  # a best-effort reader already matches every publisher
+            publishers = self._node.get_publishers_info_by_topic(topic)
+            offered = [info.qos_profile for info in publishers]
+            if track is None:
+                if publishers and (topic, types[0]) not in self._skipped:
+                    self._start(topic, types, publishers)
+            elif any(p.reliability != ReliabilityPolicy.RELIABLE for p in offered):
+                self._node.get_logger().warning(
+                    f'{topic}: a best-effort publisher joined; recording it best effort from now on')
+                old = track.subscription
+                track.subscription = self._subscribe(track, offered)
+                track.reliable = False
+                self._node.destroy_subscription(old)
+
+    def flush(self):
+        """Write the pending MCAP chunk and flush the file, so a hard crash cannot lose it.
+
+        Notes
+        -----
+        rosbags (0.11) has no public flush: its MCAP writer keeps messages in an in-memory
+        chunk of up to 1 MiB and writes the summary only on close.  This closes that chunk
+        through the storage object when it holds messages; with another rosbags version that
+        lacks these attributes it does nothing, and only ``close`` makes data durable.
+        """
+        with self._lock:
+            storage = getattr(self._writer, 'storage', None)
+            chunk = getattr(storage, 'chunk', None)
+            if chunk is None or not getattr(chunk, 'msgs', None) or not hasattr(storage, 'close_chunk'):
+                return
+            storage.close_chunk()
+            storage.bio.flush()
+
+    def drain(self, executor, quiet_s=0.05, max_s=1.0):
+        """Spin ``executor`` until no message has arrived for ``quiet_s`` (at most ``max_s``).
+
+        Parameters
+        ----------
+        executor : rclpy.executors.Executor
+            The executor the recorder's node is added to.
+        quiet_s : float
+            Silence, in s, after which the receive queues are taken as empty.
+        max_s : float
+            Upper bound of the whole drain in s, so a stop stays prompt on a busy topic.
+
+        Notes
+        -----
+        Called between a stop request and ``close``: a message the DDS layer has already
+        acknowledged to its publisher may still sit in the receive queue, and without this it
+        would be missing from the bag although it reached the process before the signal.
+        """
+        for timer in self._timers:
+            timer.cancel()
+        deadline = time.monotonic() + float(max_s)
+        idle = 0
+        while idle < 2 and time.monotonic() < deadline:
+            before = self._total()
+            executor.spin_once(timeout_sec=float(quiet_s))
+            idle = idle + 1 if self._total() == before else 0
+
+    def close(self):
+        """Stop recording and complete the bag (last chunk, MCAP summary, ``metadata.yaml``).
+
+        Idempotent: later calls do nothing.  Subscriptions and timers are destroyed first, so
+        no callback can write into a closed bag.
+        """
+        if self._writer is None:
+            return
+        for timer in self._timers:
+            self._node.destroy_timer(timer)
+        self._timers = []
+        for track in self._tracks.values():
+            self._node.destroy_subscription(track.subscription)
+        with self._lock:
+            writer, self._writer = self._writer, None
+            writer.close()
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _resolve(self, field, topic):
+        try:
+            return self._node.resolve_topic_name(str(topic))
+        except Exception as exc:  # rclpy raises several types for malformed names
+            raise ConfigError(field, f'invalid topic name {topic!r}: {exc}') from None
+
+    def _selected(self, topic):
+        if topic in self._exclude:
+            return False
+        if self._wanted is not None:
+            return topic in self._wanted
+        return not any(part.startswith('_') for part in topic.split('/'))  # hidden topics
+
+    def _total(self):
+        with self._lock:
+            return sum(self._counts.values())
+
+    def _start(self, topic, types, publishers):
+        log = self._node.get_logger()
+        msgtype = types[0]
+        if len(types) > 1:
+            log.warning(f'{topic} is published with several types {types}; recording {msgtype}')
+        try:
+            _message_class(msgtype)
+            self._ensure_definition(msgtype)
+        except (ImportError, AttributeError, LookupError, OSError, ValueError, TypesysError) as exc:
+            log.warning(f'{topic}: cannot record {msgtype} ({type(exc).__name__}: {exc})')
+            self._skipped.add((topic, msgtype))
+            return
+        digest = self._typestore.hash_rihs01(msgtype)
+        live = {str(info.topic_type_hash) for info in publishers if info.topic_type == msgtype}
+        if live - {digest}:
+            log.warning(f'{topic}: publishers use type hash {sorted(live)} but the stored '
+                        f'definition of {msgtype} hashes to {digest}; readers may misparse it')
+        offered = [info.qos_profile for info in publishers]
+        with self._lock:
+            connection = self._writer.add_connection(
+                topic, msgtype, typestore=self._typestore,
+                offered_qos_profiles=[bag_qos(p) for p in offered])
+            self._counts[topic] = 0
+        track = _Track(topic, msgtype, connection, None, False)
+        track.subscription = self._subscribe(track, offered)
+        track.reliable = track.subscription.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        self._tracks[topic] = track
+        log.info(f'recording {topic} [{msgtype}]')
+
+    def _subscribe(self, track, offered):
+        return self._node.create_subscription(
+            _message_class(track.msgtype), track.topic, functools.partial(self._on_message, track),
+            subscription_qos(offered, self._depth), raw=True)
+
+    def _on_message(self, track, data):
+        stamp = self._node.get_clock().now().nanoseconds
+        with self._lock:
+            if self._writer is None:
+                return
+            self._writer.write(track.connection, stamp, data)
+            self._counts[track.topic] += 1
+
+    def _ensure_definition(self, msgtype):
+        """Make ``msgtype`` and the types it nests known to the recorder's typestore.
+
+        Types missing from the Kilted store (a user's own packages) are read from the
+        ``share/<package>/msg/<Name>.msg`` file that every ROS 2 interface package installs.
+        """
+        pending = [msgtype]
+        while pending:
+            name = pending.pop()
+            if name in self._typestore.fielddefs:
+                continue
+            text = _installed_definition(name)
+            types = get_types_from_msg(text, name)
+            self._typestore.register(types)
+            for _, fields in types.values():
+                pending.extend(_nested_types(fields))
+        self._typestore.generate_msgdef(msgtype, ros_version=2)
+
+
+def _message_class(msgtype):
+    """Python class of ``'pkg/msg/Name'`` (rclpy needs it for the type support even when raw)."""
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def _installed_definition(msgtype):
+    from ament_index_python.packages import get_package_share_directory
+    package, kind, name = msgtype.split('/')
+    return (Path(get_package_share_directory(package)) / kind / f'{name}.msg').read_text()
+
+
+def _nested_types(fields):
+    for _, desc in fields:
+        while desc[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            desc = desc[1][0]
+        if desc[0] == Nodetype.NAME:
+            yield desc[1]
+
+
+def read_bag(path, topics=None):
+    """Read a rosbag2 bag into deserialized messages, without ROS.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Bag directory (with ``metadata.yaml``).
+    topics : iterable of str, optional
+        Topics to read; None reads all.
+
+    Returns
+    -------
+    dict of str to list of (int, object)
+        Per topic, ``(log_time_ns, message)`` in log-time order; messages are rosbags
+        dataclasses with the fields of the ROS message (numeric arrays as numpy arrays).
+
+    Raises
+    ------
+    KeyError
+        A requested topic is not in the bag (the message lists the topics it holds).
+
+    Notes
+    -----
+    Types are taken from the definitions stored in the bag; the Kilted typestore is the
+    fallback for a bag that carries none.
+    """
+    with AnyReader([Path(path)], default_typestore=get_typestore(TYPESTORE)) as reader:
+        available = {c.topic for c in reader.connections}
+        wanted = available if topics is None else set(topics)
+        missing = wanted - available
+        if missing:
+            raise KeyError(f'topics {sorted(missing)} not in bag {path}; it holds {sorted(available)}')
+        connections = [c for c in reader.connections if c.topic in wanted]
+        out = {topic: [] for topic in sorted(wanted)}
+        for connection, stamp, raw in reader.messages(connections=connections):
+            out[connection.topic].append((stamp, reader.deserialize(raw, connection.msgtype)))
+    return out
+
+
+def bag_topics(path):
+    """Topics of a bag with their type and message count.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Bag directory (with ``metadata.yaml``).
+
+    Returns
+    -------
+    dict of str to (str, int)
+        ``{topic: (msgtype, count)}``, e.g. ``{'/barrier/commands': ('std_msgs/msg/Float64MultiArray', 500)}``.
+    """
+    with AnyReader([Path(path)], default_typestore=get_typestore(TYPESTORE)) as reader:
+        return {name: (info.msgtype, info.msgcount) for name, info in reader.topics.items()}
+
+
+def salvage_bag(path, out=None):
+    """Rebuild a readable bag from the MCAP file of a recording that was never closed.
+
+    A process killed by SIGKILL leaves ``<path>/<name>.mcap`` without summary and footer and
+    no ``metadata.yaml``, which no reader accepts.  Everything up to the last complete chunk
+    (see ``BagRecorder.chunk_flush_period_s``) is still in the file; this copies it into a new
+    bag.  The damaged bag is left untouched.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Directory of the unfinished bag.
+    out : str or pathlib.Path, optional
+        Directory of the bag to create; default ``<path>_salvaged``.  Must not exist.
+
+    Returns
+    -------
+    pathlib.Path
+        The new bag directory.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` holds no ``.mcap`` file.
+    ValueError
+        The file is not an MCAP file, or uses chunk compression (the recorder writes none).
+    """
+    path = Path(path)
+    files = sorted(path.glob('*.mcap'))
+    if not files:
+        raise FileNotFoundError(f'no .mcap file in {path}')
+    out = Path(out) if out is not None else path.with_name(path.name + '_salvaged')
+    schemas, channels, messages = _complete_records(files[0].read_bytes())
+    with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {}
+        for cid, (schema_id, topic, encoding, metadata) in sorted(channels.items()):
+            msgtype, msgdef = schemas[schema_id]
+            store = get_typestore(Stores.EMPTY)
+            store.register(get_types_from_msg(msgdef, msgtype))
+            connections[cid] = writer.add_connection(
+                topic, msgtype, msgdef=msgdef, rihs01=store.hash_rihs01(msgtype),
+                serialization_format=encoding,
+                offered_qos_profiles=parse_qos(metadata.get('offered_qos_profiles', '')))
+        for cid, stamp, data in messages:
+            if cid in connections:
+                writer.write(connections[cid], stamp, data)
+    return out
+
+
+def _complete_records(blob):
+    """Schemas, channels and messages of every complete record of an MCAP byte string.
+
+    Reading stops at the first truncated record; a chunk counts only when complete.
+    """
+    if not blob.startswith(_MCAP_MAGIC):
+        raise ValueError('not an MCAP file (bad magic)')
+    schemas, channels, messages = {}, {}, []
+
+    def parse(buf, pos, end):
+        while pos + 9 <= end:
+            op, length = buf[pos], struct.unpack_from('<Q', buf, pos + 1)[0]
+            body_start, body_end = pos + 9, pos + 9 + length
+            if body_end > end:
+                return  # truncated by the crash
+            body = memoryview(buf)[body_start:body_end]
+            if op == _OP_SCHEMA:
+                sid, = struct.unpack_from('<H', body)
+                name, p = _string(body, 2)
+                _, p = _string(body, p)
+                data, _ = _string(body, p)
+                schemas[sid] = (name, data)
+            elif op == _OP_CHANNEL:
+                cid, sid = struct.unpack_from('<HH', body)
+                topic, p = _string(body, 4)
+                encoding, p = _string(body, p)
+                size, = struct.unpack_from('<I', body, p)
+                p, meta_end, metadata = p + 4, p + 4 + size, {}
+                while p < meta_end:
+                    key, p = _string(body, p)
+                    metadata[key], p = _string(body, p)
+                channels[cid] = (sid, topic, encoding, metadata)
+            elif op == _OP_MESSAGE:
+                cid, _, log_time, _ = struct.unpack_from('<HIQQ', body)
+                messages.append((cid, log_time, bytes(body[22:])))
+            elif op == _OP_CHUNK:
+                compression, p = _string(body, 28)  # after start/end time, size, crc
+                if compression:
+                    raise ValueError(f'compressed chunks ({compression}) are not supported')
+                size, = struct.unpack_from('<Q', body, p)
+                inner = bytes(body[p + 8:p + 8 + size])
+                parse(inner, 0, len(inner))
+            pos = body_end
+
+    parse(blob, len(_MCAP_MAGIC), len(blob))
+    messages.sort(key=lambda m: m[1])
+    return schemas, channels, messages
+
+
+def _string(buf, pos):
+    size, = struct.unpack_from('<I', buf, pos)
+    return bytes(buf[pos + 4:pos + 4 + size]).decode(), pos + 4 + size

@@ -1,0 +1,319 @@
+"""The scenario runner behind ``robust-control run``: start the nodes, record, stop, report.
+
+Each node of the scenario runs as its own OS process (``python -m robust_control_ros.nodes.<node>``
+with a ROS params file written from the scenario), talking over DDS on this host.  The runner
+itself is a small node that records every topic into a rosbag2 MCAP bag, asks the controller to
+start, follows the plant time to show progress, and, after the scenario's duration, stops the
+nodes with SIGINT, closes the bag and writes ``summary.json`` and the plots.  On Ctrl-C the same
+stop path runs: the bag is closed and keeps every message received before the signal.
+"""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from robust_control_ros.ros.bag import BagRecorder, read_bag
+
+#: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
+STARTUP_TIMEOUT_S = 90.0
+#: Seconds a node gets to exit after SIGINT before it is killed.
+STOP_TIMEOUT_S = 10.0
+
+RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'angle.png', 'speed.png', 'current.png', 'duty.png')
+
+
+class RunError(RuntimeError):
+    """A run could not be carried out (a node failed to start, the controller refused, ...)."""
+
+
+class _Interrupted(Exception):
+    pass
+
+
+def ros_environment(base=None):
+    """Environment of the node processes: DDS stays on this host unless the user chose otherwise."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    return env
+
+
+def write_params_files(scenario, params_dir):
+    """Write one ROS 2 params file per node of ``scenario``; return ``{node: path}``."""
+    params_dir.mkdir(parents=True, exist_ok=True)
+    files = {}
+    for node, values in scenario.ros_parameters().items():
+        path = params_dir / f'{node}.yaml'
+        document = {'/**': {'ros__parameters': values}}
+        path.write_text(yaml.safe_dump(document, sort_keys=False))
+        files[node] = path
+    return files
+
+
+def prepare_output(out_dir):
+    """Create ``out_dir``; outputs of an earlier run there are replaced (and said so)."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise RunError(f'--out {out_dir} exists and is not a directory')
+    out_dir.mkdir(parents=True, exist_ok=True)
+    old = [name for name in RUN_OUTPUTS if (out_dir / name).exists()]
+    if old:
+        print(f'[run] replacing the previous run in {out_dir}', file=sys.stderr)
+        for name in old:
+            target = out_dir / name
+            shutil.rmtree(target) if target.is_dir() else target.unlink()
+    return out_dir
+
+
+class _NodeProcess:
+    """One node in its own process, its output in ``logs/<name>.log``."""
+
+    def __init__(self, name, module, namespace, params_file, log_dir, env):
+        self.name = name
+        self.log_path = log_dir / f'{name}.log'
+        self._log = open(self.log_path, 'wb')
+        command = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
+                   '-r', f'__node:={name}', '--params-file', str(params_file)]
+        # A new session keeps the terminal's Ctrl-C away from the node: the runner stops it in order.
+        self.process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT, env=env,
+                                        start_new_session=True)
+
+    def poll(self):
+        return self.process.poll()
+
+    def stop(self):
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self._log.close()
+        return self.process.returncode
+
+    def log_tail(self, lines=15):
+        try:
+            return '\n'.join(self.log_path.read_text(errors='replace').splitlines()[-lines:])
+        except OSError:
+            return ''
+
+
+class _Progress:
+    """A one-line progress display (rewritten in place on a terminal, a line per second otherwise)."""
+
+    def __init__(self, total, stream=sys.stderr):
+        self.total = total
+        self.stream = stream
+        self.tty = stream.isatty()
+        self._last = 0.0
+
+    def show(self, t, extra=''):
+        now = time.monotonic()
+        if now - self._last < (0.2 if self.tty else 1.0):
+            return
+        self._last = now
+        width = 30
+        filled = int(width * min(max(t / self.total, 0.0), 1.0))
+        line = f'[run] [{"#" * filled}{"." * (width - filled)}] t = {t:5.2f} / {self.total:.2f} s {extra}'
+        self.stream.write(('\r' + line) if self.tty else (line + '\n'))
+        self.stream.flush()
+
+    def done(self):
+        if self.tty:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
+    """Run a scenario over ROS 2 and write its results into ``out_dir``.
+
+    Parameters
+    ----------
+    scenario : robust_control_ros.scenario.Scenario
+    out_dir : str or pathlib.Path
+        Receives ``bag/`` (rosbag2, MCAP), ``summary.json``, the PNG plots, ``params/`` (the
+        params file of each node) and ``logs/`` (each node's output).
+    progress : bool
+        Show a progress line on stderr.
+    env : dict, optional
+        Environment for the node processes (default: this process's, DDS limited to localhost).
+    interrupt : threading.Event, optional
+        Set by the caller (e.g. on SIGINT) to end the run early; the bag is still closed.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json`` (``interrupted`` is True after an early stop).
+
+    Raises
+    ------
+    RunError
+        A node exited during start-up or the controller did not accept the start request;
+        the message carries the end of that node's log.
+    """
+    out_dir = prepare_output(out_dir)
+    interrupt = interrupt or threading.Event()
+    params_files = write_params_files(scenario, out_dir / 'params')
+    log_dir = out_dir / 'logs'
+    log_dir.mkdir(exist_ok=True)
+    env = ros_environment(env)
+    ns = scenario.namespace
+    period = 0.5 / scenario.sections['params']['f_mains']
+    started = time.monotonic()
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO,
+               domain_id=int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None)
+    node = rclpy.create_node('scenario_runner', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    recorder = BagRecorder(node, out_dir / 'bag')
+    plant_rows = []
+    node.create_subscription(Float64MultiArray, f'{ns}/plant_state',
+                             lambda msg: plant_rows.append(msg.data[:3].tolist()),
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                        history=HistoryPolicy.KEEP_LAST))
+    processes = []
+    interrupted = False
+    bar = _Progress(scenario.duration) if progress else None
+    try:
+        for name in scenario.nodes:
+            processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
+                                          log_dir, env))
+        _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
+        client = node.create_client(Trigger, f'{ns}/barrier_controller/open')
+        _wait_for_start(executor, client, processes, plant_rows, interrupt, progress)
+        _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
+        future = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        if not future.done() or not future.result().success:
+            message = future.result().message if future.done() else 'no answer within 10 s'
+            raise RunError(f'the controller refused to open: {message}')
+        t_start = None
+        n_before = len(plant_rows)
+        while not interrupt.is_set():
+            executor.spin_once(timeout_sec=0.05)
+            _check_alive(processes)
+            if t_start is None and len(plant_rows) > n_before:
+                t_start = plant_rows[n_before][1]
+            if t_start is not None and plant_rows:
+                elapsed = plant_rows[-1][1] - t_start
+                if bar:
+                    bar.show(elapsed, f'bar at {plant_rows[-1][2] * scenario.sections["params"]["N_g"] * 57.29578:5.1f} deg')
+                if elapsed >= scenario.duration + 2 * period:
+                    break
+        interrupted = interrupt.is_set()
+    except _Interrupted:
+        interrupted = True
+    finally:
+        if bar:
+            bar.done()
+        for process in processes:
+            process.stop()
+        recorder.drain(executor)
+        recorder.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    summary = summarise_run(scenario, out_dir, processes, interrupted)
+    summary['wall_time_s'] = round(time.monotonic() - started, 2)
+    (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=False) + '\n')
+    return summary
+
+
+def _say(enabled, text):
+    if enabled:
+        print(f'[run] {text}', file=sys.stderr, flush=True)
+
+
+def _check_alive(processes):
+    for process in processes:
+        code = process.poll()
+        if code is not None:
+            raise RunError(f'node {process.name} exited with status {code}:\n{process.log_tail()}')
+
+
+def _wait_for_start(executor, client, processes, plant_rows, interrupt, progress):
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while time.monotonic() < deadline:
+        if interrupt.is_set():
+            raise _Interrupted()
+        _check_alive(processes)
+        if client.service_is_ready() and len(plant_rows) >= 3:
+            return
+        executor.spin_once(timeout_sec=0.1)
+    raise RunError(f'nodes not ready within {STARTUP_TIMEOUT_S:.0f} s '
+                   f'(open service ready: {client.service_is_ready()}, plant messages: {len(plant_rows)})')
+
+
+def labelled_rows(messages):
+    """Float64MultiArray messages from a bag as dicts label -> value (labels from the layout)."""
+    rows = []
+    for _, msg in messages:
+        labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
+        rows.append(dict(zip(labels, (float(v) for v in msg.data))))
+    return rows
+
+
+def node_loop_statistics(messages):
+    """The last /diagnostics status of each node, as name -> {key: value} (numbers where they parse)."""
+    latest = {}
+    for _, array in messages:
+        for status in array.status:
+            values = {}
+            for item in status.values:
+                try:
+                    values[item.key] = float(item.value)
+                except ValueError:
+                    values[item.key] = item.value
+            values['level'] = int(status.level)
+            values['message'] = status.message
+            latest[status.name] = values
+    return latest
+
+
+def summarise_run(scenario, out_dir, processes=(), interrupted=False):
+    """Read the run's bag and write plots; return the summary dictionary."""
+    from robust_control_ros.barrier.params import BarrierParams
+    from robust_control_ros.barrier.report import opening_record_from_rows, opening_summary, plot_opening
+
+    ns = scenario.namespace
+    params = BarrierParams.from_mapping(scenario.sections['params'])
+    summary = {
+        'scenario': scenario.name,
+        'scenario_file': str(scenario.path),
+        'interrupted': bool(interrupted),
+        'bag': str(out_dir / 'bag'),
+        'node_exit_status': {p.name: p.process.returncode for p in processes},
+    }
+    try:
+        bag = read_bag(out_dir / 'bag')
+    except Exception as exc:  # an unreadable bag is reported, not hidden
+        summary['error'] = f'could not read the bag: {exc}'
+        return summary
+    summary['messages'] = {topic: len(items) for topic, items in bag.items()}
+    summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
+    record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
+                                      labelled_rows(bag.get(f'{ns}/controller_state', [])),
+                                      scenario.duration, params.T)
+    if record is None:
+        summary['error'] = 'no opening was recorded'
+        return summary
+    summary['metrics'] = opening_summary(record, params)
+    summary['plots'] = [str(p.name) for p in plot_opening(record, params, out_dir,
+                                                           title=f'{scenario.name}: {scenario.description}')]
+    return summary

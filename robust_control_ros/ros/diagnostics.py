@@ -1,0 +1,197 @@
+"""Periodic ``/diagnostics`` report of a node: loop timing, input watchdogs, fault counters.
+
+Every node says on ``/diagnostics`` how well it keeps its period, whether its inputs are alive
+and which bad inputs it refused (ARCHITECTURE.md, "Timing" and "Safety and bad input"), so a user
+sees in ``rqt_runtime_monitor`` or a bag what the log alone would bury.
+"""
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+OK = 0
+WARN = 1
+ERROR = 2
+_LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
+
+#: Diagnostics topic; absolute so that a node in a namespace still reports to the aggregator.
+DIAGNOSTICS_TOPIC = '/diagnostics'
+
+
+def format_value(value):
+    """Return the text of a diagnostic value: integers without a decimal point, floats to 6 digits."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isfinite(value) and value == int(value) and abs(value) < 1e15:
+            return str(int(value))
+        return f'{value:.6g}'
+    return str(value)
+
+
+class DiagnosticsReporter:
+    """Publish one ``DiagnosticStatus`` of a node on ``/diagnostics`` once per period.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Node that owns the publisher and the timer; its logger receives fault messages.
+    name : str
+        What the status describes (e.g. ``'control loop'``); the status is named
+        ``'<node name>: <name>'``.
+    period_s : float, optional
+        Reporting period in seconds (default 1 s, the rate diagnostic aggregators expect).
+    hardware_id : str, optional
+        ``DiagnosticStatus.hardware_id`` (e.g. the CAN node id of a drive).
+    now_fn : callable, optional
+        Clock (seconds) the watchdogs are evaluated with; default :func:`time.monotonic`, the
+        watchdog's own default, so nodes can feed watchdogs with ``wd.feed()``.
+    log_throttle_s : float, optional
+        A fault key is logged at most once per this many seconds (default 1 s); suppressed
+        repetitions are counted and mentioned in the next log line.
+
+    Notes
+    -----
+    Level rule, evaluated at each report over the period since the previous one:
+
+    - ERROR if a watchdog is stale now and was already stale at the previous report (an input
+      missing for a whole reporting period), or a fault was reported with ``level=ERROR``;
+    - WARN if a fault was reported, a watchdog tripped (even if its input came back), or a
+      watchdog is stale for the first report;
+    - OK otherwise.
+
+    The message is that of the most severe cause (the last fault message for faults).  Values
+    published as KeyValues: ``<loop>.<stat>`` for every :meth:`add_loop` (see
+    :meth:`LoopStats.snapshot <robust_control_ros.ros.timing.LoopStats.snapshot>`),
+    ``<watchdog>.stale`` / ``.trips`` / ``.age_s`` for every :meth:`add_watchdog`,
+    ``fault.<key>`` (cumulative count) and ``last_fault`` for faults, and every
+    :meth:`set_value`.
+    """
+
+    def __init__(self, node, name, *, period_s=1.0, hardware_id='', now_fn=time.monotonic,
+                 log_throttle_s=1.0):
+        self._node = node
+        self.status_name = f'{node.get_name()}: {name}'
+        self.hardware_id = str(hardware_id)
+        self._now = now_fn
+        self._log_throttle_s = float(log_throttle_s)
+        self._loops = {}
+        self._watchdogs = []
+        self._values = {}
+        self._fault_counts = {}
+        self._last_fault = ''
+        self._last_log = {}
+        self._suppressed = {}
+        self._period_level = OK
+        self._period_message = ''
+        self._was_stale = {}
+        self._trips_at_report = {}
+        self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._timer = node.create_timer(float(period_s), self._on_timer)
+
+    def add_loop(self, name, stats):
+        """Report the :class:`~robust_control_ros.ros.timing.LoopStats` ``stats`` as ``<name>.*``."""
+        self._loops[str(name)] = stats
+
+    def add_watchdog(self, watchdog):
+        """Report an :class:`~robust_control_ros.ros.watchdog.InputWatchdog` and let it raise the level."""
+        self._watchdogs.append(watchdog)
+        self._was_stale[id(watchdog)] = False
+        self._trips_at_report[id(watchdog)] = watchdog.trips
+
+    def set_value(self, key, value):
+        """Publish ``key = value`` in every following report (numbers formatted by :func:`format_value`)."""
+        self._values[str(key)] = value
+
+    def fault(self, key, message, *, level=WARN):
+        """Count a refused input or other fault, log it (throttled per key), raise the next report's level.
+
+        Parameters
+        ----------
+        key : str
+            Fault class, e.g. ``'command_nan'``; published as ``fault.<key>`` (cumulative count).
+        message : str
+            Human-readable cause, e.g. ``'command[1] is NaN; holding zero duty'``.
+        level : int, optional
+            ``WARN`` (default) or ``ERROR``: the least level of the next report.
+        """
+        key = str(key)
+        self._fault_counts[key] = self._fault_counts.get(key, 0) + 1
+        self._last_fault = str(message)
+        if level >= self._period_level:
+            self._period_level = max(int(level), WARN)
+            self._period_message = self._last_fault
+        now = time.monotonic()
+        last = self._last_log.get(key)
+        if last is None or now - last >= self._log_throttle_s:
+            suppressed = self._suppressed.pop(key, 0)
+            suffix = f' (+{suppressed} more since last report)' if suppressed else ''
+            logger = self._node.get_logger()
+            (logger.error if level >= ERROR else logger.warning)(f'{key}: {message}{suffix}')
+            self._last_log[key] = now
+        else:
+            self._suppressed[key] = self._suppressed.get(key, 0) + 1
+
+    @property
+    def fault_counts(self):
+        """Cumulative fault count per key (a copy)."""
+        return dict(self._fault_counts)
+
+    def status(self):
+        """Return the ``DiagnosticStatus`` for the period so far, and close that period.
+
+        Returns
+        -------
+        diagnostic_msgs.msg.DiagnosticStatus
+        """
+        level, message = self._period_level, self._period_message
+        now = self._now()
+        values = []
+        for loop_name, stats in self._loops.items():
+            for key, value in stats.snapshot().items():
+                values.append(KeyValue(key=f'{loop_name}.{key}', value=format_value(value)))
+        for wd in self._watchdogs:
+            stale = wd.is_stale(now)
+            wid = id(wd)
+            tripped = wd.trips > self._trips_at_report[wid]
+            if stale and self._was_stale[wid]:
+                age = wd.age(now)
+                why = 'no message yet' if math.isinf(age) else f'no message for {age:.3g} s'
+                level, message = ERROR, f'input {wd.name!r} stale: {why}'
+            elif (stale or tripped) and level < WARN:
+                level = WARN
+                message = (f'input {wd.name!r} stale' if stale
+                           else f'input {wd.name!r} was stale {wd.trips - self._trips_at_report[wid]} time(s)')
+            self._was_stale[wid] = stale
+            self._trips_at_report[wid] = wd.trips
+            values.append(KeyValue(key=f'{wd.name}.stale', value=format_value(stale)))
+            values.append(KeyValue(key=f'{wd.name}.trips', value=format_value(wd.trips)))
+            values.append(KeyValue(key=f'{wd.name}.age_s', value=format_value(wd.age(now))))
+        for key, count in sorted(self._fault_counts.items()):
+            values.append(KeyValue(key=f'fault.{key}', value=format_value(count)))
+        if self._fault_counts:
+            values.append(KeyValue(key='last_fault', value=self._last_fault))
+        for key, value in self._values.items():
+            values.append(KeyValue(key=key, value=format_value(value)))
+        self._period_level, self._period_message = OK, ''
+        return DiagnosticStatus(level=_LEVEL_BYTES[level], name=self.status_name,
+                                message=message or 'ok', hardware_id=self.hardware_id,
+                                values=values)
+
+    def publish_now(self):
+        """Publish a report at once (and close the period); returns the published ``DiagnosticArray``."""
+        msg = DiagnosticArray()
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        msg.status = [self.status()]
+        self._publisher.publish(msg)
+        return msg
+
+    def _on_timer(self):
+        self.publish_now()
+
+    def destroy(self):
+        """Remove the timer and the publisher from the node."""
+        self._node.destroy_timer(self._timer)
+        self._node.destroy_publisher(self._publisher)

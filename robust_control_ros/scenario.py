@@ -1,0 +1,124 @@
+"""Scenario files: one YAML per experiment, read by the runner, the launch files and batch mode alike.
+
+A scenario holds every number of an experiment (plant parameters and mismatch, disturbances,
+sensing, controller kind and gains, reference, duration).  This module checks the file's shape,
+resolves number expressions, and hands each section to the system's own builders, so that a
+scenario that loads here is one the nodes accept.  It never imports rclpy.
+"""
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from robust_control_ros import config_values as cv
+from robust_control_ros.errors import ConfigError
+from robust_control_ros.resources import config_path
+
+SYSTEMS = ('barrier',)
+_TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
+_TOP_OPTIONAL = ('description',)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    name, system, namespace, description : str
+    duration : float
+        Plant time recorded after the start request, s.
+    sections : dict
+        ``params``, ``plant``, ``controller``, ``reference``: mappings with every number resolved to
+        a float/int/str/bool, in the form the nodes receive as ROS parameters.
+    path : pathlib.Path or None
+        The file it came from.
+    """
+
+    name: str
+    system: str
+    namespace: str
+    duration: float
+    sections: dict
+    description: str = ''
+    path: Path = None
+    nodes: tuple = field(default=('plant_simulator', 'barrier_controller'))
+
+    def node_parameters(self):
+        """ROS parameters of every node of the scenario: ``{node_name: {dotted_name: value}}``."""
+        if self.system == 'barrier':
+            from robust_control_ros.barrier.configure import node_parameters
+            return node_parameters(self)
+        raise ConfigError('system', f'unsupported system {self.system!r}')
+
+    def ros_parameters(self):
+        """What each node is started with, by the runner and the launch files alike.
+
+        The node's scenario entries plus ``scenario`` (this file's path), from which a node takes
+        the defaults of anything not given.
+        """
+        return {node: dict(values, scenario=str(self.path))
+                for node, values in self.node_parameters().items()}
+
+
+def scenario_path(name_or_path):
+    """Resolve a scenario name (file in ``config/scenarios/``) or a path to a YAML file."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in ('.yaml', '.yml') or candidate.exists():
+        if not candidate.is_file():
+            raise ConfigError('scenario', f'file not found: {candidate}')
+        return candidate.resolve()
+    named = config_path('scenarios', f'{name_or_path}.yaml')
+    if not named.is_file():
+        known = sorted(p.stem for p in config_path('scenarios').glob('*.yaml'))
+        raise ConfigError('scenario', f'no scenario named {name_or_path!r} (known: {", ".join(known)})')
+    return named
+
+
+def load_scenario(name_or_path):
+    """Read, check and resolve a scenario.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A name from ``config/scenarios/`` (``'barrier_open'``) or a path to a YAML file.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ConfigError
+        For a missing file, invalid YAML (with the line), a missing/unknown key, or a bad value;
+        the message names the field, e.g. ``controller.k_p: must be in [0, 1000] V/rad, got -1``.
+    """
+    path = scenario_path(name_or_path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+        raise ConfigError('scenario', f'{path.name} is not valid YAML{where}: '
+                                      f'{getattr(exc, "problem", exc)}') from None
+    return scenario_from_mapping(raw, path=path)
+
+
+def scenario_from_mapping(raw, path=None):
+    """Build a :class:`Scenario` from an already-parsed mapping (see :func:`load_scenario`)."""
+    if raw is None:
+        raise ConfigError('scenario', 'file is empty')
+    cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
+    name = raw['name']
+    if not isinstance(name, str) or not name:
+        raise ConfigError('name', f'must be a non-empty string, got {name!r}')
+    system = cv.choice(raw['system'], 'system', SYSTEMS)
+    namespace = raw['namespace']
+    if not (isinstance(namespace, str) and namespace.startswith('/') and len(namespace) > 1):
+        raise ConfigError('namespace', f'must be an absolute ROS namespace such as "/barrier", got {namespace!r}')
+    duration = cv.number(raw['duration'], 'duration', lo=0.0, hi=3600.0, lo_open=True, unit='s')
+    if system == 'barrier':
+        from robust_control_ros.barrier.configure import resolve_sections
+        sections = resolve_sections(raw, duration)
+    return Scenario(name=name, system=system, namespace=namespace, duration=duration,
+                    sections=sections, description=str(raw.get('description', '')), path=path)
