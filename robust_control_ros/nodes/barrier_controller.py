@@ -31,6 +31,7 @@ from robust_control_ros.barrier.plant import BarrierMeasurement
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
@@ -65,6 +66,7 @@ class BarrierController(Node):
         self.diagnostics.add_loop('loop', self.stats)
         self.diagnostics.add_watchdog(self.watchdog)
 
+        self.latency = LatencyWindow()  # joint_states stamp -> received here, one DDS hop
         self.active = False
         self._start_ns = None
         self._open_requested = False
@@ -131,6 +133,7 @@ class BarrierController(Node):
             self._publish(stamp_ns, math.nan, BarrierCommand.safe())
             return
         self.watchdog.feed(time.monotonic())
+        self.latency.add(self.get_clock().now().nanoseconds - stamp_ns)
         if self._open_requested:
             self._open_requested = False
             self.active = True
@@ -153,6 +156,9 @@ class BarrierController(Node):
         self._publish(stamp_ns, t_ref, command)
         done_ns = time.monotonic_ns()
         self.stats.record(wake_ns, wake_ns, done_ns)
+        if self.latency.count % 10 == 0:
+            for key, value in self.latency.snapshot('measurement_latency').items():
+                self.diagnostics.set_value(key, value)
 
     def _publish(self, stamp_ns, t_ref, command):
         self.command_pub.publish(to_multiarray([command.delta], topics.COMMAND_LABELS))

@@ -23,6 +23,7 @@ from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
@@ -62,6 +63,9 @@ class PlantSimulator(Node):
         self._delta = 0.0          # last valid duty, held until replaced
         self._fresh = False        # a command arrived since the last measurement
         self._commands_seen = False
+        self._late_commands = 0
+        self._published_ns = None  # monotonic time of the last joint_states publish
+        self.reply_latency = LatencyWindow()
         self.get_logger().info(
             f'barrier plant ({self.config["mode"]}, {self.config["n_sub"]} sub-steps) at '
             f'{1.0 / self.period:.0f} Hz, scenario {scenario.name}')
@@ -79,6 +83,12 @@ class PlantSimulator(Node):
             self._delta = 0.0
             self.diagnostics.fault('rejected_command', f'{exc}; duty set to 0')
             return
+        now_ns = time.monotonic_ns()
+        if not self._fresh and self._published_ns is not None:
+            self.reply_latency.add(now_ns - self._published_ns)
+            if self.reply_latency.count % 10 == 0:
+                for key, value in self.reply_latency.snapshot('reply_latency').items():
+                    self.diagnostics.set_value(key, value)
         self._delta = delta
         self._fresh = True
         self._commands_seen = True
@@ -99,6 +109,7 @@ class PlantSimulator(Node):
             position=[measured.theta_m, measured.theta_m * self.params.N_g],
             velocity=[measured.omega_m, measured.omega_m * self.params.N_g],
             effort=[self._last_motor_torque(), self._last_motor_torque() * self.params.eta / self.params.N_g]))
+        self._published_ns = time.monotonic_ns()
 
         wait_until = time.monotonic() + self.command_wait
         while not self._fresh and not self._stop.is_set():
@@ -107,7 +118,8 @@ class PlantSimulator(Node):
                 break
             self._executor.spin_once(timeout_sec=remaining)
         if self._commands_seen and not self._fresh:
-            self.diagnostics.count('late_command')
+            self._late_commands += 1
+            self.diagnostics.set_value('late_commands', self._late_commands)
         delta = self._delta
         if self._commands_seen and self.watchdog.is_stale(time.monotonic()):
             delta = 0.0

@@ -1,0 +1,159 @@
+"""``robust-control bench``: the timing and speed figures of docs/performance.md, in one run.
+
+Measured here, on this machine:
+
+* loop timing of :class:`~robust_control_ros.ros.timing.FixedRateLoop` against a plain rclpy
+  ``create_timer`` loop at 100 Hz and 1 kHz (each in a fresh process);
+* one DDS hop plant -> controller (joint_states stamp to its reception in the controller) and the
+  plant's reply time (joint_states out -> command in), from a closed-loop run of the nodes;
+* compute time of one controller update and of one plant period (switched driver, 1000 sub-steps);
+* a batch (no ROS) 5 s opening on the switched plant, as a real-time factor.
+"""
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _percentiles_us(samples_ns):
+    values = np.asarray(samples_ns, dtype=float) * 1e-3
+    return {'mean_us': float(values.mean()), 'p50_us': float(np.percentile(values, 50)),
+            'p99_us': float(np.percentile(values, 99)), 'max_us': float(values.max())}
+
+
+def compute_times(repeats=2000):
+    """Compute time of one FL-PD update and one switched-plant period (numba, n_sub = 1000)."""
+    from robust_control_ros.barrier.configure import build_controller, build_plant, build_reference
+    from robust_control_ros.scenario import load_scenario
+    from robust_control_ros.barrier.params import BarrierParams
+
+    scenario = load_scenario('barrier_open')
+    params = BarrierParams.from_mapping(scenario.sections['params'])
+    law = build_controller(params, scenario.sections['controller'])
+    reference = build_reference(params, scenario.sections['reference'], scenario.duration)
+    plant = build_plant(params, scenario.sections['plant'])
+    plant.step(0.0)  # JIT warm-up
+    plant.reset()
+    update_ns, step_ns = [], []
+    for k in range(repeats):
+        t = (k % 500) * params.T
+        measurement = plant.measure()
+        ref = reference.sample(t)
+        start = time.perf_counter_ns()
+        command = law.update(t, measurement, ref)
+        update_ns.append(time.perf_counter_ns() - start)
+        start = time.perf_counter_ns()
+        plant.step(command.delta)
+        step_ns.append(time.perf_counter_ns() - start)
+        if k % 500 == 499:
+            plant.reset()
+    return {'controller_update': _percentiles_us(update_ns), 'plant_period': _percentiles_us(step_ns)}
+
+
+def batch_speed(runs=3):
+    """Wall time of a batch 5 s opening (switched plant, n_sub = 1000, same controller objects)."""
+    from robust_control_ros.barrier.configure import build_controller, build_plant, build_reference
+    from robust_control_ros.barrier.params import BarrierParams
+    from robust_control_ros.barrier.simulate import simulate_opening
+    from robust_control_ros.scenario import load_scenario
+
+    scenario = load_scenario('barrier_open')
+    params = BarrierParams.from_mapping(scenario.sections['params'])
+    reference = build_reference(params, scenario.sections['reference'], scenario.duration)
+    build_plant(params, scenario.sections['plant']).step(0.0)  # JIT warm-up
+    walls = []
+    for _ in range(runs):
+        plant = build_plant(params, scenario.sections['plant'])
+        law = build_controller(params, scenario.sections['controller'])
+        start = time.perf_counter()
+        log = simulate_opening(plant, law, reference, duration=scenario.duration)
+        walls.append(time.perf_counter() - start)
+    best = min(walls)
+    return {'simulated_s': scenario.duration, 'n_sub': scenario.sections['plant']['n_sub'],
+            'wall_s': best, 'realtime_factor': scenario.duration / best,
+            't99_s': log.metrics()['t99']}
+
+
+def closed_loop_latency():
+    """Run the barrier_open scenario over DDS; return hop latency and the nodes' loop statistics."""
+    from robust_control_ros.ros.bringup import run_scenario
+    from robust_control_ros.scenario import load_scenario
+
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = run_scenario(load_scenario('barrier_open'), Path(tmp) / 'run', progress=False)
+    stats = summary.get('loop_statistics', {})
+    controller = next((v for k, v in stats.items() if 'barrier_controller' in k), {})
+    plant = next((v for k, v in stats.items() if 'plant_simulator' in k), {})
+    pick = ('rate_hz', 'period_error_p99_us', 'period_error_max_us', 'overruns', 'missed_deadlines')
+    return {
+        'plant_to_controller_latency_p50_us': controller.get('measurement_latency_p50_us'),
+        'plant_to_controller_latency_p99_us': controller.get('measurement_latency_p99_us'),
+        'plant_reply_time_p50_us': plant.get('reply_latency_p50_us'),
+        'plant_reply_time_p99_us': plant.get('reply_latency_p99_us'),
+        'plant_loop': {key: plant.get(f'loop.{key}') for key in pick},
+        'late_commands': plant.get('late_commands', 0.0),
+        'opening_t99_s': summary.get('metrics', {}).get('t99'),
+    }
+
+
+def loop_timing(duration_s):
+    """FixedRateLoop vs create_timer at 100 Hz and 1 kHz, each in its own process."""
+    from robust_control_ros.ros.loop_bench import measure_loop
+    results = {}
+    for rate in (100, 1000):
+        for kind in ('fixed', 'timer'):
+            results[f'{kind}_{rate}hz'] = measure_loop(kind, rate, duration_s)
+    return results
+
+
+def run_benchmarks(duration_s=10.0, as_json=False):
+    """Run every benchmark; print a table (or one JSON object with ``as_json``)."""
+    def step(name, function, *args):
+        print(f'[bench] {name} ...', file=sys.stderr, flush=True)
+        return function(*args)
+
+    results = {
+        'machine': _machine(),
+        'loop': step(f'loop timing ({duration_s:g} s per case)', loop_timing, duration_s),
+        'compute': step('compute time', compute_times),
+        'batch': step('batch simulation', batch_speed),
+        'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
+    }
+    if as_json:
+        print(json.dumps(results, indent=2))
+    else:
+        print(format_results(results))
+    return 0
+
+
+def format_results(results):
+    """A human-readable table of :func:`run_benchmarks` results."""
+    lines = ['loop timing            rate [Hz]  p99 err [us]  max err [us]  missed  cpu [%]']
+    for name, r in results['loop'].items():
+        lines.append(f'  {name:<20} {r["rate_hz"]:9.1f} {r["period_error_p99_us"]:13.1f} '
+                     f'{r["period_error_max_us"]:13.1f} {int(r["missed_deadlines"]):7d} {r.get("cpu_percent", 0):8.1f}')
+    c = results['compute']
+    lines.append(f'controller update      mean {c["controller_update"]["mean_us"]:.1f} us, '
+                 f'p99 {c["controller_update"]["p99_us"]:.1f} us')
+    lines.append(f'plant period (1000 sub-steps) mean {c["plant_period"]["mean_us"]:.1f} us, '
+                 f'p99 {c["plant_period"]["p99_us"]:.1f} us')
+    b = results['batch']
+    lines.append(f'batch 5 s opening      {b["wall_s"] * 1e3:.1f} ms wall = {b["realtime_factor"]:.0f}x real time')
+    cl = results['closed_loop']
+    lines.append(f'plant -> controller    p50 {_fmt(cl["plant_to_controller_latency_p50_us"])} us, '
+                 f'p99 {_fmt(cl["plant_to_controller_latency_p99_us"])} us; plant reply p50 '
+                 f'{_fmt(cl["plant_reply_time_p50_us"])} us, p99 {_fmt(cl["plant_reply_time_p99_us"])} us')
+    return '\n'.join(lines)
+
+
+def _fmt(value):
+    return '—' if value is None else f'{value:.0f}'
+
+
+def _machine():
+    import os
+    import platform
+    return {'python': platform.python_version(), 'cpus': os.cpu_count(), 'platform': platform.platform()}
