@@ -283,10 +283,12 @@ class BagRecorder:
         with self._lock:
             storage = getattr(self._writer, 'storage', None)
             chunk = getattr(storage, 'chunk', None)
-            if chunk is None or not getattr(chunk, 'msgs', None) or not hasattr(storage, 'close_chunk'):
+            close_chunk = getattr(storage, 'close_chunk', None)
+            stream = getattr(storage, 'bio', None)
+            if close_chunk is None or stream is None or not getattr(chunk, 'msgs', None):
                 return
-            storage.close_chunk()
-            storage.bio.flush()
+            close_chunk()
+            stream.flush()
 
     def drain(self, executor, quiet_s=0.05, max_s=1.0):
         """Spin ``executor`` until no message has arrived for ``quiet_s`` (at most ``max_s``).
@@ -370,6 +372,8 @@ class BagRecorder:
                         f'definition of {msgtype} hashes to {digest}; readers may misparse it')
         offered = [info.qos_profile for info in publishers]
         with self._lock:
+            if self._writer is None:
+                return
             connection = self._writer.add_connection(
                 topic, msgtype, typestore=self._typestore,
                 offered_qos_profiles=[bag_qos(p) for p in offered])

@@ -25,7 +25,7 @@ from robust_control_ros.ros.timing import monotonic_ns
 
 KINDS = ('fixed', 'timer')
 #: Start-up time excluded from the statistics (DDS discovery, first allocations), s.
-WARMUP_S = 1.0
+WARMUP_S = 1.5
 
 
 def measure_loop(kind, rate_hz, duration_s, *, domain_id=None, timeout_s=None):

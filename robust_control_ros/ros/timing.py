@@ -215,32 +215,36 @@ class LoopStats:
         out['missed_deadlines'] = float(self._missed)
         if n == 0:
             return out
-        idx = self._window_indices()
-        wake = self._wake[idx]
-        if n >= 2 and wake[-1] > wake[0]:
-            out['rate_hz'] = (n - 1) * _NS_PER_S / float(wake[-1] - wake[0])
-        err = self._period_error[idx]
-        err = err[~np.isnan(err)]
-        if err.size:
-            out['period_error_mean_us'] = float(err.mean())
-            out['period_error_p99_us'] = float(np.percentile(err, 99))
-            out['period_error_max_us'] = float(err.max())
-        late = self._lateness[idx]
-        work = self._work[idx]
-        out['lateness_mean_us'] = float(late.mean())
-        out['lateness_p99_us'] = float(np.percentile(late, 99))
-        out['lateness_max_us'] = float(late.max())
-        out['work_mean_us'] = float(work.mean())
-        out['work_p99_us'] = float(np.percentile(work, 99))
-        out['work_max_us'] = float(work.max())
-        out['overruns'] = float(np.count_nonzero(self._overrun[idx]))
+        # order inside the window only matters for the rate: oldest slot is _i once the ring is full
+        oldest = self._wake[self._i if n == self.window else 0]
+        newest = self._wake[(self._i - 1) % self.window]
+        if n >= 2 and newest > oldest:
+            out['rate_hz'] = (n - 1) * _NS_PER_S / float(newest - oldest)
+        err = self._period_error[:n]
+        if self._n_period:
+            err = err[~np.isnan(err)]
+            (out['period_error_mean_us'], out['period_error_p99_us'],
+             out['period_error_max_us']) = _mean_p99_max(err)
+        (out['lateness_mean_us'], out['lateness_p99_us'],
+         out['lateness_max_us']) = _mean_p99_max(self._lateness[:n])
+        out['work_mean_us'], out['work_p99_us'], out['work_max_us'] = _mean_p99_max(self._work[:n])
+        out['overruns'] = float(np.count_nonzero(self._overrun[:n]))
         return out
 
-    def _window_indices(self):
-        """Slots of the window in chronological order."""
-        if self._n < self.window:
-            return np.arange(self._n)
-        return (np.arange(self.window) + self._i) % self.window
+
+def _mean_p99_max(samples):
+    """Mean, 99th percentile (linear interpolation, as ``numpy.percentile``) and maximum.
+
+    One sort instead of ``numpy.percentile``, which costs ten times more: the snapshot runs inside
+    the loop's executor slot and must stay well below a 1 kHz period.
+    """
+    x = np.sort(samples)
+    n = x.size
+    pos = 0.99 * (n - 1)
+    lo = int(pos)
+    hi = min(lo + 1, n - 1)
+    p99 = x[lo] + (x[hi] - x[lo]) * (pos - lo)
+    return float(x.sum() / n), float(p99), float(x[-1])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -380,6 +384,23 @@ class _PeakHold:
         return max(self._prev, self._cur)
 
 
+def _collect_due_generation():
+    """Run the collection the interpreter's automatic collector would have run by now, if any.
+
+    The oldest generation whose counter has reached its threshold is collected, as CPython does
+    (``gc.get_threshold()``: 700 allocations for generation 0, then every 10th collection one
+    generation up).
+    """
+    count0, count1, count2 = gc.get_count()
+    threshold0, threshold1, threshold2 = gc.get_threshold()
+    if threshold0 <= 0 or count0 < threshold0:
+        return
+    if count1 >= threshold1:
+        gc.collect(2 if count2 >= threshold2 else 1)
+    else:
+        gc.collect(0)
+
+
 class FixedRateLoop:
     """Run ``on_tick`` at absolute deadlines ``t0 + k*T`` and service the executor in between.
 
@@ -413,9 +434,14 @@ class FixedRateLoop:
         ``spin_once`` (a callback that ran long) over the last few seconds, up to ``T/2``.
     start_ns : int, optional
         Monotonic time of deadline 0; default one period after :meth:`run` is called.
-    freeze_gc : bool, optional
-        Call ``gc.freeze()`` when the loop starts, so the garbage collector's full passes no
-        longer walk the (large, long-lived) heap of imported modules (default True).
+    gc_in_slack : bool, optional
+        While the loop runs, move the garbage collector out of the way (default True): the heap
+        that exists when the loop starts is collected once and frozen (``gc.freeze()``), so later
+        full passes do not walk the long-lived objects of the imported modules (8 ms here), and
+        automatic collection is replaced by the same collections run right after each tick,
+        where the period has its slack, instead of at whatever allocation happens to trigger
+        them (a 0.1-0.8 ms pause inside a callback just before a deadline).  The collector's
+        state is restored when :meth:`run` returns.
 
     Raises
     ------
@@ -438,7 +464,7 @@ class FixedRateLoop:
 
     def __init__(self, period_s, on_tick, *, executor, stop, stats=None, realtime=True,
                  priority=10, busy_wait_s=150e-6, spin_guard_s=300e-6, start_ns=None,
-                 freeze_gc=True):
+                 gc_in_slack=True):
         self.period_ns = _validated_period_ns(period_s)
         self._on_tick = on_tick
         self._executor = executor
@@ -448,7 +474,7 @@ class FixedRateLoop:
         self._guard_min_ns = self._margin_ns(spin_guard_s, 'spin_guard_s')
         self._timing = _ThreadTiming(realtime, priority)
         self._start_ns = start_ns
-        self._freeze_gc = freeze_gc
+        self._gc_in_slack = gc_in_slack
         # peak executor overshoot over the last 2-4 s (blocks counted in executor calls)
         self._overshoot = _PeakHold(block=max(1, int(2 * _NS_PER_S // self.period_ns)))
 
@@ -474,12 +500,15 @@ class FixedRateLoop:
         stop = self._stop
         stats = self.stats
         on_tick = self._on_tick
+        gc_in_slack = self._gc_in_slack
+        gc_was_enabled = gc.isenabled()
         self._timing.apply()
         stats.set_info('sched_fifo', self._timing.sched_fifo)
         try:
-            if self._freeze_gc:
+            if gc_in_slack:
                 gc.collect()
                 gc.freeze()
+                gc.disable()
             t0 = self._start_ns if self._start_ns is not None else monotonic_ns() + period
             k = 0
             while not stop.is_set():
@@ -496,12 +525,16 @@ class FixedRateLoop:
                 on_tick(k, deadline)
                 done = monotonic_ns()
                 stats.record(deadline, wake, done)
+                if gc_in_slack:
+                    _collect_due_generation()
                 k += 1
                 if t0 + k * period <= done:
                     k = (done - t0) // period + 1      # re-phase: next deadline in the future
         finally:
-            if self._freeze_gc:
+            if gc_in_slack:
                 gc.unfreeze()
+                if gc_was_enabled:
+                    gc.enable()
             self._timing.restore()
 
     def _wait_until(self, deadline):

@@ -1,0 +1,68 @@
+"""launch/barrier.launch.py starts the same nodes with the same parameters as the scenario runner.
+
+`launch` and `launch_ros` are not available as PyPI wheels, so the launch file is executed here
+against recording stand-ins of the four classes it uses; on a full ROS 2 install it runs for real.
+"""
+import importlib.util
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from robust_control_ros.scenario import load_scenario
+
+LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'barrier.launch.py'
+
+
+class _Recorder:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class _LaunchConfiguration:
+    values = {}
+
+    def __init__(self, name):
+        self.name = name
+
+    def perform(self, context):
+        return context[self.name]
+
+
+@pytest.fixture
+def launch_module(monkeypatch):
+    launch = types.ModuleType('launch')
+    launch.LaunchDescription = _Recorder
+    actions = types.ModuleType('launch.actions')
+    actions.DeclareLaunchArgument = _Recorder
+    actions.OpaqueFunction = _Recorder
+    substitutions = types.ModuleType('launch.substitutions')
+    substitutions.LaunchConfiguration = _LaunchConfiguration
+    launch_ros = types.ModuleType('launch_ros')
+    launch_ros_actions = types.ModuleType('launch_ros.actions')
+    launch_ros_actions.Node = _Recorder
+    for name, module in {'launch': launch, 'launch.actions': actions, 'launch.substitutions': substitutions,
+                         'launch_ros': launch_ros, 'launch_ros.actions': launch_ros_actions}.items():
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location('barrier_launch', LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_launch_declares_scenario_argument(launch_module):
+    description = launch_module.generate_launch_description()
+    argument, opaque = description.args[0]
+    assert argument.args[0] == 'scenario' and argument.kwargs['default_value'] == 'barrier_open'
+    assert opaque.kwargs['function'] is launch_module.scenario_nodes
+
+
+def test_launch_nodes_get_the_runner_parameters(launch_module):
+    nodes = launch_module.scenario_nodes({'scenario': 'barrier_open'})
+    expected = load_scenario('barrier_open').ros_parameters()
+    assert sorted(n.kwargs['executable'] for n in nodes) == sorted(expected)
+    for node in nodes:
+        assert node.kwargs['package'] == 'robust_control_ros'
+        assert node.kwargs['namespace'] == '/barrier'
+        assert node.kwargs['parameters'] == [expected[node.kwargs['executable']]]

@@ -1,0 +1,119 @@
+"""Scenario files: the demo loads, every number resolves, and malformed files give errors naming the field."""
+import copy
+import math
+
+import pytest
+import yaml
+
+from robust_control_ros.barrier.params import default_barrier_params
+from robust_control_ros.errors import ConfigError
+from robust_control_ros.resources import config_path
+from robust_control_ros.scenario import load_scenario, scenario_from_mapping
+
+
+@pytest.fixture(scope='module')
+def demo_raw():
+    return yaml.safe_load(config_path('scenarios', 'barrier_open.yaml').read_text())
+
+
+def test_demo_scenario_resolves_expressions():
+    scenario = load_scenario('barrier_open')
+    params = scenario.sections['params']
+    assert params['N_g'] == pytest.approx(1 / 300)
+    assert params['beta'] == pytest.approx(4 * math.pi / 3)
+    assert scenario.sections['reference']['theta_target'] == pytest.approx(math.pi / 2)
+    assert scenario.duration == 5.0
+    assert scenario.namespace == '/barrier'
+
+
+def test_demo_scenario_uses_the_nominal_parameter_file():
+    """The demo runs the spec §2.1 set; config/barrier/params.yaml holds the same numbers."""
+    scenario = load_scenario('barrier_open')
+    assert scenario.sections['params'] == pytest.approx(default_barrier_params().to_mapping())
+
+
+def test_node_parameters_are_flat_and_typed():
+    nodes = load_scenario('barrier_open').ros_parameters()
+    assert set(nodes) == {'plant_simulator', 'barrier_controller'}
+    plant = nodes['plant_simulator']
+    assert isinstance(plant['params.R_a'], float)
+    assert isinstance(plant['params.n_br'], int)
+    assert plant['plant.mode'] == 'switched'
+    assert isinstance(plant['plant.n_sub'], int)
+    assert plant['plant.mismatch.J_scale'] == 1.0
+    assert plant['scenario'].endswith('barrier_open.yaml')
+    controller = nodes['barrier_controller']
+    assert controller['controller.k_p'] == pytest.approx(6.8059)
+    assert controller['reference.duration'] == 5.0
+    assert not any(key.startswith('plant.') for key in controller)
+
+
+def _error_for(raw, tmp_path):
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(yaml.safe_dump(raw) if not isinstance(raw, str) else raw)
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    return info.value
+
+
+def test_malformed_yaml_names_the_line(tmp_path):
+    error = _error_for('name: x\nparams: [1, 2\n', tmp_path)
+    assert 'not valid YAML' in str(error) and 'line' in str(error)
+
+
+def test_missing_section_is_named(demo_raw, tmp_path):
+    raw = copy.deepcopy(demo_raw)
+    del raw['controller']
+    assert _error_for(raw, tmp_path).field == 'controller'
+
+
+def test_unknown_key_is_refused(demo_raw, tmp_path):
+    raw = copy.deepcopy(demo_raw)
+    raw['plant']['wind']['tau_w2'] = 1.0
+    error = _error_for(raw, tmp_path)
+    assert error.field == 'plant.wind.tau_w2' and 'unknown key' in str(error)
+
+
+def test_out_of_range_parameter_names_field_and_range(demo_raw, tmp_path):
+    raw = copy.deepcopy(demo_raw)
+    raw['params']['R_a'] = -0.8
+    error = _error_for(raw, tmp_path)
+    assert error.field == 'params.R_a'
+    assert '100' in str(error) and '-0.8' in str(error)
+
+
+def test_non_numeric_value_is_refused(demo_raw, tmp_path):
+    raw = copy.deepcopy(demo_raw)
+    raw['reference']['t_move'] = 'three seconds'
+    assert _error_for(raw, tmp_path).field == 'reference.t_move'
+
+
+def test_negative_gain_is_refused(demo_raw, tmp_path):
+    raw = copy.deepcopy(demo_raw)
+    raw['controller']['k_p'] = -1.0
+    assert _error_for(raw, tmp_path).field == 'controller.k_p'
+
+
+def test_unknown_plant_mode_lists_the_choices(demo_raw, tmp_path):
+    raw = copy.deepcopy(demo_raw)
+    raw['plant']['mode'] = 'averaged'
+    error = _error_for(raw, tmp_path)
+    assert error.field == 'plant.mode' and 'switched' in str(error)
+
+
+def test_unknown_scenario_name_lists_known_ones():
+    with pytest.raises(ConfigError) as info:
+        load_scenario('no_such_scenario')
+    assert 'barrier_open' in str(info.value)
+
+
+def test_empty_file_is_refused(tmp_path):
+    assert _error_for('', tmp_path).field == 'scenario'
+
+
+def test_scenario_from_mapping_rejects_relative_namespace(demo_raw):
+    raw = copy.deepcopy(demo_raw)
+    raw['namespace'] = 'barrier'
+    with pytest.raises(ConfigError) as info:
+        scenario_from_mapping(raw)
+    assert info.value.field == 'namespace'
