@@ -69,16 +69,19 @@ def voltage_min(e, V_hat):
 
     Below e_a for e_a > 0: (14) integrates v+ < e_a over the tail of a short on window.
     """
-    dm = np.asarray(duty_min(e, V_hat))
-    pd = np.pi * dm
-    return _out(V_hat * ((1.0 - dm) * np.sin(pd) + (1.0 - np.cos(pd)) / np.pi))
+    return _out(_extreme_voltages(np.asarray(duty_min(e, V_hat)), V_hat)[0])
 
 
 def voltage_max(e, V_hat):
     """Largest average voltage, ū_a,M(e) = ū_a(δ_M, e), V (16b)."""
-    dm = np.asarray(duty_min(e, V_hat))
-    pd = np.pi * dm
-    return _out(V_hat * (dm * np.sin(pd) + (1.0 + np.cos(pd)) / np.pi))
+    return _out(_extreme_voltages(np.asarray(duty_min(e, V_hat)), V_hat)[1])
+
+
+def _extreme_voltages(dm, V_hat):
+    """(ū_a,m, ū_a,M) of (16a, b) from δ_m."""
+    s, c = np.sin(np.pi * dm), np.cos(np.pi * dm)
+    return (V_hat * ((1.0 - dm) * s + (1.0 - c) / np.pi),
+            V_hat * (dm * s + (1.0 + c) / np.pi))
 
 
 def normalised_voltage(delta_tilde, e, V_hat, closed_form=True):
@@ -185,11 +188,10 @@ def fl_inverse(u, e_meas, V_hat):
     e_meas = np.asarray(e_meas, dtype=float)
     if not (np.all(np.isfinite(u)) and np.all(np.isfinite(e_meas))):
         raise CommandError(f'fl_inverse needs finite inputs, got u={u}, e={e_meas}')
-    e_c = np.clip(e_meas, 0.0, E_CLAMP * V_hat)
-    dm = np.asarray(duty_min(e_c, V_hat))
-    u_m = np.asarray(voltage_min(e_c, V_hat))
-    u_M = np.asarray(voltage_max(e_c, V_hat))
-    u_s = np.clip(u, u_m, u_M)
-    arg = np.clip(1.0 - 2.0 * (u_s - u_m) / (u_M - u_m), -1.0, 1.0)
+    e_c = np.minimum(np.maximum(e_meas, 0.0), E_CLAMP * V_hat)
+    dm = np.arcsin(e_c / V_hat) / np.pi
+    u_m, u_M = _extreme_voltages(dm, V_hat)
+    u_s = np.minimum(np.maximum(u, u_m), u_M)
+    arg = np.minimum(np.maximum(1.0 - 2.0 * (u_s - u_m) / (u_M - u_m), -1.0), 1.0)
     delta = dm + (1.0 - 2.0 * dm) * np.arccos(arg) / np.pi
     return _out(delta), _out(u_s)

@@ -217,7 +217,7 @@ class BarrierParams:
         Parameters
         ----------
         J_scale : float
-            Multiplies both inertias J_a and J_mg, in (0, 10].
+            Multiplies both inertias J_a and J_mg, in [0.1, 10].
         fr_scale : float
             Multiplies the friction terms b_mg, b_s and τ_c, in [0, 10].
 
@@ -237,7 +237,7 @@ class BarrierParams:
         the static load at the stops) unchanged, g is divided by the same factor. Scaling the mass
         alone would also move the load torque τ_r by up to 12 N m, i.e. a different mechanism.
         """
-        J_scale = cv.number(J_scale, 'J_scale', lo=0.0, hi=10.0, lo_open=True)
+        J_scale = cv.number(J_scale, 'J_scale', lo=0.1, hi=10.0)
         fr_scale = cv.number(fr_scale, 'fr_scale', lo=0.0, hi=10.0)
         if J_scale == 1.0 and fr_scale == 1.0:
             return self

@@ -208,16 +208,16 @@ def _integrate_period(x, P, vplus, delta, mode, t0, out):
             tau_w += tau_w1 * math.sin(w_wind * (t0 + tau))
         tau_net = k_t * i - (tau_r + tau_w) * ng_eta - (b_mg + b_s_m * arm * arm) * w
         # -- mechanics: contact, Karnopp friction, stops
-        if contact == 2:
+        if contact == _OPEN:
             if tau_net < -tau_c:
                 w = h * (tau_net + tau_c) / J
                 th += h * w
-                contact = 0
-        elif contact == 1:
+                contact = _FREE
+        elif contact == _CLOSED:
             if tau_net > tau_c:
                 w = h * (tau_net - tau_c) / J
                 th += h * w
-                contact = 0
+                contact = _FREE
         else:
             if abs(w) > KARNOPP_EPS:
                 sgn = 1.0 if w > 0.0 else -1.0
@@ -239,14 +239,14 @@ def _integrate_period(x, P, vplus, delta, mode, t0, out):
                 th = th_open
                 if abs(e_r * w_new) <= KARNOPP_EPS:
                     w = 0.0
-                    contact = 2
+                    contact = _OPEN
                 else:
                     w = -e_r * w_new
             elif th_new <= 0.0 and w_new < 0.0:
                 th = 0.0
                 if abs(e_r * w_new) <= KARNOPP_EPS:
                     w = 0.0
-                    contact = 1
+                    contact = _CLOSED
                 else:
                     w = -e_r * w_new
             else:
@@ -254,9 +254,9 @@ def _integrate_period(x, P, vplus, delta, mode, t0, out):
                 w = w_new
                 if abs(w) <= KARNOPP_EPS:
                     if th >= th_open:
-                        contact = 2
+                        contact = _OPEN
                     elif th <= 0.0:
-                        contact = 1
+                        contact = _CLOSED
         i_sum += i
         ua_sum += ua
         if i > i_max:
@@ -348,6 +348,9 @@ class BarrierPlant:
             self._kernel = _integrate_period_nb
             self._P = self._const
             self._vp = self._vplus
+            # load (or compile) the integrator now, so that the first real step is as cheap as the others
+            self._kernel(np.array([0.0, 0.0, 0.0, float(_CLOSED)]), self._P, self._vp[:1], 0.0, self._mode_code,
+                         0.0, np.zeros(6))
         else:
             self._kernel = _integrate_period_py
             self._P = self._const.tolist()
@@ -369,12 +372,40 @@ class BarrierPlant:
         return P
 
     # ------------------------------------------------------------------ state
-    def reset(self):
-        """Back to t = 0: no current, bar at rest on the closed stop (spec §1.5)."""
+    def reset(self, *, theta_m=0.0, omega_m=0.0, i_a=0.0):
+        """Back to t = 0, by default with no current and the bar at rest on the closed stop (spec §1.5).
+
+        Parameters
+        ----------
+        theta_m : float
+            Initial motor angle, rad, with the bar angle N_g θ_m in [0, π/2].
+        omega_m : float
+            Initial motor speed, rad/s.
+        i_a : float
+            Initial armature current, A, ≥ 0.
+
+        Raises
+        ------
+        ConfigError
+            Naming ``theta_m``, ``omega_m`` or ``i_a`` for a value out of range.
+
+        Notes
+        -----
+        A bar at rest on a stop starts in contact with it; anywhere else it starts free.
+        """
+        theta_open_m = THETA_OPEN_STOP / self.params.N_g
+        theta_m = cv.number(theta_m, 'theta_m', lo=0.0, hi=theta_open_m, unit='rad')
+        omega_m = cv.number(omega_m, 'omega_m', lo=-1e5, hi=1e5, unit='rad/s')
+        i_a = cv.number(i_a, 'i_a', lo=0.0, hi=1e4, unit='A')
+        contact = _FREE
+        if omega_m == 0.0 and theta_m == 0.0:
+            contact = _CLOSED
+        elif omega_m == 0.0 and theta_m == theta_open_m:
+            contact = _OPEN
         self.k = 0
-        self._x = np.array([0.0, 0.0, 0.0, float(_CLOSED)])
+        self._x = np.array([i_a, theta_m, omega_m, float(contact)])
         self._out = np.zeros(6)
-        self._theta_meas_prev = 0.0
+        self._theta_meas_prev = self._quantised(theta_m)
         self._pending = deque([0.0] * self.delay)
         self.first_open_contact = None
 

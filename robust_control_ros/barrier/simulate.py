@@ -10,7 +10,7 @@ import numpy as np
 from robust_control_ros.barrier.metrics import opening_metrics
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ClosedLoopLog:
     """Per-period record of a closed-loop run; every array has one entry per period k.
 

@@ -60,8 +60,8 @@ class BagRecorderNode(Node):
                               'not exist yet (a bag is never overwritten)') from None
         except OSError as exc:
             raise ConfigError('output', f'cannot create {output}: {exc.strerror}') from None
-        self.get_logger().info(
-            f'recording {"all topics" if not topics else ", ".join(topics)} into {self.recorder.path}')
+        what = ', '.join(topics) if topics else 'all topics'
+        self.get_logger().info(f'recording {what} into {self.recorder.path}')
 
     def run(self, executor, stop):
         """Spin until a stop is requested, then take what is still queued."""
@@ -77,7 +77,8 @@ class BagRecorderNode(Node):
         recorder.close()
         counts = recorder.counts
         summary = ', '.join(f'{topic}: {n}' for topic, n in sorted(counts.items())) or 'no topics'
-        self.get_logger().info(f'bag closed: {recorder.path} ({sum(counts.values())} messages; {summary})')
+        self.get_logger().info(
+            f'bag closed: {recorder.path} ({sum(counts.values())} messages; {summary})')
 
     def _declare(self, name, default, accepted, description, value_range=None):
         """Declare a read-only parameter; a value of the wrong type or range is a ConfigError."""

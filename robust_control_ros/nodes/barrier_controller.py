@@ -81,9 +81,7 @@ class BarrierController(Node):
                                       self.params, values['reference.duration'])
         self.duration = values['reference.duration']
         self.reference = build_reference(self.params, reference, self.duration)
-        self.watchdog = getattr(self, 'watchdog', None) or InputWatchdog(
-            'joint_states', self.config['measurement_timeout'])
-        self.watchdog.timeout_s = self.config['measurement_timeout']
+        self.watchdog = InputWatchdog('joint_states', self.config['measurement_timeout'], armed=False)
 
     def _on_set_parameters(self, parameters):
         """Accept a gain change only if the whole controller section still builds (names the bad field)."""

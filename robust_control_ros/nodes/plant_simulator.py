@@ -49,7 +49,7 @@ class PlantSimulator(Node):
         self._warm_up()
         self.period = self.params.T
         self.command_wait = self.config['command_wait']
-        self.watchdog = InputWatchdog('commands', self.config['command_timeout'])
+        self.watchdog = InputWatchdog('commands', self.config['command_timeout'], armed=False)
 
         self.joint_pub = self.create_publisher(JointState, 'joint_states', PUBLISH_QOS)
         self.state_pub = self.create_publisher(Float64MultiArray, 'plant_state', PUBLISH_QOS)

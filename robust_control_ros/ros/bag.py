@@ -10,12 +10,16 @@ full ROS 2 install.
 Closing is what makes a bag complete: ``BagRecorder.close`` writes the last chunk, the MCAP
 summary and footer, and ``metadata.yaml``.  Nodes call it from their shutdown path, which
 ``robust_control_ros.ros.node_main.run_node`` reaches on SIGINT and SIGTERM alike.  Against a
-hard crash (SIGKILL, power loss of the process) the recorder closes and flushes an MCAP chunk
-every ``chunk_flush_period_s``; ``salvage_bag`` turns what reached the disk into a readable bag.
+killed process (SIGKILL, the OOM killer) the recorder closes and flushes an MCAP chunk every
+``chunk_flush_period_s``; ``salvage_bag`` turns what reached the file into a readable bag.  The
+file is flushed to the operating system, not fsynced: a crash of the machine itself can still
+lose what was in the page cache.
 """
 import functools
 import importlib
+import os
 import struct
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -24,11 +28,11 @@ from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.interfaces import (
+    Nodetype, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
-from rosbags.typesys.base import Nodetype
 
 from robust_control_ros.errors import ConfigError
 
@@ -97,8 +101,10 @@ def subscription_qos(offered, depth=DEFAULT_QOS_DEPTH):
     transient-local writers.  This is the adaptive rule of ``ros2 bag record``.
     """
     offered = list(offered)
-    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
-    latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    reliable = bool(offered) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=int(depth),
@@ -195,7 +201,8 @@ class BagRecorder:
     def __init__(self, node, path, *, topics=None, exclude=(), discovery_period_s=0.2,
                  qos_depth=DEFAULT_QOS_DEPTH, chunk_flush_period_s=1.0):
         if not 0.0 < float(discovery_period_s) <= 60.0:
-            raise ConfigError('discovery_period_s', f'must be in (0, 60] s, got {discovery_period_s}')
+            raise ConfigError('discovery_period_s',
+                              f'must be in (0, 60] s, got {discovery_period_s}')
         if int(qos_depth) < 1:
             raise ConfigError('qos_depth', f'must be >= 1, got {qos_depth}')
         if chunk_flush_period_s is not None and not float(chunk_flush_period_s) > 0.0:
@@ -218,7 +225,10 @@ class BagRecorder:
         self._skipped = set()
         self._lock = threading.Lock()
         self._writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        try:
+            self._writer.open()
+        except WriterError as exc:  # created by someone else since the check above
+            raise FileExistsError(str(exc)) from None
         self._timers = [node.create_timer(float(discovery_period_s), self.discover)]
         if chunk_flush_period_s is not None:
             self._timers.append(node.create_timer(float(chunk_flush_period_s), self.flush))
@@ -264,7 +274,8 @@ class BagRecorder:
                     self._start(topic, types, publishers)
             elif any(p.reliability != ReliabilityPolicy.RELIABLE for p in offered):
                 self._node.get_logger().warning(
-                    f'{topic}: a best-effort publisher joined; recording it best effort from now on')
+                    f'{topic}: a best-effort publisher joined; '
+                    'recording it best effort from now on')
                 old = track.subscription
                 track.subscription = self._subscribe(track, offered)
                 track.reliable = False
@@ -298,7 +309,7 @@ class BagRecorder:
         executor : rclpy.executors.Executor
             The executor the recorder's node is added to.
         quiet_s : float
-            Silence, in s, after which the receive queues are taken as empty.
+            Wait per spin in s; two consecutive spins without a message end the drain.
         max_s : float
             Upper bound of the whole drain in s, so a stop stays prompt on a busy topic.
 
@@ -361,7 +372,8 @@ class BagRecorder:
         try:
             _message_class(msgtype)
             self._ensure_definition(msgtype)
-        except (ImportError, AttributeError, LookupError, OSError, ValueError, TypesysError) as exc:
+        except (ImportError, AttributeError, LookupError, OSError, ValueError,
+                TypesysError) as exc:
             log.warning(f'{topic}: cannot record {msgtype} ({type(exc).__name__}: {exc})')
             self._skipped.add((topic, msgtype))
             return
@@ -423,9 +435,18 @@ def _message_class(msgtype):
 
 
 def _installed_definition(msgtype):
-    from ament_index_python.packages import get_package_share_directory
+    """Text of ``share/<package>/msg/<Name>.msg`` under an ament prefix or ``sys.prefix``.
+
+    The PyPI ROS wheels install interface files under ``sys.prefix/share`` without setting
+    ``AMENT_PREFIX_PATH``; a sourced ROS install lists its prefixes there.
+    """
     package, kind, name = msgtype.split('/')
-    return (Path(get_package_share_directory(package)) / kind / f'{name}.msg').read_text()
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in [*prefixes, sys.prefix]:
+        candidate = Path(prefix) / 'share' / package / kind / f'{name}.msg'
+        if candidate.is_file():
+            return candidate.read_text()
+    raise FileNotFoundError(f'{package}/{kind}/{name}.msg in none of {[*prefixes, sys.prefix]}')
 
 
 def _nested_types(fields):
@@ -467,7 +488,8 @@ def read_bag(path, topics=None):
         wanted = available if topics is None else set(topics)
         missing = wanted - available
         if missing:
-            raise KeyError(f'topics {sorted(missing)} not in bag {path}; it holds {sorted(available)}')
+            raise KeyError(f'topics {sorted(missing)} not in bag {path}; '
+                           f'it holds {sorted(available)}')
         connections = [c for c in reader.connections if c.topic in wanted]
         out = {topic: [] for topic in sorted(wanted)}
         for connection, stamp, raw in reader.messages(connections=connections):
@@ -486,7 +508,8 @@ def bag_topics(path):
     Returns
     -------
     dict of str to (str, int)
-        ``{topic: (msgtype, count)}``, e.g. ``{'/barrier/commands': ('std_msgs/msg/Float64MultiArray', 500)}``.
+        ``{topic: (msgtype, count)}``, e.g.
+        ``{'/barrier/commands': ('std_msgs/msg/Float64MultiArray', 500)}``.
     """
     with AnyReader([Path(path)], default_typestore=get_typestore(TYPESTORE)) as reader:
         return {name: (info.msgtype, info.msgcount) for name, info in reader.topics.items()}

@@ -123,6 +123,18 @@ class LoopStats:
         self._prev_deadline = None
         self._prev_wake = None
         self._prev_overrun = False
+        self._origin = None
+
+    def start(self, first_deadline_ns):
+        """Declare the loop's first deadline, so deadlines missed before its first tick count.
+
+        Parameters
+        ----------
+        first_deadline_ns : int
+            Monotonic time of deadline 0, ns.  If the first recorded tick has a later deadline,
+            the ones before it are missed deadlines (and one overrun: the loop started late).
+        """
+        self._origin = int(first_deadline_ns)
 
     def set_info(self, key, value):
         """Attach a constant describing the loop (e.g. ``'sched_fifo'``) to every snapshot.
@@ -163,6 +175,8 @@ class LoopStats:
             self._n_period = min(self._n_period + 1, self.window)
         else:
             self._period_error[i] = np.nan      # first tick has no predecessor
+            if self._origin is not None:
+                skipped = max(0, int(round((deadline_ns - self._origin) / period)))
         overrun = done_ns > deadline_ns + period or (skipped > 0 and not self._prev_overrun)
         self._lateness[i] = (wake_ns - deadline_ns) / _NS_PER_US
         self._work[i] = (done_ns - wake_ns) / _NS_PER_US
@@ -359,25 +373,26 @@ class _ThreadTiming:
 
 
 class _PeakHold:
-    """Peak of a signal over the last one to two blocks of ``block`` samples.
+    """Peak of a signal over the last one to two blocks of ``block_ns`` of time.
 
-    Used for the executor's overshoot: rare long callbacks (a diagnostics publish once a second)
-    must widen the guard before the next one comes, yet a single outlier must not keep it wide
-    forever.
+    Used for the executor's overshoot: a rare long callback (a diagnostics publish once a second)
+    must keep the guard wide until after its next occurrence, yet one outlier must not keep it
+    wide forever.
     """
 
-    def __init__(self, block, initial=0):
-        self.block = max(1, int(block))
-        self._count = 0
-        self._prev = initial
-        self._cur = initial
+    def __init__(self, block_ns):
+        self.block_ns = int(block_ns)
+        self._block_start = None
+        self._prev = 0
+        self._cur = 0
 
-    def add(self, value):
+    def add(self, value, now_ns):
+        if self._block_start is None:
+            self._block_start = now_ns
+        elif now_ns - self._block_start >= self.block_ns:
+            self._prev, self._cur, self._block_start = self._cur, 0, now_ns
         if value > self._cur:
             self._cur = value
-        self._count += 1
-        if self._count >= self.block:
-            self._prev, self._cur, self._count = self._cur, 0, 0
 
     @property
     def value(self):
@@ -441,7 +456,8 @@ class FixedRateLoop:
         automatic collection is replaced by the same collections run right after each tick,
         where the period has its slack, instead of at whatever allocation happens to trigger
         them (a 0.1-0.8 ms pause inside a callback just before a deadline).  The collector's
-        state is restored when :meth:`run` returns.
+        state is restored when :meth:`run` returns; nothing is changed if the caller had
+        disabled the collector.
 
     Raises
     ------
@@ -475,8 +491,8 @@ class FixedRateLoop:
         self._timing = _ThreadTiming(realtime, priority)
         self._start_ns = start_ns
         self._gc_in_slack = gc_in_slack
-        # peak executor overshoot over the last 2-4 s (blocks counted in executor calls)
-        self._overshoot = _PeakHold(block=max(1, int(2 * _NS_PER_S // self.period_ns)))
+        # peak executor overshoot over the last 2-4 s
+        self._overshoot = _PeakHold(block_ns=2 * _NS_PER_S)
 
     def _margin_ns(self, value, field):
         try:
@@ -500,8 +516,7 @@ class FixedRateLoop:
         stop = self._stop
         stats = self.stats
         on_tick = self._on_tick
-        gc_in_slack = self._gc_in_slack
-        gc_was_enabled = gc.isenabled()
+        gc_in_slack = self._gc_in_slack and gc.isenabled()   # a caller's gc.disable() is respected
         self._timing.apply()
         stats.set_info('sched_fifo', self._timing.sched_fifo)
         try:
@@ -510,6 +525,7 @@ class FixedRateLoop:
                 gc.freeze()
                 gc.disable()
             t0 = self._start_ns if self._start_ns is not None else monotonic_ns() + period
+            stats.start(t0)
             k = 0
             while not stop.is_set():
                 deadline = t0 + k * period
@@ -533,8 +549,7 @@ class FixedRateLoop:
         finally:
             if gc_in_slack:
                 gc.unfreeze()
-                if gc_was_enabled:
-                    gc.enable()
+                gc.enable()
             self._timing.restore()
 
     def _wait_until(self, deadline):
@@ -547,7 +562,8 @@ class FixedRateLoop:
                 if budget <= 0:
                     break
                 executor.spin_once(timeout_sec=budget / _NS_PER_S)
-                self._overshoot.add(monotonic_ns() - (start + budget))
+                end = monotonic_ns()
+                self._overshoot.add(end - (start + budget), end)
         if deadline - monotonic_ns() > self._busy_ns:
             sleep_until(deadline - self._busy_ns, stop)
         while monotonic_ns() < deadline:

@@ -29,7 +29,8 @@ K = 10           # messages per topic in the contents test
 N = 200          # numbered messages that must survive SIGINT / SIGKILL
 WAIT_S = 20.0    # upper bound for anything the tests wait for (never asserted)
 
-ARRAY, JOINTS, DIAG, IGNORED, COUNT = '/t/array', '/t/joint_states', '/diagnostics', '/t/ignored', '/count'
+ARRAY, JOINTS, DIAG = '/t/array', '/t/joint_states', '/diagnostics'
+IGNORED, COUNT = '/t/ignored', '/count'
 
 
 # -- what the publishers send, and what the bag must hold -----------------------------------
@@ -129,7 +130,8 @@ def test_subscription_qos_reliable_only_when_every_publisher_is_reliable():
     reliable = _profile(ReliabilityPolicy.RELIABLE)
     best_effort = _profile(ReliabilityPolicy.BEST_EFFORT)
     assert subscription_qos([reliable, reliable], 7).reliability == ReliabilityPolicy.RELIABLE
-    assert subscription_qos([reliable, best_effort], 7).reliability == ReliabilityPolicy.BEST_EFFORT
+    mixed = subscription_qos([reliable, best_effort], 7)
+    assert mixed.reliability == ReliabilityPolicy.BEST_EFFORT
     assert subscription_qos([best_effort], 7).reliability == ReliabilityPolicy.BEST_EFFORT
     assert subscription_qos([], 7).reliability == ReliabilityPolicy.BEST_EFFORT
     assert subscription_qos([reliable], 7).depth == 7
@@ -143,7 +145,8 @@ def test_subscription_qos_transient_local_only_when_every_publisher_is_latched()
 
 
 def test_offered_qos_infinite_duration_is_stored_as_rmw_infinite():
-    qos = bag_qos(QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT, deadline=Infinite))
+    qos = bag_qos(QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
+                             deadline=Infinite))
     assert qos.reliability == QosReliability.BEST_EFFORT
     assert qos.depth == 5
     assert (qos.deadline.sec, qos.deadline.nsec) == (9223372036, 854775807)
@@ -166,7 +169,50 @@ def test_read_bag_of_a_bag_written_without_ros(tmp_path):
         read_bag(bag, topics=['/missing'])
 
 
-# -- tests with real processes over DDS -----------------------------------------------------
+# -- tests over DDS -------------------------------------------------------------------------
+
+def test_counts_follow_received_messages_and_close_is_idempotent(tmp_path, monkeypatch):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64MultiArray
+
+    from robust_control_ros.ros.bag import BagRecorder
+
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    monkeypatch.setenv('ROS_DOMAIN_ID', '74')
+    context = Context()
+    rclpy.init(args=[], context=context, domain_id=74)
+    try:
+        node = Node('test_bag_recorder', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        pub = node.create_publisher(Float64MultiArray, COUNT, QoSProfile(
+            depth=K, reliability=ReliabilityPolicy.RELIABLE))
+        recorder = BagRecorder(node, tmp_path / 'bag', topics=[COUNT])
+        with pytest.raises(FileExistsError):
+            BagRecorder(node, tmp_path / 'bag')
+        deadline = time.monotonic() + WAIT_S
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for i in range(K):
+            pub.publish(Float64MultiArray(data=[float(i)]))
+        while recorder.counts.get(COUNT, 0) < K and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert recorder.counts == {COUNT: K}
+        recorder.close()
+        assert recorder.closed
+        recorder.close()
+        pub.publish(Float64MultiArray(data=[float(K)]))
+        executor.spin_once(timeout_sec=0.05)
+        assert recorder.counts == {COUNT: K}
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert bag_topics(tmp_path / 'bag') == {COUNT: ('std_msgs/msg/Float64MultiArray', K)}
+
 
 def test_recorded_contents_equal_published_for_three_message_types(tmp_path):
     bag, marker = tmp_path / 'bag', tmp_path / 'published'
@@ -209,7 +255,7 @@ def test_sigint_keeps_every_message_published_before_the_signal(tmp_path):
     recorder = _recorder(bag, 71, f"topics:=['{COUNT}']")
     publisher = _publisher('count', marker, 71)
     try:
-        _wait_for(marker.exists, f'the recorder to acknowledge {N} messages', [recorder, publisher])
+        _wait_for(marker.exists, f'{N} messages acknowledged', [recorder, publisher])
         status, _, err = _finish(recorder, signal.SIGINT)   # the publisher is still publishing
     finally:
         _reap(recorder, publisher)
@@ -249,7 +295,7 @@ def test_data_flushed_before_sigkill_is_salvaged(tmp_path):
         return bag_topics(salvage_bag(bag, probe)).get(COUNT, (None, 0))[1] >= N
 
     try:
-        _wait_for(marker.exists, f'the recorder to acknowledge {N} messages', [recorder, publisher])
+        _wait_for(marker.exists, f'{N} messages acknowledged', [recorder, publisher])
         _wait_for(flushed_to_disk, f'{N} messages in the bag file', [recorder, publisher])
         recorder.kill()
         recorder.communicate()
@@ -274,7 +320,8 @@ def _publish(mode, marker):
 
     def array_msg(f):
         msg = Float64MultiArray(data=f['data'])
-        msg.layout.dim = [MultiArrayDimension(label=f['label'], size=f['size'], stride=f['stride'])]
+        msg.layout.dim = [MultiArrayDimension(
+            label=f['label'], size=f['size'], stride=f['stride'])]
         return msg
 
     def joint_msg(f):
@@ -285,9 +332,11 @@ def _publish(mode, marker):
         return msg
 
     def diag_msg(f):
-        msg = DiagnosticArray(status=[DiagnosticStatus(
+        status = DiagnosticStatus(
             level=bytes([f['level']]), name=f['name'], message=f['message'],
-            hardware_id=f['hardware_id'], values=[KeyValue(key=k, value=v) for k, v in f['values']])])
+            hardware_id=f['hardware_id'],
+            values=[KeyValue(key=k, value=v) for k, v in f['values']])
+        msg = DiagnosticArray(status=[status])
         msg.header.stamp.sec = f['sec']
         return msg
 
@@ -310,8 +359,9 @@ def _publish(mode, marker):
         array = node.create_publisher(Float64MultiArray, ARRAY, reliable)
         joints = node.create_publisher(
             JointState, JOINTS, QoSProfile(depth=K, reliability=ReliabilityPolicy.BEST_EFFORT))
-        diag = node.create_publisher(DiagnosticArray, DIAG, QoSProfile(
-            depth=K, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        latched = QoSProfile(depth=K, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        diag = node.create_publisher(DiagnosticArray, DIAG, latched)
         ignored = node.create_publisher(Float64MultiArray, IGNORED, reliable)
         wait_matched([array, joints, diag])
         start_ns = time.time_ns()

@@ -1,0 +1,258 @@
+"""Barrier nodes in separate processes over real DDS: the closed loop, bad input, parameters, shutdown."""
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from robust_control_ros.barrier import topics
+from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.ros.bringup import labelled_rows, run_scenario
+from robust_control_ros.scenario import load_scenario
+
+PLANT = 'robust_control_ros.nodes.plant_simulator'
+CONTROLLER = 'robust_control_ros.nodes.barrier_controller'
+
+
+def _array(values, labels=None):
+    msg = Float64MultiArray()
+    msg.data = [float(v) for v in values]
+    if labels:
+        msg.layout.dim = [MultiArrayDimension(label=','.join(labels), size=len(values), stride=len(values))]
+    return msg
+
+
+def _rows(msgs):
+    out = []
+    for msg in msgs:
+        labels = msg.layout.dim[0].label.split(',')
+        out.append(dict(zip(labels, msg.data)))
+    return out
+
+
+class _Diagnostics:
+    """Latest /diagnostics status of a node, by status-name fragment."""
+
+    def __init__(self, probe):
+        self.latest = {}
+        self.worst = {}
+        probe.create_subscription(DiagnosticArray, '/diagnostics', self._on, 10)
+
+    def _on(self, array):
+        for status in array.status:
+            self.latest[status.name] = status
+            level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+            self.worst[status.name] = max(level, self.worst.get(status.name, 0))
+
+    def worst_level(self, fragment):
+        return max((level for name, level in self.worst.items() if fragment in name), default=-1)
+
+    def find(self, fragment):
+        for name, status in self.latest.items():
+            if fragment in name:
+                return status
+        return None
+
+    def value(self, fragment, key):
+        status = self.find(fragment)
+        if status is None:
+            return None
+        for item in status.values:
+            if item.key == key:
+                return item.value
+        return None
+
+
+def _no_traceback(err):
+    assert 'Traceback' not in err, err
+
+
+def test_plant_rejects_bad_commands_with_safe_duty_and_diagnostics(start_node, probe):
+    plant = start_node(PLANT, '-r', '__ns:=/t_plant', '-p', 'plant.n_sub:=100')
+    states = []
+    probe.create_subscription(Float64MultiArray, '/t_plant/plant_state', lambda m: states.append(m), 100)
+    diagnostics = _Diagnostics(probe)
+    pub = probe.create_publisher(Float64MultiArray, '/t_plant/commands', 10)
+    command = {'msg': None}
+    probe.create_timer(0.005, lambda: command['msg'] is not None and pub.publish(command['msg']))
+    assert probe.spin_until(lambda: len(states) > 5, timeout=60.0), 'plant never published plant_state'
+
+    def applied():
+        return _rows(states[-1:])[0]['delta']
+
+    cases = {'NaN': [math.nan], 'Inf': [math.inf], 'wrong length': [0.4, 0.4], 'empty': [],
+             'above 1': [1.5], 'negative': [-0.2]}
+    for name, bad in cases.items():
+        command['msg'] = _array([0.4], topics.COMMAND_LABELS)
+        assert probe.spin_until(lambda: abs(applied() - 0.4) < 1e-12), f'valid duty not applied before {name}'
+        command['msg'] = _array(bad, topics.COMMAND_LABELS)
+        assert probe.spin_until(lambda: applied() == 0.0, timeout=5.0), f'{name}: duty not forced to 0'
+        probe.spin_until(lambda: False, timeout=0.1)
+        assert applied() == 0.0, f'{name}: a rejected command must keep duty 0'
+    assert plant.process.poll() is None, 'plant died on bad input'
+    assert probe.spin_until(lambda: (diagnostics.value('plant_simulator', 'fault.rejected_command') or '0') != '0',
+                            timeout=5.0)
+    assert int(diagnostics.value('plant_simulator', 'fault.rejected_command')) >= len(cases)
+    assert diagnostics.worst_level('plant_simulator') >= 1, 'a rejected command must raise the level to WARN'
+
+    # a stale command stream: the last valid duty is dropped after the watchdog time
+    command['msg'] = _array([0.4], topics.COMMAND_LABELS)
+    assert probe.spin_until(lambda: abs(applied() - 0.4) < 1e-12)
+    command['msg'] = None
+    t_stop = time.monotonic()
+    assert probe.spin_until(lambda: applied() == 0.0, timeout=2.0), 'stale commands did not lead to duty 0'
+    assert time.monotonic() - t_stop < 0.5
+    assert probe.spin_until(lambda: (diagnostics.value('plant_simulator', 'commands.trips') or '0') != '0',
+                            timeout=5.0), 'watchdog trip not reported on /diagnostics'
+    code, _, err = plant.stop(signal.SIGTERM)
+    assert code == 0
+    _no_traceback(err)
+
+
+def test_controller_rejects_bad_measurements_and_aborts_on_stale_input(start_node, probe):
+    controller = start_node(CONTROLLER, '-r', '__ns:=/t_ctrl')
+    commands = []
+    probe.create_subscription(Float64MultiArray, '/t_ctrl/commands', lambda m: commands.append(m.data[0]), 100)
+    diagnostics = _Diagnostics(probe)
+    pub = probe.create_publisher(JointState, '/t_ctrl/joint_states', 10)
+    client = probe.create_client(Trigger, '/t_ctrl/barrier_controller/open')
+    assert probe.spin_until(client.service_is_ready, timeout=30.0)
+
+    def measurement(theta, omega):
+        msg = JointState()
+        msg.header.stamp = probe.get_clock().now().to_msg()
+        msg.name = ['motor', 'bar']
+        msg.position = [theta, theta / 300]
+        msg.velocity = [omega, omega / 300]
+        msg.effort = [0.0, 0.0]
+        return msg
+
+    pub.publish(measurement(0.0, math.nan))
+    assert probe.spin_until(lambda: len(commands) >= 1, timeout=10.0)
+    assert commands[-1] == 0.0
+    assert probe.spin_until(lambda: (diagnostics.value('barrier_controller', 'fault.rejected_measurement')
+                                     or '0') != '0', timeout=5.0)
+
+    future = client.call_async(Trigger.Request())
+    assert probe.spin_until(future.done, timeout=5.0) and future.result().success
+    n0 = len(commands)
+    for _ in range(20):
+        pub.publish(measurement(0.0, 0.0))
+        probe.spin_until(lambda: False, timeout=0.01)
+    assert probe.spin_until(lambda: len(commands) >= n0 + 15, timeout=5.0)
+    assert max(commands[n0:]) > 0.0, 'an opening from rest must ask for current'
+    n1 = len(commands)
+    assert probe.spin_until(lambda: len(commands) > n1 and commands[-1] == 0.0, timeout=2.0), \
+        'no duty-0 command after the measurements stopped'
+    assert probe.spin_until(lambda: (diagnostics.value('barrier_controller', 'fault.stale_measurement')
+                                     or '0') != '0', timeout=5.0)
+    assert controller.process.poll() is None
+    code, _, err = controller.stop(signal.SIGINT)
+    assert code == 0
+    _no_traceback(err)
+
+
+@pytest.mark.parametrize('override, field, expected', [
+    ('plant.n_sub:=0', 'plant.n_sub', '[1, 100000]'),
+    ('params.R_a:=-1.0', 'params.R_a', '100'),
+    ('plant.sensing.delay:=3', 'plant.sensing.delay', '[0, 1]'),
+    ('plant.nsub:=5', 'plant.nsub', 'is not a parameter'),
+    ('plant.n_sub:=ten', 'plant.n_sub', 'integer'),
+])
+def test_bad_parameter_is_refused_with_a_message_naming_it(ros_env, override, field, expected):
+    result = subprocess.run([sys.executable, '-m', PLANT, '--ros-args', '-r', '__ns:=/t_param', '-p', override],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert field in result.stderr and expected in result.stderr, result.stderr
+    _no_traceback(result.stderr)
+
+
+def test_runtime_gain_change_is_validated(start_node, probe):
+    start_node(CONTROLLER, '-r', '__ns:=/t_gain')
+    setter = probe.create_client(SetParameters, '/t_gain/barrier_controller/set_parameters')
+    getter = probe.create_client(GetParameters, '/t_gain/barrier_controller/get_parameters')
+    assert probe.spin_until(setter.service_is_ready, timeout=30.0)
+
+    def set_kp(value):
+        request = SetParameters.Request()
+        request.parameters = [Parameter(name='controller.k_p', value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=value))]
+        future = setter.call_async(request)
+        assert probe.spin_until(future.done, timeout=5.0)
+        return future.result().results[0]
+
+    def get_kp():
+        future = getter.call_async(GetParameters.Request(names=['controller.k_p']))
+        assert probe.spin_until(future.done, timeout=5.0)
+        return future.result().values[0].double_value
+
+    for bad in (-1.0, math.nan, math.inf):
+        result = set_kp(bad)
+        assert not result.successful
+        assert 'controller.k_p' in result.reason, result.reason
+        assert get_kp() == pytest.approx(6.8059)
+    assert set_kp(5.0).successful
+    assert get_kp() == 5.0
+
+
+def test_bar_opens_without_slamming_the_stop_over_dds(ros_env, tmp_path):
+    """spec §6.5/§8 item 8: the closed loop through the ROS nodes opens the bar and stops gently."""
+    summary = run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=ros_env)
+    assert summary['node_exit_status'] == {'plant_simulator': 0, 'barrier_controller': 0}
+    metrics = summary['metrics']
+    assert metrics['periods'] == 500
+    assert metrics['periods_without_controller_record'] <= 2
+    assert metrics['t99'] is not None and metrics['t99'] < 4.5
+    assert metrics['final_angle_deg'] > 89.0
+    assert metrics['impact_ok'] is True
+    if metrics['impact_speed_bar'] is not None:
+        assert metrics['impact_speed_bar'] <= 0.05
+    assert metrics['speed_peaks'] == 1
+    assert metrics['max_current_mean'] < 1.2 * 20.0
+    stats = summary['loop_statistics']
+    plant = next(v for k, v in stats.items() if 'plant_simulator' in k)
+    assert plant['loop.rate_hz'] == pytest.approx(100.0, rel=0.05)
+    assert any('barrier_controller' in k for k in stats)
+    for name in ('angle.png', 'speed.png', 'current.png', 'duty.png'):
+        assert (tmp_path / 'run' / name).stat().st_size > 10_000
+    on_disk = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert on_disk['metrics']['t99'] == metrics['t99']
+
+
+def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
+    """SIGINT to `robust-control run`: exit 130, the bag reads back, no period missing before the signal."""
+    out = tmp_path / 'run'
+    process = subprocess.Popen([sys.executable, '-m', 'robust_control_ros.cli', 'run', 'barrier_open',
+                                '--out', str(out)], env=ros_env, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
+                               text=True)
+    deadline = time.monotonic() + 90
+    seen = ''
+    while time.monotonic() < deadline:
+        line = process.stderr.readline()
+        seen += line
+        if 'recording to' in line or not line:
+            break
+    assert 'recording to' in seen, seen
+    time.sleep(1.5)
+    process.send_signal(signal.SIGINT)
+    out_text, err_text = process.communicate(timeout=60)
+    assert process.returncode == 130, err_text
+    _no_traceback(err_text)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['interrupted'] is True
+    bag = read_bag(out / 'bag')
+    plant = labelled_rows(bag['/barrier/plant_state'])
+    assert len(plant) > 50
+    t = np.array([row['t'] for row in plant])
+    assert np.allclose(np.diff(t), 0.01, atol=1e-9), 'a period is missing from the bag'
+    assert len(bag['/barrier/controller_state']) >= len(plant) - 2
