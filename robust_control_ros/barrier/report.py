@@ -3,6 +3,7 @@
 Works on plain arrays, whether they come from a bag of a ROS run or from batch simulation, so
 both paths report the same figures (spec §6.4).
 """
+import textwrap
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,7 +150,7 @@ def plot_opening(record, params, out_dir, title=''):
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize=8)
         if title:
-            ax.set_title(title, fontsize=9)
+            ax.set_title(textwrap.fill(title, 90), fontsize=8)
         fig.tight_layout()
         path = out_dir / name
         fig.savefig(path)

@@ -20,6 +20,7 @@ from pathlib import Path
 import rclpy
 import yaml
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.logging import LoggingSeverity
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
@@ -31,6 +32,9 @@ from robust_control_ros.ros.bag import BagRecorder, read_bag
 STARTUP_TIMEOUT_S = 90.0
 #: Seconds a node gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
+
+#: Topics of the system namespace every run must record from its first period on.
+NODE_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
 
 RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'angle.png', 'speed.png', 'current.png', 'duty.png')
 
@@ -179,6 +183,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO,
                domain_id=int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None)
     node = rclpy.create_node('scenario_runner', context=context)
+    node.get_logger().set_level(LoggingSeverity.WARN)  # the runner reports progress itself
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     recorder = BagRecorder(node, out_dir / 'bag')
@@ -196,7 +201,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
                                           log_dir, env))
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
         client = node.create_client(Trigger, f'{ns}/barrier_controller/open')
-        _wait_for_start(executor, client, processes, plant_rows, interrupt, progress)
+        expected = [f'{ns}/{name}' for name in NODE_TOPICS] + ['/diagnostics']
+        _wait_for_start(executor, client, processes, plant_rows, recorder, expected, interrupt)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
         future = client.call_async(Trigger.Request())
         executor.spin_until_future_complete(future, timeout_sec=10.0)
@@ -247,17 +253,21 @@ def _check_alive(processes):
             raise RunError(f'node {process.name} exited with status {code}:\n{process.log_tail()}')
 
 
-def _wait_for_start(executor, client, processes, plant_rows, interrupt, progress):
+def _wait_for_start(executor, client, processes, plant_rows, recorder, expected_topics, interrupt):
+    """Wait until the start request can be served and every node topic is being recorded."""
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while time.monotonic() < deadline:
         if interrupt.is_set():
             raise _Interrupted()
         _check_alive(processes)
-        if client.service_is_ready() and len(plant_rows) >= 3:
+        recording = recorder.counts
+        missing = [topic for topic in expected_topics if recording.get(topic, 0) == 0]
+        if client.service_is_ready() and len(plant_rows) >= 3 and not missing:
             return
-        executor.spin_once(timeout_sec=0.1)
-    raise RunError(f'nodes not ready within {STARTUP_TIMEOUT_S:.0f} s '
-                   f'(open service ready: {client.service_is_ready()}, plant messages: {len(plant_rows)})')
+        executor.spin_once(timeout_sec=0.05)
+    raise RunError(f'nodes not ready within {STARTUP_TIMEOUT_S:.0f} s (open service ready: '
+                   f'{client.service_is_ready()}, plant messages: {len(plant_rows)}, '
+                   f'topics not yet recorded: {", ".join(missing) or "none"})')
 
 
 def labelled_rows(messages):
