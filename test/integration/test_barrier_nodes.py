@@ -78,7 +78,8 @@ def _no_traceback(err):
 
 
 def test_plant_rejects_bad_commands_with_safe_duty_and_diagnostics(start_node, probe):
-    plant = start_node(PLANT, '-r', '__ns:=/t_plant', '-p', 'plant.n_sub:=100')
+    # a long command watchdog, so that only the rejection itself can zero the duty in the first part
+    plant = start_node(PLANT, '-r', '__ns:=/t_plant', '-p', 'plant.n_sub:=100', '-p', 'plant.command_timeout:=1.0')
     states = []
     probe.create_subscription(Float64MultiArray, '/t_plant/plant_state', lambda m: states.append(m), 100)
     diagnostics = _Diagnostics(probe)
@@ -96,7 +97,7 @@ def test_plant_rejects_bad_commands_with_safe_duty_and_diagnostics(start_node, p
         command['msg'] = _array([0.4], topics.COMMAND_LABELS)
         assert probe.spin_until(lambda: abs(applied() - 0.4) < 1e-12), f'valid duty not applied before {name}'
         command['msg'] = _array(bad, topics.COMMAND_LABELS)
-        assert probe.spin_until(lambda: applied() == 0.0, timeout=5.0), f'{name}: duty not forced to 0'
+        assert probe.spin_until(lambda: applied() == 0.0, timeout=0.3), f'{name}: duty not forced to 0'
         probe.spin_until(lambda: False, timeout=0.1)
         assert applied() == 0.0, f'{name}: a rejected command must keep duty 0'
     assert plant.process.poll() is None, 'plant died on bad input'
@@ -110,8 +111,8 @@ def test_plant_rejects_bad_commands_with_safe_duty_and_diagnostics(start_node, p
     assert probe.spin_until(lambda: abs(applied() - 0.4) < 1e-12)
     command['msg'] = None
     t_stop = time.monotonic()
-    assert probe.spin_until(lambda: applied() == 0.0, timeout=2.0), 'stale commands did not lead to duty 0'
-    assert time.monotonic() - t_stop < 0.5
+    assert probe.spin_until(lambda: applied() == 0.0, timeout=3.0), 'stale commands did not lead to duty 0'
+    assert 0.9 < time.monotonic() - t_stop < 1.5, 'duty must drop when the command watchdog (1 s) expires'
     assert probe.spin_until(lambda: (diagnostics.value('plant_simulator', 'commands.trips') or '0') != '0',
                             timeout=5.0), 'watchdog trip not reported on /diagnostics'
     code, _, err = plant.stop(signal.SIGTERM)
