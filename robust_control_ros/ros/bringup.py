@@ -7,6 +7,7 @@ start, follows the plant time to show progress, and, after the scenario's durati
 nodes with SIGINT, closes the bag and writes ``summary.json`` and the plots.  On Ctrl-C the same
 stop path runs: the bag is closed and keeps every message received before the signal.
 """
+import ctypes
 import json
 import os
 import shutil
@@ -82,6 +83,17 @@ def prepare_output(out_dir):
     return out_dir
 
 
+def _terminate_with_parent():
+    """In the child before exec: ask Linux for SIGTERM when the parent process dies."""
+    try:
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+_PR_SET_PDEATHSIG = 1
+
+
 class _NodeProcess:
     """One node in its own process, its output in ``logs/<name>.log``."""
 
@@ -92,8 +104,9 @@ class _NodeProcess:
         command = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
                    '-r', f'__node:={name}', '--params-file', str(params_file)]
         # A new session keeps the terminal's Ctrl-C away from the node: the runner stops it in order.
+        # If the runner dies without stopping it (SIGKILL), the kernel sends the node SIGTERM.
         self.process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT, env=env,
-                                        start_new_session=True)
+                                        start_new_session=True, preexec_fn=_terminate_with_parent)
 
     def poll(self):
         return self.process.poll()

@@ -30,7 +30,7 @@ def _label_list(labels):
 
 
 def _float_array(values):
-    """``array.array('d')`` of ``values``: the type rclpy stores float64[] in, assigned without a copy loop."""
+    """``array.array('d')`` of ``values``: rclpy's type for float64[], assigned without per-item checks."""
     vec = np.ascontiguousarray(values, dtype=np.float64).ravel()
     out = array.array('d')
     out.frombytes(vec.tobytes())
@@ -144,7 +144,8 @@ def _stamp(stamp):
     to_msg = getattr(stamp, 'to_msg', None)        # rclpy.time.Time
     if to_msg is not None:
         return to_msg()
-    raise TypeError(f'stamp: expected builtin_interfaces/Time, rclpy Time or int ns, got {type(stamp).__name__}')
+    raise TypeError(f'stamp: expected builtin_interfaces/Time, rclpy Time or int ns, '
+                    f'got {type(stamp).__name__}')
 
 
 def to_joint_state(stamp, names, position, velocity=None, effort=None):

@@ -9,6 +9,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+from robust_control_ros.errors import ConfigError
+
 OK = 0
 WARN = 1
 ERROR = 2
@@ -52,6 +54,11 @@ class DiagnosticsReporter:
         A fault key is logged at most once per this many seconds (default 1 s); suppressed
         repetitions are counted and mentioned in the next log line.
 
+    Raises
+    ------
+    ConfigError
+        If ``period_s`` is not a finite positive number.
+
     Notes
     -----
     Level rule, evaluated at each report over the period since the previous one:
@@ -72,6 +79,13 @@ class DiagnosticsReporter:
 
     def __init__(self, node, name, *, period_s=1.0, hardware_id='', now_fn=time.monotonic,
                  log_throttle_s=1.0):
+        try:
+            period = float(period_s)
+        except (TypeError, ValueError):
+            period = math.nan
+        if not math.isfinite(period) or period <= 0.0:
+            raise ConfigError('period_s', f'diagnostics period must be a finite number of seconds > 0, '
+                                          f'got {period_s!r}')
         self._node = node
         self.status_name = f'{node.get_name()}: {name}'
         self.hardware_id = str(hardware_id)
@@ -89,7 +103,7 @@ class DiagnosticsReporter:
         self._was_stale = {}
         self._trips_at_report = {}
         self._publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        self._timer = node.create_timer(float(period_s), self._on_timer)
+        self._timer = node.create_timer(period, self._on_timer)
 
     def add_loop(self, name, stats):
         """Report the :class:`~robust_control_ros.ros.timing.LoopStats` ``stats`` as ``<name>.*``."""
@@ -127,7 +141,7 @@ class DiagnosticsReporter:
         last = self._last_log.get(key)
         if last is None or now - last >= self._log_throttle_s:
             suppressed = self._suppressed.pop(key, 0)
-            suffix = f' (+{suppressed} more since last report)' if suppressed else ''
+            suffix = f' (+{suppressed} more since the last log line)' if suppressed else ''
             logger = self._node.get_logger()
             (logger.error if level >= ERROR else logger.warning)(f'{key}: {message}{suffix}')
             self._last_log[key] = now
@@ -162,8 +176,9 @@ class DiagnosticsReporter:
                 level, message = ERROR, f'input {wd.name!r} stale: {why}'
             elif (stale or tripped) and level < WARN:
                 level = WARN
+                new_trips = wd.trips - self._trips_at_report[wid]
                 message = (f'input {wd.name!r} stale' if stale
-                           else f'input {wd.name!r} was stale {wd.trips - self._trips_at_report[wid]} time(s)')
+                           else f'input {wd.name!r} went stale {new_trips} time(s) since the last report')
             self._was_stale[wid] = stale
             self._trips_at_report[wid] = wd.trips
             values.append(KeyValue(key=f'{wd.name}.stale', value=format_value(stale)))

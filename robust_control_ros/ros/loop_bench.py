@@ -8,9 +8,11 @@ and a :class:`DiagnosticsReporter` publishes the loop statistics once a second.
 Command line::
 
     python -m robust_control_ros.ros.loop_bench --kind fixed --rate 1000 --duration 10
-    python -m robust_control_ros.ros.loop_bench --table --duration 10   # both kinds, 100 Hz and 1 kHz
+    python -m robust_control_ros.ros.loop_bench --table --duration 10   # every kind, 100 Hz and 1 kHz
 
-prints JSON (one object, or a list for ``--table``).  DDS stays on this host: the child process
+prints JSON (one object, or a list for ``--table``).  A third kind, ``'bare'``, runs
+:class:`FixedRateLoop` with no ROS at all (no executor, no DDS threads): the floor this machine's
+scheduler sets, against which the two ROS loops are read.  DDS stays on this host: the child process
 gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the caller set it.
 """
 import argparse
@@ -23,7 +25,7 @@ import sys
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.timing import monotonic_ns
 
-KINDS = ('fixed', 'timer')
+KINDS = ('fixed', 'timer', 'bare')
 #: Start-up time excluded from the statistics (DDS discovery, first allocations), s.
 WARMUP_S = 1.5
 
@@ -33,9 +35,10 @@ def measure_loop(kind, rate_hz, duration_s, *, domain_id=None, timeout_s=None):
 
     Parameters
     ----------
-    kind : {'fixed', 'timer'}
+    kind : {'fixed', 'timer', 'bare'}
         ``'fixed'``: :class:`~robust_control_ros.ros.timing.FixedRateLoop`; ``'timer'``: a plain
-        ``node.create_timer`` loop (:class:`~robust_control_ros.ros.timing.TimerLoop`).
+        ``node.create_timer`` loop (:class:`~robust_control_ros.ros.timing.TimerLoop`);
+        ``'bare'``: ``FixedRateLoop`` without ROS (the machine's own floor).
     rate_hz : float
         Nominal loop rate, Hz, in (0.1, 10000].
     duration_s : float
@@ -106,6 +109,8 @@ def _cpu_s():
 
 def _measure_in_process(kind, rate_hz, duration_s):
     """Run the loop here and return the result dict of :func:`measure_loop`."""
+    if kind == 'bare':
+        return _measure_bare(rate_hz, duration_s)
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
@@ -151,13 +156,40 @@ def _measure_in_process(kind, rate_hz, duration_s):
         else:
             loop = TimerLoop(period_s, on_tick, node=node, executor=executor, stop=stop, stats=stats)
         loop.run()
-        cpu = _cpu_s() - marks.get('cpu0', 0.0)
-        wall = (monotonic_ns() - marks.get('t0', start)) / 1e9
-        snap = stats.snapshot()
+        result = _result(kind, rate_hz, duration_s, stats.snapshot(), marks, start, received[0])
     finally:
         diagnostics.destroy()
         node.destroy_node()
         rclpy.try_shutdown()
+    return result
+
+
+def _measure_bare(rate_hz, duration_s):
+    """:class:`FixedRateLoop` with no executor and no DDS: what the scheduler alone delivers."""
+    from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
+
+    period_s = 1.0 / rate_hz
+    stats = LoopStats(period_s, window=int(duration_s * rate_hz) + 16)
+    start = monotonic_ns()
+    measure_from = start + int(WARMUP_S * 1e9)
+    stop = _StopAt(measure_from + int(duration_s * 1e9))
+    marks = {}
+    data = [0.0, 0.0]
+
+    def on_tick(k, deadline_ns):
+        if 'cpu0' not in marks and deadline_ns >= measure_from:
+            stats.reset()
+            marks['cpu0'] = _cpu_s()
+            marks['t0'] = monotonic_ns()
+        data[0], data[1] = float(k), deadline_ns * 1e-9
+
+    FixedRateLoop(period_s, on_tick, executor=None, stop=stop, stats=stats).run()
+    return _result('bare', rate_hz, duration_s, stats.snapshot(), marks, start, 0)
+
+
+def _result(kind, rate_hz, duration_s, snap, marks, start, received):
+    cpu = _cpu_s() - marks.get('cpu0', 0.0)
+    wall = (monotonic_ns() - marks.get('t0', start)) / 1e9
     return {
         'kind': kind,
         'nominal_rate_hz': rate_hz,
@@ -173,13 +205,14 @@ def _measure_in_process(kind, rate_hz, duration_s):
         'ticks': int(snap['ticks']),
         'cpu_percent': 100.0 * cpu / wall if wall > 0 else 0.0,
         'sched_fifo': int(snap.get('sched_fifo', 0.0)),
-        'messages_received': received[0],
+        'messages_received': received,
     }
 
 
 def format_table(results):
     """Return a Markdown table of :func:`measure_loop` results."""
-    lines = ['| loop | rate (Hz) | achieved (Hz) | period err mean / p99 / max (us) | missed | overruns | CPU % |',
+    lines = ['| loop | rate (Hz) | achieved (Hz) | period err mean / p99 / max (us) '
+             '| missed | overruns | CPU % |',
              '|---|---|---|---|---|---|---|']
     for r in results:
         lines.append(f"| {r['kind']} | {r['nominal_rate_hz']:g} | {r['rate_hz']:.2f} | "
@@ -196,14 +229,14 @@ def main(argv=None):
     parser.add_argument('--rate', type=float, default=1000.0, help='loop rate, Hz')
     parser.add_argument('--duration', type=float, default=10.0, help='measured time, s')
     parser.add_argument('--table', action='store_true',
-                        help='measure both kinds at 100 Hz and 1 kHz (one process each)')
+                        help='measure every kind at 100 Hz and 1 kHz (one process each)')
     parser.add_argument('--markdown', action='store_true', help='with --table: print a Markdown table')
     parser.add_argument('--in-process', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     try:
         if args.table:
             results = [measure_loop(kind, rate, args.duration)
-                       for rate in (100.0, 1000.0) for kind in ('timer', 'fixed')]
+                       for rate in (100.0, 1000.0) for kind in ('timer', 'fixed', 'bare')]
             print(format_table(results) if args.markdown else json.dumps(results))
         elif args.in_process:
             _check_args(args.kind, args.rate, args.duration)

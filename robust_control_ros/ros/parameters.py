@@ -174,13 +174,14 @@ class ParameterSpec:
             return f'must be {self.accepted()}, got {value!r} ({_TYPE_TEXT.get(got, got)})'
         is_list = kind.endswith('[]')
         for i, item in enumerate(list(value) if is_list else [value]):
-            shown = _fmt(item) if isinstance(item, (int, float)) and not isinstance(item, bool) else repr(item)
+            numeric = isinstance(item, (int, float)) and not isinstance(item, bool)
+            shown = _fmt(item) if numeric else repr(item)
             got_text = f'got entry {i} = {shown}' if is_list else f'got {shown}'
             if isinstance(item, float) and not math.isfinite(item):
                 return f'must be {self.accepted()}, {got_text}'
             if self.choices is not None and item not in self.choices:
                 return f'must be {self.accepted()}, {got_text}'
-            if isinstance(item, (int, float)) and not isinstance(item, bool):
+            if numeric:
                 low_ok = self.min is None or item >= self.min or math.isclose(
                     item, self.min, rel_tol=EDGE_REL_TOL)
                 high_ok = self.max is None or item <= self.max or math.isclose(

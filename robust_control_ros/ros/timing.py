@@ -83,7 +83,8 @@ class LoopStats:
     - *overrun*: a tick whose work ended after the next deadline (``done > deadline + T``), or a
       tick preceded by skipped deadlines that the previous tick's overrun does not explain (the
       loop stalled between ticks, e.g. in a long callback).  A stall therefore counts as one
-      overrun however many periods it lasted; ``missed_deadlines`` says how many.
+      overrun however many periods it lasted; ``missed_deadlines`` says how many.  After
+      :meth:`start`, deadlines before the first tick count the same way (a late start).
 
     The rate is the number of ticks in the window divided by the time they spanned, so it falls
     below ``1/T`` exactly when periods are missed.
