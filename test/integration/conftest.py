@@ -53,13 +53,12 @@ def start_node(ros_env):
 
 
 @pytest.fixture
-def probe(ros_env):
+def probe(ros_env, ros_context):
     """An in-process rclpy node with its own context for publishing/subscribing in tests."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=int(DOMAIN_ID))
+    context = ros_context
     node = rclpy.create_node('test_probe', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -77,4 +76,3 @@ def probe(ros_env):
     yield node
     executor.shutdown()
     node.destroy_node()
-    rclpy.try_shutdown(context=context)

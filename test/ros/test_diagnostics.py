@@ -11,13 +11,10 @@ DOMAIN_ID = 61
 
 
 @pytest.fixture
-def ros(monkeypatch):
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID))
+def ros(ros_context):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    context = ros_context
     node = rclpy.create_node('diag_test_node', context=context)
     listener = rclpy.create_node('diag_listener', context=context)
     executor = SingleThreadedExecutor(context=context)
@@ -27,7 +24,6 @@ def ros(monkeypatch):
     executor.shutdown()
     listener.destroy_node()
     node.destroy_node()
-    rclpy.shutdown(context=context)
 
 
 def _collect(node, listener, executor, trigger=None, count=1, timeout_s=5.0):

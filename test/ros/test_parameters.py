@@ -20,12 +20,9 @@ SPECS = (
 
 
 @pytest.fixture
-def ros(monkeypatch):
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID))
+def ros(ros_context):
     import rclpy
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    context = ros_context
     nodes = []
 
     def make_node(*overrides, name='param_test'):
@@ -37,7 +34,6 @@ def ros(monkeypatch):
     yield make_node, context
     for node in nodes:
         node.destroy_node()
-    rclpy.shutdown(context=context)
 
 
 def _set(node, name, value):

@@ -206,20 +206,16 @@ def test_fixed_rate_loop_propagates_tick_exception():
 # --- with rclpy -------------------------------------------------------------------------------
 
 @pytest.fixture
-def ros_node(monkeypatch):
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID))
+def ros_node(ros_context):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    context = ros_context
     node = rclpy.create_node('timing_test', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     yield node, executor
     executor.shutdown()
     node.destroy_node()
-    rclpy.shutdown(context=context)
 
 
 def test_fixed_rate_loop_runs_one_second_at_200_hz_and_services_callbacks_in_its_thread(ros_node):
@@ -267,8 +263,12 @@ def test_fixed_rate_loop_runs_one_second_at_200_hz_and_services_callbacks_in_its
 def test_fixed_rate_loop_returns_when_stop_is_set_from_a_callback(ros_node):
     node, executor = ros_node
     stop = _Flag()
-    node.create_timer(0.05, stop.set)
-    loop = FixedRateLoop(0.01, lambda k, d: None, executor=executor, stop=stop)
+
+    def on_tick(k, deadline_ns):
+        if k == 0:  # armed at the first tick: the loop's start-up (gc freeze) takes longer in a big heap
+            node.create_timer(0.05, stop.set)
+
+    loop = FixedRateLoop(0.01, on_tick, executor=executor, stop=stop)
     loop.run()
     assert stop.is_set()
     assert 1 <= loop.stats.ticks <= 20
