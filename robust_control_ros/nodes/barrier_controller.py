@@ -16,6 +16,7 @@ sends duty 0.
 import math
 import time
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -85,8 +86,8 @@ class BarrierController(Node):
 
     def _on_set_parameters(self, parameters):
         """Accept a gain change only if the whole controller section still builds (names the bad field)."""
-        from rcl_interfaces.msg import SetParametersResult
-        values = {name: self.get_parameter(name).value for name in self._parameters}
+        values = {f'controller.{key}': parameter.value
+                  for key, parameter in self.get_parameters_by_prefix('controller').items()}
         values.update({p.name: p.value for p in parameters})
         try:
             config = resolve_controller(unflatten(values, 'controller'), self.params)
