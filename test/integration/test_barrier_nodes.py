@@ -256,4 +256,11 @@ def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
     assert len(plant) > 50
     t = np.array([row['t'] for row in plant])
     assert np.allclose(np.diff(t), 0.01, atol=1e-9), 'a period is missing from the bag'
-    assert len(bag['/barrier/controller_state']) >= len(plant) - 2
+    # from the open request on, every period has the controller's record too (topics discovered earlier
+    # or later before the request may start at different times)
+    active = [row for row in labelled_rows(bag['/barrier/controller_state']) if row['active'] > 0.5]
+    assert len(active) > 50
+    answered = {round(row['stamp'] * 1e6) for row in active}
+    opening = [row for row in plant if row['stamp'] >= active[0]['stamp'] - 1e-6]
+    unanswered = [row['t'] for row in opening[:-2] if round(row['stamp'] * 1e6) not in answered]
+    assert not unanswered, f'periods without controller record in the bag: {unanswered[:5]}'
