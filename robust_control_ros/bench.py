@@ -26,14 +26,13 @@ def _percentiles_us(samples_ns):
 
 def compute_times(repeats=2000):
     """Compute time of one FL-PD update and one switched-plant period (numba, n_sub = 1000)."""
-    from robust_control_ros.barrier.configure import build_controller, build_plant, build_reference
-    from robust_control_ros.scenario import load_scenario
+    from robust_control_ros.barrier.configure import build_plant, controller_parts
     from robust_control_ros.barrier.params import BarrierParams
+    from robust_control_ros.scenario import load_scenario
 
     scenario = load_scenario('barrier_open')
     params = BarrierParams.from_mapping(scenario.sections['params'])
-    law = build_controller(params, scenario.sections['controller'])
-    reference = build_reference(params, scenario.sections['reference'], scenario.duration)
+    law, reference, _ = controller_parts(params, scenario.sections, scenario.duration)
     plant = build_plant(params, scenario.sections['plant'])
     plant.step(0.0)  # JIT warm-up
     plant.reset()
@@ -55,19 +54,18 @@ def compute_times(repeats=2000):
 
 def batch_speed(runs=3):
     """Wall time of a batch 5 s opening (switched plant, n_sub = 1000, same controller objects)."""
-    from robust_control_ros.barrier.configure import build_controller, build_plant, build_reference
+    from robust_control_ros.barrier.configure import build_plant, controller_parts
     from robust_control_ros.barrier.params import BarrierParams
     from robust_control_ros.barrier.simulate import simulate_opening
     from robust_control_ros.scenario import load_scenario
 
     scenario = load_scenario('barrier_open')
     params = BarrierParams.from_mapping(scenario.sections['params'])
-    reference = build_reference(params, scenario.sections['reference'], scenario.duration)
     build_plant(params, scenario.sections['plant']).step(0.0)  # JIT warm-up
     walls = []
     for _ in range(runs):
         plant = build_plant(params, scenario.sections['plant'])
-        law = build_controller(params, scenario.sections['controller'])
+        law, reference, _ = controller_parts(params, scenario.sections, scenario.duration)
         start = time.perf_counter()
         log = simulate_opening(plant, law, reference, duration=scenario.duration)
         walls.append(time.perf_counter() - start)

@@ -119,6 +119,6 @@ def scenario_from_mapping(raw, path=None):
     duration = cv.number(raw['duration'], 'duration', lo=0.0, hi=3600.0, lo_open=True, unit='s')
     if system == 'barrier':
         from robust_control_ros.barrier.configure import resolve_sections
-        sections = resolve_sections(raw, duration)
+        sections = resolve_sections(raw, duration, base_dir=path.parent if path is not None else None)
     return Scenario(name=name, system=system, namespace=namespace, duration=duration,
                     sections=sections, description=str(raw.get('description', '')), path=path)

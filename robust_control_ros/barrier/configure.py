@@ -4,16 +4,22 @@ The same functions serve the scenario loader (to check a file before anything st
 (which receive the sections as flat ROS parameters) and batch mode, so every path builds the
 same objects from the same numbers.
 """
+import math
+from pathlib import Path
+
 from robust_control_ros import config_values as cv
 from robust_control_ros.barrier.control import make_controller
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.plant import BarrierPlant
 from robust_control_ros.barrier.reference import BarrierReference
 from robust_control_ros.errors import ConfigError
+from robust_control_ros.resources import config_path
 
 PLANT_MODES = ('switched', 'paper_avg', 'ideal_avg')
 SPEED_SENSORS = ('ideal', 'enc')
-REFERENCE_KINDS = ('rest_to_rest',)
+REFERENCE_KINDS = ('rest_to_rest', 'design')
+#: ``reference.design`` value that asks for a design made for the scenario's parameters at start-up
+FRESH_DESIGN = 'fresh'
 FEEDFORWARDS = ('inverse_model', 'none')
 CONTROLLER_NODE_KEYS = ('measurement_timeout',)
 
@@ -51,50 +57,100 @@ def resolve_plant(raw, field='plant'):
     }
 
 
-def resolve_controller(raw, params, field='controller'):
-    """Check the ``controller`` section (gains via the controller's own validation)."""
+def resolve_controller(raw, params, design=None, field='controller', skip_design_point=False):
+    """Check the ``controller`` section (gains via the controller's own validation).
+
+    With ``design_point: {alpha_decay, theta_sector}`` instead of ``k_p``/``k_d``, the gains are those
+    of that (α, ϑ) point of the scenario's design artifact (``reference.kind: design``).
+    """
     if not isinstance(raw, dict):
         raise ConfigError(field, f'must be a mapping, got {type(raw).__name__}')
-    node_keys = {key: raw[key] for key in CONTROLLER_NODE_KEYS if key in raw}
-    if 'measurement_timeout' not in node_keys:
+    if 'measurement_timeout' not in raw:
         raise ConfigError(f'{field}.measurement_timeout', 'is required but missing')
-    law = {key: value for key, value in raw.items() if key not in CONTROLLER_NODE_KEYS}
     resolved = {}
-    for key, value in law.items():
+    for key, value in raw.items():
         if key in ('kind', 'bias_correction'):
             resolved[key] = value
+        elif key == 'design_point':
+            point = cv.section(value, f'{field}.design_point', required=('alpha_decay', 'theta_sector'))
+            resolved[key] = {'alpha_decay': cv.number(point['alpha_decay'], f'{field}.design_point.alpha_decay',
+                                                      lo=0.0, unit='1/s'),
+                             'theta_sector': cv.number(point['theta_sector'], f'{field}.design_point.theta_sector',
+                                                       lo=0.0, hi=math.pi / 2, lo_open=True, unit='rad')}
+        elif key == 'measurement_timeout':
+            resolved[key] = cv.number(value, f'{field}.measurement_timeout', lo=0.005, hi=10.0, unit='s')
         else:
             resolved[key] = cv.number(value, f'{field}.{key}')
-    make_controller(params, resolved, where=field)
-    resolved['measurement_timeout'] = cv.number(node_keys['measurement_timeout'], f'{field}.measurement_timeout',
-                                                lo=0.005, hi=10.0, unit='s')
+    if not (skip_design_point and 'design_point' in resolved):
+        build_controller(params, resolved, design, field=field)
     return resolved
 
 
-def resolve_reference(raw, params, duration, field='reference'):
-    """Check the ``reference`` section by building the reference once."""
+def resolve_reference(raw, params, duration, base_dir=None, field='reference'):
+    """Check the ``reference`` section by building the reference once; return ``(section, design)``.
+
+    ``kind: rest_to_rest`` needs ``t_move``, ``theta_target``, ``feedforward``; ``kind: design`` needs
+    ``design``: a design directory (absolute, or relative to the scenario file's directory or to
+    ``config/``) or ``fresh`` (designed for the scenario's parameters when the run starts).
+    """
+    if not isinstance(raw, dict) or 'kind' not in raw:
+        raise ConfigError(f'{field}.kind', 'is required but missing')
+    kind = cv.choice(raw['kind'], f'{field}.kind', REFERENCE_KINDS)
+    if kind == 'design':
+        cv.section(raw, field, required=('kind', 'design'))
+        resolved = {'kind': kind, 'design': design_path(raw['design'], base_dir, f'{field}.design')}
+        design = load_reference_design(params, resolved, f'{field}.design')
+        return resolved, design
     cv.section(raw, field, required=('kind', 't_move', 'theta_target', 'feedforward'))
     resolved = {
-        'kind': cv.choice(raw['kind'], f'{field}.kind', REFERENCE_KINDS),
+        'kind': kind,
         't_move': cv.number(raw['t_move'], f'{field}.t_move', lo=0.1, hi=600.0, unit='s'),
         'theta_target': cv.number(raw['theta_target'], f'{field}.theta_target', lo=0.0, hi=params.theta_f,
                                   lo_open=True, unit='rad'),
         'feedforward': cv.choice(raw['feedforward'], f'{field}.feedforward', FEEDFORWARDS),
     }
     build_reference(params, resolved, duration)
-    return resolved
+    return resolved, None
 
 
-def resolve_sections(raw, duration):
+def design_path(value, base_dir, field):
+    """Absolute path of a design directory named in a scenario, or ``'fresh'``."""
+    if not isinstance(value, str) or not value:
+        raise ConfigError(field, f'must be a design directory or "{FRESH_DESIGN}", got {value!r}')
+    if value == FRESH_DESIGN:
+        return value
+    candidate = Path(value)
+    if candidate.is_absolute():
+        return str(candidate)
+    for root in ([Path(base_dir)] if base_dir else []) + [config_path()]:
+        if (root / candidate).exists():
+            return str((root / candidate).resolve())
+    raise ConfigError(field, f'no design directory {value!r} (looked next to the scenario and in {config_path()}); '
+                             f'make one with `robust-control design barrier --out DIR`')
+
+
+def load_reference_design(params, reference, field='reference.design'):
+    """The design artifact of a resolved ``reference`` section, checked against ``params`` (None if fresh)."""
+    from robust_control_ros.barrier.design import check_design_params, load_design
+    if reference.get('kind') != 'design' or reference['design'] == FRESH_DESIGN:
+        return None
+    design = load_design(reference['design'], where=field)
+    check_design_params(design, params, where=field)
+    return design
+
+
+def resolve_sections(raw, duration, base_dir=None):
     """Resolve the ``params``, ``plant``, ``controller`` and ``reference`` sections of a scenario."""
     params = BarrierParams.from_mapping(raw['params'], where='params')
     plant = resolve_plant(raw['plant'])
     build_plant(params, plant, backend='python')
+    reference, design = resolve_reference(raw['reference'], params, duration, base_dir)
+    fresh = reference.get('design') == FRESH_DESIGN
     return {
         'params': params.to_mapping(),
         'plant': plant,
-        'controller': resolve_controller(raw['controller'], params),
-        'reference': resolve_reference(raw['reference'], params, duration),
+        'controller': resolve_controller(raw['controller'], params, design, skip_design_point=fresh),
+        'reference': reference,
     }
 
 
@@ -109,17 +165,40 @@ def build_plant(params, plant, backend='numba'):
                         cpr=sensing['cpr'] or None, delay=sensing['delay'], backend=backend)
 
 
-def build_controller(params, controller):
-    """The control law of a resolved ``controller`` section."""
+def build_controller(params, controller, design=None, field='controller'):
+    """The control law of a resolved ``controller`` section (gains of a design point from ``design``)."""
     law = {key: value for key, value in controller.items() if key not in CONTROLLER_NODE_KEYS}
-    return make_controller(params, law, where='controller')
+    point = law.pop('design_point', None)
+    if point is not None:
+        if design is None:
+            raise ConfigError(f'{field}.design_point', 'takes its gains from a design: needs reference.kind: design')
+        if 'k_p' in law or 'k_d' in law:
+            raise ConfigError(f'{field}.design_point', 'give either design_point or k_p/k_d, not both')
+        law['k_p'], law['k_d'] = design.gains_for(point['alpha_decay'], point['theta_sector'],
+                                                  where=f'{field}.design_point')
+    return make_controller(params, law, where=field)
 
 
-def build_reference(params, reference, duration):
+def build_reference(params, reference, duration, design=None):
     """The reference of a resolved ``reference`` section, sampled on the period grid over ``duration``."""
+    if reference['kind'] == 'design':
+        if design is None:
+            raise ConfigError('reference.design', 'the design artifact is not loaded')
+        return design.reference
     return BarrierReference.rest_to_rest(params, t_move=reference['t_move'], duration=duration,
                                          theta_target=reference['theta_target'],
                                          feedforward=reference['feedforward'])
+
+
+def controller_parts(params, sections, duration, design=None):
+    """``(law, reference, design)`` of resolved scenario sections — what a controller runs.
+
+    ``design`` overrides the artifact named by the reference section (used for a fresh design).
+    """
+    design = design or load_reference_design(params, sections['reference'])
+    reference = build_reference(params, sections['reference'], duration, design)
+    law = build_controller(params, sections['controller'], design)
+    return law, reference, design
 
 
 def flatten(mapping, prefix=''):

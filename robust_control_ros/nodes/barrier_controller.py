@@ -24,8 +24,8 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robust_control_ros.barrier import topics
-from robust_control_ros.barrier.configure import (build_controller, build_reference, resolve_controller,
-                                                  resolve_reference, unflatten)
+from robust_control_ros.barrier.configure import (FRESH_DESIGN, build_controller, controller_parts,
+                                                  resolve_controller, resolve_reference, unflatten)
 from robust_control_ros.barrier.control import BarrierCommand
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.plant import BarrierMeasurement
@@ -76,12 +76,17 @@ class BarrierController(Node):
                                f'call ~/open to start an opening')
 
     def _configure(self, values):
-        self.config = resolve_controller(unflatten(values, 'controller'), self.params)
-        self.law = build_controller(self.params, self.config)
-        reference = resolve_reference({k: v for k, v in unflatten(values, 'reference').items() if k != 'duration'},
-                                      self.params, values['reference.duration'])
         self.duration = values['reference.duration']
-        self.reference = build_reference(self.params, reference, self.duration)
+        raw_reference = {k: v for k, v in unflatten(values, 'reference').items() if k != 'duration'}
+        reference, design = resolve_reference(raw_reference, self.params, self.duration)
+        if reference.get('design') == FRESH_DESIGN:
+            from robust_control_ros.barrier.design import run_design
+            self.get_logger().info('designing reference and gains for these parameters (reference.design: fresh)')
+            design = run_design(self.params, log=self.get_logger().info)
+        self.design = design
+        self.config = resolve_controller(unflatten(values, 'controller'), self.params, design)
+        sections = {'controller': self.config, 'reference': reference}
+        self.law, self.reference, _ = controller_parts(self.params, sections, self.duration, design)
         self.watchdog = InputWatchdog('joint_states', self.config['measurement_timeout'], armed=False)
 
     def _on_set_parameters(self, parameters):
@@ -90,8 +95,8 @@ class BarrierController(Node):
                   for key, parameter in self.get_parameters_by_prefix('controller').items()}
         values.update({p.name: p.value for p in parameters})
         try:
-            config = resolve_controller(unflatten(values, 'controller'), self.params)
-            law = build_controller(self.params, config)
+            config = resolve_controller(unflatten(values, 'controller'), self.params, self.design)
+            law = build_controller(self.params, config, self.design)
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.config, self.law = config, law

@@ -37,7 +37,7 @@ STOP_TIMEOUT_S = 10.0
 #: Topics of the system namespace every run must record from its first period on.
 NODE_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
 
-RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'angle.png', 'speed.png', 'current.png', 'duty.png')
+RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png')
 
 
 class RunError(RuntimeError):
@@ -54,6 +54,28 @@ def ros_environment(base=None):
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('PYTHONUNBUFFERED', '1')
     return env
+
+
+def with_fresh_design(scenario, design_dir, log=None):
+    """The scenario, with ``reference.design: fresh`` replaced by a design made now into ``design_dir``.
+
+    Designing once here (rather than in the controller node) keeps the artifact with the run's results.
+    """
+    from robust_control_ros.barrier.configure import FRESH_DESIGN
+    reference = scenario.sections.get('reference', {})
+    if reference.get('design') != FRESH_DESIGN:
+        return scenario
+    from robust_control_ros.barrier.design import run_design, save_design
+    from robust_control_ros.barrier.params import BarrierParams
+    from robust_control_ros.scenario import scenario_from_mapping
+    params = BarrierParams.from_mapping(scenario.sections['params'])
+    if log:
+        log(f'designing reference and gains for the scenario parameters into {design_dir}')
+    save_design(run_design(params, log=log), design_dir)
+    raw = dict(scenario.sections, name=scenario.name, system=scenario.system, namespace=scenario.namespace,
+               duration=scenario.duration, description=scenario.description)
+    raw['reference'] = dict(reference, design=str(design_dir))
+    return scenario_from_mapping(raw, path=scenario.path)
 
 
 def write_params_files(scenario, params_dir):
@@ -184,6 +206,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     """
     out_dir = prepare_output(out_dir)
     interrupt = interrupt or threading.Event()
+    scenario = with_fresh_design(scenario, out_dir / 'design', log=lambda text: _say(progress, text))
     params_files = write_params_files(scenario, out_dir / 'params')
     log_dir = out_dir / 'logs'
     log_dir.mkdir(exist_ok=True)
