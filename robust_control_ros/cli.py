@@ -1,11 +1,13 @@
 """``robust-control``: the user's command line.
 
-    robust-control run SCENARIO [--out DIR]   run a scenario over ROS 2, record a bag, report
-    robust-control bench [--json]             measure loop timing, latency and compute time
-    robust-control scenarios                  list the scenarios shipped in config/scenarios
+    robust-control run SCENARIO [--out DIR]        run a scenario over ROS 2, record a bag, report
+    robust-control design barrier --out DIR        OCP reference/feed-forward + LMI gains -> design artifact
+    robust-control evaluate barrier --out DIR      the paper's scenarios S0-S10 in batch, table and plots
+    robust-control sweep barrier --n 200 --out DIR random plants: proposed vs baseline
+    robust-control bench [--json]                  measure loop timing, latency and compute time
+    robust-control scenarios                       list the scenarios shipped in config/scenarios
 """
 import argparse
-import json
 import signal
 import sys
 import threading
@@ -31,6 +33,22 @@ def _parser():
     bench.add_argument('--json', action='store_true', help='print the results as one JSON object')
     bench.add_argument('--duration', type=float, default=10.0, help='seconds per loop measurement (default 10)')
     sub.add_parser('scenarios', help='list the scenarios in config/scenarios')
+    design = sub.add_parser('design', help='run the design procedure (OCP + LMI) and write a design artifact')
+    design.add_argument('system', choices=['barrier'])
+    design.add_argument('--params', type=Path, default=None,
+                        help='parameter YAML (default: config/barrier/params.yaml)')
+    design.add_argument('--out', type=Path, required=True, help='artifact directory to write')
+    design.add_argument('--paper-variant', action='store_true',
+                        help='OCP without the end-stop bound (the paper as printed, spec §4.3 item 6)')
+    design.add_argument('--no-tradeoff', action='store_true', help='skip the gamma*(alpha) trade-off plot')
+    evaluate = sub.add_parser('evaluate', help="the paper's evaluation (spec §6.3-6.5) in batch mode")
+    evaluate.add_argument('system', choices=['barrier'])
+    evaluate.add_argument('--out', type=Path, required=True)
+    sweep = sub.add_parser('sweep', help='robustness sweep over random plants (proposed vs baseline)')
+    sweep.add_argument('system', choices=['barrier'])
+    sweep.add_argument('--n', type=int, default=200, help='number of random plants (default 200)')
+    sweep.add_argument('--seed', type=int, default=0)
+    sweep.add_argument('--out', type=Path, required=True)
     return parser
 
 
@@ -44,6 +62,16 @@ def main(argv=None):
             return run_benchmarks(duration_s=args.duration, as_json=args.json)
         if args.command == 'scenarios':
             return _list_scenarios()
+        if args.command == 'design':
+            from robust_control_ros.barrier.design_command import run_design_command
+            return run_design_command(args.params, args.out, paper_variant=args.paper_variant,
+                                      tradeoff=not args.no_tradeoff)
+        if args.command == 'evaluate':
+            from robust_control_ros.barrier.evaluation import run_evaluation_command
+            return run_evaluation_command(args.out)
+        if args.command == 'sweep':
+            from robust_control_ros.barrier.sweep import run_sweep_command
+            return run_sweep_command(args.n, args.out, args.seed)
     except ConfigError as exc:
         print(f'robust-control: configuration error: {exc}', file=sys.stderr)
         return EXIT_CONFIG_ERROR

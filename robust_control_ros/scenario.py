@@ -16,7 +16,9 @@ from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier',)
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
-_TOP_OPTIONAL = ('description',)
+_TOP_OPTIONAL = ('description', 'extends')
+#: longest chain of ``extends`` followed before a file is taken to extend itself
+_MAX_EXTENDS = 8
 
 
 @dataclass(frozen=True)
@@ -92,16 +94,51 @@ def load_scenario(name_or_path):
     ConfigError
         For a missing file, invalid YAML (with the line), a missing/unknown key, or a bad value;
         the message names the field, e.g. ``controller.k_p: must be in [0, 1000] V/rad, got -1``.
+
+    Notes
+    -----
+    A scenario may start from another one with ``extends: <name or path>`` and give only what
+    differs: mappings are merged key by key (recursively), any other value replaces the base's.
+    The scenarios of the paper's evaluation (S1–S10) are written this way on top of S0.
     """
     path = scenario_path(name_or_path)
+    return scenario_from_mapping(_read_with_bases(path), path=path)
+
+
+def _read_yaml(path):
     try:
-        raw = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
         raise ConfigError('scenario', f'{path.name} is not valid YAML{where}: '
                                       f'{getattr(exc, "problem", exc)}') from None
-    return scenario_from_mapping(raw, path=path)
+
+
+def _read_with_bases(path, depth=0):
+    raw = _read_yaml(path)
+    if not isinstance(raw, dict) or 'extends' not in raw:
+        return raw
+    if depth >= _MAX_EXTENDS:
+        raise ConfigError('extends', f'more than {_MAX_EXTENDS} levels of extends from {path.name} (a cycle?)')
+    base_name = raw['extends']
+    if not isinstance(base_name, str):
+        raise ConfigError('extends', f'must name a scenario, got {base_name!r}')
+    local = path.parent / base_name
+    base_path = scenario_path(local if local.suffix in ('.yaml', '.yml') and local.exists() else base_name)
+    merged = merge_mappings(_read_with_bases(base_path, depth + 1), {k: v for k, v in raw.items() if k != 'extends'})
+    return merged
+
+
+def merge_mappings(base, override):
+    """``base`` updated by ``override``: nested mappings merged key by key, other values replaced."""
+    if not isinstance(base, dict):
+        return override
+    merged = dict(base)
+    for key, value in override.items():
+        merged[key] = merge_mappings(base[key], value) if isinstance(value, dict) and isinstance(
+            base.get(key), dict) else value
+    return merged
 
 
 def scenario_from_mapping(raw, path=None):

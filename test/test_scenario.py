@@ -117,3 +117,23 @@ def test_scenario_from_mapping_rejects_relative_namespace(demo_raw):
     with pytest.raises(ConfigError) as info:
         scenario_from_mapping(raw)
     assert info.value.field == 'namespace'
+
+
+def test_extends_merges_only_what_differs(tmp_path):
+    path = tmp_path / 'heavy.yaml'
+    path.write_text('extends: barrier_open\nname: heavy\nplant:\n  mismatch: {J_scale: 1.2}\n'
+                    '  wind: {tau_w0: 10}\n')
+    scenario = load_scenario(path)
+    base = load_scenario('barrier_open')
+    assert scenario.name == 'heavy'
+    assert scenario.sections['plant']['mismatch'] == {'J_scale': 1.2, 'fr_scale': 1.0}
+    assert scenario.sections['plant']['wind'] == dict(base.sections['plant']['wind'], tau_w0=10.0)
+    assert scenario.sections['params'] == base.sections['params']
+
+
+def test_extends_cycle_is_refused(tmp_path):
+    (tmp_path / 'a.yaml').write_text('extends: b.yaml\nname: a\n')
+    (tmp_path / 'b.yaml').write_text('extends: a.yaml\nname: b\n')
+    with pytest.raises(ConfigError) as info:
+        load_scenario(tmp_path / 'a.yaml')
+    assert info.value.field == 'extends'
