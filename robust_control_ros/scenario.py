@@ -77,13 +77,15 @@ def scenario_path(name_or_path):
     return named
 
 
-def load_scenario(name_or_path):
+def load_scenario(name_or_path, overrides=None):
     """Read, check and resolve a scenario.
 
     Parameters
     ----------
     name_or_path : str or pathlib.Path
         A name from ``config/scenarios/`` (``'barrier_open'``) or a path to a YAML file.
+    overrides : dict, optional
+        Merged on top of the file like an ``extends`` child (e.g. ``{'reference': {'design': DIR}}``).
 
     Returns
     -------
@@ -102,7 +104,10 @@ def load_scenario(name_or_path):
     The scenarios of the paper's evaluation (S1–S10) are written this way on top of S0.
     """
     path = scenario_path(name_or_path)
-    return scenario_from_mapping(_read_with_bases(path), path=path)
+    raw = _read_with_bases(path)
+    if overrides:
+        raw = merge_mappings(raw, overrides)
+    return scenario_from_mapping(raw, path=path)
 
 
 def _read_yaml(path):

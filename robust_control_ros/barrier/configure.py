@@ -4,6 +4,7 @@ The same functions serve the scenario loader (to check a file before anything st
 (which receive the sections as flat ROS parameters) and batch mode, so every path builds the
 same objects from the same numbers.
 """
+import dataclasses
 import math
 from pathlib import Path
 
@@ -27,7 +28,7 @@ CONTROLLER_NODE_KEYS = ('measurement_timeout',)
 def resolve_plant(raw, field='plant'):
     """Check the ``plant`` section and return it with typed values (spec §1.5–§1.8)."""
     cv.section(raw, field, required=('model', 'mode', 'n_sub', 'mismatch', 'wind', 'restitution', 'sensing',
-                                     'command_wait', 'command_timeout'))
+                                     'command_wait', 'command_timeout'), optional=('params_override',))
     cv.choice(raw['model'], f'{field}.model', ('barrier',))
     mismatch = cv.section(raw['mismatch'], f'{field}.mismatch', required=('J_scale', 'fr_scale'))
     wind = cv.section(raw['wind'], f'{field}.wind', required=('tau_w0', 'tau_w1', 'f_w'))
@@ -54,7 +55,24 @@ def resolve_plant(raw, field='plant'):
         'command_wait': cv.number(raw['command_wait'], f'{field}.command_wait', lo=0.0, hi=0.01, unit='s'),
         'command_timeout': cv.number(raw['command_timeout'], f'{field}.command_timeout', lo=0.005, hi=10.0,
                                      unit='s'),
+        'params_override': _params_override(raw.get('params_override', {}), f'{field}.params_override'),
     }
+
+
+def _params_override(raw, field):
+    """Plant-only parameter changes (e.g. ``n_br: 2``, scenario S7): known names, numbers, checked on use."""
+    names = [f.name for f in dataclasses.fields(BarrierParams)]
+    cv.section(raw, field, optional=names)
+    return {name: (cv.integer(value, f'{field}.{name}') if name == 'n_br' else cv.number(value, f'{field}.{name}'))
+            for name, value in raw.items()}
+
+
+def plant_params(params, plant):
+    """The true plant's parameters: the model with the plant-only overrides, then the mismatch (spec §1.8)."""
+    override = plant.get('params_override') or {}
+    if override:
+        params = BarrierParams.from_mapping(dict(params.to_mapping(), **override), where='plant.params_override')
+    return params.with_mismatch(**plant['mismatch'])
 
 
 def resolve_controller(raw, params, design=None, field='controller', skip_design_point=False):
@@ -155,8 +173,8 @@ def resolve_sections(raw, duration, base_dir=None):
 
 
 def build_plant(params, plant, backend='numba'):
-    """The simulated barrier of a resolved ``plant`` section, with the mismatch applied to the plant only."""
-    true_params = params.with_mismatch(**plant['mismatch'])
+    """The simulated barrier of a resolved ``plant`` section, with overrides and mismatch on the plant only."""
+    true_params = plant_params(params, plant)
     wind = plant['wind']
     sensing = plant['sensing']
     return BarrierPlant(true_params, mode=plant['mode'], n_sub=plant['n_sub'],

@@ -171,6 +171,23 @@ class BarrierReference:
             u_ff = feedforward_band_clip(params.R_a * i_ff + e, e, params.V_hat)
         return cls(t, theta_m, omega_m, u_ff)
 
+    @classmethod
+    def from_ocp(cls, result):
+        """The paper's reference and feed-forward from a solved OCP (spec §4.5, §6.1; paper Sec. VI-A).
+
+        Parameters
+        ----------
+        result : OcpResult
+            Solution of :func:`robust_control_ros.barrier.ocp.solve_reference_ocp`.
+
+        Returns
+        -------
+        BarrierReference
+            On the OCP grid t_k = k T_s, k = 0…N: r = x3* (speed reference), θ_m* = x2* (for the PD
+            position error) and u_ff = u* (the node value, not the period mean of §4.5).
+        """
+        return cls(result.t, result.theta_m, result.omega_m, result.u)
+
 
 def feedforward_band_clip(u, e, V_hat, margin=VOLTAGE_MARGIN):
     """Clip u to the driver's band tightened by ``margin`` of its width, V (spec §4.3 item 3).

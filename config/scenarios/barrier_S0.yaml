@@ -1,0 +1,62 @@
+# Boom barrier, scenario S0 of the paper's evaluation (spec boom_barrier.md §6.3): the nominal plant.
+#
+# Every number of the experiment is here; S0avg and S1-S10 (barrier_S*.yaml) are written as differences
+# from this file (`extends: barrier_S0`).  The reference and feed-forward come from the nominal design
+# artifact (OCP of spec §4, eq. 27-30) and the gains from its (alpha, theta) = (20, pi/6) LMI point
+# (spec §5.6).  `robust-control run barrier_S0` runs it over ROS 2; `robust-control evaluate barrier`
+# runs S0-S10 in batch with all five controllers of spec §6.3.
+name: barrier_S0
+system: barrier
+namespace: /barrier
+description: S0 nominal switched plant (eq. 13), OCP reference, FL-PD with the LMI (20, pi/6) gains.
+duration: 5.0                 # s of plant time after the open request (500 periods of 10 ms, spec §6.1)
+
+params:                       # nominal model (spec §2.1): the controller's model and the plant before mismatch
+  V_ac: 24.0                  # V rms, transformer secondary
+  f_mains: 50.0               # Hz; T = 1/(2 f_mains) = 10 ms = PWM and control period
+  V_D: 0.7                    # V, diode drop
+  n_br: 0                     # bridge diode drops in v+ (0 = ideal bridge, as in the paper)
+  i_aM: 20.0                  # A, max period-mean driver current
+  R_a: 0.8                    # Ohm
+  L_a: 0.8e-3                 # H
+  k_t: 0.07                   # N m / A = V s / rad
+  N_g: 1/300                  # bar rad per motor rad
+  eta: 0.70                   # gearbox efficiency
+  J_mg: 1.2e-4                # kg m^2, rotor + worm (motor side)
+  b_mg: 2.5e-4                # N m s / rad (motor side)
+  tau_c: 0.075                # N m, Coulomb friction (motor side)
+  l_a: 4.0                    # m, bar length
+  m_a: 6.0                    # kg, bar mass
+  k_s: 15000.0                # N/m, spring stiffness
+  l_s0: 0.300                 # m, free length of the strut
+  l_l: 0.10                   # m, lever
+  d: 0.30                     # m, hinge-to-anchor distance
+  phi: pi/2                   # rad, lever angle on the bar
+  beta: 4*pi/3                # rad, anchor direction
+  b_s: 3000.0                 # N s / m, strut damper
+  g: 9.81                     # m/s^2
+  theta_e: pi/4               # rad, balance angle (fixes the spring pre-compression s0)
+  theta_f: pi/2               # rad, open position (end stop)
+  omega_eps: 1.0              # rad/s, tanh smoothing of Coulomb friction in model-based design
+  rho: 40.0                   # rad/s, LMI disk radius
+
+plant:
+  model: barrier
+  mode: switched              # the switched driver (eq. 13) is the "truth" of the evaluation
+  n_sub: 1000                 # sub-steps per period (10 us), spec §6.3
+  mismatch: {J_scale: 1.0, fr_scale: 1.0}
+  wind: {tau_w0: 0.0, tau_w1: 0.0, f_w: 0.5}   # N m at the bar (positive opposes opening), Hz
+  restitution: 0.0            # plastic end stops
+  sensing: {speed_meas: ideal, cpr: 0, delay: 0}
+  command_wait: 0.003         # s into a period the plant waits for the reply to its measurement
+  command_timeout: 0.05       # s without a valid command -> duty 0 (safe output)
+
+controller:
+  kind: fl_pd                 # feedback-linearising PD, spec §6.1 (eq. 19, 24, 35)
+  design_point: {alpha_decay: 20, theta_sector: pi/6}   # gains of this LMI point of the design
+  bias_correction: false      # paper-faithful: invert (14) as printed
+  measurement_timeout: 0.05   # s without a measurement while opening -> duty 0, manoeuvre aborted
+
+reference:
+  kind: design                # OCP reference theta_m*, omega_m* and feed-forward u_ff (spec §4.5)
+  design: barrier/designs/nominal
