@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-SCENARIO ?= barrier_open
+SCENARIO ?= barrier_S0
 OUT ?= results/$(SCENARIO)
 PYTEST_ARGS ?=
 

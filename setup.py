@@ -1,9 +1,20 @@
 """Build script of the robust_control_ros ament_python package."""
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
 
 package_name = 'robust_control_ros'
+
+
+def config_files():
+    """Every file under config/, installed under share/<package>/ with its folder structure."""
+    entries = {}
+    for root, _, files in os.walk('config'):
+        for name in sorted(files):
+            entries.setdefault(os.path.join('share', package_name, root), []).append(os.path.join(root, name))
+    return sorted(entries.items())
+
 
 # One executable per node; `ros2 run robust_control_ros <name>` finds them in
 # lib/robust_control_ros (see setup.cfg).  `robust-control` is the user CLI.
@@ -21,9 +32,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
-        ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
-        ('share/' + package_name + '/config/barrier', glob('config/barrier/*.yaml')),
-    ],
+    ] + config_files(),
     package_data={package_name: ['py.typed']},
     install_requires=['setuptools'],
     zip_safe=False,

@@ -264,3 +264,30 @@ def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
     opening = [row for row in plant if row['stamp'] >= active[0]['stamp'] - 1e-6]
     unanswered = [row['t'] for row in opening[:-2] if round(row['stamp'] * 1e6) not in answered]
     assert not unanswered, f'periods without controller record in the bag: {unanswered[:5]}'
+
+
+def test_s0_runs_the_design_artifact_over_dds(ros_env, tmp_path):
+    """Scenario S0 through the ROS nodes reproduces the batch figures of spec §6.5 (LMI (20, π/6))."""
+    summary = run_scenario(load_scenario('barrier_S0'), tmp_path / 'run', progress=False, env=ros_env)
+    metrics = summary['metrics']
+    assert metrics['nrmse_window'] == pytest.approx(0.0092, rel=0.15)
+    assert metrics['nrmse_literal'] == pytest.approx(0.0062, rel=0.15)
+    assert metrics['t99'] == pytest.approx(2.24, abs=0.03)
+    assert metrics['impact_speed_bar'] is None or metrics['impact_speed_bar'] <= 0.003
+    assert metrics['speed_peaks'] == 1
+
+
+def test_controller_refuses_a_design_made_for_other_parameters(ros_env, tmp_path):
+    import dataclasses
+
+    from robust_control_ros.barrier.design import load_design, save_design
+    from robust_control_ros.resources import config_path
+    nominal = load_design(config_path('barrier', 'designs', 'nominal'))
+    other = dataclasses.replace(nominal, params=dataclasses.replace(nominal.params, R_a=0.9))
+    save_design(other, tmp_path / 'other')
+    result = subprocess.run([sys.executable, '-m', CONTROLLER, '--ros-args', '-r', '__ns:=/t_design',
+                             '-p', 'scenario:=barrier_S0', '-p', f'reference.design:={tmp_path / "other"}'],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert 'reference.design' in result.stderr and 'R_a = 0.8 (design: 0.9)' in result.stderr, result.stderr
+    _no_traceback(result.stderr)

@@ -49,6 +49,9 @@ def test_colcon_build_installs_every_node_executable(workspace):
     share = workspace / 'install' / 'robust_control_ros' / 'share' / 'robust_control_ros'
     assert (share / 'package.xml').is_file()
     assert (share / 'launch' / 'barrier.launch.py').is_file()
-    assert (share / 'config' / 'scenarios' / 'barrier_open.yaml').is_file()
+    for path in (REPO / 'config').rglob('*'):
+        if path.is_file():
+            relative = path.relative_to(REPO)
+            assert (share / relative).is_file(), f'{relative} not installed'
     index = workspace / 'install' / 'robust_control_ros' / 'share' / 'ament_index' / 'resource_index'
     assert (index / 'packages' / 'robust_control_ros').is_file()
