@@ -7,6 +7,9 @@ state many values that way ("1/300", "pi/2", "4*pi/3", "sqrt(2)*24").  Only numb
 import ast
 import math
 import operator
+from pathlib import Path
+
+import yaml
 
 from robust_control_ros.errors import ConfigError
 
@@ -122,3 +125,27 @@ def section(mapping, field, required=(), optional=()):
             raise ConfigError(f'{field}.{key}' if field else str(key),
                               f'unknown key (allowed: {", ".join(sorted(allowed))})')
     return mapping
+
+
+def read_yaml_file(path, field, section=None):
+    """Parse a YAML file; optionally return one top-level ``section`` of it.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``field`` for a missing file, invalid YAML (with line and column), or a missing section.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(field, f'file not found: {path}')
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+        raise ConfigError(field, f'{path.name} is not valid YAML{where}: {getattr(exc, "problem", exc)}') from None
+    if section is None:
+        return raw
+    if not isinstance(raw, dict) or section not in raw:
+        raise ConfigError(field, f'{path.name} has no "{section}:" section')
+    return raw[section]

@@ -8,7 +8,6 @@ scenario that loads here is one the nodes accept.  It never imports rclpy.
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
@@ -110,18 +109,8 @@ def load_scenario(name_or_path, overrides=None):
     return scenario_from_mapping(raw, path=path)
 
 
-def _read_yaml(path):
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
-        raise ConfigError('scenario', f'{path.name} is not valid YAML{where}: '
-                                      f'{getattr(exc, "problem", exc)}') from None
-
-
 def _read_with_bases(path, depth=0):
-    raw = _read_yaml(path)
+    raw = cv.read_yaml_file(path, 'scenario')
     if not isinstance(raw, dict) or 'extends' not in raw:
         return raw
     if depth >= _MAX_EXTENDS:

@@ -22,7 +22,6 @@ from typing import NamedTuple
 import cvxpy as cp
 import numpy as np
 import scipy.linalg
-import yaml
 
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
@@ -171,7 +170,7 @@ class TradeoffGrid:
 
 @dataclass(frozen=True)
 class LmiSettings:
-    """Design settings of the LMI tuning (``config/barrier/lmi.yaml``, section ``lmi``).
+    """Design settings of the LMI tuning (``config/barrier/design.yaml``, section ``lmi``).
 
     Attributes
     ----------
@@ -224,7 +223,7 @@ def lmi_settings_from_mapping(mapping, where='lmi'):
     Parameters
     ----------
     mapping : dict
-        The content of the section (see ``config/barrier/lmi.yaml``). Numbers may be arithmetic
+        The content of the section (see ``config/barrier/design.yaml``). Numbers may be arithmetic
         strings such as ``"pi/6"``.
     where : str
         Prefix of field names in error messages.
@@ -297,7 +296,7 @@ def lmi_settings_from_mapping(mapping, where='lmi'):
 
 
 def load_lmi_settings(path, where='lmi'):
-    """Read the ``lmi`` section of a YAML design file (see ``config/barrier/lmi.yaml``).
+    """Read the ``lmi`` section of a YAML design file (see ``config/barrier/design.yaml``).
 
     Raises
     ------
@@ -305,21 +304,12 @@ def load_lmi_settings(path, where='lmi'):
         For a missing file, invalid YAML, a missing ``lmi`` section or any error of
         :func:`lmi_settings_from_mapping`.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(where, f'design file not found: {path}')
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(where, f'{path.name} is not valid YAML: {exc}') from None
-    if not isinstance(raw, dict) or 'lmi' not in raw:
-        raise ConfigError(where, f'{path.name} has no "lmi" section')
-    return lmi_settings_from_mapping(raw['lmi'], where=where)
+    return lmi_settings_from_mapping(cv.read_yaml_file(path, where, section='lmi'), where=where)
 
 
 def default_lmi_settings():
-    """The settings of ``config/barrier/lmi.yaml``."""
-    return load_lmi_settings(config_path('barrier', 'lmi.yaml'))
+    """The settings of the ``lmi`` section of ``config/barrier/design.yaml``."""
+    return load_lmi_settings(config_path('barrier', 'design.yaml'))
 
 
 # ------------------------------------------------------------------------------------------------

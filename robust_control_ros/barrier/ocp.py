@@ -36,7 +36,6 @@ from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
-import yaml
 
 from robust_control_ros import config_values as cv
 from robust_control_ros.barrier import driver, mechanism
@@ -303,16 +302,7 @@ def load_ocp_settings(path, where='ocp'):
         For a missing file, invalid YAML, a missing ``ocp`` section or any error of
         :meth:`OcpSettings.from_mapping`.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(where, f'design file not found: {path}')
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(where, f'{path.name} is not valid YAML: {exc}') from None
-    if not isinstance(raw, dict) or 'ocp' not in raw:
-        raise ConfigError(where, f'{path.name} has no "ocp:" section')
-    return OcpSettings.from_mapping(raw['ocp'], where=where)
+    return OcpSettings.from_mapping(cv.read_yaml_file(path, where, section='ocp'), where=where)
 
 
 def default_ocp_settings():

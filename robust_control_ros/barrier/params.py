@@ -9,7 +9,6 @@ from dataclasses import asdict, dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
 
-import yaml
 
 from robust_control_ros import config_values as cv
 from robust_control_ros.barrier import mechanism
@@ -302,13 +301,7 @@ def load_barrier_params(path, where=None):
     """
     path = Path(path)
     where = path.name if where is None else where
-    if not path.is_file():
-        raise ConfigError(where, f'parameter file not found: {path}')
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(where, f'{path.name} is not valid YAML: {exc}') from None
-    return BarrierParams.from_mapping(raw, where=where)
+    return BarrierParams.from_mapping(cv.read_yaml_file(path, where), where=where)
 
 
 def default_barrier_params():

@@ -477,7 +477,7 @@ class BarrierPlant:
             applied = delta
         t0 = self.t
         x = self._x
-        i0, th0, w0, c0 = float(x[0]), float(x[1]), float(x[2]), int(x[3])
+        th0, w0, c0 = float(x[1]), float(x[2]), int(x[3])
         self._theta_meas_prev = self._quantised(th0)
         out = self._integrate(applied, t0)
         impact = None

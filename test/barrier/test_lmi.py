@@ -313,7 +313,7 @@ def _raw_section():
     import yaml
 
     from robust_control_ros.resources import config_path
-    return yaml.safe_load(config_path('barrier', 'lmi.yaml').read_text())['lmi']
+    return yaml.safe_load(config_path('barrier', 'design.yaml').read_text())['lmi']
 
 
 def test_settings_file_holds_the_spec_values(settings):
