@@ -41,6 +41,9 @@ def _parser():
     design.add_argument('--paper-variant', action='store_true',
                         help='OCP without the end-stop bound (the paper as printed, spec §4.3 item 6)')
     design.add_argument('--no-tradeoff', action='store_true', help='skip the gamma*(alpha) trade-off plot')
+    design.add_argument('--current-floor', type=float, default=None, metavar='FRACTION',
+                        help='soft current floor of the plan as a fraction of i_aM (default: design.yaml, 0.05 as '
+                             'in the paper); 0.075 leaves the braking margin the robustness sweep needs')
     evaluate = sub.add_parser('evaluate', help="the paper's evaluation (spec §6.3-6.5) in batch mode")
     evaluate.add_argument('system', choices=['barrier'])
     evaluate.add_argument('--out', type=Path, required=True)
@@ -49,6 +52,8 @@ def _parser():
     sweep.add_argument('--n', type=int, default=200, help='number of random plants (default 200)')
     sweep.add_argument('--seed', type=int, default=0)
     sweep.add_argument('--out', type=Path, required=True)
+    sweep.add_argument('--design', type=Path, default=None,
+                       help='design artifact to run (default: the one scenario S0 names)')
     return parser
 
 
@@ -65,13 +70,13 @@ def main(argv=None):
         if args.command == 'design':
             from robust_control_ros.barrier.design_command import run_design_command
             return run_design_command(args.params, args.out, paper_variant=args.paper_variant,
-                                      tradeoff=not args.no_tradeoff)
+                                      tradeoff=not args.no_tradeoff, current_floor=args.current_floor)
         if args.command == 'evaluate':
             from robust_control_ros.barrier.evaluation import run_evaluation_command
             return run_evaluation_command(args.out)
         if args.command == 'sweep':
             from robust_control_ros.barrier.sweep import run_sweep_command
-            return run_sweep_command(args.n, args.out, args.seed)
+            return run_sweep_command(args.n, args.out, args.seed, design_dir=args.design)
     except ConfigError as exc:
         print(f'robust-control: configuration error: {exc}', file=sys.stderr)
         return EXIT_CONFIG_ERROR

@@ -15,6 +15,7 @@ the gains are certified for that error model), so :func:`check_design_params` re
 artifact whose parameter hash differs from the plant model in use, and says which entries differ.
 """
 import csv
+import dataclasses
 import hashlib
 import json
 import math
@@ -67,7 +68,8 @@ class BarrierDesign:
         ``robust``, ``k_p`` (V/rad), ``k_d`` (V s/rad), ``gamma``, ``hinf_norm``, ``poles``
         (list of [re, im]), ``status``, ``solve_time_s``.
     ocp : dict
-        OCP statistics: status, iterations, cost, solve_time_s, build_time_s, theta_ub.
+        OCP statistics: status, iterations, cost, solve_time_s, build_time_s, theta_ub, and the
+        settings it was solved with (current floor, margins, weights, ...).
     created : str
         UTC time of the design.
     ocp_result : OcpResult or None
@@ -136,9 +138,11 @@ def run_design(params, *, ocp_settings=None, lmi_settings=None, points=None, war
         say(f'LMI (alpha={alpha_decay:g}, theta={theta_sector:.4f}): K = [{design.k_p:.4f}, {design.k_d:.4f}], '
             f'gamma = {design.gamma:.3f}, {design.solve_time_s * 1e3:.0f} ms')
         gains.append(_gain_record(design))
+    settings = {key: value for key, value in dataclasses.asdict(result.settings).items()
+                if not key.startswith(('codegen', 'ipopt_print'))}
     ocp_stats = {'status': result.status, 'iterations': int(result.iterations), 'cost': float(result.cost),
                  'solve_time_s': float(result.solve_time_s), 'build_time_s': float(result.build_time_s),
-                 'theta_ub': bool(result.theta_ub)}
+                 'theta_ub': bool(result.theta_ub), 'settings': json.loads(json.dumps(settings, default=str))}
     return BarrierDesign(params=params, reference=BarrierReference.from_ocp(result), i_a=np.asarray(result.i_a),
                          gains=gains, ocp=ocp_stats, ocp_result=result)
 

@@ -54,14 +54,23 @@ def gains_table(design):
     return '\n'.join(lines)
 
 
-def run_design_command(params_file, out_dir, *, paper_variant=False, tradeoff=True):
-    """Design for the parameters in ``params_file`` (default: the nominal set) into ``out_dir``."""
+def run_design_command(params_file, out_dir, *, paper_variant=False, tradeoff=True, current_floor=None):
+    """Design for the parameters in ``params_file`` (default: the nominal set) into ``out_dir``.
+
+    ``current_floor`` replaces the plan's soft current floor (fraction of i_aM, spec §4.3 item 4).
+    The paper's 0.05 leaves the controller 1 A of braking authority in the coasting phase, and the
+    unidirectional driver has no other: a bar that decelerates less than planned (heavier, less
+    friction, tail wind) then reaches the stop too fast.  0.075 keeps 1.5 A in reserve; see
+    docs/evaluation.md, "A braking margin in the plan".
+    """
     from robust_control_ros.barrier import lmi, ocp
 
     params = load_barrier_params(params_file) if params_file else default_barrier_params()
     settings = ocp.default_ocp_settings()
     if paper_variant:
         settings = dataclasses.replace(settings, theta_ub=False)
+    if current_floor is not None:
+        settings = dataclasses.replace(settings, current_floor_fraction=current_floor)
     out_dir = Path(out_dir)
     started = time.monotonic()
     design = run_design(params, ocp_settings=settings, log=lambda text: print(f'[design] {text}', file=sys.stderr))

@@ -230,7 +230,7 @@ def _violations_markdown(result, violations):
     return '\n'.join(lines) + '\n\n'
 
 
-def run_sweep_command(n, out_dir, seed=0):
+def run_sweep_command(n, out_dir, seed=0, design_dir=None):
     """``robust-control sweep barrier``: run :func:`run_sweep`, write the results, print the summary.
 
     Parameters
@@ -241,6 +241,8 @@ def run_sweep_command(n, out_dir, seed=0):
         Written: ``sweep.md``, ``sweep.json``, ``sweep.csv`` and ``sweep.png`` (ECDFs).
     seed : int
         Seed of the draws.
+    design_dir : str or Path, optional
+        Design artifact to run instead of the one scenario S0 names.
 
     Returns
     -------
@@ -252,7 +254,7 @@ def run_sweep_command(n, out_dir, seed=0):
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    result = run_sweep(n, seed, progress=lambda text: print(text, flush=True))
+    result = run_sweep(n, seed, design_dir=design_dir, progress=lambda text: print(text, flush=True))
     (out_dir / 'sweep.json').write_text(json.dumps(result.to_json(), indent=2) + '\n')
     result.write_csv(out_dir / 'sweep.csv')
     figure = plot_sweep(result, out_dir / 'sweep.png')

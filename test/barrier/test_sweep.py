@@ -105,3 +105,29 @@ def test_sweep_command_writes_results(tmp_path, capsys):
     assert len(rows) == 1 + 4 * 4
     assert (tmp_path / 'sweep.png').stat().st_size > 0 and (tmp_path / 'sweep.md').stat().st_size > 0
     assert 'safety:' in capsys.readouterr().out
+
+
+def test_braking_margin_design_meets_the_impact_target_on_the_full_sweep():
+    """With the plan's current floor at 0.075 i_aM (config/barrier/designs/braking_margin) the controller keeps
+    1.5 A of braking authority in the coasting phase: no LMI design reaches the stop faster than 0.05 rad/s on
+    any of the 200 plants of `robust-control sweep barrier --n 200` (the paper's 0.05 i_aM misses on 6)."""
+    from robust_control_ros.resources import config_path
+    proposed = [c for c in _controllers() if c.proposed]
+    result = run_sweep(n=200, seed=0, controllers=proposed, design_dir=config_path('barrier', 'designs',
+                                                                                   'braking_margin'))
+    assert result.impact_violations() == []
+    stats = result.statistics()
+    for controller in proposed:
+        assert stats[controller.key]['impact_speed_bar']['worst'] < 0.01
+        assert stats[controller.key]['nrmse_window']['p50'] < 0.013
+
+
+def test_braking_margin_design_meets_the_impact_target_in_s0_to_s10():
+    from robust_control_ros.barrier.evaluation import evaluate_scenarios, impact_safety
+    from robust_control_ros.resources import config_path
+    table = evaluate_scenarios(controllers=[c for c in _controllers() if c.proposed], keep_logs=False,
+                               design_dir=config_path('barrier', 'designs', 'braking_margin'))
+    assert impact_safety(table) == []
+    for scenario in table.scenarios:
+        for key in ('lmi_10_pi6', 'lmi_20_pi6', 'lmi_30_pi18'):
+            assert table.metrics[(scenario, key)]['t99'] == pytest.approx(2.42, abs=0.03)   # the price: +0.18 s
