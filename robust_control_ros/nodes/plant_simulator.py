@@ -65,6 +65,7 @@ class PlantSimulator(Node):
         self._commands_seen = False
         self._late_commands = 0
         self._published_ns = None  # monotonic time of the last joint_states publish
+        self._last_record = None   # PeriodRecord of the last integrated period
         self.reply_latency = LatencyWindow()
         self.get_logger().info(
             f'barrier plant ({self.config["mode"]}, {self.config["n_sub"]} sub-steps) at '
@@ -134,8 +135,8 @@ class PlantSimulator(Node):
         ], topics.PLANT_STATE_LABELS))
 
     def _last_motor_torque(self):
-        record = getattr(self, '_last_record', None)
-        return self.params.k_t * record.i_mean if record is not None else 0.0
+        """k_t times the mean current of the last period, N m (0 before the first period)."""
+        return self.params.k_t * self._last_record.i_mean if self._last_record is not None else 0.0
 
 
 main = main_for(PlantSimulator)
