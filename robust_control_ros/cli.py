@@ -122,12 +122,21 @@ def _run(args):
 
 
 def _list_scenarios():
+    from robust_control_ros import config_values as cv
     from robust_control_ros.resources import config_path
     from robust_control_ros.scenario import load_scenario
     for path in sorted(config_path('scenarios').glob('*.yaml')):
         try:
-            scenario = load_scenario(path)
-            print(f'{path.stem:<24} {scenario.system:<10} {scenario.description}')
+            raw = cv.read_yaml_file(path, 'scenario')
+            if isinstance(raw, dict) and raw.get('system') == 'pmsm':
+                from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
+                load_pmsm_scenario(path)
+                system, description = 'pmsm', raw.get('description', '')
+                description += '  (batch only for now)'
+            else:
+                scenario = load_scenario(path)
+                system, description = scenario.system, scenario.description
+            print(f'{path.stem:<24} {system:<10} {description}')
         except ConfigError as exc:
             print(f'{path.stem:<24} INVALID: {exc}')
     return 0

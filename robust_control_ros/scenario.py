@@ -139,6 +139,9 @@ def scenario_from_mapping(raw, path=None):
     """Build a :class:`Scenario` from an already-parsed mapping (see :func:`load_scenario`)."""
     if raw is None:
         raise ConfigError('scenario', 'file is empty')
+    if isinstance(raw, dict) and raw.get('system') == 'pmsm':
+        raise ConfigError('system', 'PMSM scenarios run in batch mode for now '
+                                    '(robust_control_ros.pmsm.simulate.run); their ROS nodes are not built yet')
     cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
     name = raw['name']
     if not isinstance(name, str) or not name:

@@ -1,0 +1,22 @@
+# PMSM scenario S2 (spec pmsm_hosm.md §7.2; review ambiguity 7).
+# Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s2').
+# Scheme A, chapter gains, inductance and friction errors (dR, dLd, dLq, dB) = (0, ±0.25, ±0.25, ±0.2):
+# the four corners of §7.2. Reference value (review): worst emax 9.32e-3 rad (Euler).
+system: pmsm
+name: pmsm_s2
+spec: "§7.2 S2"
+description: scheme A, chapter gains, L_d/L_q/B corners
+expect: pass
+duration: 4.0
+tau: 1.25e-4
+n_sub: 4
+reference: {A: pi/2, omega: pi}
+load: {kind: none}
+controller: {scheme: A, gains: scheme_a_chapter, discretization: euler}
+cases:
+  - {name: "+++", delta: {Ld: 0.25, Lq: 0.25, B: 0.2}}
+  - {name: "---", delta: {Ld: -0.25, Lq: -0.25, B: -0.2}}
+  - {name: "+-+", delta: {Ld: 0.25, Lq: -0.25, B: 0.2}}
+  - {name: "-+-", delta: {Ld: -0.25, Lq: 0.25, B: -0.2}}
+criteria:
+  - {metric: emax, le: 2.0e-2}     # rad

@@ -1,0 +1,21 @@
+# PMSM scenario S3-a (spec pmsm_hosm.md §7.2).
+# Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s3a').
+# Scheme A, chapter gains, 2 N m trapezoid load (on 1 s, off 3 s, 0.5 s ramps), NO feed-forward; the estimator
+# (65)/(66) runs alongside. Reference (review): emax 1.64e-2 rad, plateau bias 1.1e-3 N m, ripple 0.074 N m.
+system: pmsm
+name: pmsm_s3a
+spec: "§7.2 S3-a"
+description: scheme A, chapter gains, 2 N m trapezoid load, feed-forward off
+expect: pass
+duration: 4.0
+tau: 1.25e-4
+n_sub: 4
+reference: {A: pi/2, omega: pi}
+load: {kind: trapezoid, T_L: 2.0, t_on: 1.0, t_off: 3.0, t_r: 0.5}
+controller: {scheme: A, gains: scheme_a_chapter, tl_comp: false, torque_estimator: true, discretization: euler}
+cases:
+  - name: nominal
+criteria:
+  - {metric: emax, le: 0.1}                                # rad
+  - {metric: tl_bias, window: [1.75, 3.0], le: 0.02}       # N m, |mean(T_l_hat - T_l)| on the plateau
+  - {metric: tl_err_max, window: [1.75, 3.0], le: 0.15}    # N m, max |T_l_hat - T_l| on the plateau

@@ -1,0 +1,201 @@
+"""Scheme A: linearising MIMO HOSM position controller, 1-sliding on i_d and 3-sliding on θ
+(spec §2.4, §3.4, §3.5; chapter section 2.2.1, (34)–(50)).
+
+One sample: the second-order Levant differentiator (49) on s2 = θ − θ_ref supplies (z0, z1, z2) ≈ (s2, ṡ2, s̈2)
+and the speed x̂2 = z1 + θ̇_ref; w1 = −α1 sgn(i_d − i_dref) (47), w2 = the r = 3 nested law (48)/(50), optionally
+time-scaled (§3.3); the voltages u = B0⁻¹(−A0 + w) (43) are held over the coming period. The object never
+touches the plant, so the same instance drives the batch simulation and a ROS node.
+"""
+from dataclasses import dataclass
+
+from robust_control_ros import config_values as cv
+from robust_control_ros.errors import CommandError, ConfigError
+from robust_control_ros.pmsm import hosm
+from robust_control_ros.pmsm import linearization as lin
+from robust_control_ros.pmsm.differentiator import LevantDifferentiator
+from robust_control_ros.pmsm.params import load_gain_preset
+from robust_control_ros.pmsm.torque_estimator import CHAPTER_LAMBDAS, TorqueEstimator
+
+DISCRETIZATIONS = ('euler', 'taylor')
+
+
+@dataclass(frozen=True)
+class SchemeASignals:
+    """Internal signals of the last scheme-A sample, for logging (spec §9).
+
+    Attributes
+    ----------
+    s1, s2 : float
+        Sliding variables i_d − i_dref (A) and θ − θ_ref (rad).
+    z0, z1, z2 : float
+        Differentiator state used by the law (pre-update), ≈ s2, ṡ2, s̈2.
+    x2_hat : float
+        Speed estimate z1 + θ̇_ref, rad/s.
+    w1, w2 : float
+        Sliding-mode inputs, A/s and rad/s³.
+    tl_hat : float
+        Load-torque estimate T̃_l (N·m), NaN without an estimator.
+    u_d, u_q : float
+        Voltages for the coming period, V.
+    """
+
+    s1: float
+    s2: float
+    z0: float
+    z1: float
+    z2: float
+    x2_hat: float
+    w1: float
+    w2: float
+    tl_hat: float
+    u_d: float
+    u_q: float
+
+
+def preset_for(gains, scheme):
+    """A :class:`~robust_control_ros.pmsm.params.GainPreset` from a preset or its name, checked for ``scheme``.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``gains`` if the preset belongs to the other scheme or is not a preset.
+    """
+    if isinstance(gains, str):
+        gains = load_gain_preset(gains)
+    if not hasattr(gains, 'alpha2_total') or getattr(gains, 'scheme', None) != scheme:
+        raise ConfigError('gains', f'must be a scheme-{scheme} gain preset, got {gains!r}')
+    return gains
+
+
+def _finite_inputs(theta_meas, i_meas, ref):
+    try:
+        theta = float(theta_meas)
+        i_d, i_q = (float(v) for v in i_meas)
+        r = tuple(float(v) for v in ref)
+    except (TypeError, ValueError) as exc:
+        raise CommandError(f'unusable measurement or reference: {exc}') from None
+    if len(r) < 4:
+        raise CommandError(f'reference must hold θ_ref and its first 3 derivatives, got {len(r)} values')
+    if not lin.all_finite(theta, i_d, i_q):
+        raise CommandError(f'measurement must be finite, got theta={theta}, i_d={i_d}, i_q={i_q}')
+    if not lin.all_finite(*r):
+        raise CommandError(f'reference must be finite, got {r}')
+    return theta, i_d, i_q, r
+
+
+class SchemeAController:
+    """Scheme A of the chapter: u = B0(x̂)⁻¹[−A0(x̂, t) + w] (43) with HOSM inputs w (47), (50).
+
+    Parameters
+    ----------
+    params_nom : MotorParams
+        Nominal motor; the controller, differentiator and estimator never see the true parameters (§1.5).
+    gains : GainPreset or str
+        A scheme-A preset of ``config/pmsm/gains.yaml`` or its name: ``'scheme_a_chapter'`` (α1 = 5,
+        α2 = 3300, λ = 150/160/400) or ``'scheme_a_robust'`` (α2 = 10⁶ *total*, λc = 6.7168,
+        λ = 251.98/2121.3/2.2·10⁶). ``alpha2_total`` is α_b·λc³ (review C9).
+    tau : float
+        Sampling period, s (125 µs in the reference scenarios).
+    tl_comp : bool
+        Feed the load-torque estimate forward: A20 → A20 − k3·T̃_l/J (§5.3, S3-b). Creates a
+        :class:`TorqueEstimator` if none is given.
+    torque_estimator : TorqueEstimator, optional
+        Estimator run alongside (S3-a logs T̃_l without feeding it forward).
+    i_dref : float
+        d-current reference, A (0: no reluctance torque, (34)).
+    discretization : {'euler', 'taylor'}
+        Discretisation of the differentiators (§4.4); Euler is the chapter-like default.
+
+    Notes
+    -----
+    Discrete algorithm of §3.5 with the *pre-update* differentiator state (review C10; all §7.2 figures
+    use it). The speed in A0 is the differentiated one, x̂2 = z1 + θ̇_ref — using the measured speed would
+    be worse (review check 5): the currents are measured, the speed is not. The first sample initialises
+    the differentiator with z0 = s2, z1 = z2 = 0 (plant and reference at rest).
+    """
+
+    def __init__(self, params_nom, gains, tau, tl_comp=False, *, torque_estimator=None, i_dref=0.0,
+                 discretization='euler'):
+        self.params = params_nom
+        self.gains = preset_for(gains, 'A')
+        self.discretization = cv.choice(discretization, 'discretization', DISCRETIZATIONS)
+        self.tau = cv.number(tau, 'tau', lo=0.0, lo_open=True, hi=0.1, unit='s')
+        self.tl_comp = cv.flag(tl_comp, 'tl_comp')
+        self.i_dref = cv.number(i_dref, 'i_dref', lo=-6.0, hi=6.0, unit='A')
+        self.k = lin.coefficients(params_nom)
+        self._J = float(params_nom.J)
+        if torque_estimator is None and self.tl_comp:
+            torque_estimator = TorqueEstimator(params_nom, self.gains.estimator_lambdas or CHAPTER_LAMBDAS,
+                                               self.discretization)
+        self.torque_estimator = torque_estimator
+        self.differentiator = LevantDifferentiator(2, self.gains.diff_s2_lambdas,
+                                                   discretization=self.discretization)
+        self._started = False
+        self.signals = None
+
+    def reset(self):
+        """Return to the state after construction (differentiators re-initialised on the next sample)."""
+        self.differentiator.reset(None)
+        if self.torque_estimator is not None:
+            self.torque_estimator.reset()
+        self._started = False
+        self.signals = None
+
+    def update(self, t, theta_meas, i_meas, ref):
+        """Voltages for the period starting at t.
+
+        Parameters
+        ----------
+        t : float
+            Sample time t_k, s (the law itself is time-invariant; kept for the common interface).
+        theta_meas : float
+            Measured mechanical angle θ, rad.
+        i_meas : (float, float)
+            Measured (i_d, i_q), A.
+        ref : sequence of float
+            (θ_ref, θ̇_ref, θ̈_ref, θ⃛_ref[, θ_ref⁽⁴⁾]) at t, rad … rad/s³, e.g. from ``cos_squared_reference``.
+
+        Returns
+        -------
+        (float, float)
+            (u_d, u_q), V, to be held over [t, t + τ). :attr:`signals` holds the internal signals.
+
+        Raises
+        ------
+        CommandError
+            For a NaN/Inf or malformed measurement or reference, or a singular decoupling matrix; no
+            internal state is changed then (the caller holds zero voltage).
+        """
+        theta, i_d, i_q, r = _finite_inputs(theta_meas, i_meas, ref)
+        k = self.k
+        g = self.gains
+        s2 = theta - r[0]
+        s1 = i_d - self.i_dref
+        if self._started:
+            z = self.differentiator.z
+            z0, z1, z2 = float(z[0]), float(z[1]), float(z[2])
+        else:
+            z0, z1, z2 = s2, 0.0, 0.0
+        x2_hat = z1 + r[1]
+        w1 = hosm.nested_scaled(1, (s1,), g.alpha1_total, g.lam_c1)
+        w2 = hosm.nested_scaled(3, (z0, z1, z2), g.alpha2_total, g.lam_c2)
+        a1 = lin.A1(k, x2_hat, i_d, i_q)            # − ẋ3ref, = 0 for a constant i_dref
+        a2 = lin.A2(k, x2_hat, i_d, i_q) - r[3]
+        tl_hat = float('nan')
+        est = self.torque_estimator
+        if est is not None:
+            tl_hat = est.value(s2, i_d, i_q, r[1], r[2])
+            if self.tl_comp:
+                a2 -= k[2] * tl_hat / self._J
+        u_d, u_q = lin.decoupled_control(k, w1, w2, a1, a2, i_d, i_q)
+        if not lin.all_finite(u_d, u_q):
+            raise CommandError(f'control is not finite (u_d={u_d}, u_q={u_q})')
+        # commit: only now that the output exists do the differentiators move on
+        if not self._started:
+            self.differentiator.reset((s2, 0.0, 0.0))
+            self._started = True
+        self.differentiator.update(s2, self.tau)
+        if est is not None:
+            est.advance(s2, self.tau)
+        self.signals = SchemeASignals(s1, s2, z0, z1, z2, x2_hat, w1, w2, tl_hat, u_d, u_q)
+        return u_d, u_q
