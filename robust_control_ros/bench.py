@@ -52,6 +52,33 @@ def compute_times(repeats=2000):
     return {'controller_update': _percentiles_us(update_ns), 'plant_period': _percentiles_us(step_ns)}
 
 
+def pmsm_compute_times(scenarios=('pmsm_s3a', 'pmsm_s6')):
+    """Compute time of one PMSM controller sample (controller + differentiators + observer/estimator).
+
+    Timed inside a closed-loop 8 kHz run of each scenario (scheme A with the torque estimator on S3-a,
+    scheme B with the observer in the loop on S6 b), so every branch of the law is exercised.
+    """
+    from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
+    from robust_control_ros.pmsm.simulate import build
+
+    results = {}
+    for name in scenarios:
+        scenario = load_pmsm_scenario(name)
+        case = scenario.cases[-1]
+        plant, controller, reference, tau = build(scenario, case)
+        samples = []
+        for k in range(int(round(2.0 / tau))):
+            t = k * tau
+            m = plant.measure()
+            r = reference(t)
+            start = time.perf_counter_ns()
+            u = controller.update(t, m.theta, (m.i_d, m.i_q), r)
+            samples.append(time.perf_counter_ns() - start)
+            plant.step(u, tau)
+        results[f'{name}_{case.name}'] = _percentiles_us(samples[100:])
+    return results
+
+
 def batch_speed(runs=3):
     """Wall time of a batch 5 s opening (switched plant, n_sub = 1000, same controller objects)."""
     from robust_control_ros.barrier.configure import build_plant, controller_parts
@@ -117,6 +144,7 @@ def run_benchmarks(duration_s=10.0, as_json=False):
         'machine': _machine(),
         'loop': step(f'loop timing ({duration_s:g} s per case)', loop_timing, duration_s),
         'compute': step('compute time', compute_times),
+        'pmsm_compute': step('PMSM controller update', pmsm_compute_times),
         'batch': step('batch simulation', batch_speed),
         'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
     }
@@ -138,6 +166,8 @@ def format_results(results):
                  f'p99 {c["controller_update"]["p99_us"]:.1f} us')
     lines.append(f'plant period (1000 sub-steps) mean {c["plant_period"]["mean_us"]:.1f} us, '
                  f'p99 {c["plant_period"]["p99_us"]:.1f} us')
+    for name, r in results.get('pmsm_compute', {}).items():
+        lines.append(f'PMSM update {name:<22} mean {r["mean_us"]:.1f} us, p99 {r["p99_us"]:.1f} us')
     b = results['batch']
     lines.append(f'batch 5 s opening      {b["wall_s"] * 1e3:.1f} ms wall = {b["realtime_factor"]:.0f}x real time')
     cl = results['closed_loop']

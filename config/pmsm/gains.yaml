@@ -50,3 +50,17 @@ presets:
     lam_c2: 1.0
     diff_s1_lambdas: [2.0, 1.5]                     # eq. (56); implied L = 1.36
     diff_s2_lambdas: [25.0, 25.0, 33.0, 500.0]      # eq. (58); implied L = 455
+
+  scheme_a_1khz:
+    scheme: A
+    description: >-
+      chapter law time-scaled for a 1 kHz loop (tau = 1 ms, the rate a ROS 2 topic loop sustains):
+      alpha_base = 3300, lam_c = 1.5 (§3.3), chapter differentiator; at 1 ms the chapter set misses S1
+      (emax 1.4e-2 rad) while this one passes S1 and S3-a. lam_c = 2 loses S1 again; scaling the
+      differentiator with the law is worse.
+    alpha1_total: 5.0
+    lam_c1: 1.0
+    alpha2_total: 11137.5                           # = 3300 * 1.5**3
+    lam_c2: 1.5
+    diff_s2_lambdas: [150.0, 160.0, 400.0]          # eq. (49), unchanged
+    estimator_lambdas: [130.0, 150.0, 500.0]        # eq. (65)

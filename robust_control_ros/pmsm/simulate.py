@@ -88,9 +88,10 @@ def build(scenario, case=None, *, tau=None, gains=None):
     case : str or PmsmCase, optional
         Default: the first case.
     tau : float, optional
-        Override of the controller period (e.g. 1 ms for a ROS-rate study), s.
-    gains : GainPreset, optional
-        Override of the scenario's preset (e.g. a re-tune for another τ).
+        Override of the controller period (e.g. 1 ms for a ROS-rate study), s; the plant's RK4
+        sub-step stays that of the scenario (n_sub scales with τ).
+    gains : GainPreset or str, optional
+        Override of the scenario's preset, or a preset name (e.g. ``'scheme_a_1khz'`` for τ = 1 ms).
 
     Returns
     -------
@@ -100,10 +101,14 @@ def build(scenario, case=None, *, tau=None, gains=None):
         case = scenario.case(case)
     p_nom = default_motor_params(scenario.motor_variant)
     p_true = perturbed(p_nom, case.dR, case.dLd, case.dLq, case.dB)
-    plant = PmsmPlant(p_true, n_sub=scenario.n_sub, load=load_profile(scenario.load), x0=scenario.x0)
     tau = scenario.tau if tau is None else tau
+    # a slower controller keeps the plant's integration step: n_sub grows with tau (§1.6)
+    n_sub = max(scenario.n_sub, int(round(scenario.n_sub * tau / scenario.tau)))
+    plant = PmsmPlant(p_true, n_sub=n_sub, load=load_profile(scenario.load), x0=scenario.x0)
     c = scenario.controller
-    preset = load_gain_preset(c['gains']) if gains is None else gains
+    preset = gains if gains is not None else c['gains']
+    if isinstance(preset, str):
+        preset = load_gain_preset(preset)
     if c['scheme'] == 'A':
         est = None
         if c['torque_estimator']:
