@@ -28,6 +28,7 @@ from rclpy.parameter import Parameter
 
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.bag import BagRecorder
+from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.node_main import main_for
 
 
@@ -62,6 +63,16 @@ class BagRecorderNode(Node):
             raise ConfigError('output', f'cannot create {output}: {exc.strerror}') from None
         what = ', '.join(topics) if topics else 'all topics'
         self.get_logger().info(f'recording {what} into {self.recorder.path}')
+        self.diagnostics = DiagnosticsReporter(self, 'recording')
+        self.diagnostics.set_value('bag', str(self.recorder.path))
+        self.create_timer(1.0, self._report_counts)
+
+    def _report_counts(self):
+        """Messages written so far, per topic and in all, on /diagnostics."""
+        counts = self.recorder.counts
+        for topic, n in counts.items():
+            self.diagnostics.set_value(f'messages{topic}', n)
+        self.diagnostics.set_value('messages_total', sum(counts.values()))
 
     def run(self, executor, stop):
         """Spin until a stop is requested, then take what is still queued."""

@@ -228,10 +228,15 @@ def test_recorded_contents_equal_published_for_three_message_types(tmp_path):
     assert status == 0, err
     assert 'Traceback' not in err
 
-    assert bag_topics(bag) == {ARRAY: ('std_msgs/msg/Float64MultiArray', K),
-                               JOINTS: ('sensor_msgs/msg/JointState', K),
-                               DIAG: ('diagnostic_msgs/msg/DiagnosticArray', K)}
+    topics = bag_topics(bag)
+    assert set(topics) == {ARRAY, JOINTS, DIAG}
+    assert topics[ARRAY] == ('std_msgs/msg/Float64MultiArray', K)
+    assert topics[JOINTS] == ('sensor_msgs/msg/JointState', K)
     content = read_bag(bag)
+    # /diagnostics also carries the recorder's own status (it reports its counts there): set it apart
+    own = [m for _, m in content[DIAG] if m.status[0].name.startswith('bag_recorder')]
+    content[DIAG] = [(t, m) for t, m in content[DIAG] if not m.status[0].name.startswith('bag_recorder')]
+    assert topics[DIAG][1] == K + len(own)
     assert [recorded_array(m) for _, m in content[ARRAY]] == [array_fields(i) for i in range(K)]
     assert [recorded_joint(m) for _, m in content[JOINTS]] == [joint_fields(i) for i in range(K)]
     assert [recorded_diag(m) for _, m in content[DIAG]] == [diag_fields(i) for i in range(K)]
