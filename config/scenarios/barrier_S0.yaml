@@ -48,7 +48,7 @@ plant:
   wind: {tau_w0: 0.0, tau_w1: 0.0, f_w: 0.5}   # N m at the bar (positive opposes opening), Hz
   restitution: 0.0            # plastic end stops
   sensing: {speed_meas: ideal, cpr: 0, delay: 0}
-  command_wait: 0.003         # s into a period the plant waits for the reply to its measurement
+  command_wait: 0.006         # s the plant waits for the reply to its measurement (a later one is late)
   command_timeout: 0.05       # s without a valid command -> duty 0 (safe output)
 
 controller:
