@@ -127,6 +127,42 @@ def section(mapping, field, required=(), optional=()):
     return mapping
 
 
+def checked_table(mapping, ranges, where, integers=()):
+    """Every entry of a range table read from ``mapping``: parsed, range-checked, in table order.
+
+    Parameters
+    ----------
+    mapping : dict
+        Values by name (numbers or arithmetic strings).
+    ranges : dict
+        ``name -> (lo, hi, unit, lo_open[, hi_open])``; every name is required.
+    where : str
+        Prefix of the field names in error messages.
+    integers : iterable of str
+        Names whose values must be integers (an arithmetic string is evaluated first).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``f'{where}.{name}'`` for a missing entry or a value :func:`number` / :func:`integer` refuses.
+    """
+    integers = set(integers)
+    checked = {}
+    for name, (lo, hi, unit, lo_open, *rest) in ranges.items():
+        field = f'{where}.{name}'
+        if name not in mapping:
+            raise ConfigError(field, 'is required but missing')
+        value = mapping[name]
+        if name in integers:
+            if isinstance(value, str):
+                value = number(value, field)
+            checked[name] = integer(value, field, lo=lo, hi=hi)
+        else:
+            checked[name] = number(value, field, lo=lo, hi=hi, unit=unit, lo_open=lo_open,
+                                   hi_open=bool(rest and rest[0]))
+    return checked
+
+
 def read_yaml_file(path, field, section=None):
     """Parse a YAML file; optionally return one top-level ``section`` of it.
 

@@ -117,19 +117,7 @@ class MotorParams:
 
 def _checked_values(mapping, where):
     """Each field parsed and range-checked; ``P`` as int."""
-    checked = {}
-    for name, (lo, hi, unit, lo_open) in PARAMETER_RANGES.items():
-        field = f'{where}.{name}'
-        if name not in mapping:
-            raise ConfigError(field, 'is required but missing')
-        value = mapping[name]
-        if name == 'P':
-            if isinstance(value, str):
-                value = cv.number(value, field)
-            checked[name] = cv.integer(value, field, lo=lo, hi=hi)
-        else:
-            checked[name] = cv.number(value, field, lo=lo, hi=hi, unit=unit, lo_open=lo_open)
-    return checked
+    return cv.checked_table(mapping, PARAMETER_RANGES, where, integers=('P',))
 
 
 def k_coeffs(p):

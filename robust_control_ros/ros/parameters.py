@@ -208,6 +208,15 @@ class ParameterSpec:
         return desc
 
 
+def parameter_overrides(node):
+    """The node's start-up overrides (params files, ``-p``) by name, or None if rclpy hides them.
+
+    rclpy (Kilted) keeps them in the private ``Node._parameter_overrides`` and has no public accessor;
+    this is the one place that reads it.
+    """
+    return getattr(node, '_parameter_overrides', None)
+
+
 class ParameterSet:
     """Declare a node's parameters and keep their current, validated values.
 
@@ -259,7 +268,7 @@ class ParameterSet:
     def _declare(self, spec):
         from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                                       ParameterAlreadyDeclaredException)
-        overrides = getattr(self._node, '_parameter_overrides', None)
+        overrides = parameter_overrides(self._node)
         try:
             if overrides is not None and spec.name in overrides:
                 raw = overrides[spec.name].value

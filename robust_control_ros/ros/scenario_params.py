@@ -8,7 +8,7 @@ override that names no parameter of the node (a typo) is refused rather than ign
 from rcl_interfaces.msg import ParameterDescriptor
 
 from robust_control_ros.errors import ConfigError
-from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters
+from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters, parameter_overrides
 from robust_control_ros.scenario import load_scenario
 
 DEFAULT_SCENARIO = 'barrier_open'
@@ -43,7 +43,7 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
              for key, value in defaults.items()]
     specs.extend(extra_specs)
     declared = {spec.name for spec in specs} | {'scenario', 'use_sim_time'}
-    overrides = getattr(node, '_parameter_overrides', {}) or {}
+    overrides = parameter_overrides(node) or {}
     unknown = sorted(set(overrides) - declared)
     if unknown:
         raise ConfigError(unknown[0], f'is not a parameter of {node_name} '
