@@ -86,8 +86,7 @@ def main(argv=None):
 def _run(args):
     from robust_control_ros.scenario import load_scenario
     scenario = load_scenario(args.scenario)
-    from robust_control_ros.ros.bringup import RunError, run_scenario
-    from robust_control_ros.barrier.report import summary_table
+    from robust_control_ros.ros.bringup import RunError, run_cases
     out = args.out or Path('results') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
     interrupt = threading.Event()
 
@@ -100,7 +99,7 @@ def _run(args):
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        summary = run_scenario(scenario, out, progress=not args.quiet, interrupt=interrupt)
+        summary = run_cases(scenario, out, progress=not args.quiet, interrupt=interrupt)
     except RunError as exc:
         print(f'robust-control run: {exc}', file=sys.stderr)
         return EXIT_RUN_FAILED
@@ -109,9 +108,8 @@ def _run(args):
     print(f'  summary:  {Path(out) / "summary.json"}')
     if 'plots' in summary:
         print(f'  plots:    {", ".join(summary["plots"])}')
-    if 'metrics' in summary:
-        print()
-        print(summary_table(summary['metrics']))
+    print()
+    print(_summary_text(scenario, summary))
     if 'error' in summary:
         print(f'\n{summary["error"]}', file=sys.stderr)
         return EXIT_RUN_FAILED
@@ -119,6 +117,15 @@ def _run(args):
         print('\nrun interrupted: the bag holds everything recorded until then', file=sys.stderr)
         return EXIT_INTERRUPTED
     return 0
+
+
+def _summary_text(scenario, summary):
+    """The short table printed after a run."""
+    if scenario.system == 'barrier':
+        from robust_control_ros.barrier.report import summary_table
+        return summary_table(summary['metrics']) if 'metrics' in summary else ''
+    from robust_control_ros.pmsm.report import verdict_table
+    return verdict_table(summary)
 
 
 def _list_scenarios():
@@ -130,12 +137,9 @@ def _list_scenarios():
             raw = cv.read_yaml_file(path, 'scenario')
             if isinstance(raw, dict) and raw.get('system') == 'pmsm':
                 from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
-                load_pmsm_scenario(path)
-                system, description = 'pmsm', raw.get('description', '')
-                description += '  (batch only for now)'
-            else:
-                scenario = load_scenario(path)
-                system, description = scenario.system, scenario.description
+                load_pmsm_scenario(path)  # also checks the name against the file
+            scenario = load_scenario(path)
+            system, description = scenario.system, scenario.description
             print(f'{path.stem:<24} {system:<10} {description}')
         except ConfigError as exc:
             print(f'{path.stem:<24} INVALID: {exc}')

@@ -185,3 +185,30 @@ def read_yaml_file(path, field, section=None):
     if not isinstance(raw, dict) or section not in raw:
         raise ConfigError(field, f'{path.name} has no "{section}:" section')
     return raw[section]
+
+
+def flatten(mapping, prefix=''):
+    """``{'a': {'b': 1}}`` -> ``{'a.b': 1}``: nested sections as dotted ROS parameter names."""
+    flat = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def unflatten(flat, prefix):
+    """Inverse of :func:`flatten` for the parameters below ``prefix`` (e.g. ``'plant'``)."""
+    nested = {}
+    head = prefix + '.'
+    for name, value in flat.items():
+        if not name.startswith(head):
+            continue
+        keys = name[len(head):].split('.')
+        target = nested
+        for key in keys[:-1]:
+            target = target.setdefault(key, {})
+        target[keys[-1]] = value
+    return nested

@@ -5,7 +5,7 @@ sensing, controller kind and gains, reference, duration).  This module checks th
 resolves number expressions, and hands each section to the system's own builders, so that a
 scenario that loads here is one the nodes accept.  It never imports rclpy.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 
@@ -13,7 +13,7 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
-SYSTEMS = ('barrier',)
+SYSTEMS = ('barrier', 'pmsm')
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
 _TOP_OPTIONAL = ('description', 'extends')
 #: longest chain of ``extends`` followed before a file is taken to extend itself
@@ -34,6 +34,12 @@ class Scenario:
         a float/int/str/bool, in the form the nodes receive as ROS parameters.
     path : pathlib.Path or None
         The file it came from.
+    nodes : tuple of str
+        Executables of the scenario, in start order.
+    detail : object
+        The system's own scenario object where it has one (PMSM: :class:`~robust_control_ros.pmsm.scenarios.PmsmScenario`).
+    ros : dict
+        How a system with its own schema runs over ROS (PMSM: :func:`robust_control_ros.pmsm.configure.ros_settings`).
     """
 
     name: str
@@ -44,12 +50,36 @@ class Scenario:
     description: str = ''
     path: Path = None
     nodes: tuple = field(default=('plant_simulator', 'barrier_controller'))
+    detail: object = None
+    ros: dict = None
+
+    @property
+    def cases(self):
+        """Names of the scenario's cases (runs with different plant errors); one unnamed case for the barrier."""
+        return tuple(c.name for c in self.detail.cases) if self.system == 'pmsm' else ('',)
+
+    @property
+    def case(self):
+        """The case the nodes are configured for."""
+        return self.ros['case'] if self.system == 'pmsm' else ''
+
+    def with_case(self, name):
+        """The same scenario configured for case ``name``."""
+        if self.system != 'pmsm':
+            if name not in ('', None):
+                raise ConfigError('case', f'scenario {self.name} has no cases')
+            return self
+        self.detail.case(name)
+        return replace(self, ros=dict(self.ros, case=name))
 
     def node_parameters(self):
         """ROS parameters of every node of the scenario: ``{node_name: {dotted_name: value}}``."""
         if self.system == 'barrier':
             from robust_control_ros.barrier.configure import node_parameters
             return node_parameters(self)
+        if self.system == 'pmsm':
+            from robust_control_ros.pmsm.configure import node_parameters
+            return node_parameters(self.detail, self.ros)
         raise ConfigError('system', f'unsupported system {self.system!r}')
 
     def ros_parameters(self):
@@ -140,8 +170,7 @@ def scenario_from_mapping(raw, path=None):
     if raw is None:
         raise ConfigError('scenario', 'file is empty')
     if isinstance(raw, dict) and raw.get('system') == 'pmsm':
-        raise ConfigError('system', 'PMSM scenarios run in batch mode for now '
-                                    '(robust_control_ros.pmsm.simulate.run); their ROS nodes are not built yet')
+        return _pmsm_scenario(raw, path)
     cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
     name = raw['name']
     if not isinstance(name, str) or not name:
@@ -156,3 +185,13 @@ def scenario_from_mapping(raw, path=None):
         sections = resolve_sections(raw, duration, base_dir=path.parent if path is not None else None)
     return Scenario(name=name, system=system, namespace=namespace, duration=duration,
                     sections=sections, description=str(raw.get('description', '')), path=path)
+
+
+def _pmsm_scenario(raw, path):
+    """A PMSM file (own schema, :mod:`robust_control_ros.pmsm.scenarios`) as a runnable :class:`Scenario`."""
+    from robust_control_ros.pmsm.configure import NODES, ros_settings
+    from robust_control_ros.pmsm.scenarios import pmsm_scenario_from_mapping
+    detail = pmsm_scenario_from_mapping(raw, where=path.stem if path is not None else 'scenario', path=path)
+    ros = ros_settings(raw.get('ros'), detail, where=f'{path.stem if path is not None else "scenario"}.ros')
+    return Scenario(name=detail.name, system='pmsm', namespace=ros['namespace'], duration=detail.duration,
+                    sections={}, description=detail.description, path=path, nodes=NODES, detail=detail, ros=ros)

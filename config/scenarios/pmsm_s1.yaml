@@ -20,6 +20,7 @@ controller:
   discretization: euler
 cases:
   - name: nominal
+ros: {tau: 1.0e-3, gains: scheme_a_1khz}   # over ROS 2: the 1 kHz time-scaled preset (docs/performance.md)
 criteria:
   - {metric: emax, le: 1.0e-2}       # rad
   - {metric: erms, le: 3.0e-3}       # rad, t >= 0.5 s

@@ -16,5 +16,6 @@ load: {kind: none}
 controller: {scheme: A, gains: scheme_a_chapter, discretization: euler}
 cases:
   - name: offset_0.05
+ros: {tau: 1.0e-3, gains: scheme_a_1khz}   # over ROS 2: the 1 kHz time-scaled preset (docs/performance.md)
 criteria:
   - {metric: emax, window: [1.0, 4.0], le: 1.0e-2}    # rad, max |e| over t >= 1 s

@@ -18,5 +18,6 @@ cases:
   - {name: "---", delta: {Ld: -0.25, Lq: -0.25, B: -0.2}}
   - {name: "+-+", delta: {Ld: 0.25, Lq: -0.25, B: 0.2}}
   - {name: "-+-", delta: {Ld: -0.25, Lq: 0.25, B: -0.2}}
+ros: {tau: 1.0e-3, gains: scheme_a_1khz}   # over ROS 2: the 1 kHz time-scaled preset (docs/performance.md)
 criteria:
   - {metric: emax, le: 2.0e-2}     # rad

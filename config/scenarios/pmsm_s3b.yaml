@@ -15,6 +15,7 @@ load: {kind: trapezoid, T_L: 2.0, t_on: 1.0, t_off: 3.0, t_r: 0.5}
 controller: {scheme: A, gains: scheme_a_chapter, tl_comp: true, torque_estimator: true, discretization: euler}
 cases:
   - name: nominal
+ros: {tau: 1.0e-3, gains: scheme_a_1khz}   # over ROS 2: the 1 kHz time-scaled preset (docs/performance.md)
 criteria:
   - {metric: emax, le: 0.1}                                # rad
   - {metric: tl_bias, window: [1.75, 3.0], le: 0.02}       # N m, |mean(T_l_hat - T_l)| on the plateau

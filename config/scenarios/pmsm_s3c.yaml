@@ -15,5 +15,6 @@ load: {kind: step, T_L: 0.5, t_on: 1.0, t_off: 3.0}
 controller: {scheme: A, gains: scheme_a_chapter, torque_estimator: true, discretization: euler}
 cases:
   - name: nominal
+ros: {tau: 1.0e-3, gains: scheme_a_1khz}   # over ROS 2: the 1 kHz time-scaled preset (docs/performance.md)
 criteria:
   - {metric: emax, le: 0.2}     # rad

@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 from robust_control_ros import config_values as cv
+from robust_control_ros.config_values import flatten, unflatten  # noqa: F401 (re-exported for the nodes)
 from robust_control_ros.barrier.control import make_controller
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.plant import BarrierPlant
@@ -217,33 +218,6 @@ def controller_parts(params, sections, duration, design=None):
     reference = build_reference(params, sections['reference'], duration, design)
     law = build_controller(params, sections['controller'], design)
     return law, reference, design
-
-
-def flatten(mapping, prefix=''):
-    """``{'a': {'b': 1}}`` -> ``{'a.b': 1}``: nested sections as dotted ROS parameter names."""
-    flat = {}
-    for key, value in mapping.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, dict):
-            flat.update(flatten(value, name + '.'))
-        else:
-            flat[name] = value
-    return flat
-
-
-def unflatten(flat, prefix):
-    """Inverse of :func:`flatten` for the parameters below ``prefix`` (e.g. ``'plant'``)."""
-    nested = {}
-    head = prefix + '.'
-    for name, value in flat.items():
-        if not name.startswith(head):
-            continue
-        keys = name[len(head):].split('.')
-        target = nested
-        for key in keys[:-1]:
-            target = target.setdefault(key, {})
-        target[keys[-1]] = value
-    return nested
 
 
 def node_parameters(scenario):

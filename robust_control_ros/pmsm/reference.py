@@ -5,10 +5,12 @@ sliding manifold), reverses at t = π/ω, and is smooth to any order, which the 
 (scheme A uses up to θ⃛_ref, scheme B up to θ_ref⁽⁴⁾).
 """
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from robust_control_ros import config_values as cv
+from robust_control_ros.errors import CommandError
 
 
 def cos_squared_reference(A=0.5 * math.pi, omega=math.pi):
@@ -62,3 +64,82 @@ def cos_squared_reference(A=0.5 * math.pi, omega=math.pi):
     ref.A = A
     ref.omega = omega
     return ref
+
+
+def reference_peaks(A, omega, samples=4001):
+    """Peaks (max |θ|, |θ̇|, |θ̈|, |θ⃛|, |θ⁽⁴⁾|) of the cos² reference over one period 2π/ω (rad, rad/s, …)."""
+    ref = cos_squared_reference(A, omega)
+    t = np.linspace(0.0, 2.0 * math.pi / omega, samples)
+    return tuple(float(np.max(np.abs(x))) for x in ref(t))
+
+
+@dataclass(frozen=True)
+class ReferenceLimits:
+    """What a reference sample may ask of the motor before the controller refuses it.
+
+    The HOSM law only follows a reference whose derivatives it can dominate: the sampling residual of
+    §3.6, (τ/2)|k2 k7 Ω̇|, must stay below α2, and a step in θ_ref hits the 3-sliding law as an impulse in
+    its highest derivative (a voltage spike, not a motion).  The defaults keep the §7.1 trajectory
+    (12.8 rad/s, 62 rad/s², 266 rad/s³) well inside and stop anything near the §10 envelope (failure at
+    |θ̈| ≈ 1100 rad/s²).
+
+    Attributes
+    ----------
+    max_velocity : float
+        |θ̇_ref| limit, rad/s.
+    max_acceleration : float
+        |θ̈_ref| limit, rad/s².
+    max_jerk : float
+        |θ⃛_ref| limit, rad/s³.
+    max_step : float
+        Largest distance, rad, between a new sample and the previous one carried forward to the new
+        sample's time (its Taylor extrapolation) — a jump — and between the reference and the measured
+        position when the controller (re-)engages.
+    """
+
+    max_velocity: float = 100.0
+    max_acceleration: float = 500.0
+    max_jerk: float = 1.0e4
+    max_step: float = 0.01
+
+
+def extrapolated(sample, dt):
+    """The reference sample (θ … θ⁽⁴⁾) carried ``dt`` seconds forward by its Taylor polynomial."""
+    th, d1, d2, d3, d4 = sample
+    return (th + dt * (d1 + dt * (d2 / 2.0 + dt * (d3 / 6.0 + dt * d4 / 24.0))),
+            d1 + dt * (d2 + dt * (d3 / 2.0 + dt * d4 / 6.0)),
+            d2 + dt * (d3 + dt * d4 / 2.0),
+            d3 + dt * d4,
+            d4)
+
+
+def checked_reference_sample(sample, limits, previous=None, dt=0.0):
+    """A reference sample as a 5-tuple of floats, or CommandError naming what is wrong with it.
+
+    Parameters
+    ----------
+    sample : sequence of 4 or 5 floats
+        θ_ref (rad), θ̇_ref, θ̈_ref, θ⃛_ref and optionally θ_ref⁽⁴⁾ (0 when absent; scheme A needs none).
+    limits : ReferenceLimits
+    previous : 5-tuple, optional
+        The last accepted sample; with it, a jump larger than ``limits.max_step`` is refused.
+    dt : float
+        Time from ``previous`` to ``sample``, s.
+    """
+    values = [float(v) for v in sample]
+    if len(values) not in (4, 5):
+        raise CommandError(f'reference must hold 4 or 5 values (theta, dtheta, ddtheta, dddtheta[, ddddtheta]), '
+                           f'got {len(values)}')
+    if not all(math.isfinite(v) for v in values):
+        raise CommandError(f'reference holds a non-finite value: {values}')
+    if len(values) == 4:
+        values.append(0.0)
+    for index, name, limit in ((1, 'velocity', limits.max_velocity), (2, 'acceleration', limits.max_acceleration),
+                               (3, 'jerk', limits.max_jerk)):
+        if abs(values[index]) > limit:
+            raise CommandError(f'reference {name} {values[index]:.4g} exceeds the limit {limit:g}')
+    if previous is not None:
+        jump = values[0] - extrapolated(previous, dt)[0]
+        if abs(jump) > limits.max_step:
+            raise CommandError(f'reference jumps by {jump:.4g} rad in one sample (limit {limits.max_step:g} rad)')
+    return tuple(values)

@@ -25,6 +25,7 @@ File schema (every key is checked; an unknown key is an error, numbers may be ar
       - name: nominal
         delta: {R: 0, Ld: 0, Lq: 0, B: 0}   # relative plant-parameter errors (§1.5), all optional
         observer_in_loop: false             # optional per-case controller override (scheme B)
+    ros: {tau: 1.0e-3, gains: scheme_a_1khz}   # optional: how it runs over ROS 2 (robust_control_ros.pmsm.configure)
     criteria:                          # pass criteria, each checked on every case
       - metric: emax                   # a name of robust_control_ros.pmsm.metrics.METRICS
         le: 1.0e-2                     # pass if value <= le   (or: gt: x -> pass if value > x)
@@ -48,7 +49,7 @@ LOAD_KINDS = ('none', 'trapezoid', 'step')
 SCHEMES = ('A', 'B')
 _TOP_REQUIRED = ('system', 'name', 'expect', 'duration', 'tau', 'reference', 'load', 'controller', 'cases',
                  'criteria')
-_TOP_OPTIONAL = ('description', 'spec', 'n_sub', 'motor', 'x0')
+_TOP_OPTIONAL = ('description', 'spec', 'n_sub', 'motor', 'x0', 'ros')
 
 
 @dataclass(frozen=True)

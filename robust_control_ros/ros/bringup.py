@@ -35,9 +35,16 @@ STARTUP_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 10.0
 
 #: Topics of the system namespace every run must record from its first period on.
-NODE_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
+NODE_TOPICS = {'barrier': ('joint_states', 'commands', 'controller_state', 'plant_state'),
+               'pmsm': ('joint_states', 'commands', 'controller_state', 'plant_state')}
+#: Services that start the experiment, called in order (each answered before the next is called): the
+#: barrier opens; the PMSM plant goes back to its initial state with its load clock at 0, then the
+#: trajectory starts with the next measurement.
+START_SERVICES = {'barrier': ('barrier_controller/open',),
+                  'pmsm': ('plant_simulator/reset', 'pmsm_hosm_controller/start')}
 
-RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png')
+RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png',
+               'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png')
 
 
 class RunError(RuntimeError):
@@ -212,7 +219,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     log_dir.mkdir(exist_ok=True)
     env = ros_environment(env)
     ns = scenario.namespace
-    period = 0.5 / scenario.sections['params']['f_mains']
+    period = _period(scenario)
     started = time.monotonic()
 
     context = rclpy.Context()
@@ -236,26 +243,27 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
                                           log_dir, env))
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
-        client = node.create_client(Trigger, f'{ns}/barrier_controller/open')
-        expected = [f'{ns}/{name}' for name in NODE_TOPICS] + ['/diagnostics']
-        _wait_for_start(executor, client, processes, plant_rows, recorder, expected, interrupt)
+        clients = [node.create_client(Trigger, f'{ns}/{name}') for name in START_SERVICES[scenario.system]]
+        expected = [f'{ns}/{name}' for name in NODE_TOPICS[scenario.system]] + ['/diagnostics']
+        _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, interrupt)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
-        future = client.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        if not future.done() or not future.result().success:
-            message = future.result().message if future.done() else 'no answer within 10 s'
-            raise RunError(f'the controller refused to open: {message}')
-        t_start = None
         n_before = len(plant_rows)
+        for client in clients:
+            future = client.call_async(Trigger.Request())
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            if not future.done() or not future.result().success:
+                message = future.result().message if future.done() else 'no answer within 10 s'
+                raise RunError(f'{client.srv_name} refused to start: {message}')
+        t_start = None
         while not interrupt.is_set():
             executor.spin_once(timeout_sec=0.05)
             _check_alive(processes)
             if t_start is None and len(plant_rows) > n_before:
-                t_start = plant_rows[n_before][1]
+                t_start = _start_time(scenario, plant_rows[n_before:])
             if t_start is not None and plant_rows:
                 elapsed = plant_rows[-1][1] - t_start
                 if bar:
-                    bar.show(elapsed, f'bar at {plant_rows[-1][2] * scenario.sections["params"]["N_g"] * 57.29578:5.1f} deg')
+                    bar.show(elapsed, _progress_text(scenario, plant_rows[-1]))
                 if elapsed >= scenario.duration + 2 * period:
                     break
         interrupted = interrupt.is_set()
@@ -277,6 +285,29 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     return summary
 
 
+def _period(scenario):
+    """Loop period of the scenario's plant, s."""
+    if scenario.system == 'pmsm':
+        return scenario.ros['tau']
+    return 0.5 / scenario.sections['params']['f_mains']
+
+
+def _start_time(scenario, rows):
+    """Plant time at which the experiment started, from the plant rows after the start request (or None)."""
+    if scenario.system == 'pmsm':  # the reset puts the plant clock back to 0: the first row at t = 0
+        for row in rows:
+            if row[1] == 0.0:
+                return 0.0
+        return None
+    return rows[0][1]
+
+
+def _progress_text(scenario, row):
+    if scenario.system == 'pmsm':
+        return f'rotor at {row[2]:6.3f} rad'
+    return f'bar at {row[2] * scenario.sections["params"]["N_g"] * 57.29578:5.1f} deg'
+
+
 def _say(enabled, text):
     if enabled:
         print(f'[run] {text}', file=sys.stderr, flush=True)
@@ -289,8 +320,8 @@ def _check_alive(processes):
             raise RunError(f'node {process.name} exited with status {code}:\n{process.log_tail()}')
 
 
-def _wait_for_start(executor, client, processes, plant_rows, recorder, expected_topics, interrupt):
-    """Wait until the start request can be served and every node topic is being recorded."""
+def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected_topics, interrupt):
+    """Wait until the start requests can be served and every node topic is being recorded."""
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while time.monotonic() < deadline:
         if interrupt.is_set():
@@ -298,11 +329,12 @@ def _wait_for_start(executor, client, processes, plant_rows, recorder, expected_
         _check_alive(processes)
         recording = recorder.counts
         missing = [topic for topic in expected_topics if recording.get(topic, 0) == 0]
-        if client.service_is_ready() and len(plant_rows) >= 3 and not missing:
+        if all(c.service_is_ready() for c in clients) and len(plant_rows) >= 3 and not missing:
             return
         executor.spin_once(timeout_sec=0.05)
-    raise RunError(f'nodes not ready within {STARTUP_TIMEOUT_S:.0f} s (open service ready: '
-                   f'{client.service_is_ready()}, plant messages: {len(plant_rows)}, '
+    not_ready = [c.srv_name for c in clients if not c.service_is_ready()]
+    raise RunError(f'nodes not ready within {STARTUP_TIMEOUT_S:.0f} s (services not ready: '
+                   f'{", ".join(not_ready) or "none"}, plant messages: {len(plant_rows)}, '
                    f'topics not yet recorded: {", ".join(missing) or "none"})')
 
 
@@ -334,11 +366,6 @@ def node_loop_statistics(messages):
 
 def summarise_run(scenario, out_dir, processes=(), interrupted=False):
     """Read the run's bag and write plots; return the summary dictionary."""
-    from robust_control_ros.barrier.params import BarrierParams
-    from robust_control_ros.barrier.report import opening_record_from_rows, opening_summary, plot_opening
-
-    ns = scenario.namespace
-    params = BarrierParams.from_mapping(scenario.sections['params'])
     summary = {
         'scenario': scenario.name,
         'scenario_file': str(scenario.path),
@@ -353,6 +380,17 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False):
         return summary
     summary['messages'] = {topic: len(items) for topic, items in bag.items()}
     summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
+    if scenario.system == 'pmsm':
+        return _summarise_pmsm(scenario, out_dir, bag, summary)
+    return _summarise_barrier(scenario, out_dir, bag, summary)
+
+
+def _summarise_barrier(scenario, out_dir, bag, summary):
+    from robust_control_ros.barrier.params import BarrierParams
+    from robust_control_ros.barrier.report import opening_record_from_rows, opening_summary, plot_opening
+
+    ns = scenario.namespace
+    params = BarrierParams.from_mapping(scenario.sections['params'])
     record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
                                       labelled_rows(bag.get(f'{ns}/controller_state', [])),
                                       scenario.duration, params.T)
@@ -363,3 +401,60 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False):
     summary['plots'] = [str(p.name) for p in plot_opening(record, params, out_dir,
                                                            title=f'{scenario.name}: {scenario.description}')]
     return summary
+
+
+def _summarise_pmsm(scenario, out_dir, bag, summary):
+    from robust_control_ros.pmsm.report import log_from_rows, plot_run, verdict
+
+    ns = scenario.namespace
+    log, info = log_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
+                              labelled_rows(bag.get(f'{ns}/controller_state', [])))
+    summary['case'] = scenario.case
+    summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
+    summary['gains'] = scenario.ros['gains']
+    summary['samples'] = info
+    plant_diag = next((v for k, v in summary['loop_statistics'].items() if k.startswith('plant_simulator')), {})
+    summary['late_commands'] = int(plant_diag.get('late_commands', 0))
+    summary['realtime_factor'] = plant_diag.get('realtime_factor')
+    if log is None:
+        summary['error'] = 'no trajectory sample was recorded'
+        return summary
+    summary.update(verdict(log, scenario.detail))
+    summary['plots'] = [p.name for p in plot_run(log, out_dir, title=f'{scenario.name} ({scenario.case}) over ROS 2 '
+                                                              f'at {summary["rate_hz"]:g} Hz: {scenario.description}')]
+    return summary
+
+
+def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
+    """Run every case of a scenario (:func:`run_scenario` each); one case writes into ``out_dir`` itself.
+
+    With several cases each goes into ``out_dir/<case>/`` and ``out_dir/summary.json`` lists them with
+    the scenario's overall verdict (every case must pass).
+    """
+    cases = scenario.cases
+    if len(cases) == 1:
+        return run_scenario(scenario, out_dir, progress=progress, env=env, interrupt=interrupt)
+    out_dir = prepare_output(out_dir)
+    interrupt = interrupt or threading.Event()
+    results = {}
+    for name in cases:
+        if interrupt.is_set():
+            break
+        _say(progress, f'case {name} ({len(results) + 1} of {len(cases)})')
+        results[name] = run_scenario(scenario.with_case(name), out_dir / _case_dir(name), progress=progress,
+                                     env=env, interrupt=interrupt)
+    summary = {'scenario': scenario.name, 'scenario_file': str(scenario.path), 'cases': results,
+               'interrupted': interrupt.is_set() or len(results) < len(cases),
+               'passed': bool(results) and all(r.get('passed', False) for r in results.values())
+               and len(results) == len(cases),
+               'bag': ', '.join(r['bag'] for r in results.values())}
+    errors = [f'{name}: {r["error"]}' for name, r in results.items() if 'error' in r]
+    if errors:
+        summary['error'] = '; '.join(errors)
+    (Path(out_dir) / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    return summary
+
+
+def _case_dir(name):
+    """A directory name for a case name such as ``+-+`` (signs spelled out)."""
+    return name.replace('+', 'p').replace('-', 'm') or 'case'
