@@ -25,13 +25,15 @@ def _key(stamp):
     return int(round(float(stamp) * 1e6))  # µs: every topic carries the stamp as float seconds
 
 
-def log_from_rows(plant_rows, controller_rows):
+def log_from_rows(plant_rows, controller_rows, duration=None):
     """Join the two record streams of a run into a :class:`PmsmLog` over the samples of the trajectory.
 
     Parameters
     ----------
     plant_rows, controller_rows : list of dict
         Labelled rows (``robust_control_ros.pmsm.topics``) of ``plant_state`` and ``controller_state``.
+    duration : float, optional
+        Samples with t_ref ≥ duration (the hold after the trajectory) are left out, as in a batch run.
 
     Returns
     -------
@@ -45,7 +47,7 @@ def log_from_rows(plant_rows, controller_rows):
     rows = []
     safe = 0
     for c in controller_rows:
-        if c.get('active', 0.0) != 1.0:
+        if c.get('active', 0.0) != 1.0 or (duration is not None and c['t_ref'] >= duration - 1e-9):
             continue
         key = _key(c['stamp'])
         p = plant.get(key)

@@ -408,7 +408,7 @@ def _summarise_pmsm(scenario, out_dir, bag, summary):
 
     ns = scenario.namespace
     log, info = log_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
-                              labelled_rows(bag.get(f'{ns}/controller_state', [])))
+                              labelled_rows(bag.get(f'{ns}/controller_state', [])), duration=scenario.duration)
     summary['case'] = scenario.case
     summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
     summary['gains'] = scenario.ros['gains']
