@@ -128,6 +128,20 @@ def _summary_text(scenario, summary):
     return verdict_table(summary)
 
 
+def _load_ra_pkm(path):
+    from robust_control_ros.ra_pkm.scenarios import load_ra_pkm_scenario
+    return load_ra_pkm_scenario(path)
+
+
+def _load_visual_servo(path):
+    from robust_control_ros.visual_servo.scenarios import load_visual_servo_scenario
+    return load_visual_servo_scenario(path)
+
+
+#: Strict loaders of the systems that run in batch only so far.
+BATCH_LOADERS = {'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo}
+
+
 def _list_scenarios():
     from robust_control_ros import config_values as cv
     from robust_control_ros.resources import config_path
@@ -135,11 +149,16 @@ def _list_scenarios():
     for path in sorted(config_path('scenarios').glob('*.yaml')):
         try:
             raw = cv.read_yaml_file(path, 'scenario')
-            if isinstance(raw, dict) and raw.get('system') == 'pmsm':
-                from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
-                load_pmsm_scenario(path)  # also checks the name against the file
-            scenario = load_scenario(path)
-            system, description = scenario.system, scenario.description
+            system = raw.get('system') if isinstance(raw, dict) else None
+            if system in BATCH_LOADERS:
+                BATCH_LOADERS[system](path)  # the system's own strict loader
+                description = f'{raw.get("description", "")}  (batch only for now)'
+            else:
+                if system == 'pmsm':
+                    from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
+                    load_pmsm_scenario(path)  # also checks the name against the file
+                scenario = load_scenario(path)
+                system, description = scenario.system, scenario.description
             print(f'{path.stem:<24} {system:<10} {description}')
         except ConfigError as exc:
             print(f'{path.stem:<24} INVALID: {exc}')

@@ -14,6 +14,9 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
+#: Systems whose scenarios run in batch only so far, with the call that runs them.
+BATCH_ONLY = {'ra_pkm': "robust_control_ros.ra_pkm.simulate.check('ra_pkm_s3')",
+              'visual_servo': "robust_control_ros.visual_servo.simulate.check('visual_servo_s1')"}
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
 _TOP_OPTIONAL = ('description', 'extends')
 #: longest chain of ``extends`` followed before a file is taken to extend itself
@@ -171,6 +174,10 @@ def scenario_from_mapping(raw, path=None):
         raise ConfigError('scenario', 'file is empty')
     if isinstance(raw, dict) and raw.get('system') == 'pmsm':
         return _pmsm_scenario(raw, path)
+    if isinstance(raw, dict) and raw.get('system') in BATCH_ONLY:
+        system = raw['system']
+        raise ConfigError('system', f'{system} scenarios run in batch mode for now '
+                                    f'({BATCH_ONLY[system]}); their ROS nodes are not built yet')
     cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
     name = raw['name']
     if not isinstance(name, str) or not name:

@@ -38,6 +38,7 @@ not marked ``or_diverged``.
 from dataclasses import dataclass
 from pathlib import Path
 
+from robust_control_ros.cases import NamedCases
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.pmsm.metrics import METRICS, WINDOWED_METRICS
@@ -88,7 +89,7 @@ class Criterion:
 
 
 @dataclass(frozen=True)
-class PmsmScenario:
+class PmsmScenario(NamedCases):
     """A checked PMSM scenario (see the module docstring for the meaning of each field)."""
 
     name: str
@@ -106,15 +107,6 @@ class PmsmScenario:
     cases: tuple
     criteria: tuple
     path: Path = None
-
-    def case(self, name=None):
-        """The case called ``name`` (default: the first)."""
-        if name is None:
-            return self.cases[0]
-        for c in self.cases:
-            if c.name == name:
-                return c
-        raise ConfigError('case', f'must be one of {", ".join(c.name for c in self.cases)}; got {name!r}')
 
 
 def _reference(m, where):
