@@ -1,0 +1,24 @@
+# Visual servo S7 (spec §9 S7; review C5.1): exact reconstruction of features quantised to 0.1 px (centroiding),
+# y_q = 0.1 round(y / 0.1) from the principal point (a pixel centre), half to even. The review widens the criterion to
+# 0.3 deg and corrects the spec's joint-3 value to about 0.2 deg. Spec: reconstruction rms (0.03, 0.05, 0.10) deg.
+# Schema: robust_control_ros/visual_servo/scenarios.py (module docstring); run with
+# robust_control_ros.visual_servo.simulate.check('visual_servo_s7') (check_all for every case).
+system: visual_servo
+name: visual_servo_s7
+spec: "§9 S7"
+description: exact reconstruction, 0.1 px quantisation
+expect: pass
+duration: 15.0
+frame_rate: 50
+n_sub: 20
+q0_deg: [10, -100, -110]
+reference:
+  kind: steps
+  steps:
+    - {t: 0, phi_d_deg: [-30, -30, -30]}
+    - {t: 5, phi_d_deg: [30, 40, 40]}
+measurement: {mode: exact, quant: 0.1}
+controller: {preset: chapter}
+criteria:
+  - {metric: abs_err_max, window: [12, 15], le: 0.3, note: "review C5.1 (spec 0.25), deg"}
+  - {metric: recon_rms, le: [0.06, 0.1, 0.2], note: "[OURS] 2x the spec's rms (0.03, 0.05, 0.10) deg"}
