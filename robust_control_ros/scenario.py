@@ -14,6 +14,8 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
+#: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
+OWN_SCHEMA = ('pmsm',)
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
 BATCH_ONLY = {'ra_pkm': "robust_control_ros.ra_pkm.simulate.check('ra_pkm_s3')",
               'visual_servo': "robust_control_ros.visual_servo.simulate.check('visual_servo_s1')"}
@@ -59,16 +61,16 @@ class Scenario:
     @property
     def cases(self):
         """Names of the scenario's cases (runs with different plant errors); one unnamed case for the barrier."""
-        return tuple(c.name for c in self.detail.cases) if self.system == 'pmsm' else ('',)
+        return tuple(c.name for c in self.detail.cases) if self.detail is not None else ('',)
 
     @property
     def case(self):
         """The case the nodes are configured for."""
-        return self.ros['case'] if self.system == 'pmsm' else ''
+        return self.ros['case'] if self.detail is not None else ''
 
     def with_case(self, name):
         """The same scenario configured for case ``name``."""
-        if self.system != 'pmsm':
+        if self.detail is None:
             if name not in ('', None):
                 raise ConfigError('case', f'scenario {self.name} has no cases')
             return self
@@ -80,9 +82,10 @@ class Scenario:
         if self.system == 'barrier':
             from robust_control_ros.barrier.configure import node_parameters
             return node_parameters(self)
-        if self.system == 'pmsm':
-            from robust_control_ros.pmsm.configure import node_parameters
-            return node_parameters(self.detail, self.ros)
+        if self.system in OWN_SCHEMA:
+            import importlib
+            return importlib.import_module(f'robust_control_ros.{self.system}.configure').node_parameters(
+                self.detail, self.ros)
         raise ConfigError('system', f'unsupported system {self.system!r}')
 
     def ros_parameters(self):
@@ -172,8 +175,8 @@ def scenario_from_mapping(raw, path=None):
     """Build a :class:`Scenario` from an already-parsed mapping (see :func:`load_scenario`)."""
     if raw is None:
         raise ConfigError('scenario', 'file is empty')
-    if isinstance(raw, dict) and raw.get('system') == 'pmsm':
-        return _pmsm_scenario(raw, path)
+    if isinstance(raw, dict) and raw.get('system') in OWN_SCHEMA:
+        return _own_schema_scenario(raw, path)
     if isinstance(raw, dict) and raw.get('system') in BATCH_ONLY:
         system = raw['system']
         raise ConfigError('system', f'{system} scenarios run in batch mode for now '
@@ -194,11 +197,19 @@ def scenario_from_mapping(raw, path=None):
                     sections=sections, description=str(raw.get('description', '')), path=path)
 
 
-def _pmsm_scenario(raw, path):
-    """A PMSM file (own schema, :mod:`robust_control_ros.pmsm.scenarios`) as a runnable :class:`Scenario`."""
-    from robust_control_ros.pmsm.configure import NODES, ros_settings
-    from robust_control_ros.pmsm.scenarios import pmsm_scenario_from_mapping
-    detail = pmsm_scenario_from_mapping(raw, where=path.stem if path is not None else 'scenario', path=path)
-    ros = ros_settings(raw.get('ros'), detail, where=f'{path.stem if path is not None else "scenario"}.ros')
-    return Scenario(name=detail.name, system='pmsm', namespace=ros['namespace'], duration=detail.duration,
-                    sections={}, description=detail.description, path=path, nodes=NODES, detail=detail, ros=ros)
+def _own_schema_scenario(raw, path):
+    """A file of a system with its own scenario schema as a runnable :class:`Scenario`.
+
+    The system's module ``robust_control_ros.<system>.configure`` reads it: ``load_detail(raw, where, path)``
+    (the checked scenario), ``ros_settings(section, detail, where)`` (its ``ros:`` section) and
+    ``node_parameters(detail, ros)``; ``NODES`` lists the executables.
+    """
+    import importlib
+    system = raw['system']
+    configure = importlib.import_module(f'robust_control_ros.{system}.configure')
+    where = path.stem if path is not None else 'scenario'
+    detail = configure.load_detail(raw, where, path)
+    ros = configure.ros_settings(raw.get('ros'), detail, where=f'{where}.ros')
+    return Scenario(name=detail.name, system=system, namespace=ros['namespace'], duration=detail.duration,
+                    sections={}, description=detail.description, path=path, nodes=configure.NODES,
+                    detail=detail, ros=ros)

@@ -15,6 +15,7 @@ A rejected command (non-finite, wrong size, out of range) is
 replaced by the model's safe command at once, and no valid command within
 ``plant.command_timeout`` gives the safe command too (zero duty, zero voltage).
 """
+import importlib
 import time
 
 from rclpy.node import Node
@@ -35,14 +36,21 @@ PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, histo
 CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
+#: ``plant.model`` -> the class behind it ("module:Class"), imported only when chosen.  A model holds
+#: ``period``, ``command_wait``, ``command_timeout``, ``safe_command``, optionally ``plant_clock``, and
+#: ``describe()``, ``decode_command(msg)`` (CommandError for a bad one), ``publish_measurement(stamp_ns)``,
+#: ``step(command, stamp_ns)``; it creates its own publishers and services on the node it is given.
+MODELS = {
+    'barrier': 'robust_control_ros.ros.barrier_plant:BarrierPlantModel',
+    'pmsm': 'robust_control_ros.ros.pmsm_plant:PmsmPlantModel',
+}
+
+
 def _model_class(name):
-    if name == 'barrier':
-        from robust_control_ros.ros.barrier_plant import BarrierPlantModel
-        return BarrierPlantModel
-    if name == 'pmsm':
-        from robust_control_ros.ros.pmsm_plant import PmsmPlantModel
-        return PmsmPlantModel
-    raise ConfigError('plant.model', f'unsupported model {name!r} (available: barrier, pmsm)')
+    if name not in MODELS:
+        raise ConfigError('plant.model', f'unsupported model {name!r} (available: {", ".join(MODELS)})')
+    module, cls = MODELS[name].split(':')
+    return getattr(importlib.import_module(module), cls)
 
 
 class PlantSimulator(Node):

@@ -52,6 +52,12 @@ DEFAULT_VOLTAGE_LIMIT = 1000.0
 REFERENCE_SOURCES = ('internal', 'topic')
 
 
+def load_detail(raw, where, path):
+    """The checked :class:`~robust_control_ros.pmsm.scenarios.PmsmScenario` of a parsed file."""
+    from robust_control_ros.pmsm.scenarios import pmsm_scenario_from_mapping
+    return pmsm_scenario_from_mapping(raw, where=where, path=path)
+
+
 def ros_settings(raw, scenario, where='ros'):
     """The checked ``ros:`` section of a scenario (defaults filled in).
 

@@ -27,21 +27,13 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from robust_control_ros.records import labelled_rows, node_loop_statistics  # noqa: F401 (re-exported)
 from robust_control_ros.ros.bag import BagRecorder, read_bag
 
 #: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
 STARTUP_TIMEOUT_S = 90.0
 #: Seconds a node gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
-
-#: Topics of the system namespace every run must record from its first period on.
-NODE_TOPICS = {'barrier': ('joint_states', 'commands', 'controller_state', 'plant_state'),
-               'pmsm': ('joint_states', 'commands', 'controller_state', 'plant_state')}
-#: Services that start the experiment, called in order (each answered before the next is called): the
-#: barrier opens; the PMSM plant goes back to its initial state with its load clock at 0, then the
-#: trajectory starts with the next measurement.
-START_SERVICES = {'barrier': ('barrier_controller/open',),
-                  'pmsm': ('plant_simulator/reset', 'pmsm_hosm_controller/start')}
 
 RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png',
                'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png')
@@ -219,7 +211,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     log_dir.mkdir(exist_ok=True)
     env = ros_environment(env)
     ns = scenario.namespace
-    period = _period(scenario)
+    spec = runspec(scenario.system)
+    period = spec.period(scenario)
     started = time.monotonic()
 
     context = rclpy.Context()
@@ -243,8 +236,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
                                           log_dir, env))
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
-        clients = [node.create_client(Trigger, f'{ns}/{name}') for name in START_SERVICES[scenario.system]]
-        expected = [f'{ns}/{name}' for name in NODE_TOPICS[scenario.system]] + ['/diagnostics']
+        clients = [node.create_client(Trigger, f'{ns}/{name}') for name in spec.START_SERVICES]
+        expected = [f'{ns}/{name}' for name in spec.RECORDED_TOPICS] + ['/diagnostics']
         _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, interrupt)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
         n_before = len(plant_rows)
@@ -259,11 +252,11 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             executor.spin_once(timeout_sec=0.05)
             _check_alive(processes)
             if t_start is None and len(plant_rows) > n_before:
-                t_start = _start_time(scenario, plant_rows[n_before:])
+                t_start = spec.start_time(plant_rows[n_before:])
             if t_start is not None and plant_rows:
                 elapsed = plant_rows[-1][1] - t_start
                 if bar:
-                    bar.show(elapsed, _progress_text(scenario, plant_rows[-1]))
+                    bar.show(elapsed, spec.progress_text(scenario, plant_rows[-1]))
                 if elapsed >= scenario.duration + 2 * period:
                     break
         interrupted = interrupt.is_set()
@@ -285,27 +278,15 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     return summary
 
 
-def _period(scenario):
-    """Loop period of the scenario's plant, s."""
-    if scenario.system == 'pmsm':
-        return scenario.ros['tau']
-    return 0.5 / scenario.sections['params']['f_mains']
+def runspec(system):
+    """The module ``robust_control_ros.<system>.runspec``: what a run of that system starts, records and reports.
 
-
-def _start_time(scenario, rows):
-    """Plant time at which the experiment started, from the plant rows after the start request (or None)."""
-    if scenario.system == 'pmsm':  # the reset puts the plant clock back to 0: the first row at t = 0
-        for row in rows:
-            if row[1] == 0.0:
-                return 0.0
-        return None
-    return rows[0][1]
-
-
-def _progress_text(scenario, row):
-    if scenario.system == 'pmsm':
-        return f'rotor at {row[2]:6.3f} rad'
-    return f'bar at {row[2] * scenario.sections["params"]["N_g"] * 57.29578:5.1f} deg'
+    It holds ``START_SERVICES`` (Trigger services under the namespace, called in order), ``RECORDED_TOPICS``
+    (must be recorded before the start), ``period(scenario)``, ``start_time(plant_rows)``,
+    ``progress_text(scenario, plant_row)`` and ``summarise(scenario, out_dir, bag, summary)``.
+    """
+    import importlib
+    return importlib.import_module(f'robust_control_ros.{system}.runspec')
 
 
 def _say(enabled, text):
@@ -338,32 +319,6 @@ def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected
                    f'topics not yet recorded: {", ".join(missing) or "none"})')
 
 
-def labelled_rows(messages):
-    """Float64MultiArray messages from a bag as dicts label -> value (labels from the layout)."""
-    rows = []
-    for _, msg in messages:
-        labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
-        rows.append(dict(zip(labels, (float(v) for v in msg.data))))
-    return rows
-
-
-def node_loop_statistics(messages):
-    """The last /diagnostics status of each node, as name -> {key: value} (numbers where they parse)."""
-    latest = {}
-    for _, array in messages:
-        for status in array.status:
-            values = {}
-            for item in status.values:
-                try:
-                    values[item.key] = float(item.value)
-                except ValueError:
-                    values[item.key] = item.value
-            values['level'] = int(status.level)
-            values['message'] = status.message
-            latest[status.name] = values
-    return latest
-
-
 def summarise_run(scenario, out_dir, processes=(), interrupted=False):
     """Read the run's bag and write plots; return the summary dictionary."""
     summary = {
@@ -380,49 +335,7 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False):
         return summary
     summary['messages'] = {topic: len(items) for topic, items in bag.items()}
     summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
-    if scenario.system == 'pmsm':
-        return _summarise_pmsm(scenario, out_dir, bag, summary)
-    return _summarise_barrier(scenario, out_dir, bag, summary)
-
-
-def _summarise_barrier(scenario, out_dir, bag, summary):
-    from robust_control_ros.barrier.params import BarrierParams
-    from robust_control_ros.barrier.report import opening_record_from_rows, opening_summary, plot_opening
-
-    ns = scenario.namespace
-    params = BarrierParams.from_mapping(scenario.sections['params'])
-    record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
-                                      labelled_rows(bag.get(f'{ns}/controller_state', [])),
-                                      scenario.duration, params.T)
-    if record is None:
-        summary['error'] = 'no opening was recorded'
-        return summary
-    summary['metrics'] = opening_summary(record, params)
-    summary['plots'] = [str(p.name) for p in plot_opening(record, params, out_dir,
-                                                           title=f'{scenario.name}: {scenario.description}')]
-    return summary
-
-
-def _summarise_pmsm(scenario, out_dir, bag, summary):
-    from robust_control_ros.pmsm.report import log_from_rows, plot_run, verdict
-
-    ns = scenario.namespace
-    log, info = log_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
-                              labelled_rows(bag.get(f'{ns}/controller_state', [])), duration=scenario.duration)
-    summary['case'] = scenario.case
-    summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
-    summary['gains'] = scenario.ros['gains']
-    summary['samples'] = info
-    plant_diag = next((v for k, v in summary['loop_statistics'].items() if k.startswith('plant_simulator')), {})
-    summary['late_commands'] = int(plant_diag.get('late_commands', 0))
-    summary['realtime_factor'] = plant_diag.get('realtime_factor')
-    if log is None:
-        summary['error'] = 'no trajectory sample was recorded'
-        return summary
-    summary.update(verdict(log, scenario.detail))
-    summary['plots'] = [p.name for p in plot_run(log, out_dir, title=f'{scenario.name} ({scenario.case}) over ROS 2 '
-                                                              f'at {summary["rate_hz"]:g} Hz: {scenario.description}')]
-    return summary
+    return runspec(scenario.system).summarise(scenario, out_dir, bag, summary)
 
 
 def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):

@@ -1,0 +1,41 @@
+"""How a boom-barrier scenario runs over ROS 2 (read by the runner, robust_control_ros.ros.bringup)."""
+from robust_control_ros.records import labelled_rows
+
+#: Trigger services under the namespace that start the experiment, called in order.
+START_SERVICES = ('barrier_controller/open',)
+#: Topics of the namespace that must be recorded from the first period on.
+RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
+
+
+def period(scenario):
+    """The driver's period T = 1/(2 f_mains), s."""
+    return 0.5 / scenario.sections['params']['f_mains']
+
+
+def start_time(rows):
+    """Plant time of the first plant_state row after the open request, s."""
+    return rows[0][1] if rows else None
+
+
+def progress_text(scenario, row):
+    """What the progress line shows besides the time: the bar angle."""
+    return f'bar at {row[2] * scenario.sections["params"]["N_g"] * 57.29578:5.1f} deg'
+
+
+def summarise(scenario, out_dir, bag, summary):
+    """Opening metrics (spec §6.4) and plots of a recorded run, added to ``summary``."""
+    from robust_control_ros.barrier.params import BarrierParams
+    from robust_control_ros.barrier.report import opening_record_from_rows, opening_summary, plot_opening
+
+    ns = scenario.namespace
+    params = BarrierParams.from_mapping(scenario.sections['params'])
+    record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
+                                      labelled_rows(bag.get(f'{ns}/controller_state', [])),
+                                      scenario.duration, params.T)
+    if record is None:
+        summary['error'] = 'no opening was recorded'
+        return summary
+    summary['metrics'] = opening_summary(record, params)
+    summary['plots'] = [str(p.name) for p in plot_opening(record, params, out_dir,
+                                                           title=f'{scenario.name}: {scenario.description}')]
+    return summary

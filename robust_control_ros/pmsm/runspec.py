@@ -1,0 +1,46 @@
+"""How a PMSM scenario runs over ROS 2 (read by the runner, robust_control_ros.ros.bringup).
+
+The plant goes back to its initial state with its load clock at 0, then the trajectory starts with the
+next measurement (docs/interfaces.md).
+"""
+from robust_control_ros.records import labelled_rows, plant_diagnostics
+
+START_SERVICES = ('plant_simulator/reset', 'pmsm_hosm_controller/start')
+RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
+
+
+def period(scenario):
+    """The loop period over ROS 2 (``ros.tau``), s."""
+    return scenario.ros['tau']
+
+
+def start_time(rows):
+    """0 once the reset plant has published its first period (t = 0), else None."""
+    return 0.0 if any(row[1] == 0.0 for row in rows) else None
+
+
+def progress_text(scenario, row):
+    return f'rotor at {row[2]:6.3f} rad'
+
+
+def summarise(scenario, out_dir, bag, summary):
+    """The scenario's verdict on the recorded run (:func:`robust_control_ros.pmsm.report.verdict`) and plots."""
+    from robust_control_ros.pmsm.report import log_from_rows, plot_run, verdict
+
+    ns = scenario.namespace
+    log, info = log_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
+                              labelled_rows(bag.get(f'{ns}/controller_state', [])), duration=scenario.duration)
+    summary['case'] = scenario.case
+    summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
+    summary['gains'] = scenario.ros['gains']
+    summary['samples'] = info
+    plant = plant_diagnostics(summary)
+    summary['late_commands'] = int(plant.get('late_commands', 0))
+    summary['realtime_factor'] = plant.get('realtime_factor')
+    if log is None:
+        summary['error'] = 'no trajectory sample was recorded'
+        return summary
+    summary.update(verdict(log, scenario.detail))
+    summary['plots'] = [p.name for p in plot_run(log, out_dir, title=f'{scenario.name} ({scenario.case}) over ROS 2 '
+                                                              f'at {summary["rate_hz"]:g} Hz: {scenario.description}')]
+    return summary
