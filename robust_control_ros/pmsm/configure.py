@@ -30,6 +30,7 @@ import numpy as np
 from robust_control_ros import config_values as cv
 from robust_control_ros.config_values import flatten
 from robust_control_ros.errors import ConfigError
+from robust_control_ros.lockstep import KEYS as LOCKSTEP_KEYS, lockstep_settings
 from robust_control_ros.pmsm.controller_a import SchemeAController
 from robust_control_ros.pmsm.controller_b import SchemeBController
 from robust_control_ros.pmsm.params import MotorParams, default_motor_params, load_gain_preset, perturbed
@@ -40,12 +41,8 @@ from robust_control_ros.pmsm.torque_estimator import CHAPTER_LAMBDAS, TorqueEsti
 
 #: Nodes of a PMSM scenario, in start order.
 NODES = ('plant_simulator', 'pmsm_hosm_controller')
-ROS_KEYS = ('namespace', 'tau', 'gains', 'case', 'command_wait', 'command_timeout', 'measurement_timeout')
+ROS_KEYS = LOCKSTEP_KEYS + ('tau', 'gains')
 DEFAULT_ROS_TAU = 1.0e-3
-#: The plant waits this long for each reply (lock-step over DDS, see ``ros_settings``), s.
-DEFAULT_COMMAND_WAIT = 0.25
-#: Watchdog times of both nodes in lock-step (longer than any wait for a reply), s.
-DEFAULT_TIMEOUT = 0.5
 #: Largest voltage the simulated inverter accepts, V; a command beyond it is rejected (zero voltage).
 DEFAULT_VOLTAGE_LIMIT = 1000.0
 #: Reference sources of the controller: the §7.1 trajectory inside the node, or samples on ``reference``.
@@ -72,24 +69,14 @@ def ros_settings(raw, scenario, where='ros'):
     -------
     dict
     """
-    raw = cv.section(raw or {}, where, optional=ROS_KEYS)
-    namespace = raw.get('namespace', '/pmsm')
-    if not (isinstance(namespace, str) and namespace.startswith('/') and len(namespace) > 1):
-        raise ConfigError(f'{where}.namespace', f'must be an absolute ROS namespace such as "/pmsm", got {namespace!r}')
-    tau = cv.number(raw.get('tau', DEFAULT_ROS_TAU), f'{where}.tau', lo=1e-4, hi=1e-1, unit='s')
+    section = cv.section(raw or {}, where, optional=ROS_KEYS)
+    tau = cv.number(section.get('tau', DEFAULT_ROS_TAU), f'{where}.tau', lo=1e-4, hi=1e-1, unit='s')
+    out, raw = lockstep_settings(raw, scenario, where, namespace='/pmsm', period=tau, extra_keys=('tau', 'gains'))
     from robust_control_ros.pmsm.params import gain_preset_names
     gains = cv.choice(raw.get('gains', scenario.controller['gains']), f'{where}.gains', gain_preset_names())
     if load_gain_preset(gains).scheme != scenario.controller['scheme']:
         raise ConfigError(f'{where}.gains', f'preset {gains!r} is not a scheme-{scenario.controller["scheme"]} preset')
-    case = str(raw.get('case', scenario.cases[0].name))
-    scenario.case(case)  # raises, naming the known cases
-    wait = cv.number(raw.get('command_wait', DEFAULT_COMMAND_WAIT), f'{where}.command_wait', lo=0.0, hi=1.0,
-                     lo_open=True, unit='s')
-    return {'namespace': namespace, 'tau': tau, 'gains': gains, 'case': case, 'command_wait': wait,
-            'command_timeout': cv.number(raw.get('command_timeout', DEFAULT_TIMEOUT), f'{where}.command_timeout',
-                                         lo=tau, hi=10.0, unit='s'),
-            'measurement_timeout': cv.number(raw.get('measurement_timeout', DEFAULT_TIMEOUT),
-                                             f'{where}.measurement_timeout', lo=tau, hi=10.0, unit='s')}
+    return dict(out, tau=tau, gains=gains)
 
 
 def node_sections(scenario, ros):

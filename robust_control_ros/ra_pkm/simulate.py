@@ -208,10 +208,43 @@ def simulate(plant, controller, reference, Ts, duration, *, switches=(), motor=N
             q_end = None          # the failed step did no work
             break
         q_end = plant.q
-    a = rows[:k_done]
+    return log_from_array(rows[:k_done], q_end, Ts, motor, prediction, stop)
+
+
+def record_row(plant_params, model_params, t, measurement, q, qd, s, reference, signals, c):
+    """One sample's record row (layout ``C_*``) from what the plant and the controller know at t_k.
+
+    The plant side gives the true q, q̇ (6 each) and EE state s (4); the controller side the measurement (6),
+    the reference (6), its signal vector and the torque c (3).  Used by the batch loop and, on recorded
+    topics, by the ROS run report, so both give the same log.
+    """
+    row = np.full(WIDTH, np.nan)
+    _record_into(plant_params.vector(), model_params.vector(), float(t), np.ascontiguousarray(measurement, float),
+                 np.ascontiguousarray(q, float), np.ascontiguousarray(qd, float), np.ascontiguousarray(s, float),
+                 np.ascontiguousarray(reference, float), np.ascontiguousarray(signals, float),
+                 np.ascontiguousarray(c, float), row)
+    return row
+
+
+def log_from_array(a, q_end, Ts, motor, prediction=None, stop=''):
+    """The :class:`RaPkmLog` of record rows ``a`` (N, WIDTH).
+
+    Parameters
+    ----------
+    a : ndarray (N, WIDTH)
+        Rows of :func:`record_row`, one per sample.
+    q_end : ndarray (6) or None
+        True q after the last held step (None: the last step did no work, e.g. it failed).
+    Ts : float
+        Sample period, s.
+    motor : MotorConstants
+    prediction : ndarray (3), optional
+    stop : str
+        Why the run stopped early ('' for a complete run).
+    """
     q = a[:, C_Q:C_Q + 6]
     # angle change over each held step (for the exact ZOH work); the step that failed did no work
-    q_next = np.vstack((q[1:, :3], (q[-1:, :3] if q_end is None else q_end[None, :3])))
+    q_next = np.vstack((q[1:, :3], (q[-1:, :3] if q_end is None else np.asarray(q_end)[None, :3])))
     dq = (q_next - q[:, :3] + np.pi) % (2 * np.pi) - np.pi
     null = a[:, C_NULL]
     x = a[:, C_S:C_S + 2]
@@ -223,6 +256,8 @@ def simulate(plant, controller, reference, Ts, duration, *, switches=(), motor=N
                     null_torque_est=a[:, C_NULL_EST], pair=a[:, C_PAIR], pair_det=a[:, C_PAIR_DET],
                     cond_J1=a[:, C_COND], mode=a[:, C_MODE], dq_a=dq, Ts=float(Ts), R_a=motor.R_a, k_t=motor.k_t,
                     prediction=prediction, failed=bool(stop), stop_reason=stop)
+
+
 
 
 def reference_of(spec):
