@@ -22,6 +22,7 @@ NODE_EXECUTABLES = {
     'plant_simulator': 'robust_control_ros.nodes.plant_simulator:main',
     'barrier_controller': 'robust_control_ros.nodes.barrier_controller:main',
     'pmsm_hosm_controller': 'robust_control_ros.nodes.pmsm_hosm_controller:main',
+    'ra_pkm_controller': 'robust_control_ros.nodes.ra_pkm_controller:main',
     'bag_recorder': 'robust_control_ros.nodes.bag_recorder:main',
 }
 

@@ -124,13 +124,8 @@ def _summary_text(scenario, summary):
     if scenario.system == 'barrier':
         from robust_control_ros.barrier.report import summary_table
         return summary_table(summary['metrics']) if 'metrics' in summary else ''
-    from robust_control_ros.pmsm.report import verdict_table
+    from robust_control_ros.verdict import verdict_table
     return verdict_table(summary)
-
-
-def _load_ra_pkm(path):
-    from robust_control_ros.ra_pkm.scenarios import load_ra_pkm_scenario
-    return load_ra_pkm_scenario(path)
 
 
 def _load_visual_servo(path):
@@ -138,8 +133,20 @@ def _load_visual_servo(path):
     return load_visual_servo_scenario(path)
 
 
+def _load_pmsm(path):
+    from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
+    return load_pmsm_scenario(path)
+
+
+def _load_ra_pkm(path):
+    from robust_control_ros.ra_pkm.scenarios import load_ra_pkm_scenario
+    return load_ra_pkm_scenario(path)
+
+
+#: The systems' own strict loaders (they also check the name against the file).
+STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm}
 #: Strict loaders of the systems that run in batch only so far.
-BATCH_LOADERS = {'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo}
+BATCH_LOADERS = {'visual_servo': _load_visual_servo}
 
 
 def _list_scenarios():
@@ -154,9 +161,8 @@ def _list_scenarios():
                 BATCH_LOADERS[system](path)  # the system's own strict loader
                 description = f'{raw.get("description", "")}  (batch only for now)'
             else:
-                if system == 'pmsm':
-                    from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
-                    load_pmsm_scenario(path)  # also checks the name against the file
+                if system in STRICT_LOADERS:
+                    STRICT_LOADERS[system](path)  # also checks the name against the file
                 scenario = load_scenario(path)
                 system, description = scenario.system, scenario.description
             print(f'{path.stem:<24} {system:<10} {description}')

@@ -15,10 +15,9 @@ from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
-OWN_SCHEMA = ('pmsm',)
+OWN_SCHEMA = ('pmsm', 'ra_pkm')
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
-BATCH_ONLY = {'ra_pkm': "robust_control_ros.ra_pkm.simulate.check('ra_pkm_s3')",
-              'visual_servo': "robust_control_ros.visual_servo.simulate.check('visual_servo_s1')"}
+BATCH_ONLY = {'visual_servo': "robust_control_ros.visual_servo.simulate.check('visual_servo_s1')"}
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
 _TOP_OPTIONAL = ('description', 'extends')
 #: longest chain of ``extends`` followed before a file is taken to extend itself

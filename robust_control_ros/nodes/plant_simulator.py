@@ -43,6 +43,7 @@ CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, histor
 MODELS = {
     'barrier': 'robust_control_ros.ros.barrier_plant:BarrierPlantModel',
     'pmsm': 'robust_control_ros.ros.pmsm_plant:PmsmPlantModel',
+    'ra_pkm': 'robust_control_ros.ros.ra_pkm_plant:RaPkmPlantModel',
 }
 
 

@@ -90,28 +90,6 @@ def verdict(log, scenario):
             'passed': all(r.passed for r in results)}
 
 
-def verdict_table(summary):
-    """Plain-text table of a run summary (one case, or every case of a multi-case run)."""
-    cases = summary.get('cases') or {summary.get('case', ''): summary}
-    lines = [f'{"case":<10} {"criterion":<44} {"value":>11}  result']
-    for name, s in cases.items():
-        if 'criteria' not in s:
-            lines.append(f'{name:<10} {s.get("error", "no result"):<44}')
-            continue
-        for c in s['criteria']:
-            value = 'n/a' if c['value'] is None else f'{c["value"]:.4g}'
-            lines.append(f'{name:<10} {c["criterion"]:<44} {value:>11}  {"pass" if c["passed"] else "FAIL"}')
-        late = s.get('late_commands')
-        if late is not None:
-            lines.append(f'{name:<10} {"late replies (held one period)":<44} {late:>11}')
-    passed = summary.get('passed')
-    if passed is not None:
-        expect = next(iter(cases.values())).get('expect', 'pass')
-        lines.append(f'scenario: {"PASS" if passed else "FAIL"}' + (' (criteria of an expected failure)'
-                                                                    if expect == 'failure' else ''))
-    return '\n'.join(lines)
-
-
 def plot_run(log, out_dir, title=''):
     """Write the plots of :data:`PLOTS` (PNG) for ``log`` into ``out_dir``; return the paths written.
 

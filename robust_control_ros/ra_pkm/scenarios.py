@@ -24,6 +24,7 @@ File schema (every key is checked; an unknown key is an error; numbers may be ar
         plant: {...}                   # optional per-case overrides (merged)
         controller: {...}
         switches: [{t: 3.0, mode: ctc}]   # optional run-time mode switches
+    ros: {case: pd}                    # optional: how it runs over ROS 2 (robust_control_ros.ra_pkm.configure)
     criteria:                          # pass criteria
       - metric: rest_torque            # a name of metrics.METRICS, or of metrics.COMPARISONS with `against`
         approx: [-0.03217, -0.03899, 0.00878]   # or le / lt / ge / gt: number
@@ -48,7 +49,7 @@ from robust_control_ros.resources import config_path
 
 SCENARIO_NAMES = tuple(f'ra_pkm_s{i}' for i in range(1, 11))
 _TOP_REQUIRED = ('system', 'name', 'expect', 'duration', 'reference', 'cases', 'criteria')
-_TOP_OPTIONAL = ('description', 'spec', 'model', 'initial', 'plant', 'controller')
+_TOP_OPTIONAL = ('description', 'spec', 'model', 'initial', 'plant', 'controller', 'ros')
 _PLANT_KEYS = ('offset', 'quantization', 'base_offsets', 'n_sub')
 _OPS = ('le', 'lt', 'ge', 'gt', 'approx')
 

@@ -36,7 +36,8 @@ STARTUP_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 10.0
 
 RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png',
-               'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png')
+               'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png', 'torques.png', 'ee_error.png',
+               'prestress.png', 'ee_path.png', 'prestress_cases.png', 'records.npz')
 
 
 class RunError(RuntimeError):
@@ -361,6 +362,9 @@ def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
                'passed': bool(results) and all(r.get('passed', False) for r in results.values())
                and len(results) == len(cases),
                'bag': ', '.join(r['bag'] for r in results.values())}
+    spec = runspec(scenario.system)
+    if hasattr(spec, 'aggregate'):  # criteria that compare cases
+        spec.aggregate(scenario, out_dir, {name: out_dir / _case_dir(name) for name in results}, summary)
     errors = [f'{name}: {r["error"]}' for name, r in results.items() if 'error' in r]
     if errors:
         summary['error'] = '; '.join(errors)

@@ -1,0 +1,145 @@
+"""From an RA-PKM scenario file to the parameters of its ROS nodes, and from node parameters back to core objects.
+
+A scenario (``config/scenarios/ra_pkm_*.yaml``, schema in :mod:`robust_control_ros.ra_pkm.scenarios`) runs over
+ROS 2 at its controller rate (1 kHz) in lock-step (:mod:`robust_control_ros.lockstep`); its optional ``ros:``
+section has the common lock-step keys only (``namespace`` default ``/ra_pkm``, ``case``, ``command_wait``,
+timeouts).  The plant simulator gets the mechanism (the plant's, with the case's base-geometry error), the
+encoder options and the initial EE position; the controller gets the model, the complete controller settings of
+the case (``config/ra_pkm/controller.yaml`` merged with the scenario's overrides) and the EE reference.
+"""
+import numpy as np
+
+from robust_control_ros import config_values as cv
+from robust_control_ros.config_values import flatten
+from robust_control_ros.errors import ConfigError
+from robust_control_ros.lockstep import lockstep_settings
+from robust_control_ros.ra_pkm.controller_config import (controller_config_from_mapping, default_controller_mapping,
+                                                         merged)
+from robust_control_ros.ra_pkm.controllers import RaPkmController
+from robust_control_ros.ra_pkm.params import load_mechanism_params
+from robust_control_ros.ra_pkm.plant import RaPkmPlant
+from robust_control_ros.ra_pkm.simulate import reference_of
+
+NODES = ('plant_simulator', 'ra_pkm_controller')
+#: ``model.variant`` value meaning "the file's mechanism as it is".
+NO_VARIANT = 'none'
+#: Largest torque the simulated drives accept, N·m; a command beyond it is rejected (zero torque).
+DEFAULT_DRIVE_LIMIT = 1.0e4
+
+
+def load_detail(raw, where, path):
+    """The checked :class:`~robust_control_ros.ra_pkm.scenarios.RaPkmScenario` of a parsed file."""
+    from robust_control_ros.ra_pkm.scenarios import ra_pkm_scenario_from_mapping
+    return ra_pkm_scenario_from_mapping(raw, where=where, path=path)
+
+
+def ros_settings(raw, scenario, where='ros'):
+    """The checked ``ros:`` section (lock-step keys, defaults filled in); the period is the controller's Ts."""
+    case = scenario.case((raw or {}).get('case')) if isinstance(raw, dict) and 'case' in raw else scenario.cases[0]
+    period = controller_config_from_mapping(controller_mapping(case)).Ts
+    out, _ = lockstep_settings(raw, scenario, where, namespace='/ra_pkm', period=period)
+    return dict(out, tau=period)
+
+
+def controller_mapping(case):
+    """The complete ``controller:`` mapping of a case: the defaults file merged with the case's overrides."""
+    return merged(default_controller_mapping(), case.controller)
+
+
+def node_sections(scenario, ros):
+    """Nested parameter sections of both nodes for the case ``ros['case']``."""
+    case = scenario.case(ros['case'])
+    variant = scenario.model_variant or NO_VARIANT
+    pl = case.plant
+    base = pl['base_offsets'] if pl['base_offsets'] is not None else ((0.0, 0.0),) * 3
+    reference = dict(scenario.reference)
+    if 'x' in reference:
+        reference['x'] = [float(v) for v in reference['x']]
+    x0 = reference_of(scenario.reference)(0.0)[:2] if scenario.initial is None else scenario.initial
+    controller = controller_mapping(case)
+    plant = {'model': 'ra_pkm', 'Ts': float(controller['Ts']), 'n_sub': int(pl['n_sub']),
+             'offset': [float(v) for v in pl['offset']], 'quantization': float(pl['quantization']),
+             'base_offsets': [float(v) for pair in base for v in pair], 'x0': [float(v) for v in x0],
+             'drive_limit': DEFAULT_DRIVE_LIMIT, 'command_wait': ros['command_wait'],
+             'command_timeout': ros['command_timeout']}
+    return {'plant_simulator': {'model': {'variant': variant}, 'plant': plant},
+            'ra_pkm_controller': {'model': {'variant': variant}, 'controller': _ros_values(controller),
+                                  'reference': reference,
+                                  'watchdog': {'measurement_timeout': ros['measurement_timeout']}}}
+
+
+def _ros_values(mapping):
+    """A mapping with every value a ROS parameter can hold (tuples to lists, numbers as floats)."""
+    out = {}
+    for key, value in mapping.items():
+        if isinstance(value, dict):
+            out[key] = _ros_values(value)
+        elif isinstance(value, (list, tuple)):
+            out[key] = [v if isinstance(v, (int, bool)) and key == 'minimal_pair' else float(v) for v in value]
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and key not in ('iterations',):
+            out[key] = float(value)
+        else:
+            out[key] = value
+    return out
+
+
+def node_parameters(scenario, ros):
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`."""
+    return {node: flatten(sections) for node, sections in node_sections(scenario, ros).items()}
+
+
+# -- node parameters -> core objects -----------------------------------------------------------------------------
+
+def mechanism(model):
+    """The mechanism parameters of a node's ``model`` section (``variant``)."""
+    variant = model['variant']
+    return load_mechanism_params(variant=None if variant == NO_VARIANT else variant)
+
+
+def resolve_plant(plant):
+    """Checked plant section of the plant simulator."""
+    where = 'plant'
+    out = {'Ts': cv.number(plant['Ts'], f'{where}.Ts', lo=1e-5, hi=0.1, unit='s'),
+           'n_sub': cv.integer(plant['n_sub'], f'{where}.n_sub', lo=1, hi=1000),
+           'quantization': cv.number(plant['quantization'], f'{where}.quantization', lo=0.0, hi=0.1, unit='rad'),
+           'drive_limit': cv.number(plant['drive_limit'], f'{where}.drive_limit', lo=0.0, lo_open=True, hi=1e6,
+                                    unit='N m'),
+           'command_timeout': cv.number(plant['command_timeout'], f'{where}.command_timeout', lo=0.0, lo_open=True,
+                                        hi=10.0, unit='s'),
+           'command_wait': cv.number(plant['command_wait'], f'{where}.command_wait', lo=0.0, hi=1.0, unit='s')}
+    for key, size, unit in (('offset', 3, 'rad'), ('base_offsets', 6, 'm'), ('x0', 2, 'm')):
+        value = plant[key]
+        if not isinstance(value, (list, tuple)) or len(value) != size:
+            raise ConfigError(f'{where}.{key}', f'must be {size} numbers ({unit}), got {value!r}')
+        out[key] = tuple(cv.number(v, f'{where}.{key}[{i}]', unit=unit) for i, v in enumerate(value))
+    return out
+
+
+def build_plant(model, plant):
+    """:class:`RaPkmPlant` of the plant simulator (the model's mechanism with the base-geometry error)."""
+    params = mechanism(model)
+    base = np.reshape(plant['base_offsets'], (3, 2))
+    if np.any(base != 0.0):
+        params = params.with_base_offsets(tuple(map(tuple, base)))
+    return RaPkmPlant(params, plant['x0'], n_sub=plant['n_sub'], offset=plant['offset'],
+                      quantization=plant['quantization'])
+
+
+def resolve_controller(controller):
+    """:class:`~robust_control_ros.ra_pkm.controller_config.ControllerConfig` of a node's controller section."""
+    mapping = dict(controller)
+    if isinstance(mapping.get('minimal_pair'), (list, tuple)):
+        mapping['minimal_pair'] = [int(v) for v in mapping['minimal_pair']]
+    return controller_config_from_mapping(mapping, 'controller')
+
+
+def build_controller(model, config):
+    """The controller object (the model's mechanism, the given settings)."""
+    return RaPkmController(mechanism(model), config)
+
+
+def resolve_reference(reference):
+    """The reference object of a node's reference section (checked like a scenario's)."""
+    from robust_control_ros.ra_pkm.scenarios import _reference
+    raw = {k: (list(v) if k == 'x' else v) for k, v in reference.items()}
+    return reference_of(_reference(raw, 'reference'))

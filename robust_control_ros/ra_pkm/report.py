@@ -1,0 +1,161 @@
+"""An RA-PKM run as the user looks at it: the batch log rebuilt from the recorded topics, the verdict, plots.
+
+The plant's ground truth (``plant_state``: true q, q̇, EE state) and the controller's record (``controller_state``:
+the measurement and reference it used, its signal vector, the torque) carry the stamp of their sample; joined on it
+they feed :func:`robust_control_ros.ra_pkm.simulate.record_row`, so a run over ROS 2 gives the same
+:class:`~robust_control_ros.ra_pkm.simulate.RaPkmLog` — and the same metrics — as a batch run.
+"""
+from pathlib import Path
+
+import numpy as np
+
+from robust_control_ros.ra_pkm import kinematics as kin
+from robust_control_ros.ra_pkm import metrics, topics
+from robust_control_ros.ra_pkm.params import load_motor_constants
+from robust_control_ros.ra_pkm.simulate import build, log_from_array, record_row
+
+_SIG = topics.SIGNAL_LABELS
+
+
+def _key(stamp):
+    return int(round(float(stamp) * 1e6))
+
+
+def records_from_rows(scenario, case, plant_rows, controller_rows, duration=None):
+    """Record rows (N, WIDTH), the true q after the last sample, and bookkeeping, for one case of a run.
+
+    Samples where the controller ran the reference and answered with its law (no safe output) are kept; a
+    sample after ``duration`` is left out, as in a batch run.
+    """
+    parts = build(scenario, case)
+    pp, pm = parts['plant'].params, parts['controller'].params
+    plant = {_key(r['stamp']): r for r in plant_rows}
+    order = sorted(plant)
+    next_of = dict(zip(order, order[1:]))
+    rows, safe, q_end = [], 0, None
+    for c in controller_rows:
+        if c.get('active', 0.0) != 1.0 or (duration is not None and c['t_ref'] >= duration - 1e-9):
+            continue
+        if c['fault'] != 0.0:
+            safe += 1
+            continue
+        key = _key(c['stamp'])
+        p = plant.get(key)
+        if p is None or p['left_workspace'] == 1.0:
+            continue
+        q = [p[f'q_{i}'] for i in range(6)]
+        qd = [p[f'qd_{i}'] for i in range(6)]
+        s = [p['x'], p['y'], p['xd'], p['yd']]
+        m = [c[f'm_{i}'] for i in range(6)]
+        r = [c[f'r_{i}'] for i in range(6)]
+        sig = [c[name] for name in _SIG]
+        torque = [p[label] for label in topics.COMMAND_LABELS]  # what the plant applied
+        rows.append((c['t_ref'], record_row(pp, pm, c['t_ref'], m, q, qd, s, r, sig, torque)))
+        nxt = plant.get(next_of.get(key))
+        q_end = None if nxt is None else np.array([nxt[f'q_{i}'] for i in range(6)])
+    rows.sort(key=lambda item: item[0])
+    a = np.array([row for _, row in rows]) if rows else np.empty((0, 0))
+    left = any(r.get('left_workspace', 0.0) == 1.0 for r in plant_rows)
+    info = {'samples': len(rows), 'safe_output_samples': safe, 'left_workspace': left}
+    return a, q_end, info, parts
+
+
+def log_from_records(a, q_end, parts, stop=''):
+    """The :class:`RaPkmLog` of record rows (see :func:`records_from_rows`)."""
+    return log_from_array(a, q_end, parts['Ts'], load_motor_constants(), parts['prediction'], stop)
+
+
+def verdict(logs, scenario, cases=None):
+    """The scenario's criteria on the logs of ``cases`` (default: all in ``logs``) as a JSON-ready dict.
+
+    A criterion comparing with a case that did not run is left out.
+    """
+    chosen = [cr for cr in scenario.criteria
+              if (cr.case is None or cr.case in logs) and (cr.against is None or cr.against in logs)]
+    results = metrics.evaluate(logs, chosen)
+    return {'criteria': [{'case': r.case, 'criterion': str(r.criterion), 'value': _jsonable(r.value),
+                          'passed': r.passed} for r in results],
+            'expect': scenario.expect, 'passed': all(r.passed for r in results)}
+
+
+def _jsonable(value):
+    v = np.asarray(value, dtype=float)
+    if v.ndim:
+        return [None if not np.isfinite(x) else float(x) for x in v]
+    return None if not np.isfinite(v) else float(v)
+
+
+def headline(log):
+    """The summary figures of a run (metrics.summary), JSON-ready."""
+    return {k: _jsonable(v) if isinstance(v, (float, list, np.ndarray)) else v for k, v in metrics.summary(log).items()}
+
+
+def plot_run(log, params, out_dir, title=''):
+    """Actuator torques, EE error, prestress and the EE path over the workspace with the singular loci (PNG)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def save(fig, name):
+        if title:
+            fig.suptitle(title, fontsize=9)
+        fig.tight_layout()
+        fig.savefig(out_dir / name)
+        plt.close(fig)
+        written.append(out_dir / name)
+
+    t = log.t
+    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)
+    for i in range(3):
+        ax.plot(t, log.c[:, i], lw=0.9, label=f'c_{i + 1}')
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('motor torque [N m]')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    save(fig, 'torques.png')
+
+    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)
+    ax.semilogy(t, np.maximum(np.hypot(log.ee_error[:, 0], log.ee_error[:, 1]), 1e-9) * 1e3, lw=0.9)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('EE error |x − x^d| [mm]')
+    ax.grid(True, which='both', alpha=0.3)
+    save(fig, 'ee_error.png')
+
+    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)
+    ax.plot(t, log.prestress, lw=0.9)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('prestress |η̂ᵀc| [N m]')
+    ax.grid(True, alpha=0.3)
+    save(fig, 'prestress.png')
+
+    fig, ax = plt.subplots(figsize=(5.6, 5.2), dpi=110)
+    _workspace_loci(ax, params.vector())
+    ax.plot(log.ref[:, 0], log.ref[:, 1], color='0.5', lw=1.6, label='reference')
+    ax.plot(log.x[:, 0], log.x[:, 1], lw=0.9, label='end-effector')
+    ax.set_aspect('equal')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.legend(fontsize=7, loc='upper right')
+    save(fig, 'ee_path.png')
+    return written
+
+
+def _workspace_loci(ax, p, n=161):
+    """Shade the reachable workspace and draw the pair singularities (a 2-actuator model's, spec §2.5)."""
+    span = 0.25
+    xs = np.linspace(-span, span, n)
+    cross = np.full((3, n, n), np.nan)
+    for i, y in enumerate(xs):
+        for j, x in enumerate(xs):
+            if kin.reachable(p, x, y):
+                cross[:, i, j] = kin.pair_cross(p, kin.inverse_kinematics(p, np.array([x, y])))
+    inside = np.isfinite(cross[0]).astype(float)
+    ax.contourf(xs, xs, inside, levels=[0.5, 1.5], colors=['#eef3fb'])
+    styles = ('--', ':', '-.')
+    for k, (a, b) in enumerate(((1, 2), (1, 3), (2, 3))):
+        ax.contour(xs, xs, cross[k], levels=[0.0], colors='C3', linestyles=styles[k], linewidths=0.8)
+        ax.plot([], [], color='C3', ls=styles[k], lw=0.8, label=f'singular for actuators ({a}, {b}) alone')
