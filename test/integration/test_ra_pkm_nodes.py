@@ -1,0 +1,157 @@
+"""RA-PKM nodes in separate processes over real DDS (issue 5): the filter removes the prestress over ROS, the
+mode switch has no torque jump, bad input gives zero torque, the torque limit always holds."""
+import math
+import signal
+
+import numpy as np
+import pytest
+import yaml
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from robust_control_ros.ra_pkm import kinematics as kin
+from robust_control_ros.ra_pkm import topics
+from robust_control_ros.ra_pkm.params import load_mechanism_params
+from robust_control_ros.ra_pkm.simulate import check
+from robust_control_ros.resources import config_path
+from robust_control_ros.ros.bringup import run_cases
+from robust_control_ros.scenario import load_scenario
+
+from .test_barrier_nodes import _Diagnostics, _no_traceback, _rows
+
+PLANT = 'robust_control_ros.nodes.plant_simulator'
+CONTROLLER = 'robust_control_ros.nodes.ra_pkm_controller'
+
+
+@pytest.mark.slow
+def test_antagonism_filter_over_ros_removes_the_prestress_and_saves_energy(ros_env, tmp_path):
+    # S3 with its two main cases (PD + filter, plain PD, encoder offsets on both) and the criteria on them
+    raw = yaml.safe_load(config_path('scenarios', 'ra_pkm_s3.yaml').read_text())
+    raw['cases'] = [c for c in raw['cases'] if c['name'] in ('af', 'pd')]
+    raw['criteria'] = [c for c in raw['criteria'] if c.get('case') == 'af' and c.get('against') in (None, 'pd')]
+    path = tmp_path / 'ra_pkm_s3.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    summary = run_cases(load_scenario(path), tmp_path / 'run', progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
+    names = {c['criterion'].split()[0] for c in summary['criteria']}
+    assert {'copper_energy_ratio', 'rest_torque_norm', 'max_null_torque'} <= names
+    for case in ('af', 'pd'):
+        assert summary['cases'][case]['late_commands'] == 0
+        assert summary['cases'][case]['samples']['samples'] == 8000
+    # the same numbers as the batch run: the loop over DDS is the discrete loop exactly
+    batch_logs, _ = check('ra_pkm_s2')
+    pd_energy = summary['copper_energy']['pd']
+    assert pd_energy == pytest.approx(batch_logs['pd'].metrics()['copper_energy'], rel=1e-6)
+    assert all(a < p for a, p in zip(summary['copper_energy']['af'], pd_energy))
+    assert summary['cases']['af']['metrics']['max_null_torque'] < 2e-4 < summary['cases']['pd']['metrics'][
+        'max_null_torque']
+    assert (tmp_path / 'run' / 'prestress_cases.png').stat().st_size > 10_000
+    assert (tmp_path / 'run' / 'af' / 'ee_path.png').stat().st_size > 10_000
+
+
+def _set(probe, client, name, value, kind):
+    field = {ParameterType.PARAMETER_STRING: 'string_value', ParameterType.PARAMETER_DOUBLE: 'double_value'}[kind]
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(type=kind, **{field: value}))])
+    future = client.call_async(request)
+    assert probe.spin_until(future.done, timeout=10.0)
+    return future.result().results[0]
+
+
+def _start(probe, ns, service):
+    client = probe.create_client(Trigger, f'{ns}/{service}')
+    assert probe.spin_until(client.service_is_ready, timeout=60.0), service
+    future = client.call_async(Trigger.Request())
+    assert probe.spin_until(future.done, timeout=10.0) and future.result().success
+
+
+@pytest.mark.slow
+def test_mode_switch_at_run_time_has_no_torque_jump(start_node, probe):
+    ns = '/t_rapkm_loop'
+    plant = start_node(PLANT, '-r', f'__ns:={ns}', '-p', 'scenario:=ra_pkm_s2')
+    controller = start_node(CONTROLLER, '-r', f'__ns:={ns}', '-p', 'scenario:=ra_pkm_s2')
+    commands, states = [], []
+    probe.create_subscription(Float64MultiArray, f'{ns}/commands', lambda m: commands.append(list(m.data)), 1000)
+    probe.create_subscription(Float64MultiArray, f'{ns}/controller_state', lambda m: states.append(m), 1000)
+    params = probe.create_client(SetParameters, f'{ns}/ra_pkm_controller/set_parameters')
+    assert probe.spin_until(params.service_is_ready, timeout=60.0)
+    _start(probe, ns, 'plant_simulator/reset')
+    _start(probe, ns, 'ra_pkm_controller/start')
+    assert probe.spin_until(lambda: len(states) > 300, timeout=60.0), 'the loop does not run'
+    n_before = len(commands)
+    for mode in ('ctc', 'pd_af', 'apd'):
+        result = _set(probe, params, 'controller.mode', mode, ParameterType.PARAMETER_STRING)
+        assert result.successful, result.reason
+        n = len(states)
+        assert probe.spin_until(lambda: len(states) > n + 200, timeout=60.0)
+        assert _rows(states[-1:])[0]['mode'] == ('pd', 'pd_af', 'apd', 'ctc', 'ctc_minimal').index(mode)
+    c = np.array(commands[n_before:])
+    assert np.isfinite(c).all()
+    jumps = np.abs(np.diff(c, axis=0)).max()
+    assert jumps < 5e-3, f'torque jumped by {jumps:.3g} N m between samples across the switches'
+    refused = _set(probe, params, 'controller.mode', 'fast', ParameterType.PARAMETER_STRING)
+    assert not refused.successful and 'mode' in refused.reason
+    refused = _set(probe, params, 'controller.Ts', 0.002, ParameterType.PARAMETER_DOUBLE)
+    assert not refused.successful and 'fixed at start-up' in refused.reason
+    # a torque limit set at run time holds from the next sample on
+    assert _set(probe, params, 'controller.torque_limit', 1e-3, ParameterType.PARAMETER_DOUBLE).successful
+    n = len(commands)
+    assert probe.spin_until(lambda: len(commands) > n + 100, timeout=60.0)
+    assert np.abs(np.array(commands[n + 5:])).max() <= 1e-3 + 1e-12
+    for node in (controller, plant):
+        code, _, err = node.stop(signal.SIGTERM)
+        assert code == 0
+        _no_traceback(err)
+
+
+def _measurement(probe, q_a, qd_a=(0.0, 0.0, 0.0)):
+    msg = JointState()
+    msg.header.stamp = probe.get_clock().now().to_msg()
+    msg.name = list(topics.JOINT_NAMES)
+    msg.position = [float(v) for v in q_a]
+    msg.velocity = [float(v) for v in qd_a]
+    return msg
+
+
+def test_controller_refuses_bad_measurements_with_zero_torque_and_recovers(start_node, probe):
+    ns = '/t_rapkm_bad'
+    node = start_node(CONTROLLER, '-r', f'__ns:={ns}', '-p', 'scenario:=ra_pkm_s1',
+                      '-p', 'watchdog.measurement_timeout:=0.1')
+    commands, states = [], []
+    probe.create_subscription(Float64MultiArray, f'{ns}/commands', lambda m: commands.append(list(m.data)), 100)
+    probe.create_subscription(Float64MultiArray, f'{ns}/controller_state', lambda m: states.append(m), 100)
+    diagnostics = _Diagnostics(probe)
+    pub = probe.create_publisher(JointState, f'{ns}/joint_states', 10)
+    _start(probe, ns, 'ra_pkm_controller/start')
+    p = load_mechanism_params().vector()
+    q_good = kin.inverse_kinematics(p, np.array([0.0, -0.139]))[:3]  # 1 mm off the reference start
+
+    def send(q_a):
+        n, m = len(states), len(commands)
+        pub.publish(_measurement(probe, q_a))
+        assert probe.spin_until(lambda: len(states) > n and len(commands) > m, timeout=5.0), 'no answer'
+        return _rows(states[-1:])[0]
+
+    row = send(q_good)
+    assert row['fault'] == 0.0 and np.abs(commands[-1]).max() > 0.0
+    flipped = q_good + np.array([0.0, 0.6, 0.0])  # far from any closed configuration (mode flip / encoder fault)
+    for bad in ([math.nan, 0.0, 0.0], [0.0, math.inf, 0.0], flipped):
+        row = send(bad)
+        assert row['fault'] != 0.0 and commands[-1] == [0.0, 0.0, 0.0], f'{bad}: torque must be zero'
+    row = send(q_good)
+    assert row['fault'] == 0.0 and np.isfinite(commands[-1]).all() and np.abs(commands[-1]).max() > 0.0
+    # then no more measurements: the watchdog sends zero torque
+    n = len(commands)
+    assert probe.spin_until(lambda: len(commands) > n and commands[-1] == [0.0, 0.0, 0.0], timeout=2.0)
+    assert probe.spin_until(lambda: int(diagnostics.value('ra_pkm_controller', 'fault.rejected_measurement') or 0)
+                            >= 2 and int(diagnostics.value('ra_pkm_controller', 'fault.controller_refused') or 0)
+                            >= 1 and int(diagnostics.value('ra_pkm_controller', 'fault.stale_measurement') or 0)
+                            >= 1, timeout=5.0)
+    row = send(q_good)
+    assert row['fault'] == 0.0 and np.abs(commands[-1]).max() > 0.0
+    code, _, err = node.stop(signal.SIGTERM)
+    assert code == 0
+    _no_traceback(err)
