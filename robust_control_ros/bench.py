@@ -79,6 +79,26 @@ def pmsm_compute_times(scenarios=('pmsm_s3a', 'pmsm_s6')):
     return results
 
 
+def ra_pkm_compute_times(modes=('pd', 'pd_af', 'apd', 'ctc', 'ctc_minimal'), repeats=5000):
+    """Compute time of one RA-PKM controller update per mode, including a cold configuration estimate.
+
+    Every call starts the Gauss–Newton estimate from x^d (all iterations run): an upper bound of the running
+    loop, where the warm start stops after one or two (``robust_control_ros.ra_pkm.timing``).
+    """
+    from robust_control_ros.ra_pkm.timing import update_callable
+
+    results = {}
+    for mode in modes:
+        update = update_callable(mode)
+        samples = []
+        for _ in range(repeats):
+            start = time.perf_counter_ns()
+            update()
+            samples.append(time.perf_counter_ns() - start)
+        results[mode] = _percentiles_us(samples)
+    return results
+
+
 def batch_speed(runs=3):
     """Wall time of a batch 5 s opening (switched plant, n_sub = 1000, same controller objects)."""
     from robust_control_ros.barrier.configure import build_plant, controller_parts
@@ -145,6 +165,7 @@ def run_benchmarks(duration_s=10.0, as_json=False):
         'loop': step(f'loop timing ({duration_s:g} s per case)', loop_timing, duration_s),
         'compute': step('compute time', compute_times),
         'pmsm_compute': step('PMSM controller update', pmsm_compute_times),
+        'ra_pkm_compute': step('RA-PKM controller update', ra_pkm_compute_times),
         'batch': step('batch simulation', batch_speed),
         'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
     }
@@ -168,6 +189,9 @@ def format_results(results):
                  f'p99 {c["plant_period"]["p99_us"]:.1f} us')
     for name, r in results.get('pmsm_compute', {}).items():
         lines.append(f'PMSM update {name:<22} mean {r["mean_us"]:.1f} us, p99 {r["p99_us"]:.1f} us')
+    for name, r in results.get('ra_pkm_compute', {}).items():
+        lines.append(f'RA-PKM update {name:<20} mean {r["mean_us"]:.1f} us, p50 {r["p50_us"]:.1f} us, '
+                     f'p99 {r["p99_us"]:.1f} us')
     b = results['batch']
     lines.append(f'batch 5 s opening      {b["wall_s"] * 1e3:.1f} ms wall = {b["realtime_factor"]:.0f}x real time')
     cl = results['closed_loop']
