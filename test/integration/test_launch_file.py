@@ -1,4 +1,4 @@
-"""launch/barrier.launch.py starts the same nodes with the same parameters as the scenario runner.
+"""launch/*.launch.py start the same nodes with the same parameters as the scenario runner.
 
 `launch` and `launch_ros` are not available as PyPI wheels, so the launch file is executed here
 against recording stand-ins of the four classes it uses; on a full ROS 2 install it runs for real.
@@ -12,7 +12,10 @@ import pytest
 
 from robust_control_ros.scenario import load_scenario
 
-LAUNCH_FILE = Path(__file__).resolve().parents[2] / 'launch' / 'barrier.launch.py'
+LAUNCH_DIR = Path(__file__).resolve().parents[2] / 'launch'
+#: launch file -> its default scenario and namespace
+LAUNCH_FILES = {'barrier.launch.py': ('barrier_open', '/barrier'), 'pmsm.launch.py': ('pmsm_s1', '/pmsm'),
+                'ra_pkm.launch.py': ('ra_pkm_s3', '/ra_pkm')}
 
 
 class _Recorder:
@@ -30,8 +33,8 @@ class _LaunchConfiguration:
         return context[self.name]
 
 
-@pytest.fixture
-def launch_module(monkeypatch):
+@pytest.fixture(params=sorted(LAUNCH_FILES))
+def launch_module(monkeypatch, request):
     launch = types.ModuleType('launch')
     launch.LaunchDescription = _Recorder
     actions = types.ModuleType('launch.actions')
@@ -45,24 +48,26 @@ def launch_module(monkeypatch):
     for name, module in {'launch': launch, 'launch.actions': actions, 'launch.substitutions': substitutions,
                          'launch_ros': launch_ros, 'launch_ros.actions': launch_ros_actions}.items():
         monkeypatch.setitem(sys.modules, name, module)
-    spec = importlib.util.spec_from_file_location('barrier_launch', LAUNCH_FILE)
+    spec = importlib.util.spec_from_file_location(request.param.replace('.', '_'), LAUNCH_DIR / request.param)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    module.expected = LAUNCH_FILES[request.param]
     return module
 
 
 def test_launch_declares_scenario_argument(launch_module):
     description = launch_module.generate_launch_description()
     argument, opaque = description.args[0]
-    assert argument.args[0] == 'scenario' and argument.kwargs['default_value'] == 'barrier_open'
+    assert argument.args[0] == 'scenario' and argument.kwargs['default_value'] == launch_module.expected[0]
     assert opaque.kwargs['function'] is launch_module.scenario_nodes
 
 
 def test_launch_nodes_get_the_runner_parameters(launch_module):
-    nodes = launch_module.scenario_nodes({'scenario': 'barrier_open'})
-    expected = load_scenario('barrier_open').ros_parameters()
+    scenario, namespace = launch_module.expected
+    nodes = launch_module.scenario_nodes({'scenario': scenario})
+    expected = load_scenario(scenario).ros_parameters()
     assert sorted(n.kwargs['executable'] for n in nodes) == sorted(expected)
     for node in nodes:
         assert node.kwargs['package'] == 'robust_control_ros'
-        assert node.kwargs['namespace'] == '/barrier'
+        assert node.kwargs['namespace'] == namespace
         assert node.kwargs['parameters'] == [expected[node.kwargs['executable']]]
