@@ -23,6 +23,8 @@ NODE_EXECUTABLES = {
     'barrier_controller': 'robust_control_ros.nodes.barrier_controller:main',
     'pmsm_hosm_controller': 'robust_control_ros.nodes.pmsm_hosm_controller:main',
     'ra_pkm_controller': 'robust_control_ros.nodes.ra_pkm_controller:main',
+    'feature_tracker': 'robust_control_ros.nodes.feature_tracker:main',
+    'visual_servo_controller': 'robust_control_ros.nodes.visual_servo_controller:main',
     'bag_recorder': 'robust_control_ros.nodes.bag_recorder:main',
 }
 

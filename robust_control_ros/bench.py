@@ -99,6 +99,12 @@ def ra_pkm_compute_times(modes=('pd', 'pd_af', 'apd', 'ctc', 'ctc_minimal'), rep
     return results
 
 
+def visual_servo_frame_cost():
+    """Per-frame cost of blob tracking + exact reconstruction + law (15) on the 750 frames of S1 (image path)."""
+    from robust_control_ros.visual_servo.configure import frame_cost
+    return frame_cost('visual_servo_s1')
+
+
 def batch_speed(runs=3):
     """Wall time of a batch 5 s opening (switched plant, n_sub = 1000, same controller objects)."""
     from robust_control_ros.barrier.configure import build_plant, controller_parts
@@ -166,6 +172,7 @@ def run_benchmarks(duration_s=10.0, as_json=False):
         'compute': step('compute time', compute_times),
         'pmsm_compute': step('PMSM controller update', pmsm_compute_times),
         'ra_pkm_compute': step('RA-PKM controller update', ra_pkm_compute_times),
+        'visual_servo_frame': step('visual-servo frame (track + reconstruct + control)', visual_servo_frame_cost),
         'batch': step('batch simulation', batch_speed),
         'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
     }
@@ -192,6 +199,10 @@ def format_results(results):
     for name, r in results.get('ra_pkm_compute', {}).items():
         lines.append(f'RA-PKM update {name:<20} mean {r["mean_us"]:.1f} us, p50 {r["p50_us"]:.1f} us, '
                      f'p99 {r["p99_us"]:.1f} us')
+    v = results.get('visual_servo_frame')
+    if v:
+        lines.append(f'visual-servo frame     mean {v["mean_us"] / 1e3:.2f} ms, p99 {v["p99_us"] / 1e3:.2f} ms, '
+                     f'max {v["max_us"] / 1e3:.2f} ms ({v["frames"]} frames)')
     b = results['batch']
     lines.append(f'batch 5 s opening      {b["wall_s"] * 1e3:.1f} ms wall = {b["realtime_factor"]:.0f}x real time')
     cl = results['closed_loop']

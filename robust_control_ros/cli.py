@@ -128,11 +128,6 @@ def _summary_text(scenario, summary):
     return verdict_table(summary)
 
 
-def _load_visual_servo(path):
-    from robust_control_ros.visual_servo.scenarios import load_visual_servo_scenario
-    return load_visual_servo_scenario(path)
-
-
 def _load_pmsm(path):
     from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
     return load_pmsm_scenario(path)
@@ -143,10 +138,13 @@ def _load_ra_pkm(path):
     return load_ra_pkm_scenario(path)
 
 
+def _load_visual_servo(path):
+    from robust_control_ros.visual_servo.scenarios import load_visual_servo_scenario
+    return load_visual_servo_scenario(path)
+
+
 #: The systems' own strict loaders (they also check the name against the file).
-STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm}
-#: Strict loaders of the systems that run in batch only so far.
-BATCH_LOADERS = {'visual_servo': _load_visual_servo}
+STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo}
 
 
 def _list_scenarios():
@@ -157,14 +155,10 @@ def _list_scenarios():
         try:
             raw = cv.read_yaml_file(path, 'scenario')
             system = raw.get('system') if isinstance(raw, dict) else None
-            if system in BATCH_LOADERS:
-                BATCH_LOADERS[system](path)  # the system's own strict loader
-                description = f'{raw.get("description", "")}  (batch only for now)'
-            else:
-                if system in STRICT_LOADERS:
-                    STRICT_LOADERS[system](path)  # also checks the name against the file
-                scenario = load_scenario(path)
-                system, description = scenario.system, scenario.description
+            if system in STRICT_LOADERS:
+                STRICT_LOADERS[system](path)
+            scenario = load_scenario(path)
+            system, description = scenario.system, scenario.description
             print(f'{path.stem:<24} {system:<10} {description}')
         except ConfigError as exc:
             print(f'{path.stem:<24} INVALID: {exc}')

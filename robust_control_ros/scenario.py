@@ -15,9 +15,7 @@ from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
-OWN_SCHEMA = ('pmsm', 'ra_pkm')
-#: Systems whose scenarios run in batch only so far, with the call that runs them.
-BATCH_ONLY = {'visual_servo': "robust_control_ros.visual_servo.simulate.check('visual_servo_s1')"}
+OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo')
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
 _TOP_OPTIONAL = ('description', 'extends')
 #: longest chain of ``extends`` followed before a file is taken to extend itself
@@ -176,10 +174,6 @@ def scenario_from_mapping(raw, path=None):
         raise ConfigError('scenario', 'file is empty')
     if isinstance(raw, dict) and raw.get('system') in OWN_SCHEMA:
         return _own_schema_scenario(raw, path)
-    if isinstance(raw, dict) and raw.get('system') in BATCH_ONLY:
-        system = raw['system']
-        raise ConfigError('system', f'{system} scenarios run in batch mode for now '
-                                    f'({BATCH_ONLY[system]}); their ROS nodes are not built yet')
     cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
     name = raw['name']
     if not isinstance(name, str) or not name:

@@ -22,6 +22,10 @@ reference:
     - {t: 5, phi_d_deg: [30, 40, 40]}
 measurement: {mode: ideal}
 controller: {preset: chapter}
+# Over ROS 2 (robust-control run visual_servo_s1) the demo goes through the camera image: the plant renders 320x240
+# mono8 frames, the feature_tracker finds the marker blobs (sub-pixel centroids) and reconstructs phi exactly; a frame
+# without phi gets the controller's safe output g_hat(phi_d) (robust_control_ros/visual_servo/configure.py).
+ros: {measurement: {mode: exact, image: true}}
 criteria:
   - {metric: tau_at, at: 0.0, near: [-0.7750, 0.8394, 1.0281], tol: 0.001, note: "closed form from psi1 and g_hat"}
   - {metric: tau_at, at: 5.0, near: [1.1505, 0.8094, 0.9246], tol: 0.01}

@@ -44,6 +44,7 @@ MODELS = {
     'barrier': 'robust_control_ros.ros.barrier_plant:BarrierPlantModel',
     'pmsm': 'robust_control_ros.ros.pmsm_plant:PmsmPlantModel',
     'ra_pkm': 'robust_control_ros.ros.ra_pkm_plant:RaPkmPlantModel',
+    'visual_servo': 'robust_control_ros.ros.visual_servo_plant:VisualServoPlantModel',
 }
 
 

@@ -37,7 +37,8 @@ STOP_TIMEOUT_S = 10.0
 
 RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png',
                'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png', 'torques.png', 'ee_error.png',
-               'prestress.png', 'ee_path.png', 'prestress_cases.png', 'records.npz')
+               'prestress.png', 'ee_path.png', 'prestress_cases.png', 'records.npz', 'image_trajectories.png',
+               'phi_error.png', 'lyapunov.png')
 
 
 class RunError(RuntimeError):

@@ -12,6 +12,10 @@ from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters,
 from robust_control_ros.scenario import load_scenario
 
 DEFAULT_SCENARIO = 'barrier_open'
+#: The scenario a node takes its defaults from when started without ``-p scenario:=...``.
+NODE_DEFAULT_SCENARIOS = {'barrier_controller': 'barrier_open', 'pmsm_hosm_controller': 'pmsm_s1',
+                          'ra_pkm_controller': 'ra_pkm_s1', 'feature_tracker': 'visual_servo_s1',
+                          'visual_servo_controller': 'visual_servo_s1'}
 
 
 def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefixes=('params.',)):
@@ -33,11 +37,15 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
         For an unknown scenario, an override of an unknown parameter, or a bad value.
     """
     name = node.declare_parameter(
-        'scenario', DEFAULT_SCENARIO,
+        'scenario', NODE_DEFAULT_SCENARIOS.get(node_name, DEFAULT_SCENARIO),
         ParameterDescriptor(description='scenario name (config/scenarios/) or YAML path giving the defaults',
                             read_only=True)).value
     scenario = load_scenario(name)
-    defaults = scenario.node_parameters()[node_name]
+    parameters = scenario.node_parameters()
+    if node_name not in parameters:
+        raise ConfigError('scenario', f'{scenario.name} is a {scenario.system} scenario and has no {node_name} '
+                                      f'(its nodes: {", ".join(parameters)}); pass -p scenario:=<one of yours>')
+    defaults = parameters[node_name]
     specs = [ParameterSpec(key, value, description=f'scenario entry {key}',
                            read_only=key.startswith(read_only_prefixes))
              for key, value in defaults.items()]

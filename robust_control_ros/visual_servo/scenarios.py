@@ -49,6 +49,7 @@ File schema (every key is checked; an unknown key is an error; numbers may be ar
         cases: [x0.5]                  # optional: cases it applies to
         or_diverged: false             # true: a diverged run passes (expected failures)
         note: text                     # optional: where the limit comes from
+    ros: {...}                         # optional: how it runs over ROS 2, see visual_servo/configure.py
 """
 import copy
 import math
@@ -75,8 +76,9 @@ SCENARIO_NAMES = ('visual_servo_s0', 'visual_servo_s1', 'visual_servo_s1_image',
 EXPECT = ('pass', 'informational', 'failure')
 _TOP_REQUIRED = ('system', 'name', 'expect', 'duration', 'q0_deg', 'reference', 'criteria')
 _RUN_KEYS = ('duration', 'frame_rate', 'n_sub', 'plant', 'measurement', 'controller', 'reference')
+#: ``ros`` (how the scenario runs over ROS 2) is checked by :func:`robust_control_ros.visual_servo.configure.ros_settings`.
 _TOP_OPTIONAL = ('description', 'spec', 'frame_rate', 'n_sub', 'time', 'plant', 'measurement', 'controller',
-                 'cases')
+                 'cases', 'ros')
 _PLANT_KEYS = ('payload', 'inertia_scale', 'friction', 'gravity_scale', 'camera_roll_deg')
 _MEAS_KEYS = ('mode', 'quant', 'noise', 'seed', 'delay', 'image', 'on_lost', 'use_elbow')
 _CRITERION_KEYS = ('metric', 'window', 'threshold_deg', 'at', 'reduce', 'or_diverged', 'cases', 'note', 'tol') + OPS
@@ -109,6 +111,11 @@ class VisualServoScenario(NamedCases):
     cases: tuple
     criteria: tuple
     path: Path = None
+
+    @property
+    def duration(self):
+        """The longest case duration, s (what a run over ROS 2 records; each case's log is cut to its own)."""
+        return max(c.duration for c in self.cases)
 
 
 def _angles(value, field):

@@ -15,7 +15,8 @@ from robust_control_ros.scenario import load_scenario
 LAUNCH_DIR = Path(__file__).resolve().parents[2] / 'launch'
 #: launch file -> its default scenario and namespace
 LAUNCH_FILES = {'barrier.launch.py': ('barrier_open', '/barrier'), 'pmsm.launch.py': ('pmsm_s1', '/pmsm'),
-                'ra_pkm.launch.py': ('ra_pkm_s3', '/ra_pkm')}
+                'ra_pkm.launch.py': ('ra_pkm_s3', '/ra_pkm'),
+                'visual_servo.launch.py': ('visual_servo_s1', '/visual_servo')}
 
 
 class _Recorder:

@@ -1,0 +1,105 @@
+"""How a visual-servo scenario runs over ROS 2 (read by the runner, robust_control_ros.ros.bringup).
+
+The plant is put back at q(0), braked, with t = 0; the tracker is seeded with q(0) again; the controller, which
+answered every frame with the brakes on while idle, starts with the next φ, and the arm moves from the first frame
+with torques, so the recorded run starts at frame 0 of the batch loop (docs/interfaces.md).  The summary adds to the scenario's verdict the frames with a lost feature and their
+reasons, the frames with a marker outside the image, the lock-step figures and what each frame cost the tracker
+and the controller (their /diagnostics).
+"""
+import numpy as np
+
+from robust_control_ros.records import labelled_rows, plant_diagnostics
+
+START_SERVICES = ('plant_simulator/reset', 'feature_tracker/reset', 'visual_servo_controller/start')
+#: Topics of every measurement mode (``image`` and ``camera_info`` only with the image path: the recorder records
+#: them as soon as it discovers their publisher).  ``commands`` flowing before the start (brakes on) also means the
+#: controller's torques reach the plant from the first frame.
+RECORDED_TOPICS = ('phi', 'features', 'commands', 'controller_state', 'plant_state')
+
+
+def period(scenario):
+    """The camera frame period of the configured case, s."""
+    return 1.0 / scenario.detail.case(scenario.case).frame_rate
+
+
+def start_time(rows):
+    """0 once the reset plant has published a frame at t = 0 (braked at q(0)), else None."""
+    return 0.0 if any(row[1] == 0.0 for row in rows) else None
+
+
+def progress_text(scenario, row):
+    return 'arm braked' if row[2] else 'arm moving'
+
+
+def _node_values(summary, node):
+    return next((v for k, v in summary.get('loop_statistics', {}).items() if k.startswith(node)), {})
+
+
+def _realtime_factor(messages, duration):
+    """Plant time over wall time over the run, from the recorder's receive times, or None.
+
+    From the first frame with torques to 0.2 s before the end: the plant simulator's own ``realtime_factor``
+    counts from its start, before the nodes were all up, and the last frames reach the recorder only while the
+    runner stops the nodes.
+    """
+    running = [(log_ns, msg.data[1]) for log_ns, msg in messages if 0.0 < msg.data[1] <= duration - 0.2]
+    if len(running) < 2 or running[-1][0] <= running[0][0]:
+        return None
+    return round((running[-1][1] - running[0][1]) / ((running[-1][0] - running[0][0]) * 1e-9), 4)
+
+
+def _first_frame(messages, stamp):
+    """The image of the bag whose stamp is ``stamp`` (s), else the first one; None without images."""
+    best = None
+    for _, msg in messages:
+        s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if best is None or abs(s - stamp) < 1e-7:
+            best = msg
+            if abs(s - stamp) < 1e-7:
+                break
+    if best is None:
+        return None
+    return np.asarray(best.data, dtype=np.uint8).reshape(best.height, best.width)
+
+
+def summarise(scenario, out_dir, bag, summary):
+    """The scenario's verdict on the recorded run (:func:`robust_control_ros.visual_servo.report.verdict`), plots."""
+    from robust_control_ros.visual_servo.configure import ros_run_config, sensor_of
+    from robust_control_ros.visual_servo.report import jsonable, log_from_rows, measured_pixels, plot_run, verdict
+
+    ns = scenario.namespace
+    detail = scenario.detail
+    case = scenario.case
+    cfg = ros_run_config(detail, scenario.ros, case)
+    plant_rows = labelled_rows(bag.get(f'{ns}/plant_state', []))
+    controller_rows = labelled_rows(bag.get(f'{ns}/controller_state', []))
+    feature_rows = labelled_rows(bag.get(f'{ns}/features', []))
+    log, info = log_from_rows(plant_rows, controller_rows, feature_rows, cfg)
+    summary['case'] = case
+    summary['rate_hz'] = round(cfg.frame_rate, 3)
+    summary['measurement'] = {'mode': cfg.mode, 'sensor': sensor_of(cfg), 'delay': cfg.delay,
+                              'use_elbow': bool(cfg.use_elbow)}
+    summary['frames'] = info
+    plant = plant_diagnostics(summary)
+    summary['late_commands'] = int(plant.get('late_commands', 0))
+    summary['realtime_factor'] = _realtime_factor(bag.get(f'{ns}/plant_state', []), cfg.duration)
+    compute = {}
+    for node, part in (('feature_tracker', 'frame'), ('visual_servo_controller', 'loop')):
+        values = _node_values(summary, node)
+        compute[node] = {k: values.get(f'{part}.work_{k}_us') for k in ('mean', 'p99', 'max')}
+    summary['compute_us'] = compute
+    if log is None:
+        summary['error'] = 'no controlled frame was recorded'
+        return summary
+    summary.update(verdict(log, detail, case))
+    summary['frames_lost'] = int(np.count_nonzero(log.lost))
+    summary['lost_reasons'] = dict(log.lost_reasons)
+    summary['frames_outside'] = int(np.count_nonzero(log.outside))
+    first = next((c for c in controller_rows if c.get('active') == 1.0 and c['t_ref'] == 0.0), None)
+    background = _first_frame(bag.get(f'{ns}/image', []), first['stamp']) if first else None
+    title = f'{scenario.name} ({case}) over ROS 2 at {summary["rate_hz"]:g} Hz, {cfg.mode}/{sensor_of(cfg)}'
+    summary['plots'] = [p.name for p in plot_run(log, out_dir, background=background,
+                                                 measured_uv=measured_pixels(controller_rows, feature_rows,
+                                                                             cfg.duration),
+                                                 title=title)]
+    return jsonable(summary)

@@ -1,0 +1,445 @@
+"""Visual-servo nodes in separate processes over real DDS: S1 through the camera image, the ideal loop against the
+batch run, and bad input (issue 6 items 2-5): no marker, merged markers, a marker outside the frame, an unreadable
+image, a non-finite or stale φ, bad torques, bad parameters; set-point changes at run time."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from robust_control_ros.resources import config_path
+from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.ros.bringup import labelled_rows, run_cases
+from robust_control_ros.ros.conversions import ns_to_stamp
+from robust_control_ros.scenario import load_scenario
+from robust_control_ros.visual_servo import topics
+from robust_control_ros.visual_servo.camera import PinholeCamera
+from robust_control_ros.visual_servo.configure import ros_run_config, run_in_process
+from robust_control_ros.visual_servo.controller import gravity_compensation
+from robust_control_ros.visual_servo.image import MarkerRenderer, render_discs
+from robust_control_ros.visual_servo.params import default_system_params, load_gains
+from robust_control_ros.visual_servo.report import log_from_rows
+from robust_control_ros.visual_servo.simulate import run
+from .conftest import DOMAIN_ID, NodeProcess
+from .test_barrier_nodes import _Diagnostics, _array, _no_traceback, _rows
+
+PLANT = 'robust_control_ros.nodes.plant_simulator'
+TRACKER = 'robust_control_ros.nodes.feature_tracker'
+CONTROLLER = 'robust_control_ros.nodes.visual_servo_controller'
+FAULT = {code: name for name, code in topics.FAULT_CODES.items()}
+STATUS = {code: name for name, code in topics.FEATURE_STATUS.items()}
+Q0 = np.radians([10.0, -100.0, -110.0])
+SP = default_system_params()
+CAM = PinholeCamera(SP.camera)
+GOOD = MarkerRenderer(CAM, SP.geometry, SP.markers).render(Q0)
+G_HAT_W1 = gravity_compensation(np.radians([-30.0, -30.0, -30.0]), load_gains('chapter'))
+
+
+def _discs(*discs):
+    return render_discs([d[:2] for d in discs], [d[2] for d in discs], 320, 240, SP.markers)
+
+
+def _image_msg(array, stamp_ns, encoding='mono8'):
+    msg = Image()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.height, msg.width = array.shape[:2]
+    msg.encoding = encoding
+    msg.step = array.nbytes // array.shape[0]
+    msg.data = array.tobytes()
+    return msg
+
+
+# -- the whole loop (run first: later tests start nodes of the same names in another namespace) -----------------
+
+@pytest.mark.slow
+def test_s1_over_ros_through_the_image_path(ros_env, tmp_path):
+    scenario = load_scenario('visual_servo_s1')
+    out = tmp_path / 's1'
+    summary = run_cases(scenario, out, progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
+    assert summary['measurement']['sensor'] == 'image' and summary['measurement']['mode'] == 'exact'
+    assert summary['late_commands'] == 0, 'lock-step: every frame must be answered'
+    assert summary['frames']['frames'] == 750 and summary['frames']['late_or_refused_torques'] == 0
+    # over DDS the loop is the three objects' loop in one process (lock-step, plant-time stamps).  Not bit for bit:
+    # while the arm waits braked at q(0) the tracker reconstructs the same image again and again, and whether the
+    # controller's first frame is the one re-seeded by ~/reset or the next depends on when the services land; the
+    # two solutions of the same image differ by ~1e-13 rad.
+    bag = read_bag(out / 'bag')
+    ns = '/visual_servo'
+    log, _ = log_from_rows(labelled_rows(bag[f'{ns}/plant_state']), labelled_rows(bag[f'{ns}/controller_state']),
+                           labelled_rows(bag[f'{ns}/features']), ros_run_config(scenario.detail, scenario.ros))
+    reference, _ = run_in_process(scenario)
+    np.testing.assert_allclose(log.q, reference.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(log.tau, reference.tau, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(log.lost, reference.lost)
+    assert summary['frames_lost'] == int(np.count_nonzero(reference.lost)) > 0
+    assert summary['frames_outside'] == int(np.count_nonzero(reference.outside)) > 0
+    # the bag holds the camera: mono8 320x240 frames, the first one the arm at q(0)
+    images = bag[f'{ns}/image']
+    assert len(images) >= 750 and len(bag[f'{ns}/camera_info']) >= 750
+    first = images[0][1]
+    assert (first.encoding, first.width, first.height, first.step) == ('mono8', 320, 240, 320)
+    assert np.array_equal(np.asarray(first.data, dtype=np.uint8).reshape(240, 320), GOOD)
+    for name in ('image_trajectories.png', 'phi_error.png', 'torques.png', 'lyapunov.png'):
+        assert (out / name).stat().st_size > 10_000
+    written = json.loads((out / 'summary.json').read_text())
+    assert written['passed'] and written['metrics']['windows'][0]['settle_1deg'] == \
+        reference.metrics()['windows'][0]['settle_1deg']
+    assert set(written['compute_us']) == {'feature_tracker', 'visual_servo_controller'}
+
+
+@pytest.mark.slow
+def test_ideal_loop_over_ros_is_the_batch_loop(ros_env, tmp_path):
+    """S3 (φ = q bypassing the camera, one frame of latency) for 2 s over DDS equals the batch run."""
+    raw = yaml.safe_load(config_path('scenarios', 'visual_servo_s3.yaml').read_text())
+    raw['duration'] = 2.0
+    path = tmp_path / 'visual_servo_s3.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    scenario = load_scenario(path)
+    summary = run_cases(scenario, tmp_path / 's3', progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['measurement']['sensor'] == 'joints' and summary['late_commands'] == 0
+    bag = read_bag(tmp_path / 's3' / 'bag')
+    ns = '/visual_servo'
+    log, _ = log_from_rows(labelled_rows(bag[f'{ns}/plant_state']), labelled_rows(bag[f'{ns}/controller_state']),
+                           labelled_rows(bag[f'{ns}/features']), ros_run_config(scenario.detail, scenario.ros))
+    batch = run('visual_servo_s3', duration=2.0)
+    np.testing.assert_array_equal(log.q, batch.q)
+    np.testing.assert_array_equal(log.tau, batch.tau)
+
+
+# -- tracker and controller fed by a probe: bad input --------------------------------------------------------
+
+class _Loop:
+    """A probe in front of the tracker and the controller: it plays the plant's camera, frame by frame."""
+
+    NS = '/t_vs'
+
+    def __init__(self, node, executor):
+        self.node, self.executor = node, executor
+        self.states, self.phis, self.commands = {}, {}, []
+        ns = self.NS
+        node.create_subscription(Float64MultiArray, f'{ns}/controller_state', self._on_state, 100)
+        node.create_subscription(JointState, f'{ns}/phi', self._on_phi, 100)
+        node.create_subscription(Float64MultiArray, f'{ns}/commands', lambda m: self.commands.append(list(m.data)),
+                                 100)
+        self.image_pub = node.create_publisher(Image, f'{ns}/image', 10)
+        self.phi_pub = node.create_publisher(JointState, f'{ns}/phi', 10)
+        self.reference_pub = node.create_publisher(JointState, f'{ns}/reference', 10)
+        self.diagnostics = _Diagnostics(node)
+        self.stamp_ns = 1_000_000_000
+
+    def _on_state(self, msg):
+        row = _rows([msg])[0]
+        self.states[int(round(row['stamp'] * 1e6))] = row
+        self.last_state = row
+
+    def _on_phi(self, msg):
+        key = msg.header.stamp.sec * 1_000_000 + msg.header.stamp.nanosec // 1000
+        self.phis[key] = (list(msg.name), list(msg.position))
+
+    def spin_until(self, predicate, timeout=10.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def _next_stamp(self):
+        self.stamp_ns += 20_000_000
+        return self.stamp_ns
+
+    def _answer(self, key, n):
+        """(controller_state row of the frame ``key`` (µs), the torques it sent), once that command has arrived."""
+        def sent(state):
+            return [state[k] for k in topics.COMMAND_LABELS]
+
+        def answered():
+            state = self.states.get(key)
+            return state is not None and sent(state) in self.commands[n:]
+        assert self.spin_until(answered, timeout=5.0), 'no answer'
+        state = self.states[key]
+        assert state['brake'] == 0.0, 'a running controller answers with torques'
+        return state, sent(state)[:3]
+
+    def frame(self, image, encoding='mono8'):
+        """Publish a camera frame; return (phi entries, controller_state row, command) answering it."""
+        stamp = self._next_stamp()
+        key = stamp // 1000
+        n = len(self.commands)
+        self.image_pub.publish(_image_msg(image, stamp, encoding))
+        state, command = self._answer(key, n)
+        assert self.spin_until(lambda: key in self.phis, timeout=5.0)
+        names, position = self.phis[key]
+        return dict(zip(names, position)), state, command
+
+    def phi(self, values, status):
+        """Publish φ directly (as a tracker would); return (controller_state row, command)."""
+        stamp = self._next_stamp()
+        msg = JointState()
+        msg.header.stamp = ns_to_stamp(stamp)
+        msg.name = list(topics.PHI_NAMES) + [topics.STATUS_NAME]
+        msg.position = [float(v) for v in values] + [float(status)]
+        n = len(self.commands)
+        self.phi_pub.publish(msg)
+        return self._answer(stamp // 1000, n)
+
+    def count(self, node, key):
+        return int(self.diagnostics.value(node, f'fault.{key}') or 0)
+
+
+@pytest.fixture(scope='module')
+def loop():
+    """feature_tracker and visual_servo_controller (S1 parameters) in their own processes, started."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        mp.setenv('ROS_DOMAIN_ID', DOMAIN_ID)
+        mp.setenv('PYTHONUNBUFFERED', '1')
+        env = dict(os.environ)
+        args = ['-r', f'__ns:={_Loop.NS}', '-p', 'scenario:=visual_servo_s1']
+        nodes = [NodeProcess(TRACKER, args, env),
+                 NodeProcess(CONTROLLER, args + ['-p', 'controller.measurement_timeout:=0.3'], env)]
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=int(DOMAIN_ID))
+        node = rclpy.create_node('test_vs_probe', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        probe = _Loop(node, executor)
+        start = node.create_client(Trigger, f'{_Loop.NS}/visual_servo_controller/start')
+        assert probe.spin_until(lambda: start.service_is_ready() and probe.image_pub.get_subscription_count() > 0,
+                                timeout=60.0), 'tracker/controller did not come up'
+        future = start.call_async(Trigger.Request())
+        assert probe.spin_until(future.done) and future.result().success
+        probe.nodes = nodes
+        yield probe
+        for process in nodes:
+            if process.process.poll() is None:
+                process.stop()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _assert_law(phi, state, command):
+    assert STATUS[phi[topics.STATUS_NAME]] == 'ok' and state['fault'] == 0.0
+    assert np.isfinite(command).all() and not np.allclose(command, G_HAT_W1)
+
+
+def _assert_safe(state, command, fault):
+    assert FAULT[state['fault']] == fault
+    np.testing.assert_allclose(command, G_HAT_W1, rtol=0, atol=1e-15)   # ĝ_φ(φ_d), the documented safe output
+
+
+def test_good_frames_get_the_law(loop):
+    phi, state, command = loop.frame(GOOD)
+    _assert_law(phi, state, command)
+    np.testing.assert_allclose([phi[n] for n in topics.PHI_NAMES], Q0, atol=2e-3)
+
+
+def test_image_without_marker_gives_the_safe_output_and_recovers(loop):
+    phi, state, command = loop.frame(_discs())
+    assert STATUS[phi[topics.STATUS_NAME]] == 'lost' and math.isnan(phi['phi1'])
+    _assert_safe(state, command, 'lost_feature')
+    _assert_law(*loop.frame(GOOD))
+
+
+def test_merged_markers_give_the_safe_output_and_recover(loop):
+    uv = CAM.to_pixels(CAM.features(Q0, SP.geometry))
+    phi, state, command = loop.frame(_discs((uv[0], uv[1], 4.1), (uv[0] + 6.0, uv[1], 2.1)))
+    assert STATUS[phi[topics.STATUS_NAME]] == 'lost'
+    _assert_safe(state, command, 'lost_feature')
+    _assert_law(*loop.frame(GOOD))
+
+
+def test_marker_outside_the_frame(loop):
+    uv = CAM.to_pixels(CAM.features(Q0, SP.geometry))
+    # the elbow outside (only the tip seen): no φ, safe output
+    phi, state, command = loop.frame(_discs((uv[2], uv[3], 2.1)))
+    assert STATUS[phi[topics.STATUS_NAME]] == 'lost'
+    _assert_safe(state, command, 'lost_feature')
+    _assert_law(*loop.frame(GOOD))
+    # the tip cut by the image border, the elbow seen: φ1, φ2 from the elbow (reported), the law runs on it
+    phi, state, command = loop.frame(_discs((uv[0], uv[1], 4.1), (1.0, uv[3], 2.1)))
+    assert STATUS[phi[topics.STATUS_NAME]] == 'elbow_only' and state['fault'] == 0.0
+    assert np.isfinite([phi[n] for n in topics.PHI_NAMES]).all() and np.isfinite(command).all()
+    _assert_law(*loop.frame(GOOD))
+
+
+def test_unreadable_image_gives_the_safe_output(loop):
+    phi, state, command = loop.frame(np.zeros((240, 320, 3), dtype=np.uint8), encoding='rgb8')
+    assert STATUS[phi[topics.STATUS_NAME]] == 'lost'
+    _assert_safe(state, command, 'lost_feature')
+    phi, state, command = loop.frame(np.zeros((120, 160), dtype=np.uint8))
+    _assert_safe(state, command, 'lost_feature')
+    _assert_law(*loop.frame(GOOD))
+
+
+def test_non_finite_phi_is_refused_and_the_law_recovers(loop):
+    for values, status in (([0.1, math.nan, 0.2], 0.0), ([math.inf, 0.0, 0.0], 1.0), (Q0, 9.0)):
+        state, command = loop.phi(values, status)
+        _assert_safe(state, command, 'rejected_phi')
+    state, command = loop.phi(Q0, 0.0)
+    assert state['fault'] == 0.0 and not np.allclose(command, G_HAT_W1)
+
+
+def test_stale_phi_gives_the_safe_output_until_phi_returns(loop):
+    _assert_law(*loop.frame(GOOD))
+    n = len(loop.commands)
+    assert loop.spin_until(lambda: len(loop.commands) > n, timeout=3.0), 'no command after phi stopped'
+    np.testing.assert_allclose(loop.commands[-1], [*G_HAT_W1, 0.0], atol=1e-15)
+    assert loop.spin_until(lambda: FAULT[loop.last_state['fault']] == 'stale_phi', timeout=2.0)
+    assert loop.spin_until(lambda: loop.count('visual_servo_controller', 'stale_phi') >= 1, timeout=5.0)
+    phi, state, command = loop.frame(GOOD)
+    _assert_law(phi, state, command)
+    assert [state['z1'], state['z2'], state['z3']] == [0.0, 0.0, 0.0], 'the filter restarts after a gap'
+
+
+def test_set_point_changes_at_run_time(loop):
+    setter = loop.node.create_client(SetParameters, f'{_Loop.NS}/visual_servo_controller/set_parameters')
+    assert loop.spin_until(setter.service_is_ready)
+
+    def set_params(**values):
+        request = SetParameters.Request()
+        for name, value in values.items():
+            name = name.replace('__', '.')
+            if isinstance(value, str):
+                pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+            else:
+                pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value)
+            request.parameters.append(Parameter(name=name, value=pv))
+        future = setter.call_async(request)
+        assert loop.spin_until(future.done)
+        return future.result().results
+
+    assert all(r.successful for r in set_params(reference__phi_d=[0.1, 0.2, 0.3]))
+    assert all(r.successful for r in set_params(reference__source='parameter'))
+    state = loop.frame(GOOD)[1]
+    assert [state['phi_d1'], state['phi_d2'], state['phi_d3']] == [0.1, 0.2, 0.3] and state['fault'] == 0.0
+    bad = set_params(reference__phi_d=[0.1, 0.2])
+    assert not bad[0].successful and 'reference.phi_d' in bad[0].reason
+    assert not set_params(reference__source='radio')[0].successful
+    assert not set_params(controller__k1=[1.0, 1.0, 1.0])[0].successful      # gains are fixed at start-up
+    assert all(r.successful for r in set_params(reference__source='topic'))
+    msg = JointState()
+    msg.name = list(topics.REFERENCE_NAMES)
+    msg.position = [0.3, 0.2, 0.1]
+    loop.reference_pub.publish(msg)
+    assert loop.spin_until(lambda: loop.frame(GOOD)[1]['phi_d1'] == 0.3, timeout=5.0)
+    msg.position = [math.nan, 0.0, 0.0]                                    # refused: the set-point is kept
+    loop.reference_pub.publish(msg)
+    loop.spin_until(lambda: False, timeout=0.1)
+    assert loop.frame(GOOD)[1]['phi_d1'] == 0.3
+    assert all(r.successful for r in set_params(reference__source='schedule'))
+    assert loop.frame(GOOD)[1]['phi_d1'] == pytest.approx(math.radians(-30.0))
+
+
+def test_refusals_are_counted_on_diagnostics_and_the_nodes_stop_cleanly(loop):
+    wanted = {('feature_tracker', 'no_marker'), ('feature_tracker', 'merged'), ('feature_tracker', 'bad_input'),
+              ('feature_tracker', 'border'), ('visual_servo_controller', 'lost_feature'),
+              ('visual_servo_controller', 'rejected_phi'), ('visual_servo_controller', 'rejected_reference')}
+    assert loop.spin_until(lambda: all(loop.count(n, k) >= 1 for n, k in wanted), timeout=5.0), \
+        {(n, k): loop.count(n, k) for n, k in wanted}
+    assert loop.diagnostics.worst_level('feature_tracker') >= 1
+    for process in loop.nodes:
+        assert process.process.poll() is None, 'a node died on bad input'
+        code, _, err = process.stop(signal.SIGTERM)
+        assert code == 0
+        _no_traceback(err)
+
+
+# -- the plant ---------------------------------------------------------------------------------------------------
+
+def test_plant_renders_the_camera_is_braked_until_a_torque_and_refuses_bad_ones(start_node, probe):
+    ns = '/t_vs_plant'
+    plant = start_node(PLANT, '-r', f'__ns:={ns}', '-p', 'scenario:=visual_servo_s1',
+                       '-p', 'plant.command_wait:=0.002')
+    states, images, infos = [], [], []
+    probe.create_subscription(Float64MultiArray, f'{ns}/plant_state', lambda m: states.append(m), 100)
+    probe.create_subscription(Image, f'{ns}/image', lambda m: images.append(m), 10)
+    probe.create_subscription(CameraInfo, f'{ns}/camera_info', lambda m: infos.append(m), 10)
+    diagnostics = _Diagnostics(probe)
+    pub = probe.create_publisher(Float64MultiArray, f'{ns}/commands', 10)
+    command = {'msg': None}
+    probe.create_timer(0.005, lambda: command['msg'] is not None and pub.publish(command['msg']))
+    assert probe.spin_until(lambda: len(images) > 5 and infos, timeout=60.0)
+    assert not states, 'plant_state starts once a command has closed the loop'
+    command['msg'] = _array([0.1, 0.2, 0.3, 1.0], topics.COMMAND_LABELS)     # brakes on: nothing moves
+    assert probe.spin_until(lambda: len(states) > 5, timeout=10.0)
+    image = images[-1]
+    assert (image.encoding, image.width, image.height) == ('mono8', 320, 240)
+    assert np.array_equal(np.frombuffer(image.data, dtype=np.uint8).reshape(240, 320), GOOD), 'arm not at q(0)'
+    info = next(i for i in infos if i.header.stamp == images[0].header.stamp)     # one per frame, same stamp
+    assert (info.width, info.height, info.k[2], info.k[5], info.header.frame_id) == (320, 240, 160.0, 120.0,
+                                                                                     topics.CAMERA_FRAME)
+    row = _rows(states[-1:])[0]
+    assert row['braked'] == 1.0 and row['t'] == 0.0, 'braked at q(0) until the first torque'
+
+    def last():
+        return _rows(states[-1:])[0]
+
+    def applied():
+        r = last()
+        return r['tau1'], r['tau2'], r['tau3'], r['braked']
+
+    assert applied() == (0.0, 0.0, 0.0, 1.0) and last()['t'] == 0.0
+    command['msg'] = _array([0.1, 0.2, 0.3, 0.0], topics.COMMAND_LABELS)
+    assert probe.spin_until(lambda: applied() == (0.1, 0.2, 0.3, 0.0), timeout=5.0)
+    assert probe.spin_until(lambda: last()['t'] > 0.0 and last()['qd1'] != 0.0, timeout=5.0)   # the arm moves
+    for name, bad in {'NaN': [math.nan, 0.0, 0.0, 0.0], 'Inf': [0.0, math.inf, 0.0, 0.0],
+                      'three values': [0.1, 0.2, 0.3], 'beyond the torque limit': [0.0, 0.0, 500.0, 0.0],
+                      'brake 0.5': [0.1, 0.2, 0.3, 0.5]}.items():
+        command['msg'] = _array([0.1, 0.2, 0.3, 0.0], topics.COMMAND_LABELS)
+        assert probe.spin_until(lambda: applied() == (0.1, 0.2, 0.3, 0.0), timeout=5.0), f'not applied before {name}'
+        command['msg'] = _array(bad, topics.COMMAND_LABELS[:len(bad)])
+        # refused: the brakes hold the arm (at rest, no torque) while the time runs on
+        assert probe.spin_until(lambda: applied() == (0.0, 0.0, 0.0, 1.0) and last()['qd1'] == 0.0, timeout=2.0), \
+            f'{name}: the arm is not held'
+        t_held = last()['t']
+        assert probe.spin_until(lambda: last()['t'] > t_held, timeout=2.0)
+    assert probe.spin_until(lambda: int(diagnostics.value('plant_simulator', 'fault.rejected_command') or 0) >= 5,
+                            timeout=5.0)
+    # no command for plant.command_timeout: the brakes hold the arm too
+    command['msg'] = _array([0.1, 0.2, 0.3, 0.0], topics.COMMAND_LABELS)
+    assert probe.spin_until(lambda: applied() == (0.1, 0.2, 0.3, 0.0), timeout=5.0)
+    command['msg'] = None
+    assert probe.spin_until(lambda: applied() == (0.0, 0.0, 0.0, 1.0), timeout=3.0), 'stale commands: not held'
+    # ~/reset: back to q(0), braked, t = 0
+    reset = probe.create_client(Trigger, f'{ns}/plant_simulator/reset')
+    assert probe.spin_until(reset.service_is_ready, timeout=10.0)
+    future = reset.call_async(Trigger.Request())
+    assert probe.spin_until(future.done, timeout=10.0) and future.result().success
+    n = len(states)
+    assert probe.spin_until(lambda: any(r['t'] == 0.0 for r in _rows(states[n:])), timeout=5.0)
+    row = next(r for r in _rows(states[n:]) if r['t'] == 0.0)
+    assert row['braked'] == 1.0 and [row['q1'], row['q2'], row['q3']] == pytest.approx(Q0.tolist(), abs=0)
+    code, _, err = plant.stop(signal.SIGTERM)
+    assert code == 0
+    _no_traceback(err)
+
+
+@pytest.mark.parametrize('node, override, field', [
+    (TRACKER, 'tracker.mode:=ideal', 'tracker.mode'),
+    (CONTROLLER, 'controller.k1:=[-1.0,2.25,1.75]', 'controller.k1'),
+])
+def test_bad_parameter_is_refused_with_a_message_naming_it(ros_env, node, override, field):
+    result = subprocess.run([sys.executable, '-m', node, '--ros-args', '-r', '__ns:=/t_vs_param', '-p',
+                             'scenario:=visual_servo_s1', '-p', override], env=ros_env, capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert field in result.stderr, result.stderr
+    _no_traceback(result.stderr)
