@@ -54,6 +54,12 @@ class Scenario:
     nodes: tuple = field(default=('plant_simulator', 'barrier_controller'))
     detail: object = None
     ros: dict = None
+    can: dict = None
+
+    @property
+    def plant_node(self):
+        """The node behind the plant topics: ``plant_simulator``, or ``can_bridge`` with a ``can:`` section."""
+        return 'can_bridge' if self.can else 'plant_simulator'
 
     @property
     def cases(self):
@@ -75,7 +81,23 @@ class Scenario:
         return replace(self, ros=dict(self.ros, case=name))
 
     def node_parameters(self):
-        """ROS parameters of every node of the scenario: ``{node_name: {dotted_name: value}}``."""
+        """ROS parameters of every node of the scenario: ``{node_name: {dotted_name: value}}``.
+
+        With a ``can:`` section the plant's parameters go to ``can_bridge`` (its simulated devices run the
+        same plant model), with ``can.config`` and ``can.simulate`` added.
+        """
+        params = self._system_node_parameters()
+        if not self.can:
+            return params
+        out = {}
+        for node, values in params.items():
+            if node == 'plant_simulator':
+                out['can_bridge'] = dict(values, **{f'can.{k}': v for k, v in self.can.items()})
+            else:
+                out[node] = values
+        return out
+
+    def _system_node_parameters(self):
         if self.system == 'barrier':
             from robust_control_ros.barrier.configure import node_parameters
             return node_parameters(self)
@@ -142,6 +164,26 @@ def load_scenario(name_or_path, overrides=None):
     return scenario_from_mapping(raw, path=path)
 
 
+def _can_section(raw):
+    """The checked ``can:`` section (hardware bridge instead of the plant simulator), or None.
+
+    ``config``: the bus/drive YAML (a path, or a name in ``config/can/``); ``simulate``: run the simulated
+    devices (with the scenario's plant behind them) on python-can's virtual bus inside the bridge process.
+    """
+    if raw is None:
+        return None
+    cv.section(raw, 'can', required=('config',), optional=('simulate',))
+    config = raw['config']
+    if not isinstance(config, str) or not config:
+        raise ConfigError('can.config', f'must name a bus configuration file, got {config!r}')
+    candidate = Path(config)
+    if not candidate.is_file():
+        candidate = config_path('can', config)
+        if not candidate.is_file():
+            raise ConfigError('can.config', f'no such file: {config} (nor config/can/{config})')
+    return {'config': str(candidate.resolve()), 'simulate': cv.flag(raw.get('simulate', True), 'can.simulate')}
+
+
 def _read_with_bases(path, depth=0):
     raw = cv.read_yaml_file(path, 'scenario')
     if not isinstance(raw, dict) or 'extends' not in raw:
@@ -172,6 +214,11 @@ def scenario_from_mapping(raw, path=None):
     """Build a :class:`Scenario` from an already-parsed mapping (see :func:`load_scenario`)."""
     if raw is None:
         raise ConfigError('scenario', 'file is empty')
+    if isinstance(raw, dict) and 'can' in raw:
+        can = _can_section(raw['can'])
+        scenario = scenario_from_mapping({k: v for k, v in raw.items() if k != 'can'}, path=path)
+        nodes = tuple('can_bridge' if n == 'plant_simulator' else n for n in scenario.nodes)
+        return replace(scenario, nodes=nodes, can=can)
     if isinstance(raw, dict) and raw.get('system') in OWN_SCHEMA:
         return _own_schema_scenario(raw, path)
     cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)

@@ -76,6 +76,8 @@ def with_fresh_design(scenario, design_dir, log=None):
     raw = dict(scenario.sections, name=scenario.name, system=scenario.system, namespace=scenario.namespace,
                duration=scenario.duration, description=scenario.description)
     raw['reference'] = dict(reference, design=str(design_dir))
+    if scenario.can:
+        raw['can'] = dict(scenario.can)
     return scenario_from_mapping(raw, path=scenario.path)
 
 
@@ -238,7 +240,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
                                           log_dir, env))
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
-        clients = [node.create_client(Trigger, f'{ns}/{name}') for name in spec.START_SERVICES]
+        clients = [node.create_client(Trigger, f'{ns}/{name.replace("plant_simulator/", scenario.plant_node + "/")}')
+                   for name in spec.START_SERVICES]
         expected = [f'{ns}/{name}' for name in spec.RECORDED_TOPICS] + ['/diagnostics']
         _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, interrupt)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
