@@ -143,11 +143,18 @@ def _load_visual_servo(path):
     return load_visual_servo_scenario(path)
 
 
+def _load_estimation(path):
+    from robust_control_ros.estimation.scenarios import load_estimation_scenario
+    return load_estimation_scenario(path)
+
+
 #: The systems' own strict loaders (they also check the name against the file).
-STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo}
+STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo,
+                  'estimation': _load_estimation}
 
 
 def _list_scenarios():
+    from robust_control_ros.scenario import BATCH_ONLY
     from robust_control_ros import config_values as cv
     from robust_control_ros.resources import config_path
     from robust_control_ros.scenario import load_scenario
@@ -156,9 +163,12 @@ def _list_scenarios():
             raw = cv.read_yaml_file(path, 'scenario')
             system = raw.get('system') if isinstance(raw, dict) else None
             if system in STRICT_LOADERS:
-                STRICT_LOADERS[system](path)
-            scenario = load_scenario(path)
-            system, description = scenario.system, scenario.description
+                detail = STRICT_LOADERS[system](path)
+            if system in BATCH_ONLY:
+                description = f'{detail.description}  (batch)'
+            else:
+                scenario = load_scenario(path)
+                system, description = scenario.system, scenario.description
             print(f'{path.stem:<24} {system:<10} {description}')
         except ConfigError as exc:
             print(f'{path.stem:<24} INVALID: {exc}')

@@ -16,6 +16,8 @@ from robust_control_ros.resources import config_path
 SYSTEMS = ('barrier', 'pmsm')
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
 OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo')
+#: Systems whose scenarios run in batch only so far, with the call that runs them.
+BATCH_ONLY = {'estimation': "robust_control_ros.estimation.simulate.check('estimation_s1')"}
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
 _TOP_OPTIONAL = ('description', 'extends')
 #: longest chain of ``extends`` followed before a file is taken to extend itself
@@ -221,6 +223,9 @@ def scenario_from_mapping(raw, path=None):
         return replace(scenario, nodes=nodes, can=can)
     if isinstance(raw, dict) and raw.get('system') in OWN_SCHEMA:
         return _own_schema_scenario(raw, path)
+    if isinstance(raw, dict) and raw.get('system') in BATCH_ONLY:
+        system = raw['system']
+        raise ConfigError('system', f'{system} scenarios run in batch mode ({BATCH_ONLY[system]}), not over ROS')
     cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
     name = raw['name']
     if not isinstance(name, str) or not name:
