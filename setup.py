@@ -25,7 +25,9 @@ NODE_EXECUTABLES = {
     'ra_pkm_controller': 'robust_control_ros.nodes.ra_pkm_controller:main',
     'feature_tracker': 'robust_control_ros.nodes.feature_tracker:main',
     'visual_servo_controller': 'robust_control_ros.nodes.visual_servo_controller:main',
+    'parameter_estimator': 'robust_control_ros.nodes.parameter_estimator:main',
     'bag_recorder': 'robust_control_ros.nodes.bag_recorder:main',
+    'can_bridge': 'robust_control_ros.nodes.can_bridge:main',
 }
 
 setup(

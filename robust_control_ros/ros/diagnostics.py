@@ -14,7 +14,8 @@ from robust_control_ros.errors import ConfigError
 OK = 0
 WARN = 1
 ERROR = 2
-_LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
+#: DiagnosticStatus.level byte of each of our levels.
+LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 
 #: Diagnostics topic; absolute so that a node in a namespace still reports to the aggregator.
 DIAGNOSTICS_TOPIC = '/diagnostics'
@@ -191,7 +192,7 @@ class DiagnosticsReporter:
         for key, value in self._values.items():
             values.append(KeyValue(key=key, value=format_value(value)))
         self._period_level, self._period_message = OK, ''
-        return DiagnosticStatus(level=_LEVEL_BYTES[level], name=self.status_name,
+        return DiagnosticStatus(level=LEVEL_BYTES[level], name=self.status_name,
                                 message=message or 'ok', hardware_id=self.hardware_id,
                                 values=values)
 

@@ -1,0 +1,477 @@
+"""can_bridge: the controller's commands to CAN devices and their feedback back, on the plant simulator's topics.
+
+A managed (lifecycle) node around :class:`robust_control_ros.can.bridge.CanBridge` (issue 8 part 2):
+
+* **configure** opens the bus of ``can.config`` (``config/can/<name>.yaml`` or a path), reads the EDS files,
+  maps the PDOs and starts NMT; with ``can.simulate`` it first starts the simulated devices in this process
+  (python-can's ``virtual`` bus connects buses of one process only) with the scenario's plant behind them;
+* **activate** enables operation (CiA 402: shutdown → switch on → enable operation; a board: enable on);
+* **deactivate** quick-stops every device; **cleanup** sends the drives to PRE-OPERATIONAL and closes the bus.
+
+``can.autostart`` (default true) runs configure and activate at start, so the scenario runner needs no
+lifecycle calls; the standard services ``~/change_state``, ``~/get_state`` … drive it otherwise.
+
+While configured, a :class:`~robust_control_ros.ros.timing.FixedRateLoop` at the SYNC period runs one bus
+cycle per tick: the latest valid command goes to the devices (a refused command or none for
+``plant.command_timeout`` → :meth:`CanBridge.write_safe`; none in this period → the last one is held and
+counted in ``late_commands``), the SYNC goes out, the feedback of that SYNC comes back and is published on
+``joint_states``.  The command computed from the feedback of cycle k leaves with the SYNC of cycle k+1 and acts
+over [t_{k+1}, t_{k+2}): one SYNC period of delay against the lock-step ``plant_simulator``.  The SYNC period
+is the scenario's plant period (the controller's Ts; the barrier's half-wave), written to 0x1006 of every drive.
+
+``/diagnostics``: one status per device (``can_bridge: <device>``: NMT state, CiA 402 / board state, last EMCY
+code, fault and its detail, held, missed cycles, bad frames; ERROR while faulted, WARN while held) and one for
+the bus (``can_bridge: bus``: controller state, error frames and counters, send failures, SYNC → feedback
+latency, loop timing, late commands).
+
+Services: ``~/reset`` (std_srvs/Trigger: the simulated plant back to its initial state, t = 0),
+``~/recover`` (Trigger: clear the fault of the device named by the parameter ``recover.device``, or of every
+device when it is empty — the only way out of a fault).  With ``can.simulate`` the run-time parameter
+``sim.fault`` injects a fault into the simulated devices (see :data:`FAULT_INJECTIONS`), for tests and demos.
+"""
+import math
+import time
+
+import can
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from robust_control_ros.can.bridge import CanBridge
+from robust_control_ros.can.config import load_bus_config
+from robust_control_ros.can.faults import CAN_ERR_BUSOFF, CAN_ERR_CNT, CAN_ERR_CRTL, CAN_ERR_CRTL_TX_PASSIVE
+from robust_control_ros.can import objects as od
+from robust_control_ros.errors import CommandError, ConfigError
+from robust_control_ros.ros.can_bridge_models import can_model, time_key
+from robust_control_ros.ros.conversions import to_multiarray
+from robust_control_ros.ros.diagnostics import ERROR, OK, WARN, DiagnosticsReporter, LEVEL_BYTES
+from robust_control_ros.ros.latency import LatencyWindow
+from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.parameters import ParameterSpec
+from robust_control_ros.ros.scenario_params import declare_scenario_parameters
+from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
+from robust_control_ros.ros.watchdog import InputWatchdog
+
+PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+#: ``sim.fault`` values: ``"<kind> [device] [argument]"``.  What each does to the simulated devices.
+FAULT_INJECTIONS = {
+    'bus_off': 'an error frame "controller bus-off" on the bus (every device faults)',
+    'error_passive': 'an error frame "controller error passive", counters tx 130 / rx 0 (every device faults)',
+    'heartbeat_loss': '<drive>: the drive stops its heartbeat (the bridge\'s consumer times out)',
+    'heartbeat_restore': '<drive>: the drive sends its heartbeat again',
+    'emcy': '<drive> [code]: the drive faults and sends EMCY code (default 0x2310, over-current)',
+    'bad_frame': '<drive> [TPDO1|TPDO2|EMCY|heartbeat]: a frame of that COB-ID with the wrong length '
+                 '(default TPDO1); for the board: its feedback frame',
+    'refuse_enable': '<drive>: the drive stays in SWITCH ON DISABLED when asked to enable (e.g. STO open)',
+    'accept_enable': '<drive>: the drive enables again when asked',
+    'board_fault': '<board>: the board latches a fault (its status bit)',
+}
+
+_WRONG_LENGTH = {'TPDO1': (od.TPDO1_BASE, 7), 'TPDO2': (od.TPDO2_BASE, 2), 'EMCY': (od.EMCY_BASE, 5),
+                 'HEARTBEAT': (od.HEARTBEAT_BASE, 2)}
+
+EXTRA_SPECS = (
+    ParameterSpec('can.autostart', True, 'configure and activate at start (else: lifecycle services)',
+                  read_only=True),
+    ParameterSpec('sim.feedback_timeout', 0.1, 'with can.simulate: how long a cycle waits for the simulated '
+                  'devices\' feedback (they share this process and its interpreter lock; lock-step as '
+                  'plant_simulator waits for its command)', unit='s', min=1e-4, max=10.0, read_only=True),
+    ParameterSpec('recover.device', '', 'device that ~/recover clears (empty: every faulted device)'),
+    ParameterSpec('sim.fault', '', 'fault to inject into the simulated devices (can.simulate only): '
+                  + '; '.join(f'{k} {v}' for k, v in FAULT_INJECTIONS.items())),
+)
+
+
+class DeviceDiagnostics(DiagnosticsReporter):
+    """A device's ``/diagnostics`` status, held at ERROR (faulted) or WARN (held) for as long as that lasts,
+    not only for the reporting period in which it began."""
+
+    condition = (OK, '')
+
+    def status(self):
+        status = super().status()
+        level, message = self.condition
+        current = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+        if level > current:
+            status.level = LEVEL_BYTES[level]
+            status.message = message
+        return status
+
+
+class CanBridgeNode(LifecycleNode):
+    """The lifecycle node of the module docstring."""
+
+    def __init__(self):
+        super().__init__('can_bridge')
+        scenario, values = declare_scenario_parameters(self, 'can_bridge', extra_specs=EXTRA_SPECS,
+                                                       read_only_prefixes=('params.', 'plant.', 'model.', 'can.'))
+        self.scenario = scenario
+        self.values = values
+        self.simulate = bool(values.get('can.simulate', True))
+        if 'can.config' not in values:
+            raise ConfigError('can.config', f'scenario {scenario.name} has no can: section (run plant_simulator '
+                                            f'for it, or pass a scenario with can: {{config: ...}})')
+        self.model = can_model(self, values)
+        self.period = self.model.period
+        self.bus_config = self._bus_config(values['can.config'])
+        if self.simulate:
+            self.bus_config = self.bus_config.with_master(feedback_timeout=values['sim.feedback_timeout'])
+        self.model.check_bus(self.bus_config)
+        self._recover_device = values['recover.device']
+
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', PUBLISH_QOS)
+        self.state_pub = self.create_publisher(Float64MultiArray, 'plant_state', PUBLISH_QOS)
+        self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS)
+        self.create_service(Trigger, '~/reset', self.on_reset)
+        self.create_service(Trigger, '~/recover', self.on_recover)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
+        self.stats = LoopStats(self.period)
+        self.diagnostics = DiagnosticsReporter(self, 'bus')
+        self.diagnostics.add_loop('loop', self.stats)
+        self.diagnostics.add_watchdog(self.watchdog)
+        self.device_diagnostics = {}
+        for i, name in enumerate(self.bus_config.device_names):
+            hw = (f'CANopen node {self.bus_config.drives[i].node_id}' if i < len(self.bus_config.drives)
+                  else 'DBC board')
+            self.device_diagnostics[name] = DeviceDiagnostics(self, name, hardware_id=hw)
+        self.latency = LatencyWindow()
+
+        self.bridge = None
+        self.sim = None
+        self._command = None            # the newest valid command not yet sent, or None
+        self._commands_seen = False
+        self._fresh = False             # a command arrived since the last measurement
+        self._late_commands = 0
+        self._refused = 0
+        self._stamps = {}               # plant time key -> stamp (s) of the joint_states of that sample
+        self._first_stamp_ns = None
+        self._ticks = 0
+        self._last_status = {}
+        self._fault_seen = {}
+        self.get_logger().info(f'{self.model.describe()} on {self.bus_config.bus.interface}:'
+                               f'{self.bus_config.bus.channel} at {1.0 / self.period:.0f} Hz SYNC'
+                               f'{" (simulated devices)" if self.simulate else ""}, scenario {scenario.name}')
+        if values['can.autostart']:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise ConfigError('can.config', f'configure failed: {self._configure_error}')
+            self.trigger_activate()
+
+    def _bus_config(self, path):
+        """The bus configuration with the SYNC period of the scenario; the feedback timeout keeps its share of
+        the period (0.8 ms of 1 ms in ``ra_pkm_drives.yaml`` becomes 3.2 ms of 4 ms)."""
+        config = load_bus_config(path)
+        master = config.master
+        if abs(master.period - self.period) > 1e-12:
+            share = min(master.feedback_timeout / master.period, 0.9)
+            config = config.with_master(period=self.period, feedback_timeout=share * self.period)
+        return config
+
+    # -- lifecycle ---------------------------------------------------------------------------------------------
+    def on_configure(self, state):
+        self._configure_error = ''
+        try:
+            if self.simulate:
+                self.sim = self.model.simulated_devices(self.bus_config)
+            bridge = CanBridge(self.bus_config)
+            bridge.configure()
+        except Exception as exc:  # a device that does not answer, an EDS the bridge cannot use, ...
+            self._configure_error = str(exc)
+            self.get_logger().error(f'configure failed: {exc}')
+            self._stop_sim()
+            return TransitionCallbackReturn.FAILURE
+        self.bridge = bridge
+        self._reset_loop_state()
+        self.get_logger().info(f'configured: {", ".join(s.name + " " + s.state for s in bridge.status())}')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        statuses = self.bridge.activate()
+        self._report(statuses)
+        self._reset_loop_state()
+        self.get_logger().info(f'active: {", ".join(_describe(s) for s in statuses)}')
+        return super().on_activate(state)
+
+    def on_deactivate(self, state):
+        statuses = self.bridge.deactivate()
+        self._report(statuses)
+        self.get_logger().info(f'inactive (quick stop): {", ".join(_describe(s) for s in statuses)}')
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state):
+        self.bridge.cleanup()
+        self.bridge = None
+        self._stop_sim()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state):
+        self.close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state):
+        self.close()
+        return TransitionCallbackReturn.SUCCESS
+
+    def close(self):
+        """Quick stop and close the bus whatever the state (process exit)."""
+        if self.bridge is not None:
+            try:
+                self.bridge.shutdown()
+            except Exception as exc:  # the bus may already be gone; the process is ending
+                self.get_logger().warning(f'shutdown: {exc}')
+            self.bridge = None
+        self._stop_sim()
+
+    def _stop_sim(self):
+        if self.sim is not None:
+            self.sim.stop()
+            self.sim = None
+
+    def _reset_loop_state(self):
+        self._command = None
+        self._fresh = False
+        self._stamps.clear()
+        self.model.recorder.clear()
+
+    # -- inputs ------------------------------------------------------------------------------------------------
+    def on_command(self, msg):
+        try:
+            command = self.model.decode_command(msg)
+        except CommandError as exc:
+            self._command = None
+            self._refused += 1
+            if self.bridge is not None:
+                self.bridge.write_safe()
+            self.diagnostics.fault('rejected_command', f'{exc}; safe output at the next SYNC')
+            return
+        self._command = command
+        self._fresh = True
+        self._commands_seen = True
+        self.watchdog.feed(time.monotonic())
+
+    # -- the loop ----------------------------------------------------------------------------------------------
+    def run(self, executor, stop):
+        self._executor = executor
+        self._stop = stop
+        FixedRateLoop(self.period, self.on_tick, executor=executor, stop=stop, stats=self.stats).run()
+
+    def on_tick(self, k, deadline_ns):
+        bridge = self.bridge
+        if bridge is None or bridge.state == 'unconfigured':
+            return
+        if self._command is not None:
+            try:
+                bridge.write_commands(self._command)
+            except CommandError as exc:      # cannot happen after decode_command; kept safe all the same
+                bridge.write_safe()
+                self.diagnostics.fault('rejected_command', str(exc))
+            self._command = None
+        elif self._commands_seen and self.watchdog.is_stale(time.monotonic()):
+            bridge.write_safe()
+        if self._commands_seen and not self._fresh and bridge.state == 'active':
+            self._late_commands += 1
+            self.diagnostics.set_value('late_commands', self._late_commands)
+        self._fresh = False
+        feedback = bridge.cycle()
+        self._publish(feedback)
+        # lock-step, as plant_simulator: wait up to plant.command_wait for the reply to this measurement, so
+        # that it leaves with the next SYNC (one period of delay, never more while the controller keeps up)
+        wait_until = time.monotonic() + self.model.command_wait
+        while self._commands_seen and not self._fresh and not self._stop.is_set():
+            remaining = wait_until - time.monotonic()
+            if remaining <= 0.0:
+                break
+            self._executor.spin_once(timeout_sec=remaining)
+
+    def _publish(self, feedback):
+        now_ns = self.get_clock().now().nanoseconds
+        if self._first_stamp_ns is None:
+            self._first_stamp_ns = now_ns
+        if self.model.plant_clock:
+            stamp_ns = self._first_stamp_ns + self._ticks * int(round(self.period * 1e9))
+        else:
+            stamp_ns = now_ns
+        self._ticks += 1
+        measured_t = self.model.recorder.measured_t
+        if self.simulate and measured_t is not None:
+            self._stamps[time_key(measured_t)] = stamp_ns * 1e-9
+            if len(self._stamps) > 1000:
+                for key in sorted(self._stamps)[:500]:
+                    del self._stamps[key]
+        self.joint_pub.publish(self.model.joint_state(feedback, stamp_ns))
+        if self.simulate:
+            rows, labels = self.model.plant_state_rows(self._stamps)
+            for row in rows:
+                self.state_pub.publish(to_multiarray(row, labels))
+        if math.isfinite(feedback.latency):
+            self.latency.add(feedback.latency * 1e9)
+        if feedback.cycle % 100 == 0:
+            self._report_bus(feedback)
+        self._report(feedback.devices)
+
+    # -- diagnostics -------------------------------------------------------------------------------------------
+    def _report(self, statuses):
+        for status in statuses:
+            if self._last_status.get(status.name) is status:
+                continue
+            self._last_status[status.name] = status
+            reporter = self.device_diagnostics[status.name]
+            fault = status.fault
+            for key, value in (('nmt_state', status.nmt_state or 'none'), ('state', status.state),
+                               ('enabled', status.enabled), ('held', status.held),
+                               ('last_emcy', 'none' if status.last_emcy is None else f'0x{status.last_emcy:04X}'),
+                               ('fault', fault.kind if fault else 'none'),
+                               ('fault_detail', fault.detail if fault else ''),
+                               ('missed_cycles', status.missed_cycles), ('bad_frames', status.bad_frames)):
+                reporter.set_value(key, value)
+            if fault is not None:
+                if self._fault_seen.get(status.name) is not fault:
+                    self._fault_seen[status.name] = fault
+                    reporter.fault(fault.kind, f'{status.name}: {fault.detail}; stopped until ~/recover',
+                                   level=ERROR)
+                reporter.condition = (ERROR, f'{fault.kind}: {fault.detail}')
+            elif status.held:
+                reporter.condition = (WARN, 'held: another device faulted (on_fault: stop_all)')
+            else:
+                reporter.condition = (OK, '')
+
+    def _report_bus(self, feedback):
+        bus = feedback.bus
+        d = self.diagnostics
+        for key, value in (('bus_state', bus.state), ('error_frames', bus.error_frames), ('tx_errors', bus.tx_errors),
+                           ('rx_errors', bus.rx_errors), ('send_failures', bus.send_failures),
+                           ('foreign_frames', bus.foreign_frames), ('cycles', bus.cycles),
+                           ('bus_load', round(bus.bus_load, 4)),
+                           ('missed_cycles', sum(s.missed_cycles for s in feedback.devices))):
+            d.set_value(key, value)
+        for key, value in self.latency.snapshot('sync_feedback_latency').items():
+            d.set_value(key, round(value, 1))
+        if self.model.plant_clock and self._ticks > 1:
+            wall = self.get_clock().now().nanoseconds - self._first_stamp_ns
+            if wall > 0:
+                d.set_value('realtime_factor', round((self._ticks - 1) * self.period * 1e9 / wall, 4))
+
+    # -- services and parameters -------------------------------------------------------------------------------
+    def on_reset(self, request, response):
+        response.message = self.model.reset()
+        self._stamps.clear()
+        response.success = self.simulate
+        return response
+
+    def on_recover(self, request, response):
+        if self.bridge is None or self.bridge.state == 'unconfigured':
+            response.success, response.message = False, 'not configured: nothing to recover'
+            return response
+        name = self._recover_device or None
+        try:
+            recovered = self.bridge.recover(name)
+        except ConfigError as exc:
+            response.success, response.message = False, f'recover.device: {exc}'
+            return response
+        for status in recovered:
+            self.device_diagnostics[status.name].condition = (OK, '')
+            self._fault_seen.pop(status.name, None)
+        response.success = True
+        response.message = (f'recovered {", ".join(s.name for s in recovered)}' if recovered
+                            else 'nothing to recover')
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_set_parameters(self, parameters):
+        for p in parameters:
+            if p.name == 'recover.device':
+                if p.value and p.value not in self.bus_config.device_names:
+                    return SetParametersResult(successful=False, reason=f'recover.device: unknown device '
+                                               f'{p.value!r} (devices: {", ".join(self.bus_config.device_names)})')
+                self._recover_device = p.value
+            elif p.name == 'sim.fault' and p.value:
+                try:
+                    self.inject(p.value)
+                except ConfigError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def inject(self, text):
+        """Apply one ``sim.fault`` (:data:`FAULT_INJECTIONS`) to the simulated devices; ConfigError naming
+        ``sim.fault`` for anything else."""
+        if not self.simulate or self.sim is None:
+            raise ConfigError('sim.fault', 'fault injection needs can.simulate and a configured bridge')
+        words = text.split()
+        kind, args = words[0], words[1:]
+        if kind not in FAULT_INJECTIONS:
+            raise ConfigError('sim.fault', f'unknown fault {kind!r} (faults: {", ".join(FAULT_INJECTIONS)})')
+        channel = self.bus_config.bus.channel
+        if kind in ('bus_off', 'error_passive'):
+            if kind == 'bus_off':
+                frame = can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True, data=bytes(8))
+            else:
+                frame = can.Message(arbitration_id=CAN_ERR_CRTL | CAN_ERR_CNT, is_error_frame=True,
+                                    data=bytes([0, CAN_ERR_CRTL_TX_PASSIVE, 0, 0, 0, 0, 130, 0]))
+            _send(channel, frame)
+            return
+        if not args:
+            raise ConfigError('sim.fault', f'{kind} needs a device: {FAULT_INJECTIONS[kind]}')
+        name = args[0]
+        drives = {d.name: d for d in self.bus_config.drives}
+        boards = {b.name for b in self.bus_config.boards}
+        if name in boards:
+            if kind == 'board_fault':
+                self.sim.inject_fault()
+            elif kind == 'bad_frame':
+                _send(channel, can.Message(arbitration_id=self.bridge.devices[-1].feedback_id, data=bytes(3),
+                                           is_extended_id=False))
+            else:
+                raise ConfigError('sim.fault', f'{kind} is not a fault of the board {name} (board_fault, bad_frame)')
+            return
+        if name not in drives:
+            raise ConfigError('sim.fault', f'unknown device {name!r} '
+                                           f'(devices: {", ".join(self.bus_config.device_names)})')
+        if kind == 'heartbeat_loss':
+            self.sim.mute_heartbeat(name)
+        elif kind == 'heartbeat_restore':
+            self.sim.mute_heartbeat(name, False)
+        elif kind == 'emcy':
+            try:
+                code = int(args[1], 0) if len(args) > 1 else 0x2310
+            except ValueError:
+                raise ConfigError('sim.fault',
+                                  f'EMCY code must be an integer such as 0x4310, got {args[1]!r}') from None
+            self.sim.inject_fault(name, code)
+        elif kind == 'bad_frame':
+            which = args[1].upper() if len(args) > 1 else 'TPDO1'
+            if which not in _WRONG_LENGTH:
+                raise ConfigError('sim.fault', f'bad_frame takes TPDO1, TPDO2, EMCY or heartbeat, got {args[1]!r}')
+            base, length = _WRONG_LENGTH[which]
+            _send(channel, can.Message(arbitration_id=base + drives[name].node_id, data=bytes(length),
+                                       is_extended_id=False))
+        elif kind in ('refuse_enable', 'accept_enable'):
+            self.sim.set_refuse_enable(name, kind == 'refuse_enable')
+        else:
+            raise ConfigError('sim.fault', f'{kind} is not a fault of the drive {name}')
+
+
+def _send(channel, frame):
+    """Put one frame on the virtual channel from a bus of its own (as another node on the bus would)."""
+    with can.Bus(interface='virtual', channel=channel) as bus:
+        bus.send(frame)
+
+
+def _describe(status):
+    text = f'{status.name} {status.state}'
+    if status.fault is not None:
+        text += f' (fault {status.fault.kind}: {status.fault.detail})'
+    elif status.held:
+        text += ' (held)'
+    return text
+
+
+main = main_for(CanBridgeNode)
+
+if __name__ == '__main__':
+    main()
