@@ -28,6 +28,7 @@ NODE_EXECUTABLES = {
     'parameter_estimator': 'robust_control_ros.nodes.parameter_estimator:main',
     'bag_recorder': 'robust_control_ros.nodes.bag_recorder:main',
     'can_bridge': 'robust_control_ros.nodes.can_bridge:main',
+    'excitation_source': 'robust_control_ros.nodes.excitation_source:main',
 }
 
 setup(

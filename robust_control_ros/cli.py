@@ -54,6 +54,18 @@ def _parser():
     sweep.add_argument('--out', type=Path, required=True)
     sweep.add_argument('--design', type=Path, default=None,
                        help='design artifact to run (default: the one scenario S0 names)')
+    identify = sub.add_parser('identify', help='identify plant parameters from recorded experiments (bags)')
+    identify.add_argument('bags', nargs='+', type=Path, metavar='BAG',
+                          help='bag directories (barrier: the locked-rotor and the staircase run)')
+    identify.add_argument('--plant', choices=['barrier', 'pmsm'], required=True)
+    identify.add_argument('--out', type=Path, required=True, help='directory for params.yaml, report.yaml, plots')
+    identify.add_argument('--base', type=Path, default=None,
+                          help='base parameter file (default: config/barrier/params.yaml or config/pmsm/params.yaml)')
+    identify.add_argument('--namespace', default=None, help='namespace of the plant topics (default: found in the bag)')
+    identify.add_argument('--k-t', dest='k_t', choices=['identify', 'known'], default='identify',
+                          help='barrier: k_t from the staircase (default) or from the base file')
+    identify.add_argument('--no-coulomb', action='store_true', help='barrier: keep the base tau_c, fit (12) without it')
+    identify.add_argument('--method', choices=['ls', 'iv', 'oe'], default='iv', help='barrier: batch estimator')
     return parser
 
 
@@ -74,6 +86,9 @@ def main(argv=None):
         if args.command == 'evaluate':
             from robust_control_ros.barrier.evaluation import run_evaluation_command
             return run_evaluation_command(args.out)
+        if args.command == 'identify':
+            from robust_control_ros.estimation.identify_command import main as identify_main
+            return identify_main(args)
         if args.command == 'sweep':
             from robust_control_ros.barrier.sweep import run_sweep_command
             return run_sweep_command(args.n, args.out, args.seed, design_dir=args.design)
@@ -148,9 +163,14 @@ def _load_estimation(path):
     return load_estimation_scenario(path)
 
 
+def _load_identification(path):
+    from robust_control_ros.identification.scenarios import load_identification_scenario
+    return load_identification_scenario(path)
+
+
 #: The systems' own strict loaders (they also check the name against the file).
 STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo,
-                  'estimation': _load_estimation}
+                  'estimation': _load_estimation, 'identification': _load_identification}
 
 
 def _list_scenarios():

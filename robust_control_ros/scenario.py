@@ -15,7 +15,7 @@ from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
-OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo')
+OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo', 'identification')
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
 BATCH_ONLY = {'estimation': "robust_control_ros.estimation.simulate.check('estimation_s1')"}
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')

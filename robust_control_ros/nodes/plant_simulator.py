@@ -45,6 +45,7 @@ MODELS = {
     'pmsm': 'robust_control_ros.ros.pmsm_plant:PmsmPlantModel',
     'ra_pkm': 'robust_control_ros.ros.ra_pkm_plant:RaPkmPlantModel',
     'visual_servo': 'robust_control_ros.ros.visual_servo_plant:VisualServoPlantModel',
+    'dc_rig': 'robust_control_ros.ros.rig_plant:RigPlantModel',
 }
 
 

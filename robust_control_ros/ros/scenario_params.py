@@ -15,7 +15,8 @@ DEFAULT_SCENARIO = 'barrier_open'
 #: The scenario a node takes its defaults from when started without ``-p scenario:=...``.
 NODE_DEFAULT_SCENARIOS = {'barrier_controller': 'barrier_open', 'pmsm_hosm_controller': 'pmsm_s1',
                           'ra_pkm_controller': 'ra_pkm_s1', 'feature_tracker': 'visual_servo_s1',
-                          'visual_servo_controller': 'visual_servo_s1', 'can_bridge': 'ra_pkm_s1_can'}
+                          'visual_servo_controller': 'visual_servo_s1', 'can_bridge': 'ra_pkm_s1_can',
+                          'excitation_source': 'identification_locked'}
 
 
 def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefixes=('params.',)):

@@ -1,0 +1,29 @@
+"""The PMSM d-axis injection run over real DDS (plant_simulator pmsm model, excitation_source current loops,
+parameter_estimator Mode B) into a bag, then ``robust-control identify --plant pmsm`` on that bag."""
+import pytest
+
+from robust_control_ros.cli import main as cli_main
+from robust_control_ros.pmsm.params import default_motor_params, load_motor_params
+from robust_control_ros.ros.bringup import run_cases
+from robust_control_ros.scenario import load_scenario
+
+
+@pytest.fixture
+def own_domain(ros_env):
+    """The integration tests' DDS settings on a domain of this file's own: the runner records every topic, so
+    a test of another system running at the same time must not land in this bag."""
+    return dict(ros_env, ROS_DOMAIN_ID='55')
+
+
+@pytest.mark.slow
+def test_pmsm_injection_over_ros_identifies_the_machine(own_domain, tmp_path):
+    ros_env = own_domain
+    summary = run_cases(load_scenario('identification_pmsm'), tmp_path / 'run', progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['passed'], summary['criteria']
+    assert cli_main(['identify', str(tmp_path / 'run' / 'bag'), '--plant', 'pmsm', '--namespace', '/identification', '--out', str(tmp_path / 'id')]) == 0
+    identified, true = load_motor_params(tmp_path / 'id' / 'params.yaml'), default_motor_params()
+    for name, tol in (('R', 0.02), ('Ld', 0.03), ('Lq', 0.03), ('psi_f', 0.01)):
+        assert abs(getattr(identified, name) / getattr(true, name) - 1) < tol, name
+    assert (identified.P, identified.J, identified.B) == (true.P, true.J, true.B)
+    assert (tmp_path / 'id' / 'report.yaml').is_file()
