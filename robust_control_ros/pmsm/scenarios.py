@@ -38,11 +38,10 @@ not marked ``or_diverged``.
 from dataclasses import dataclass
 from pathlib import Path
 
-from robust_control_ros.cases import NamedCases
+from robust_control_ros.cases import NamedCases, load_named_scenario, time_window
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.pmsm.metrics import METRICS, WINDOWED_METRICS
-from robust_control_ros.resources import config_path
 
 SCENARIO_NAMES = ('pmsm_s1', 'pmsm_s1b', 'pmsm_s2', 'pmsm_s3a', 'pmsm_s3b', 'pmsm_s3c', 'pmsm_s4',
                   'pmsm_s5', 'pmsm_s6', 'pmsm_s6c')
@@ -202,13 +201,7 @@ def _criteria(items, where):
             if metric not in WINDOWED_METRICS:
                 raise ConfigError(f'{field}.window', f'metric {metric!r} takes no window '
                                                      f'(only {", ".join(WINDOWED_METRICS)})')
-            w = m['window']
-            if not isinstance(w, list) or len(w) != 2:
-                raise ConfigError(f'{field}.window', f'must be [t_start, t_end] in s, got {w!r}')
-            window = (cv.number(w[0], f'{field}.window[0]', lo=0.0, unit='s'),
-                      cv.number(w[1], f'{field}.window[1]', lo=0.0, unit='s'))
-            if window[1] <= window[0]:
-                raise ConfigError(f'{field}.window', f'must have t_end > t_start, got {w!r}')
+            window = time_window(m['window'], f'{field}.window')
         out.append(Criterion(metric, op, limit, window, cv.flag(m.get('or_diverged', False), f'{field}.or_diverged')))
     return tuple(out)
 
@@ -262,11 +255,4 @@ def load_pmsm_scenario(name):
     ConfigError
         For a missing file, invalid YAML, a name that does not match the file, or any schema error.
     """
-    path = Path(name)
-    if path.suffix not in ('.yaml', '.yml'):
-        path = config_path('scenarios', f'{name}.yaml')
-    raw = cv.read_yaml_file(path, 'scenario')
-    scenario = pmsm_scenario_from_mapping(raw, where=path.stem, path=path)
-    if scenario.name != path.stem:
-        raise ConfigError(f'{path.stem}.name', f'must equal the file name {path.stem!r}, got {scenario.name!r}')
-    return scenario
+    return load_named_scenario(name, pmsm_scenario_from_mapping)

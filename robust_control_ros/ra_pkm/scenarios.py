@@ -39,13 +39,12 @@ from pathlib import Path
 
 import numpy as np
 
-from robust_control_ros.cases import NamedCases
+from robust_control_ros.cases import NamedCases, load_named_scenario
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ra_pkm.controller_config import load_controller_config, merged
 from robust_control_ros.ra_pkm.laws import MODES
 from robust_control_ros.ra_pkm.metrics import COMPARISONS, METRICS, VECTOR_METRICS
-from robust_control_ros.resources import config_path
 
 SCENARIO_NAMES = tuple(f'ra_pkm_s{i}' for i in range(1, 11))
 _TOP_REQUIRED = ('system', 'name', 'expect', 'duration', 'reference', 'cases', 'criteria')
@@ -309,14 +308,7 @@ def load_ra_pkm_scenario(name):
     ConfigError
         For a missing file, invalid YAML, a name that does not match the file, or any schema error.
     """
-    path = Path(name)
-    if path.suffix not in ('.yaml', '.yml'):
-        path = config_path('scenarios', f'{name}.yaml')
-    raw = cv.read_yaml_file(path, 'scenario')
-    scenario = ra_pkm_scenario_from_mapping(raw, where=path.stem, path=path)
-    if scenario.name != path.stem:
-        raise ConfigError(f'{path.stem}.name', f'must equal the file name {path.stem!r}, got {scenario.name!r}')
-    return scenario
+    return load_named_scenario(name, ra_pkm_scenario_from_mapping)
 
 
 def describe(results):

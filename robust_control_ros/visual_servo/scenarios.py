@@ -58,10 +58,9 @@ from pathlib import Path
 
 import numpy as np
 
-from robust_control_ros.cases import NamedCases
+from robust_control_ros.cases import NamedCases, load_named_scenario
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
-from robust_control_ros.resources import config_path
 from robust_control_ros.visual_servo.metrics import METRICS, OPS, Criterion
 from robust_control_ros.visual_servo.params import default_system_params, gain_preset_names, load_gains
 from robust_control_ros.visual_servo.reconstruction import MODES
@@ -353,14 +352,7 @@ def load_visual_servo_scenario(name):
     ConfigError
         For a missing file, invalid YAML, a name that does not match the file, or any schema error.
     """
-    path = Path(name)
-    if path.suffix not in ('.yaml', '.yml'):
-        path = config_path('scenarios', f'{name}.yaml')
-    raw = cv.read_yaml_file(path, 'scenario')
-    scenario = visual_servo_scenario_from_mapping(raw, where=path.stem, path=path)
-    if scenario.name != path.stem:
-        raise ConfigError(f'{path.stem}.name', f'must equal the file name {path.stem!r}, got {scenario.name!r}')
-    return scenario
+    return load_named_scenario(name, visual_servo_scenario_from_mapping)
 
 
 def run_config(scenario, case=None):
