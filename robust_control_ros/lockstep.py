@@ -51,3 +51,16 @@ def lockstep_settings(raw, detail, where, *, namespace, period, extra_keys=()):
     for key in ('command_timeout', 'measurement_timeout'):
         out[key] = cv.number(raw.get(key, DEFAULT_TIMEOUT), f'{where}.{key}', lo=period, hi=10.0, unit='s')
     return out, raw
+
+
+def ros_period(scenario):
+    """The loop period over ROS 2 of a scenario with a lock-step ``ros:`` section (``ros.tau``), s."""
+    return scenario.ros['tau']
+
+
+def reset_start_time(rows):
+    """Plant time 0 once a plant reset by ``~/reset`` has published its first period (t = 0), else None.
+
+    ``rows`` are the plant_state rows (stamp, t, …) received after the start requests.
+    """
+    return 0.0 if any(row[1] == 0.0 for row in rows) else None

@@ -3,20 +3,17 @@
 The plant goes back to its initial state with its load clock at 0, then the trajectory starts with the
 next measurement (docs/interfaces.md).
 """
+from robust_control_ros.lockstep import reset_start_time, ros_period
 from robust_control_ros.records import labelled_rows, plant_diagnostics
 
 START_SERVICES = ('plant_simulator/reset', 'pmsm_hosm_controller/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
 
 
-def period(scenario):
-    """The loop period over ROS 2 (``ros.tau``), s."""
-    return scenario.ros['tau']
+period = ros_period
 
 
-def start_time(rows):
-    """0 once the reset plant has published its first period (t = 0), else None."""
-    return 0.0 if any(row[1] == 0.0 for row in rows) else None
+start_time = reset_start_time
 
 
 def progress_text(scenario, row):

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robust_control_ros.lockstep import reset_start_time, ros_period
 from robust_control_ros.records import labelled_rows, plant_diagnostics
 
 START_SERVICES = ('plant_simulator/reset', 'ra_pkm_controller/start')
@@ -15,13 +16,10 @@ RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state'
 RECORDS = 'records.npz'
 
 
-def period(scenario):
-    return scenario.ros['tau']
+period = ros_period
 
 
-def start_time(rows):
-    """0 once the reset plant has published its first period (t = 0), else None."""
-    return 0.0 if any(row[1] == 0.0 for row in rows) else None
+start_time = reset_start_time
 
 
 def progress_text(scenario, row):

@@ -8,6 +8,7 @@ and the controller (their /diagnostics).
 """
 import numpy as np
 
+from robust_control_ros.lockstep import reset_start_time
 from robust_control_ros.records import labelled_rows, plant_diagnostics
 
 START_SERVICES = ('plant_simulator/reset', 'feature_tracker/reset', 'visual_servo_controller/start')
@@ -22,9 +23,7 @@ def period(scenario):
     return 1.0 / scenario.detail.case(scenario.case).frame_rate
 
 
-def start_time(rows):
-    """0 once the reset plant has published a frame at t = 0 (braked at q(0)), else None."""
-    return 0.0 if any(row[1] == 0.0 for row in rows) else None
+start_time = reset_start_time
 
 
 def progress_text(scenario, row):
