@@ -158,6 +158,20 @@ def measure_into(q, qd, offset, quantization, out):
         out[3 + i] = qd[i]
 
 
+_COMPILED = []
+
+
+def _compile_once(p, s, q, qd):
+    """Run the compiled kernels once per process on copies, so that the first real step is not the one that
+    pays numba's compilation (seconds on a fresh checkout): a simulated drive behind a CAN bus or a plant in a
+    lock-step loop would otherwise miss its first deadlines."""
+    if _COMPILED:
+        return
+    plant_step(p, s.copy(), np.zeros(3), 1e-3, 1, q.copy(), qd.copy())
+    measure_into(q.copy(), qd.copy(), np.zeros(3), 0.0, np.empty(6))
+    _COMPILED.append(True)
+
+
 class RaPkmPlant:
     """The "true" mechanism of the scenarios (spec §3.6).
 
@@ -198,6 +212,7 @@ class RaPkmPlant:
         self._q = np.empty(6)
         self._qd = np.empty(6)
         self.reset(x0, xd0, t0)
+        _compile_once(self._p, self._s, self._q, self._qd)
 
     def reset(self, x0, xd0=(0.0, 0.0), t0=0.0):
         """Put the end-effector at ``x0`` (m) with velocity ``xd0`` (m/s) at time ``t0`` (s)."""
