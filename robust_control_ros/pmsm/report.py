@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robust_control_ros.plots import FigureWriter
 from robust_control_ros.pmsm import metrics
 from robust_control_ros.pmsm.simulate import PmsmLog
 
@@ -100,18 +101,9 @@ def plot_run(log, out_dir, title=''):
     import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     t = log.t
-    written = []
-
-    def save(fig, name):
-        if title:
-            fig.suptitle(title, fontsize=9)
-        fig.tight_layout()
-        path = out_dir / name
-        fig.savefig(path)
-        plt.close(fig)
-        written.append(path)
+    save = FigureWriter(out_dir, title)
+    written = save.written
 
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 5.4), dpi=110, sharex=True)
     ax1.plot(t, log.theta_ref, label='reference θ_ref', lw=1.6, color='0.6')

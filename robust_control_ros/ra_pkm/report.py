@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robust_control_ros.plots import FigureWriter
 from robust_control_ros.ra_pkm import kinematics as kin
 from robust_control_ros.ra_pkm import metrics, topics
 from robust_control_ros.ra_pkm.params import load_motor_constants
@@ -97,16 +98,8 @@ def plot_run(log, params, out_dir, title=''):
     import matplotlib.pyplot as plt
 
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-
-    def save(fig, name):
-        if title:
-            fig.suptitle(title, fontsize=9)
-        fig.tight_layout()
-        fig.savefig(out_dir / name)
-        plt.close(fig)
-        written.append(out_dir / name)
+    save = FigureWriter(out_dir, title)
+    written = save.written
 
     t = log.t
     fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=110)

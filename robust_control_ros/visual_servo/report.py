@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robust_control_ros.plots import FigureWriter
 from robust_control_ros.visual_servo import metrics, topics
 from robust_control_ros.visual_servo.simulate import VisualServoLog
 
@@ -181,19 +182,10 @@ def plot_run(log, out_dir, background=None, measured_uv=None, title=''):
     from robust_control_ros.visual_servo.lyapunov import lyapunov_trajectory
 
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     cfg = log.config
     cam = cfg.plant_camera
-    written = []
-
-    def save(fig, name):
-        if title:
-            fig.suptitle(title, fontsize=9)
-        fig.tight_layout()
-        path = out_dir / name
-        fig.savefig(path)
-        plt.close(fig)
-        written.append(path)
+    save = FigureWriter(out_dir, title)
+    written = save.written
 
     # marker trajectories over a camera frame
     fig, ax = plt.subplots(figsize=(7.0, 5.6), dpi=110)
