@@ -5,6 +5,8 @@ from robust_control_ros.records import labelled_rows
 START_SERVICES = ('barrier_controller/open',)
 #: Topics of the namespace that must be recorded from the first period on.
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
+#: The opening begins with the first controller_state row flagged active (the measurement after the request).
+START_SIGNAL = ('controller_state', 'active')
 
 
 def period(scenario):
@@ -13,7 +15,7 @@ def period(scenario):
 
 
 def start_time(rows):
-    """Plant time of the first plant_state row after the open request, s."""
+    """Plant time of the plant_state row of the opening's first measurement, s."""
     return rows[0][1] if rows else None
 
 

@@ -13,6 +13,8 @@ from robust_control_ros.records import labelled_rows, plant_diagnostics
 
 START_SERVICES = ('parameter_estimator/reset', 'excitation_source/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'plant_state', 'excitation_state', 'estimates')
+#: The schedule begins with the first excitation_state row flagged active (the measurement after the request).
+START_SIGNAL = ('excitation_state', 'active')
 
 
 def period(scenario):
@@ -21,7 +23,7 @@ def period(scenario):
 
 
 def start_time(rows):
-    """Plant time of the first sample after the start request (the plant is not reset)."""
+    """Plant time of the sample that answered the schedule's first measurement (the plant is not reset)."""
     return rows[0][1] if rows else None
 
 

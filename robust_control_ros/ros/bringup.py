@@ -29,6 +29,7 @@ from std_srvs.srv import Trigger
 
 from robust_control_ros.records import labelled_rows, node_loop_statistics  # noqa: F401 (re-exported)
 from robust_control_ros.ros.bag import BagRecorder, read_bag
+from robust_control_ros.ros.conversions import labels_of
 
 #: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
 STARTUP_TIMEOUT_S = 90.0
@@ -232,6 +233,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
                              lambda msg: plant_rows.append(msg.data[:3].tolist()),
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                         history=HistoryPolicy.KEEP_LAST))
+    started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
     processes = []
     interrupted = False
     bar = _Progress(scenario.duration) if progress else None
@@ -257,7 +259,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             executor.spin_once(timeout_sec=0.05)
             _check_alive(processes)
             if t_start is None and len(plant_rows) > n_before:
-                t_start = spec.start_time(plant_rows[n_before:])
+                t_start = spec.start_time(started_at.rows(plant_rows[n_before:]))
             if t_start is not None and plant_rows:
                 elapsed = plant_rows[-1][1] - t_start
                 if bar:
@@ -281,6 +283,43 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     summary['wall_time_s'] = round(time.monotonic() - started, 2)
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=False) + '\n')
     return summary
+
+
+class _StartSignal:
+    """When the experiment really began: the stamp of the first row flagged active on a node's state topic.
+
+    A start request is answered at once, but the node begins with the next measurement it sees after the
+    request reached it, which on a loaded machine can be many periods after the runner sent it (DDS
+    matching of a new service, a busy executor).  Counting the run from the first plant row after the
+    request then ends it early by that delay and cuts the end of the experiment.  A runspec's
+    ``START_SIGNAL = (topic, label)`` names the topic (under the namespace) whose rows carry the stamp
+    of the measurement they answered and a ``label`` that turns > 0.5 when the experiment begins; the
+    run then counts from the plant row of that measurement.  Without one every row counts (the lock-step
+    systems start at a plant reset, which the rows show as t = 0).
+    """
+
+    def __init__(self, node, ns, signal):
+        self.stamp = None
+        self._label = None
+        if signal is not None:
+            topic, self._label = signal
+            node.create_subscription(Float64MultiArray, f'{ns}/{topic}', self._on_row,
+                                     QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                                history=HistoryPolicy.KEEP_LAST))
+
+    def _on_row(self, msg):
+        if self.stamp is None:
+            row = dict(zip(labels_of(msg), msg.data))
+            if row.get(self._label, 0.0) > 0.5 and 'stamp' in row:
+                self.stamp = row['stamp']
+
+    def rows(self, plant_rows):
+        """The plant rows (stamp, t, ...) of the experiment: all without a signal, else from its stamp on."""
+        if self._label is None:
+            return plant_rows
+        if self.stamp is None:
+            return []
+        return [row for row in plant_rows if row[0] >= self.stamp - 0.5e-6]
 
 
 def runspec(system):

@@ -230,6 +230,24 @@ def test_bar_opens_without_slamming_the_stop_over_dds(ros_env, tmp_path):
     assert on_disk['metrics']['t99'] == metrics['t99']
 
 
+def test_a_late_start_request_still_records_the_whole_opening(ros_env, tmp_path, monkeypatch):
+    """On a loaded machine the open request can reach the controller many periods after the runner sent it
+    (CI saw 30 periods); the run counts from the controller's first active row, so it still holds the whole
+    5 s opening.  Here every start request leaves the runner 0.3 s late, while the plant rows keep coming."""
+    import rclpy.client
+    call_async = rclpy.client.Client.call_async
+
+    def late_call(self, request):
+        time.sleep(0.3)
+        return call_async(self, request)
+
+    monkeypatch.setattr(rclpy.client.Client, 'call_async', late_call)
+    summary = run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=ros_env)
+    metrics = summary['metrics']
+    assert metrics['periods'] == 500 and metrics['periods_without_controller_record'] <= 2
+    assert metrics['final_angle_deg'] > 89.0
+
+
 def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
     """SIGINT to `robust-control run`: exit 130, the bag reads back, no period missing before the signal."""
     out = tmp_path / 'run'
