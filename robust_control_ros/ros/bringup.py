@@ -33,6 +33,8 @@ from robust_control_ros.ros.conversions import labels_of
 
 #: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
 STARTUP_TIMEOUT_S = 90.0
+#: Seconds after the accepted start requests within which the experiment must show that it began.
+START_TIMEOUT_S = 30.0
 #: Seconds a node gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
 
@@ -255,11 +257,15 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
                 message = future.result().message if future.done() else 'no answer within 10 s'
                 raise RunError(f'{client.srv_name} refused to start: {message}')
         t_start = None
+        start_deadline = time.monotonic() + START_TIMEOUT_S
         while not interrupt.is_set():
             executor.spin_once(timeout_sec=0.05)
             _check_alive(processes)
             if t_start is None and len(plant_rows) > n_before:
                 t_start = spec.start_time(started_at.rows(plant_rows[n_before:]))
+            if t_start is None and time.monotonic() > start_deadline:
+                raise RunError(f'the experiment did not begin within {START_TIMEOUT_S:.0f} s of the start requests '
+                               f'({started_at.describe()}; plant messages since: {len(plant_rows) - n_before})')
             if t_start is not None and plant_rows:
                 elapsed = plant_rows[-1][1] - t_start
                 if bar:
@@ -303,7 +309,8 @@ class _StartSignal:
         self._label = None
         if signal is not None:
             topic, self._label = signal
-            node.create_subscription(Float64MultiArray, f'{ns}/{topic}', self._on_row,
+            self._topic = f'{ns}/{topic}'
+            node.create_subscription(Float64MultiArray, self._topic, self._on_row,
                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                                 history=HistoryPolicy.KEEP_LAST))
 
@@ -312,6 +319,13 @@ class _StartSignal:
             row = dict(zip(labels_of(msg), msg.data))
             if row.get(self._label, 0.0) > 0.5 and 'stamp' in row:
                 self.stamp = row['stamp']
+
+    def describe(self):
+        """What the runner waits for, in words."""
+        if self._label is None:
+            return 'waiting for the plant to publish its first period'
+        return f'waiting for a row with {self._label} > 0.5 on {self._topic}' + (
+            '' if self.stamp is None else f' (seen at stamp {self.stamp:.6f})')
 
     def rows(self, plant_rows):
         """The plant rows (stamp, t, ...) of the experiment: all without a signal, else from its stamp on."""

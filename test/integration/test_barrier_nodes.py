@@ -248,6 +248,16 @@ def test_a_late_start_request_still_records_the_whole_opening(ros_env, tmp_path,
     assert metrics['final_angle_deg'] > 89.0
 
 
+def test_a_run_whose_experiment_never_begins_fails_with_what_it_waited_for(ros_env, tmp_path, monkeypatch):
+    """A controller that accepts the start but never shows it began must not keep the runner forever."""
+    from robust_control_ros.barrier import runspec
+    from robust_control_ros.ros import bringup
+    monkeypatch.setattr(bringup, 'START_TIMEOUT_S', 2.0)
+    monkeypatch.setattr(runspec, 'START_SIGNAL', ('controller_state', 'no_such_label'))
+    with pytest.raises(bringup.RunError, match='did not begin within 2 s.*no_such_label > 0.5 on /barrier/controller_state'):
+        run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=ros_env)
+
+
 def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
     """SIGINT to `robust-control run`: exit 130, the bag reads back, no period missing before the signal."""
     out = tmp_path / 'run'
