@@ -35,6 +35,8 @@ from robust_control_ros.ros.conversions import labels_of
 STARTUP_TIMEOUT_S = 90.0
 #: Seconds after the accepted start requests within which the experiment must show that it began.
 START_TIMEOUT_S = 30.0
+#: Seconds of recording after the last period of a run that ended normally, before the nodes are stopped.
+END_GRACE_S = 0.25
 #: Seconds a node gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
 
@@ -273,6 +275,10 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
                 if elapsed >= scenario.duration + 2 * period:
                     break
         interrupted = interrupt.is_set()
+        if not interrupted:
+            # the last periods' messages may still be on their way (a node's DDS writer sends from its own
+            # thread): record them before the nodes are stopped, not only what is queued here afterwards
+            recorder.drain(executor, max_s=END_GRACE_S)
     except _Interrupted:
         interrupted = True
     finally:

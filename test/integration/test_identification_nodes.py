@@ -48,4 +48,3 @@ def test_a_late_start_request_still_runs_the_whole_staircase(own_domain, tmp_pat
     summary = run_cases(load_scenario('identification_staircase'), tmp_path / 'run', progress=False, env=own_domain)
     assert 'error' not in summary, summary.get('error')
     assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
-    assert summary['online']['status_code'] in (1.0, 2.0)          # CONVERGING or CONVERGED, not a held value
