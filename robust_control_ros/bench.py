@@ -7,7 +7,8 @@ Measured here, on this machine:
 * one DDS hop plant -> controller (joint_states stamp to its reception in the controller) and the
   plant's reply time (joint_states out -> command in), from a closed-loop run of the nodes;
 * compute time of one controller update and of one plant period (switched driver, 1000 sub-steps);
-* a batch (no ROS) 5 s opening on the switched plant, as a real-time factor.
+* a batch (no ROS) 5 s opening on the switched plant, as a real-time factor;
+* the scenario runner's recorder at 10,000 messages/s on the events and the plain executor.
 """
 import json
 import sys
@@ -160,6 +161,12 @@ def loop_timing(duration_s):
     return results
 
 
+def recording_throughput(rate_hz=2500, topics=4, duration_s=5.0):
+    """The runner's recorder on each executor: ``topics`` streams at ``rate_hz`` (10,000 messages/s)."""
+    from robust_control_ros.ros.recording_bench import measure_recording
+    return {kind: measure_recording(kind, rate_hz, duration_s, topics) for kind in ('events', 'single')}
+
+
 def run_benchmarks(duration_s=10.0, as_json=False):
     """Run every benchmark; print a table (or one JSON object with ``as_json``)."""
     def step(name, function, *args):
@@ -175,6 +182,7 @@ def run_benchmarks(duration_s=10.0, as_json=False):
         'visual_servo_frame': step('visual-servo frame (track + reconstruct + control)', visual_servo_frame_cost),
         'batch': step('batch simulation', batch_speed),
         'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
+        'recording': step('recorder throughput (10,000 messages/s)', recording_throughput),
     }
     if as_json:
         print(json.dumps(results, indent=2))
@@ -209,6 +217,9 @@ def format_results(results):
     lines.append(f'plant -> controller    p50 {_fmt(cl["plant_to_controller_latency_p50_us"])} us, '
                  f'p99 {_fmt(cl["plant_to_controller_latency_p99_us"])} us; plant reply p50 '
                  f'{_fmt(cl["plant_reply_time_p50_us"])} us, p99 {_fmt(cl["plant_reply_time_p99_us"])} us')
+    for kind, r in results.get('recording', {}).items():
+        lines.append(f'recorder ({kind:<6})      {r["recorded"]} of {r["offered"]} messages at '
+                     f'{r["offered_per_s"]:.0f}/s, {r["cpu_us_per_message"]:.0f} us CPU each')
     return '\n'.join(lines)
 
 

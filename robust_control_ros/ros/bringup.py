@@ -20,16 +20,16 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.records import labelled_rows, node_loop_statistics  # noqa: F401 (re-exported)
+from robust_control_ros.records import labelled_rows, missing_periods, node_loop_statistics  # noqa: F401
 from robust_control_ros.ros.bag import BagRecorder, read_bag
 from robust_control_ros.ros.conversions import labels_of
+from robust_control_ros.ros.executors import make_executor
 
 #: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
 STARTUP_TIMEOUT_S = 90.0
@@ -229,7 +229,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
                domain_id=int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None)
     node = rclpy.create_node('scenario_runner', context=context)
     node.get_logger().set_level(LoggingSeverity.WARN)  # the runner reports progress itself
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(context)
     executor.add_node(node)
     recorder = BagRecorder(node, out_dir / 'bag')
     plant_rows = []
@@ -399,7 +399,11 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False):
         return summary
     summary['messages'] = {topic: len(items) for topic, items in bag.items()}
     summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
-    return runspec(scenario.system).summarise(scenario, out_dir, bag, summary)
+    summary['recording'] = missing_periods(bag.get(f'{scenario.namespace}/plant_state', []))
+    summary = runspec(scenario.system).summarise(scenario, out_dir, bag, summary)
+    if summary['recording']['missing'] and summary.get('passed'):
+        summary['passed'] = False       # figures from a bag with holes are not the run's figures
+    return summary
 
 
 def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
