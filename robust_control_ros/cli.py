@@ -125,6 +125,10 @@ def _run(args):
         print(f'  plots:    {", ".join(summary["plots"])}')
     print()
     print(_summary_text(scenario, summary))
+    lost = sum((s.get('recording') or {}).get('missing', 0) for s in (summary.get('cases') or {'': summary}).values())
+    if lost:
+        print(f'\n{lost} plant periods are missing from the bag (the recorder fell behind on a busy machine); '
+              f'the figures above miss them', file=sys.stderr)
     if 'error' in summary:
         print(f'\n{summary["error"]}', file=sys.stderr)
         return EXIT_RUN_FAILED

@@ -30,3 +30,22 @@ def node_loop_statistics(messages):
 def plant_diagnostics(summary):
     """The plant simulator's last /diagnostics values from a run summary's ``loop_statistics`` ({} if none)."""
     return next((v for k, v in summary.get('loop_statistics', {}).items() if k.startswith('plant_simulator')), {})
+
+
+def missing_periods(messages):
+    """Periods missing from a recorded ``plant_state`` stream: ``{'rows', 'period', 'missing'}``.
+
+    The plant time ``t`` is entry 1 of every plant_state row; its typical step (the median) is the period, and
+    each step of k periods counts k - 1 missing rows.  A step back (the plant's reset to t = 0) starts anew.
+    A lost row means a metric computed from the bag may be wrong, so a run reports it.
+    """
+    import numpy as np
+    t = np.array([float(msg.data[1]) for _, msg in messages if len(msg.data) > 1], dtype=float)
+    t = t[np.isfinite(t)]
+    steps = np.diff(t)
+    forward = steps[steps > 0.0]
+    if forward.size == 0:
+        return {'rows': int(t.size), 'period': None, 'missing': 0}
+    period = float(np.median(forward))
+    missing = int(np.sum(np.maximum(np.round(forward / period) - 1.0, 0.0)))
+    return {'rows': int(t.size), 'period': period, 'missing': missing}

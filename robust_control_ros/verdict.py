@@ -24,6 +24,10 @@ def verdict_table(summary):
     for name, s in cases.items():
         if s.get('late_commands') is not None:
             lines.append(f'{name:<20} {"late replies (held one period)":<52} {s["late_commands"]:>12}')
+        missing = (s.get('recording') or {}).get('missing')
+        if missing is not None:
+            lines.append(f'{name:<20} {"plant_state periods missing from the bag":<52} {missing:>12}  '
+                         f'{"pass" if missing == 0 else "FAIL"}')
     if summary.get('passed') is not None:
         expect = summary.get('expect') or next(iter(cases.values())).get('expect', 'pass')
         lines.append(f'scenario: {"PASS" if summary["passed"] else "FAIL"}'
