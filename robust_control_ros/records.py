@@ -32,16 +32,23 @@ def plant_diagnostics(summary):
     return next((v for k, v in summary.get('loop_statistics', {}).items() if k.startswith('plant_simulator')), {})
 
 
-def missing_periods(messages):
+def missing_periods(messages, t_from=None):
     """Periods missing from a recorded ``plant_state`` stream: ``{'rows', 'period', 'missing'}``.
 
     The plant time ``t`` is entry 1 of every plant_state row; its typical step (the median) is the period, and
     each step of k periods counts k - 1 missing rows.  A step back (the plant's reset to t = 0) starts anew.
-    A lost row means a metric computed from the bag may be wrong, so a run reports it.
+    With ``t_from`` (the plant time the experiment began, s) only the rows from the last one at or before it
+    count: the rows before are the nodes' warm-up, whose first messages may be lost while DDS matches the
+    recorder to the publisher.  A lost row means a metric computed from the bag may be wrong, so a run
+    reports it.
     """
     import numpy as np
     t = np.array([float(msg.data[1]) for _, msg in messages if len(msg.data) > 1], dtype=float)
     t = t[np.isfinite(t)]
+    if t_from is not None:
+        before = np.flatnonzero(t <= t_from + 1e-9)
+        if before.size:
+            t = t[before[-1]:]
     steps = np.diff(t)
     forward = steps[steps > 0.0]
     if forward.size == 0:

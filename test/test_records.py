@@ -33,3 +33,14 @@ def test_the_verdict_table_fails_a_run_with_holes_in_its_bag():
     table = verdict_table(summary)
     assert 'plant_state periods missing from the bag' in table and table.splitlines()[-2].endswith('FAIL')
     assert table.splitlines()[-1] == 'scenario: FAIL'
+
+
+def test_only_the_experiment_counts_when_its_start_is_given():
+    # two rows lost while DDS matched the recorder (t = 0.002, 0.003), none after the start at t = 0.010
+    times = [0.0, 0.001] + [0.001 * k for k in range(4, 100)]
+    assert missing_periods(_rows(times))['missing'] == 2
+    assert missing_periods(_rows(times), t_from=0.010)['missing'] == 0
+    # a lock-step run: warm-up, reset to t = 0 (the start), a hole at t = 0.050
+    times = [0.001 * k for k in range(30)] + [0.001 * k for k in range(100) if k != 50]
+    assert missing_periods(_rows(times), t_from=0.0) == {'rows': 99, 'period': missing_periods(
+        _rows(times), t_from=0.0)['period'], 'missing': 1}

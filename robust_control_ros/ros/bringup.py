@@ -240,6 +240,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
     processes = []
     interrupted = False
+    t_start = None
     bar = _Progress(scenario.duration) if progress else None
     try:
         for name in scenario.nodes:
@@ -254,11 +255,12 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
         n_before = len(plant_rows)
         for client in clients:
             future = client.call_async(Trigger.Request())
-            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            answer_by = time.monotonic() + 10.0
+            while not future.done() and time.monotonic() < answer_by:   # records on meanwhile, as in the run
+                executor.spin_once(timeout_sec=0.05)
             if not future.done() or not future.result().success:
                 message = future.result().message if future.done() else 'no answer within 10 s'
                 raise RunError(f'{client.srv_name} refused to start: {message}')
-        t_start = None
         start_deadline = time.monotonic() + START_TIMEOUT_S
         while not interrupt.is_set():
             executor.spin_once(timeout_sec=0.05)
@@ -291,7 +293,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    summary = summarise_run(scenario, out_dir, processes, interrupted)
+    summary = summarise_run(scenario, out_dir, processes, interrupted, t_start)
     summary['wall_time_s'] = round(time.monotonic() - started, 2)
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=False) + '\n')
     return summary
@@ -383,8 +385,8 @@ def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected
                    f'topics not yet recorded: {", ".join(missing) or "none"})')
 
 
-def summarise_run(scenario, out_dir, processes=(), interrupted=False):
-    """Read the run's bag and write plots; return the summary dictionary."""
+def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=None):
+    """Read the run's bag and write plots; return the summary dictionary (``t_start``: plant time of the start)."""
     summary = {
         'scenario': scenario.name,
         'scenario_file': str(scenario.path),
@@ -399,7 +401,7 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False):
         return summary
     summary['messages'] = {topic: len(items) for topic, items in bag.items()}
     summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
-    summary['recording'] = missing_periods(bag.get(f'{scenario.namespace}/plant_state', []))
+    summary['recording'] = missing_periods(bag.get(f'{scenario.namespace}/plant_state', []), t_start)
     summary = runspec(scenario.system).summarise(scenario, out_dir, bag, summary)
     if summary['recording']['missing'] and summary.get('passed'):
         summary['passed'] = False       # figures from a bag with holes are not the run's figures
