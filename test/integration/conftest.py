@@ -76,3 +76,18 @@ def probe(ros_env, ros_context):
     yield node
     executor.shutdown()
     node.destroy_node()
+
+
+@pytest.fixture
+def late_start_requests(monkeypatch):
+    """``delay(seconds)``: every service request of this process leaves that late (the runner's start requests),
+    as on a loaded machine where a request reaches its node many periods after it was sent."""
+    import rclpy.client
+    call_async = rclpy.client.Client.call_async
+
+    def delay(seconds):
+        def late_call(self, request):
+            time.sleep(seconds)
+            return call_async(self, request)
+        monkeypatch.setattr(rclpy.client.Client, 'call_async', late_call)
+    return delay

@@ -230,18 +230,11 @@ def test_bar_opens_without_slamming_the_stop_over_dds(ros_env, tmp_path):
     assert on_disk['metrics']['t99'] == metrics['t99']
 
 
-def test_a_late_start_request_still_records_the_whole_opening(ros_env, tmp_path, monkeypatch):
+def test_a_late_start_request_still_records_the_whole_opening(ros_env, tmp_path, late_start_requests):
     """On a loaded machine the open request can reach the controller many periods after the runner sent it
     (CI saw 30 periods); the run counts from the controller's first active row, so it still holds the whole
     5 s opening.  Here every start request leaves the runner 0.3 s late, while the plant rows keep coming."""
-    import rclpy.client
-    call_async = rclpy.client.Client.call_async
-
-    def late_call(self, request):
-        time.sleep(0.3)
-        return call_async(self, request)
-
-    monkeypatch.setattr(rclpy.client.Client, 'call_async', late_call)
+    late_start_requests(0.3)
     summary = run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=ros_env)
     metrics = summary['metrics']
     assert metrics['periods'] == 500 and metrics['periods_without_controller_record'] <= 2

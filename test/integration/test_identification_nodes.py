@@ -30,21 +30,13 @@ def test_pmsm_injection_over_ros_identifies_the_machine(own_domain, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_late_start_request_still_runs_the_whole_staircase(own_domain, tmp_path, monkeypatch):
+def test_a_late_start_request_still_runs_the_whole_staircase(own_domain, tmp_path, late_start_requests):
     """The online in-service estimate is poorly excited on the staircase's levels and is refreshed by the last
     steps and the tail at rest (the PE window, spec §4.6); a run counted from the start request instead of
     the schedule's first sample lost them when the request reached excitation_source late (CI: online R_a
-    20 % off).  Every start request leaves the runner 1 s late here (about 0.2 s of rig time each); the run counts from excitation_state."""
-    import time
-
-    import rclpy.client
-    call_async = rclpy.client.Client.call_async
-
-    def late_call(self, request):
-        time.sleep(1.0)
-        return call_async(self, request)
-
-    monkeypatch.setattr(rclpy.client.Client, 'call_async', late_call)
+    20 % off).  Every start request leaves the runner
+    1 s late here (about 0.2 s of rig time each); the run counts from excitation_state."""
+    late_start_requests(1.0)
     summary = run_cases(load_scenario('identification_staircase'), tmp_path / 'run', progress=False, env=own_domain)
     assert 'error' not in summary, summary.get('error')
     assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
