@@ -15,6 +15,9 @@ START_SERVICES = ('parameter_estimator/reset', 'excitation_source/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'plant_state', 'excitation_state', 'estimates')
 #: The schedule begins with the first excitation_state row flagged active (the measurement after the request).
 START_SIGNAL = ('excitation_state', 'active')
+#: The experiment starts only once the online estimator has taken a plant sample (its ``t`` turns finite): its
+#: plant_state reader can match seconds after the runner's, and the estimator would miss the schedule's start.
+READY_SIGNALS = (('estimates', 't'),)
 
 
 def period(scenario):

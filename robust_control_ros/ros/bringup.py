@@ -9,6 +9,7 @@ stop path runs: the bag is closed and keeps every message received before the si
 """
 import ctypes
 import json
+import math
 import os
 import shutil
 import signal
@@ -238,6 +239,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                         history=HistoryPolicy.KEEP_LAST))
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
+    links = _ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
     processes = []
     interrupted = False
     t_start = None
@@ -250,7 +252,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
         clients = [node.create_client(Trigger, f'{ns}/{name.replace("plant_simulator/", scenario.plant_node + "/")}')
                    for name in spec.START_SERVICES]
         expected = [f'{ns}/{name}' for name in spec.RECORDED_TOPICS] + ['/diagnostics']
-        _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, interrupt)
+        _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, links, interrupt)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
         n_before = len(plant_rows)
         for client in clients:
@@ -344,12 +346,44 @@ class _StartSignal:
         return [row for row in plant_rows if row[0] >= self.stamp - 0.5e-6]
 
 
+class _ReadySignals:
+    """Whether the nodes hear each other: for each ``(topic, label)`` of a runspec's ``READY_SIGNALS``, a row
+    of that topic (under the namespace) with a finite ``label`` has been seen.
+
+    DDS matches every writer with every reader on its own, so the runner hearing a node's outputs does not
+    mean that node hears its inputs: on a loaded machine a reader can match seconds after the others, and an
+    experiment started before then runs without it (an online estimator that took its first sample at the
+    end of the experiment).  A signal is an output a node fills only from its input (the estimator's ``t``,
+    the time of the last sample it took); the runner starts the experiment only when all are seen.
+    """
+
+    def __init__(self, node, ns, signals):
+        self._seen = {}
+        for topic, label in signals:
+            name = f'{label} on {ns}/{topic}'
+            self._seen[name] = False
+            node.create_subscription(Float64MultiArray, f'{ns}/{topic}',
+                                     lambda msg, name=name, label=label: self._on_row(name, label, msg),
+                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                                history=HistoryPolicy.KEEP_LAST))
+
+    def _on_row(self, name, label, msg):
+        value = dict(zip(labels_of(msg), msg.data)).get(label)
+        if value is not None and math.isfinite(value):
+            self._seen[name] = True
+
+    def pending(self):
+        """The signals not seen yet, in words."""
+        return [f'finite {name}' for name, seen in self._seen.items() if not seen]
+
+
 def runspec(system):
     """The module ``robust_control_ros.<system>.runspec``: what a run of that system starts, records and reports.
 
     It holds ``START_SERVICES`` (Trigger services under the namespace, called in order), ``RECORDED_TOPICS``
     (must be recorded before the start), ``period(scenario)``, ``start_time(plant_rows)``,
-    ``progress_text(scenario, plant_row)`` and ``summarise(scenario, out_dir, bag, summary)``.
+    ``progress_text(scenario, plant_row)`` and ``summarise(scenario, out_dir, bag, summary)``; optionally
+    ``START_SIGNAL`` (see :class:`_StartSignal`) and ``READY_SIGNALS`` (see :class:`_ReadySignals`).
     """
     import importlib
     return importlib.import_module(f'robust_control_ros.{system}.runspec')
@@ -367,8 +401,9 @@ def _check_alive(processes):
             raise RunError(f'node {process.name} exited with status {code}:\n{process.log_tail()}')
 
 
-def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected_topics, interrupt):
-    """Wait until the start requests can be served and every node topic is being recorded."""
+def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected_topics, links, interrupt):
+    """Wait until the start requests can be served, every node topic is being recorded and every
+    node-to-node link of the runspec's ``READY_SIGNALS`` carries data."""
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     while time.monotonic() < deadline:
         if interrupt.is_set():
@@ -376,13 +411,15 @@ def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected
         _check_alive(processes)
         recording = recorder.counts
         missing = [topic for topic in expected_topics if recording.get(topic, 0) == 0]
-        if all(c.service_is_ready() for c in clients) and len(plant_rows) >= 3 and not missing:
+        if (all(c.service_is_ready() for c in clients) and len(plant_rows) >= 3 and not missing
+                and not links.pending()):
             return
         executor.spin_once(timeout_sec=0.05)
     not_ready = [c.srv_name for c in clients if not c.service_is_ready()]
     raise RunError(f'nodes not ready within {STARTUP_TIMEOUT_S:.0f} s (services not ready: '
                    f'{", ".join(not_ready) or "none"}, plant messages: {len(plant_rows)}, '
-                   f'topics not yet recorded: {", ".join(missing) or "none"})')
+                   f'topics not yet recorded: {", ".join(missing) or "none"}, '
+                   f'links without data: {", ".join(links.pending()) or "none"})')
 
 
 def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=None):

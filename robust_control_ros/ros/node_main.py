@@ -11,28 +11,30 @@ import sys
 import threading
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from robust_control_ros.errors import ConfigError
+from robust_control_ros.ros.executors import make_executor
 
 EXIT_CONFIG_ERROR = 2
 
 
 class StopToken:
-    """Set once by SIGINT/SIGTERM; loops poll it and the executor is woken through a guard condition."""
+    """Set once by SIGINT/SIGTERM; loops poll it, and the executor is woken so a blocking spin returns."""
 
     def __init__(self):
         self._event = threading.Event()
         self._wake = None
 
-    def attach(self, node):
-        self._wake = node.create_guard_condition(lambda: None)
+    def attach(self, executor):
+        """Wake ``executor`` (its ``wake()``: both rclpy executors have one) when a stop is requested."""
+        self._wake = executor.wake
 
     def set(self, *_):
         self._event.set()
         if self._wake is not None:
-            self._wake.trigger()
+            self._wake()
 
     def is_set(self):
         return self._event.is_set()
@@ -70,9 +72,9 @@ def run_node(node_factory, args=None):
         except ConfigError as exc:
             print(f'[{_name_of(node_factory)}] configuration error: {exc}', file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
-        stop.attach(node)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
+        stop.attach(executor)
         runner = getattr(node, 'run', None)
         if runner is not None:
             runner(executor, stop)

@@ -91,3 +91,37 @@ def late_start_requests(monkeypatch):
             return call_async(self, request)
         monkeypatch.setattr(rclpy.client.Client, 'call_async', late_call)
     return delay
+
+
+LATE_READER_SITECUSTOMIZE = '''
+import os, sys
+if os.environ.get('LATE_READER_NODE', '?') in ' '.join(sys.orig_argv):
+    import rclpy.node
+    create = rclpy.node.Node.create_subscription
+
+    def create_late(self, msg_type, topic, callback, qos_profile, **kwargs):
+        if topic != os.environ['LATE_READER_TOPIC']:
+            return create(self, msg_type, topic, callback, qos_profile, **kwargs)
+        def now():
+            timer.cancel()
+            create(self, msg_type, topic, callback, qos_profile, **kwargs)
+        timer = self.create_timer(float(os.environ['LATE_READER_DELAY_S']), now)
+
+    rclpy.node.Node.create_subscription = create_late
+'''
+
+
+@pytest.fixture
+def late_reader(tmp_path):
+    """``env_with(env, node, topic, seconds)``: ``env`` in which the node process ``node`` creates its
+    subscription to ``topic`` that late, as when DDS matches one reader seconds after the others on a loaded
+    machine (a ``sitecustomize`` on the child's PYTHONPATH wraps ``Node.create_subscription``)."""
+    site = tmp_path / 'late_reader_site'
+    site.mkdir()
+    (site / 'sitecustomize.py').write_text(LATE_READER_SITECUSTOMIZE)
+
+    def env_with(env, node, topic, seconds):
+        path = os.pathsep.join(p for p in (str(site), env.get('PYTHONPATH', '')) if p)
+        return dict(env, PYTHONPATH=path, LATE_READER_NODE=node, LATE_READER_TOPIC=topic,
+                    LATE_READER_DELAY_S=str(seconds))
+    return env_with

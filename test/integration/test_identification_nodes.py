@@ -40,3 +40,15 @@ def test_a_late_start_request_still_runs_the_whole_staircase(own_domain, tmp_pat
     summary = run_cases(load_scenario('identification_staircase'), tmp_path / 'run', progress=False, env=own_domain)
     assert 'error' not in summary, summary.get('error')
     assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
+
+
+@pytest.mark.slow
+def test_the_experiment_waits_for_the_estimator_to_hear_the_plant(own_domain, tmp_path, late_reader):
+    """The runner hears the estimator (its estimates are recorded) before the estimator's plant_state reader
+    has matched; started then, the locked-rotor schedule ran without the estimator (CI: online R_a 1100 %,
+    L_a 116 % off, the first sample taken at the end).  Here that reader is created 8 s late, longer than the
+    whole schedule; the runner waits for the estimator's first sample (its ``t``) before the start."""
+    env = late_reader(own_domain, 'parameter_estimator', 'plant_state', 8.0)
+    summary = run_cases(load_scenario('identification_locked'), tmp_path / 'run', progress=False, env=env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
