@@ -167,6 +167,11 @@ def _load_estimation(path):
     return load_estimation_scenario(path)
 
 
+def _load_pmsm_unit(path):
+    from robust_control_ros.pmsm.unit_scenarios import load_unit_scenario
+    return load_unit_scenario(path)
+
+
 def _load_identification(path):
     from robust_control_ros.identification.scenarios import load_identification_scenario
     return load_identification_scenario(path)
@@ -174,7 +179,8 @@ def _load_identification(path):
 
 #: The systems' own strict loaders (they also check the name against the file).
 STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo,
-                  'estimation': _load_estimation, 'identification': _load_identification}
+                  'estimation': _load_estimation, 'identification': _load_identification,
+                  'pmsm_unit': _load_pmsm_unit}
 
 
 def _list_scenarios():

@@ -17,7 +17,8 @@ SYSTEMS = ('barrier', 'pmsm')
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
 OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo', 'identification')
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
-BATCH_ONLY = {'estimation': "robust_control_ros.estimation.simulate.check('estimation_s1')"}
+BATCH_ONLY = {'estimation': "robust_control_ros.estimation.simulate.check('estimation_s1')",
+              'pmsm_unit': 'python -m robust_control_ros.pmsm.unit_scenarios pmsm_s7 pmsm_s8'}
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
 _TOP_OPTIONAL = ('description', 'extends')
 #: longest chain of ``extends`` followed before a file is taken to extend itself

@@ -41,3 +41,16 @@ def test_scenarios_lists_the_demo():
     result = _cli('scenarios')
     assert result.returncode == 0
     assert 'barrier_open' in result.stdout and 'barrier' in result.stdout
+
+
+def test_batch_only_unit_scenarios_are_listed_and_run_says_how_to_run_them(tmp_path):
+    """S7 and S8 (the PMSM differentiator and nested laws alone) live with the other scenarios, marked batch;
+    ``run`` refuses them with the command that runs them, and starts nothing."""
+    listing = _cli('scenarios').stdout.splitlines()
+    for name in ('pmsm_s7', 'pmsm_s8'):
+        line = next(row for row in listing if row.startswith(name + ' '))
+        assert 'pmsm_unit' in line and line.endswith('(batch)') and 'INVALID' not in line
+    result = _cli('run', 'pmsm_s7', '--out', str(tmp_path / 'out'))
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert 'python -m robust_control_ros.pmsm.unit_scenarios' in result.stderr
+    assert not (tmp_path / 'out').exists()

@@ -1,4 +1,7 @@
-"""PMSM reference scenarios S1–S6c of spec §7.2 as data: ``config/scenarios/pmsm_*.yaml``.
+"""PMSM reference scenarios S1–S6c of spec §7.2 as data: ``config/scenarios/pmsm_s1.yaml`` … ``pmsm_s6c.yaml``.
+
+S7 and S8 (the differentiator and the nested laws alone, ``system: pmsm_unit``) are read by
+:mod:`robust_control_ros.pmsm.unit_scenarios`.
 
 File schema (every key is checked; an unknown key is an error, numbers may be arithmetic strings)::
 

@@ -3,61 +3,72 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm.differentiator import LEVANT_2005, LevantDifferentiator, lambdas_from_L
+from robust_control_ros.pmsm.unit_scenarios import (differentiator_errors, evaluate, load_unit_scenario,
+                                                    unit_scenario_from_mapping)
+from robust_control_ros.resources import config_path
 
 TAU = 1e-4
-OMEGA = 2.0 * math.pi
-
-# §4.5 table: max|z_i − f^(i)| over t ∈ [5, 10] s, f = sin 2πt, L = (2π)^(n+1), Levant-2003 gains, τ = 1e-4
-S7_TABLE = {
-    (1, 'euler'): (2.3e-6, 1.4e-2),
-    (1, 'taylor'): (2.3e-6, 1.4e-2),
-    (2, 'euler'): (2.1e-9, 2.0e-3, 8.8e-2),
-    (2, 'taylor'): (2.4e-9, 1.8e-5, 1.0e-1),
-    (3, 'euler'): (1.3e-12, 2.0e-3, 2.5e-2, 0.59),
-    (3, 'taylor'): (2.4e-12, 2.5e-8, 2.0e-4, 0.89),
-}
+S7 = load_unit_scenario('pmsm_s7')
+ACCURACY_CASES = [f"n{c['n']}-{c['discretization']}" for c in S7.settings['accuracy']['cases']]
 
 
-def _run(n, discretization, eps=0.0, seed=7, duration=10.0):
-    """Pre-update errors |z_i(t_k) − f^(i)(t_k)| along the run (spec §4.5 convention)."""
-    L = OMEGA ** (n + 1)
-    diff = LevantDifferentiator(n, lambdas_from_L(n, L), discretization)
-    steps = int(round(duration / TAU))
-    t = np.arange(steps) * TAU
-    samples = np.sin(OMEGA * t)
-    if eps > 0.0:
-        samples = samples + np.random.default_rng(seed).uniform(-eps, eps, steps)
-    z = np.empty((steps, n + 1))
-    for k, f in enumerate(samples.tolist()):
-        z[k] = diff.z
-        diff.update(f, TAU)
-    exact = np.array([OMEGA ** i * np.sin(OMEGA * t + 0.5 * i * math.pi) for i in range(n + 1)]).T
-    return t, np.abs(z - exact), L
+@pytest.fixture(scope='module')
+def s7_verdicts():
+    return evaluate(S7)
 
 
-@pytest.mark.parametrize('n, discretization', list(S7_TABLE), ids=[f'n{n}-{d}' for n, d in S7_TABLE])
-def test_S7_accuracy_within_2x_of_table_and_convergence_before_1_5_s(n, discretization):
-    t, err, _ = _run(n, discretization)
-    final = err[t >= 5.0].max(axis=0)
-    for i, (got, table) in enumerate(zip(final, S7_TABLE[n, discretization])):
-        assert table / 2.0 <= got <= 2.0 * table, f'z{i}: {got:.3g} vs table {table:.3g}'
-    late = np.any(err >= 10.0 * final, axis=1)
-    assert t[late].max() < 1.5
+@pytest.mark.parametrize('case', ACCURACY_CASES)
+def test_S7_accuracy_within_2x_of_table_and_convergence_before_1_5_s(s7_verdicts, case):
+    """config/scenarios/pmsm_s7.yaml: every z_i within 2x of the §4.5 table, settled before 1.5 s."""
+    mine = [v for v in s7_verdicts if v.case == case]
+    n = int(case[1])
+    assert len(mine) == n + 2                     # n + 1 table entries and the settling time
+    assert all(v.passed for v in mine), [v for v in mine if not v.passed]
 
 
-@pytest.mark.parametrize('discretization', ['euler', 'taylor'])
-@pytest.mark.parametrize('n', [1, 2, 3])
-@pytest.mark.parametrize('eps', [1e-4, 1e-3])
-def test_S7_noise_bound(n, eps, discretization):
-    """max|z_i − f^(i)| ≤ 6·L^(i/(n+1))·ε^((n+1−i)/(n+1)) with uniform noise |η| ≤ ε, fixed seed (review C5)."""
-    t, err, L = _run(n, discretization, eps=eps, duration=8.0)
-    worst = err[t >= 5.0].max(axis=0)
-    for i in range(n + 1):
-        assert worst[i] <= 6.0 * L ** (i / (n + 1)) * eps ** ((n + 1 - i) / (n + 1)), f'z{i}'
-    assert worst[0] > 0.1 * eps          # the noise did reach the estimate
+def test_S7_noise_bound(s7_verdicts):
+    """max|z_i − f^(i)| ≤ 6·L^(i/(n+1))·ε^((n+1−i)/(n+1)) with uniform noise |η| ≤ ε, fixed seed (review C5),
+    for n = 1, 2, 3, both discretisations, ε = 1e-4 and 1e-3."""
+    noisy = [v for v in s7_verdicts if '-eps' in v.case]
+    assert len(noisy) == 12
+    assert all(v.passed for v in noisy), [v for v in noisy if not v.passed]
+
+
+def test_S7_noise_reaches_the_estimate():
+    """The noise bound is not met trivially: the noise does move z_0 (by more than a tenth of its bound)."""
+    t, err, _ = differentiator_errors(2, 'euler', TAU, 6.0, 2.0 * math.pi, eps=1e-3, seed=7)
+    assert err[t >= 5.0, 0].max() > 1e-4
+
+
+def test_S7_a_table_ten_times_too_small_fails_its_criterion(tmp_path):
+    """The scenario's table is what is checked: scaled by 1/10, the z_0 criterion of that case fails."""
+    raw = yaml.safe_load(config_path('scenarios', 'pmsm_s7.yaml').read_text())
+    raw['accuracy']['cases'] = [dict(raw['accuracy']['cases'][0])]
+    raw['accuracy']['cases'][0]['table'] = [v / 10.0 for v in raw['accuracy']['cases'][0]['table']]
+    raw['noise'].update(n=[1], discretization=['euler'], eps=[1e-3])
+    verdicts = evaluate(unit_scenario_from_mapping(raw))
+    assert [v.passed for v in verdicts if v.criterion.startswith('z')] == [False, False]
+    assert [v.passed for v in verdicts if v.criterion.startswith('settling') or '-eps' in v.case] == [True, True]
+
+
+@pytest.mark.parametrize('edit, field', [
+    (lambda raw: raw['accuracy']['cases'][0].update(table=[1e-6]), 'pmsm_s7.accuracy.cases[0].table'),
+    (lambda raw: raw['accuracy']['cases'][1].update(discretization='rk4'), 'pmsm_s7.accuracy.cases[1].discretization'),
+    (lambda raw: raw['noise'].update(eps=[0.0]), 'pmsm_s7.noise.eps[0]'),
+    (lambda raw: raw['accuracy'].update(window=[5.0, 12.0]), 'pmsm_s7.accuracy.window'),
+    (lambda raw: raw.update(tau='nan'), 'pmsm_s7.tau'),
+    (lambda raw: raw.update(kind='observer'), 'pmsm_s7.kind'),
+])
+def test_S7_malformed_scenario_names_the_field(edit, field):
+    raw = yaml.safe_load(config_path('scenarios', 'pmsm_s7.yaml').read_text())
+    edit(raw)
+    with pytest.raises(ConfigError) as info:
+        unit_scenario_from_mapping(raw, where='pmsm_s7')
+    assert info.value.field == field
 
 
 def test_spec_4_3_lambdas_from_L_values():

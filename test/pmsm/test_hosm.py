@@ -1,59 +1,77 @@
 """Nested r-sliding controllers on pure integrator chains: scenario S8 (spec pmsm_hosm.md §3.1–§3.3, §7.2)."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+import yaml
 
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm.hosm import NESTED_BETAS, nested, nested_scaled, nested_surface
+from robust_control_ros.pmsm.unit_scenarios import chain_response, evaluate, load_unit_scenario
+from robust_control_ros.pmsm.unit_scenarios import main as unit_main
+from robust_control_ros.resources import config_path
 
 TAU = 125e-6
 
 
 def _chain_run(r, s0, law, tau=TAU, duration=4.0):
-    """s⁽ʳ⁾ = u with u held over each step, integrated exactly (Taylor polynomial of the chain). Returns t, s."""
-    s = [float(v) for v in s0]
-    n = int(round(duration / tau))
-    fact = [math.factorial(m) for m in range(r + 1)]
-    powers = [tau ** m for m in range(r + 1)]
-    out = np.empty((n + 1, r))
-    out[0] = s
-    for k in range(n):
-        u = law(s)
-        s = [sum(s[j + m] * powers[m] / fact[m] for m in range(r - j)) + u * powers[r - j] / fact[r - j]
-             for j in range(r)]
-        out[k + 1] = s
-    return np.arange(n + 1) * tau, out
+    return chain_response(r, s0, law, tau, duration)
 
 
-def _final_and_convergence(t, s, duration=4.0):
-    final = np.max(np.abs(s[t >= 0.75 * duration]))
-    late = np.abs(s) >= 10.0 * final
-    return final, (t[late].max() if late.any() else 0.0)
+S8 = load_unit_scenario('pmsm_s8')
 
 
-# (name, r, alpha_total, lam_c, s0, mu, convergence limit s) — spec §7.2 S8
-S8_CASES = [
-    ('r1', 1, 5.0, None, (0.01,), 1.0, None),
-    ('r2', 2, 5.0, None, (0.01, 0.0), 1.0, 0.3),
-    ('r3', 3, 3300.0, None, (0.01, 0.0, 0.0), 1.0, 1.0),
-    ('r4', 4, 50.0, None, (0.01, 0.0, 0.0, 0.0), 10.0, 2.5),
-    ('r4_scaled', 4, 50.0 * 11.892 ** 4, 11.892, (0.01, 0.0, 0.0, 0.0), 10.0, 0.3),
-]
+def _with_cases(cases):
+    return dataclasses.replace(S8, settings=dict(S8.settings, cases=cases))
 
 
-@pytest.mark.parametrize('name, r, alpha, lam_c, s0, mu, t_conv_max', S8_CASES, ids=[c[0] for c in S8_CASES])
-def test_S8_pure_chain_accuracy_and_convergence(name, r, alpha, lam_c, s0, mu, t_conv_max):
-    if lam_c is None:
-        law = lambda s: nested(r, s, alpha)                       # noqa: E731
+@pytest.fixture(scope='module')
+def s8_verdicts():
+    return evaluate(S8)
+
+
+@pytest.mark.parametrize('case', [c['name'] for c in S8.settings['cases']])
+def test_S8_pure_chain_accuracy_and_convergence(s8_verdicts, case):
+    """config/scenarios/pmsm_s8.yaml: final |s| ≤ 3·μ·α·τ^r and, where given, convergence in time."""
+    mine = [v for v in s8_verdicts if v.case == case]
+    assert len(mine) == (1 if case == 'r1' else 3)
+    assert all(v.passed for v in mine), [v for v in mine if not v.passed]
+
+
+#: spec §7.2 S8, prototype column: final |s| and convergence time (s)
+S8_PROTOTYPE = {'r1': (6.3e-4, None), 'r2': (7.8e-8, 0.21), 'r3': (7.4e-9, 0.67), 'r4': (8.7e-14, 1.95),
+                'r4_scaled': (1.2e-9, 0.15)}
+
+
+@pytest.mark.parametrize('case', list(S8_PROTOTYPE))
+def test_S8_figures_of_the_prototype(s8_verdicts, case):
+    """The spec's prototype figures to their printed digits (3 %), and convergence times within 0.01 s; the
+    time-scaled r = 4 settles at 1.78e-9 against the prototype's 1.2e-9 (a factor 1.5, inside its bound of
+    7.3e-9; the cause of the difference is not pinned down), checked within a factor 2."""
+    final, t_conv = S8_PROTOTYPE[case]
+    mine = {v.criterion.split(' (')[0].split(' <')[0]: v.value for v in s8_verdicts if v.case == case}
+    if case == 'r4_scaled':
+        assert final / 2 <= mine['final |s|'] <= 2 * final
     else:
-        law = lambda s: nested_scaled(r, s, alpha, lam_c)         # noqa: E731
-    t, s = _chain_run(r, s0, law)
-    final, t_conv = _final_and_convergence(t, s[:, 0])
-    assert final <= 3.0 * mu * alpha * TAU ** r
-    if t_conv_max is not None:
-        assert t_conv <= t_conv_max
-        assert final < 1e-3 * abs(s0[0])          # it did converge, not merely stay put
+        assert mine['final |s|'] == pytest.approx(final, rel=0.03)
+    if t_conv is not None:
+        assert mine['convergence time'] == pytest.approx(t_conv, abs=0.01)
+
+
+def test_S8_a_wrong_gain_in_the_scenario_fails(tmp_path):
+    """The scenario's numbers are what runs: r = 3 with α = 5 instead of 3300 does not converge in 1 s."""
+    case = dict(next(c for c in S8.settings['cases'] if c['name'] == 'r3'), alpha=5.0)
+    verdicts = evaluate(_with_cases([case]))
+    assert not all(v.passed for v in verdicts)
+    bad = tmp_path / 'pmsm_s8.yaml'
+    raw = yaml.safe_load(config_path('scenarios', 'pmsm_s8.yaml').read_text())
+    raw['cases'] = [dict(raw['cases'][2], alpha=5.0)]
+    bad.write_text(yaml.safe_dump(raw))
+    assert unit_main([str(bad)]) == 1
+    raw['cases'][0]['s0'] = [0.01]
+    bad.write_text(yaml.safe_dump(raw))
+    assert unit_main([str(bad)]) == 2          # malformed: s0 of a 3-chain with one number
 
 
 def test_spec_3_1_general_recursion_equals_explicit_laws():
