@@ -81,16 +81,26 @@ def test_mode_switch_at_run_time_has_no_torque_jump(start_node, probe):
     _start(probe, ns, 'plant_simulator/reset')
     _start(probe, ns, 'ra_pkm_controller/start')
     assert probe.spin_until(lambda: len(states) > 300, timeout=60.0), 'the loop does not run'
-    n_before = len(commands)
+    n_before, n_states_before = len(commands), len(states)
     for mode in ('ctc', 'pd_af', 'apd'):
         result = _set(probe, params, 'controller.mode', mode, ParameterType.PARAMETER_STRING)
         assert result.successful, result.reason
         n = len(states)
         assert probe.spin_until(lambda: len(states) > n + 200, timeout=60.0)
         assert _rows(states[-1:])[0]['mode'] == ('pd', 'pd_af', 'apd', 'ctc', 'ctc_minimal').index(mode)
-    c = np.array(commands[n_before:])
-    assert np.isfinite(c).all()
-    jumps = np.abs(np.diff(c, axis=0)).max()
+    assert np.isfinite(np.array(commands[n_before:])).all()
+    # the law's output sample by sample, from controller_state rows (each carries its sample's t_ref and c), and
+    # only between consecutive samples: the controller's writer keeps 10 samples, so this test's reader loses
+    # some when the suite's process lags, and the torque across such a gap is the whole 50 ms fade at once
+    # (0.04 N m in a full-suite run: the size of a hard switch)
+    rows = [r for r in _rows(states[n_states_before:]) if r['active'] == 1.0]
+    faults = sorted({(r['fault'], round(r['t_ref'], 3)) for r in rows if r['fault'] != 0.0})
+    assert not faults, f'controller faults (code, t_ref) during the switches: {faults[:10]}'
+    t = np.array([r['t_ref'] for r in rows])
+    c = np.array([[r['c_0'], r['c_1'], r['c_2']] for r in rows])
+    consecutive = np.isclose(np.diff(t), 1e-3, rtol=1e-6)
+    assert consecutive.sum() > 500
+    jumps = np.abs(np.diff(c, axis=0))[consecutive].max()
     assert jumps < 5e-3, f'torque jumped by {jumps:.3g} N m between samples across the switches'
     refused = _set(probe, params, 'controller.mode', 'fast', ParameterType.PARAMETER_STRING)
     assert not refused.successful and 'mode' in refused.reason
