@@ -361,6 +361,8 @@ class CanBridgeNode(LifecycleNode):
     def on_reset(self, request, response):
         response.message = self.model.reset()
         self._stamps.clear()
+        self._late_commands = 0          # a reset starts the experiment: warm-up lateness is not counted in it
+        self.diagnostics.set_value('late_commands', 0)
         response.success = self.simulate
         return response
 

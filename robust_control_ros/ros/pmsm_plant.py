@@ -64,6 +64,7 @@ class PmsmPlantModel:
         if self._reset_requested:
             self._reset_requested = False
             self.plant.reset(self.config['x0'], 0.0)
+            self.node.restart_counts()
         m = self.plant.measure()
         self.joint_pub.publish(to_joint_state(ns_to_stamp(stamp_ns), topics.JOINT_NAMES,
                                               position=[m.theta, m.i_d, m.i_q]))

@@ -63,6 +63,7 @@ class RaPkmPlantModel:
         if self._reset_requested:
             self._reset_requested = False
             self.plant.reset(self.config['x0'])
+            self.node.restart_counts()
             self._left = False
             self._applied = np.zeros(3)
         m = self.plant.measure()

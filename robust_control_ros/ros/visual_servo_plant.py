@@ -109,6 +109,7 @@ class VisualServoPlantModel:
             self._reset_requested = False
             self._reported_divergence = False
             self.arm.reset()
+            self.node.restart_counts()
         stamp = ns_to_stamp(stamp_ns)
         m = self.arm.measurement()
         sensor = self.config['sensor']

@@ -203,3 +203,38 @@ def test_pmsm_plant_refuses_bad_voltages_and_resets(start_node, probe):
     code, _, err = plant.stop(signal.SIGTERM)
     assert code == 0
     _no_traceback(err)
+
+
+def test_pmsm_plant_counts_late_replies_from_its_reset(start_node, probe):
+    """``late_commands`` is the experiment's: replies that came late before ``~/reset`` (warm-up, while DDS still
+    matches; a CI run of S1 had one, 0.3 s before the start) are dropped from the count when the reset starts
+    the experiment.  Here the test, as the controller, leaves two measurements unanswered, then resets."""
+    ns = '/t_pmsm_late'
+    plant = start_node(PLANT, '-r', f'__ns:={ns}', '-p', 'scenario:=pmsm_s1')
+    diagnostics = _Diagnostics(probe)
+    pub = probe.create_publisher(Float64MultiArray, f'{ns}/commands', 10)
+    seen, skip = [], {'n': 0}
+
+    def answer(msg):
+        seen.append(msg)
+        if skip['n'] > 0:
+            skip['n'] -= 1
+            return
+        pub.publish(_array([0.0, 0.0], topics.COMMAND_LABELS))
+
+    probe.create_subscription(JointState, f'{ns}/joint_states', answer, 10)
+    assert probe.spin_until(lambda: len(seen) > 20, timeout=60.0)
+    skip['n'] = 2
+
+    def late():
+        return int(diagnostics.value('plant_simulator', 'late_commands') or 0)
+
+    assert probe.spin_until(lambda: late() >= 2, timeout=10.0), 'the unanswered measurements were not counted'
+    reset = probe.create_client(Trigger, f'{ns}/plant_simulator/reset')
+    assert probe.spin_until(reset.service_is_ready, timeout=10.0)
+    future = reset.call_async(Trigger.Request())
+    assert probe.spin_until(future.done, timeout=10.0) and future.result().success
+    assert probe.spin_until(lambda: late() == 0, timeout=10.0), f'late replies before the reset still counted: {late()}'
+    code, _, err = plant.stop(signal.SIGTERM)
+    assert code == 0
+    _no_traceback(err)
