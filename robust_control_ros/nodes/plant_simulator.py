@@ -7,8 +7,8 @@ measurement of t_k on ``joint_states`` (and what else the model measures), waits
 ``plant.command_wait`` for the controller's reply on ``commands``, integrates the period
 [t_k, t_k + T) with that command held, and publishes the ground truth of the period on
 ``plant_state``.  A reply that comes later is held for the next period and counted as late
-(``late_commands`` on /diagnostics, counted from the last ``~/reset`` of a model that has one).  A model with ``plant_clock`` (the PMSM) stamps each measurement
-with its plant time (the time of the first period plus k periods), so the controller's trajectory time
+(``late_commands`` on /diagnostics, counted from the last ``~/reset`` of a model that has one).  A model
+with ``plant_clock`` (the PMSM) stamps each measurement with its plant time (the time of the first period plus k periods), so the controller's trajectory time
 is exact even when a round trip takes longer than a period and the loop falls behind the wall clock
 (``realtime_factor`` on /diagnostics: plant time over wall time); the others stamp with the wall clock.
 A rejected command (non-finite, wrong size, out of range) is

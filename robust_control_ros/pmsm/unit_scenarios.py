@@ -11,7 +11,8 @@ cases and pass criteria:
   pre-update error max|z_i − f⁽ⁱ⁾| over the window must lie within ``table_factor`` of the §4.5 table, all errors
   must have settled (below 10× their final max) before ``converge_before``; with uniform noise |η| ≤ ε every
   error must stay within ``factor``·L^(i/(n+1))·ε^((n+1−i)/(n+1)) (the accuracy of Levant 2003, Theorem 5,
-  with the constant of review C5).
+  with the constant of review C5), and max|z_0 − f| must exceed :data:`NOISE_REACH`·ε (the noise did reach
+  the estimate, so the bound is not met trivially).
 * **S8** (``kind: chain``): the nested r-sliding law (chapter eq. 7–10, with the corrected r = 4 law of spec
   §3.2) or its time-scaled form (§3.3) on s⁽ʳ⁾ = u, u held over each step of τ and the chain integrated
   exactly.  The final |s| (max over the last quarter) must be ≤ 3·μ·α·τ^r (the accuracy of r-sliding under
@@ -32,13 +33,16 @@ from robust_control_ros.cases import load_named_scenario, time_window
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.pmsm.differentiator import DISCRETIZATIONS, LevantDifferentiator, lambdas_from_L
 from robust_control_ros.pmsm.hosm import nested, nested_scaled
+from robust_control_ros.verdict import verdict_table
 
-#: The unit scenarios shipped in config/pmsm/unit_scenarios.
+#: The unit scenarios shipped in config/scenarios.
 UNIT_SCENARIO_NAMES = ('pmsm_s7', 'pmsm_s8')
 KINDS = ('differentiator', 'chain')
 #: The ``system`` of their files: batch only (not runnable over ROS), listed with the others.
 SYSTEM = 'pmsm_unit'
 _HEADER = ('system', 'name', 'kind', 'spec', 'description')
+#: With noise, max|z_0 − f| must exceed this share of ε: the bound is met by a differentiator the noise reaches.
+NOISE_REACH = 0.1
 
 
 @dataclass(frozen=True)
@@ -115,8 +119,13 @@ def chain_response(r, s0, law, tau, duration):
 
 
 def settling_time(t, err, final):
-    """Last time any error is ≥ 10× its ``final`` value (0 if never): after it the signal has converged."""
-    late = np.any(np.atleast_2d(err.T).T >= 10.0 * np.asarray(final), axis=1)
+    """Last time any error is ≥ 10× its ``final`` value (0 if never): after it the signal has converged.
+
+    ``err`` is one signal (K,) with a scalar ``final`` or several (K, m) with one ``final`` each.
+    """
+    late = np.asarray(err) >= 10.0 * np.asarray(final)
+    if late.ndim > 1:
+        late = late.any(axis=1)
     return float(t[late].max()) if late.any() else 0.0
 
 
@@ -124,6 +133,12 @@ def settling_time(t, err, final):
 
 def _positive(m, key, where, unit='s'):
     return cv.number(m[key], f'{where}.{key}', lo=0.0, lo_open=True, unit=unit)
+
+
+def _items(value, field):
+    if not isinstance(value, list) or not value:
+        raise ConfigError(field, 'must be a non-empty list')
+    return value
 
 
 def _s7(raw, where):
@@ -139,9 +154,7 @@ def _s7(raw, where):
                     converge_before=_positive(acc, 'converge_before', f'{where}.accuracy'), cases=[])
     if accuracy['window'][1] > accuracy['duration']:
         raise ConfigError(f'{where}.accuracy.window', f'must end within the duration {accuracy["duration"]:g} s')
-    if not isinstance(acc['cases'], list) or not acc['cases']:
-        raise ConfigError(f'{where}.accuracy.cases', 'must be a non-empty list')
-    for i, c in enumerate(acc['cases']):
+    for i, c in enumerate(_items(acc['cases'], f'{where}.accuracy.cases')):
         field = f'{where}.accuracy.cases[{i}]'
         cv.section(c, field, required=('n', 'discretization', 'table'))
         n = cv.integer(c['n'], f'{field}.n', lo=1, hi=5)
@@ -155,9 +168,7 @@ def _s7(raw, where):
     for key, check in (('n', lambda v, f: cv.integer(v, f, lo=1, hi=5)),
                        ('discretization', lambda v, f: cv.choice(v, f, DISCRETIZATIONS)),
                        ('eps', lambda v, f: cv.number(v, f, lo=0.0, lo_open=True))):
-        values = noise[key]
-        if not isinstance(values, list) or not values:
-            raise ConfigError(f'{where}.noise.{key}', 'must be a non-empty list')
+        values = _items(noise[key], f'{where}.noise.{key}')
         lists[key] = tuple(check(v, f'{where}.noise.{key}[{j}]') for j, v in enumerate(values))
     out['accuracy'] = accuracy
     out['noise'] = dict(lists, duration=_positive(noise, 'duration', f'{where}.noise'),
@@ -169,9 +180,7 @@ def _s7(raw, where):
 def _s8(raw, where):
     cv.section(raw, where, required=_HEADER + ('tau', 'duration', 'cases'))
     out = dict(tau=_positive(raw, 'tau', where), duration=_positive(raw, 'duration', where), cases=[])
-    if not isinstance(raw['cases'], list) or not raw['cases']:
-        raise ConfigError(f'{where}.cases', 'must be a non-empty list')
-    for i, c in enumerate(raw['cases']):
+    for i, c in enumerate(_items(raw['cases'], f'{where}.cases')):
         field = f'{where}.cases[{i}]'
         cv.section(c, field, required=('name', 'r', 'alpha', 's0', 'mu'), optional=('lam_c', 'converge_within'))
         r = cv.integer(c['r'], f'{field}.r', lo=1, hi=4)
@@ -223,11 +232,12 @@ def _s7_verdicts(sc):
         f = acc['table_factor']
         for i, (got, table) in enumerate(zip(final, c['table'])):
             ratio = float(got / table)
-            out.append(Verdict(case, f'z{i}: max error on [{t0:g}, {t1:g}] s / §4.5 table ({table:.2g}) '
-                                     f'within [1/{f:g}, {f:g}]', ratio, f, 1.0 / f <= ratio <= f))
+            out.append(Verdict(case, f'z{i} max error / §4.5 table {table:.2g}, in [1/{f:g}, {f:g}]', ratio, f,
+                               1.0 / f <= ratio <= f))
         settle = settling_time(t, err, final)
-        out.append(Verdict(case, 'settling time (all errors < 10x final), s', settle, acc['converge_before'],
-                           settle < acc['converge_before']))
+        limit = acc['converge_before']
+        out.append(Verdict(case, f'settling time (errors < 10x final) < {limit:g} s', settle, limit,
+                           settle < limit))
     for n in noise['n']:
         for disc in noise['discretization']:
             for eps in noise['eps']:
@@ -236,8 +246,12 @@ def _s7_verdicts(sc):
                 bound = noise['factor'] * np.array([L ** (i / (n + 1)) * eps ** ((n + 1 - i) / (n + 1))
                                                     for i in range(n + 1)])
                 ratio = float(np.max(worst / bound))
-                out.append(Verdict(f'n{n}-{disc}-eps{eps:g}', f'max_i error / ({noise["factor"]:g} L^(i/(n+1)) '
-                                                              f'eps^((n+1-i)/(n+1)))', ratio, 1.0, ratio <= 1.0))
+                case = f'n{n}-{disc}-eps{eps:g}'
+                out.append(Verdict(case, f'max_i error / noise bound (factor {noise["factor"]:g}) <= 1', ratio, 1.0,
+                                   ratio <= 1.0))
+                reach = float(worst[0] / eps)
+                out.append(Verdict(case, f'z0 max error / eps > {NOISE_REACH:g} (noise reaches z0)',
+                                   reach, NOISE_REACH, reach > NOISE_REACH))
     return out
 
 
@@ -255,12 +269,11 @@ def _s8_verdicts(sc):
         t, s = chain_response(r, c['s0'], law, tau, duration)
         final = float(np.max(np.abs(s[t >= 0.75 * duration, 0])))
         bound = 3.0 * c['mu'] * total * tau ** r
-        out.append(Verdict(c['name'], f'final |s| <= 3 mu alpha tau^r (mu = {c["mu"]:g}, alpha = {total:.6g})',
-                           final, bound, final <= bound))
+        out.append(Verdict(c['name'], f'final |s| <= 3 mu alpha tau^r = {bound:.3g}', final, bound, final <= bound))
         if c['converge_within'] is not None:
             settle = settling_time(t, s[:, 0], final)
-            out.append(Verdict(c['name'], 'convergence time (|s| < 10x final), s', settle, c['converge_within'],
-                               settle <= c['converge_within']))
+            out.append(Verdict(c['name'], f'convergence time (|s| < 10x final) <= {c["converge_within"]:g} s',
+                               settle, c['converge_within'], settle <= c['converge_within']))
             limit = 1e-3 * abs(c['s0'][0])
             out.append(Verdict(c['name'], 'final |s| < 1e-3 |s(0)|', final, limit, final < limit))
     return out
@@ -273,13 +286,12 @@ def evaluate(scenario):
     return (_s7_verdicts if scenario.kind == 'differentiator' else _s8_verdicts)(scenario.settings)
 
 
-def verdict_table(verdicts):
-    """The verdicts as a fixed-width text table, one line each."""
-    lines = [f'{"case":<20} {"criterion":<78} {"value":>10} {"limit":>10}  verdict']
-    for v in verdicts:
-        lines.append(f'{v.case:<20} {v.criterion:<78} {v.value:>10.4g} {v.limit:>10.4g}  '
-                     f'{"pass" if v.passed else "FAIL"}')
-    return '\n'.join(lines)
+def summary_of(verdicts):
+    """The verdicts as a run summary (``criteria`` entries and ``passed``), the shape
+    :func:`robust_control_ros.verdict.verdict_table` prints."""
+    return {'criteria': [{'case': v.case, 'criterion': v.criterion, 'value': v.value, 'passed': v.passed}
+                         for v in verdicts],
+            'passed': all(v.passed for v in verdicts)}
 
 
 def main(argv=None):
@@ -292,9 +304,9 @@ def main(argv=None):
         except ConfigError as exc:
             print(f'{name}: {exc}', file=sys.stderr)
             return 2
-        passed = all(v.passed for v in verdicts)
-        failed = failed or not passed
-        print(f'{name}: {"PASS" if passed else "FAIL"}\n{verdict_table(verdicts)}\n')
+        summary = summary_of(verdicts)
+        failed = failed or not summary['passed']
+        print(f'{name}\n{verdict_table(summary)}\n')
     return 1 if failed else 0
 
 

@@ -40,6 +40,8 @@ START_TIMEOUT_S = 30.0
 END_GRACE_S = 0.25
 #: Seconds a node gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
+#: The runner's own readers of plant rows and of start/ready signals: reliable, and deep enough for a burst.
+ROWS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png',
                'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png', 'torques.png', 'ee_error.png',
@@ -235,9 +237,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     recorder = BagRecorder(node, out_dir / 'bag')
     plant_rows = []
     node.create_subscription(Float64MultiArray, f'{ns}/plant_state',
-                             lambda msg: plant_rows.append(msg.data[:3].tolist()),
-                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                                        history=HistoryPolicy.KEEP_LAST))
+                             lambda msg: plant_rows.append(msg.data[:3].tolist()), ROWS_QOS)
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
     links = _ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
     processes = []
@@ -320,9 +320,7 @@ class _StartSignal:
         if signal is not None:
             topic, self._label = signal
             self._topic = f'{ns}/{topic}'
-            node.create_subscription(Float64MultiArray, self._topic, self._on_row,
-                                     QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                                                history=HistoryPolicy.KEEP_LAST))
+            node.create_subscription(Float64MultiArray, self._topic, self._on_row, ROWS_QOS)
 
     def _on_row(self, msg):
         if self.stamp is None:
@@ -364,8 +362,7 @@ class _ReadySignals:
             self._seen[name] = False
             node.create_subscription(Float64MultiArray, f'{ns}/{topic}',
                                      lambda msg, name=name, label=label: self._on_row(name, label, msg),
-                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                                history=HistoryPolicy.KEEP_LAST))
+                                     ROWS_QOS)
 
     def _on_row(self, name, label, msg):
         value = dict(zip(labels_of(msg), msg.data)).get(label)

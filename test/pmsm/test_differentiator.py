@@ -7,8 +7,7 @@ import yaml
 
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm.differentiator import LEVANT_2005, LevantDifferentiator, lambdas_from_L
-from robust_control_ros.pmsm.unit_scenarios import (differentiator_errors, evaluate, load_unit_scenario,
-                                                    unit_scenario_from_mapping)
+from robust_control_ros.pmsm.unit_scenarios import evaluate, load_unit_scenario, unit_scenario_from_mapping
 from robust_control_ros.resources import config_path
 
 TAU = 1e-4
@@ -34,14 +33,8 @@ def test_S7_noise_bound(s7_verdicts):
     """max|z_i − f^(i)| ≤ 6·L^(i/(n+1))·ε^((n+1−i)/(n+1)) with uniform noise |η| ≤ ε, fixed seed (review C5),
     for n = 1, 2, 3, both discretisations, ε = 1e-4 and 1e-3."""
     noisy = [v for v in s7_verdicts if '-eps' in v.case]
-    assert len(noisy) == 12
+    assert len(noisy) == 24                       # the bound, and that the noise did reach z_0 (> 0.1 eps)
     assert all(v.passed for v in noisy), [v for v in noisy if not v.passed]
-
-
-def test_S7_noise_reaches_the_estimate():
-    """The noise bound is not met trivially: the noise does move z_0 (by more than a tenth of its bound)."""
-    t, err, _ = differentiator_errors(2, 'euler', TAU, 6.0, 2.0 * math.pi, eps=1e-3, seed=7)
-    assert err[t >= 5.0, 0].max() > 1e-4
 
 
 def test_S7_a_table_ten_times_too_small_fails_its_criterion(tmp_path):
@@ -51,8 +44,8 @@ def test_S7_a_table_ten_times_too_small_fails_its_criterion(tmp_path):
     raw['accuracy']['cases'][0]['table'] = [v / 10.0 for v in raw['accuracy']['cases'][0]['table']]
     raw['noise'].update(n=[1], discretization=['euler'], eps=[1e-3])
     verdicts = evaluate(unit_scenario_from_mapping(raw))
-    assert [v.passed for v in verdicts if v.criterion.startswith('z')] == [False, False]
-    assert [v.passed for v in verdicts if v.criterion.startswith('settling') or '-eps' in v.case] == [True, True]
+    assert [v.passed for v in verdicts if v.criterion.startswith('z') and '-eps' not in v.case] == [False, False]
+    assert [v.passed for v in verdicts if v.criterion.startswith('settling') or '-eps' in v.case] == [True] * 3
 
 
 @pytest.mark.parametrize('edit, field', [
