@@ -131,6 +131,9 @@ class Feedback:
         Every expected device answered within the feedback timeout.
     latency : float
         SYNC → last feedback frame, s (NaN if incomplete).
+    sync_time : float
+        ``time.perf_counter()`` when the cycle's frames went out, s: the instant the devices sampled (a CiA 402
+        drive on the SYNC, a board on its command frame), which stamps the measurement, not its arrival.
     devices : tuple of DeviceStatus
     bus : BusStatus
     """
@@ -144,6 +147,7 @@ class Feedback:
     fresh: np.ndarray
     complete: bool
     latency: float
+    sync_time: float
     devices: tuple
     bus: BusStatus
 
@@ -482,7 +486,8 @@ class CanBridge:
             velocities=np.array([d.velocity() for d in devices]),
             efforts=np.array([d.effort() for d in devices]),
             fresh=np.array([d.fresh for d in devices], dtype=bool),
-            complete=complete, latency=self._latency, devices=self.status(), bus=self.bus_status())
+            complete=complete, latency=self._latency, sync_time=self._sync_time, devices=self.status(),
+            bus=self.bus_status())
 
     # ------------------------------------------------------------------ recovery and status
     def recover(self, name=None):

@@ -295,8 +295,8 @@ class CanBridgeNode(LifecycleNode):
             self._first_stamp_ns = now_ns
         if self.model.plant_clock:
             stamp_ns = self._first_stamp_ns + self._ticks * int(round(self.period * 1e9))
-        else:
-            stamp_ns = now_ns
+        else:       # the sampling instant: the feedback of a slow cycle must not look one period younger
+            stamp_ns = now_ns - int(round((time.perf_counter() - feedback.sync_time) * 1e9))
         self._ticks += 1
         measured_t = self.model.recorder.measured_t
         if self.simulate and measured_t is not None:

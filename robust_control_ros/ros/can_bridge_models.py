@@ -194,7 +194,9 @@ class BarrierCanModel:
     """The boom barrier through its DBC motor board named ``motor``: command δ ∈ [0, 1], safe command 0.
 
     ``joint_states`` as on ``plant_simulator``: the motor shaft from the board (θ_m, ω_m, k_t i_a of the period
-    just ended) and the bar through the gear (θ_m N_g, ω_m N_g, k_t i_a η / N_g).  Stamps are the wall clock.
+    just ended) and the bar through the gear (θ_m N_g, ω_m N_g, k_t i_a η / N_g).  Stamps are the ROS time at
+    which the board's command frame went out, when the board sampled (as ``plant_simulator`` stamps at its
+    tick), not when its reply was in: the controller takes its trajectory time from the stamp.
     """
 
     plant_clock = False

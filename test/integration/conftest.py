@@ -125,3 +125,34 @@ def late_reader(tmp_path):
         return dict(env, PYTHONPATH=path, LATE_READER_NODE=node, LATE_READER_TOPIC=topic,
                     LATE_READER_DELAY_S=str(seconds))
     return env_with
+
+
+SLOW_BOARD_SITECUSTOMIZE = '''
+import os, sys, time
+if 'can_bridge' in ' '.join(sys.orig_argv):
+    from robust_control_ros.can import sim_board
+    answer = sim_board.SimulatedBoard._on_message
+    every, delay = int(os.environ['SLOW_BOARD_EVERY']), float(os.environ['SLOW_BOARD_DELAY_S'])
+
+    def answer_late(self, msg):
+        if self.cycles % every == every - 1:
+            time.sleep(delay)
+        answer(self, msg)
+
+    sim_board.SimulatedBoard._on_message = answer_late
+'''
+
+
+@pytest.fixture
+def slow_board(tmp_path):
+    """``env_with(env, every, seconds)``: ``env`` in which the simulated DBC board of a ``can_bridge`` process
+    answers every ``every``-th command frame that late, as when the bridge's process is busy on a loaded machine
+    (a ``sitecustomize`` on the child's PYTHONPATH wraps ``SimulatedBoard._on_message``)."""
+    site = tmp_path / 'slow_board_site'
+    site.mkdir()
+    (site / 'sitecustomize.py').write_text(SLOW_BOARD_SITECUSTOMIZE)
+
+    def env_with(env, every, seconds):
+        path = os.pathsep.join(p for p in (str(site), env.get('PYTHONPATH', '')) if p)
+        return dict(env, PYTHONPATH=path, SLOW_BOARD_EVERY=str(every), SLOW_BOARD_DELAY_S=str(seconds))
+    return env_with

@@ -97,6 +97,33 @@ def test_barrier_opens_through_the_dbc_board_as_on_the_plant_simulator(barrier_r
     assert can['loop_statistics']['can_bridge: bus']['loop.rate_hz'] == pytest.approx(100.0, rel=0.05)
 
 
+
+@pytest.mark.slow
+def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(barrier_runs, slow_board, tmp_path):
+    """Every 20th board reply 6 ms late (a busy bridge process, as on CI): the joint_states of that cycle carry
+    the instant the board sampled, not when its reply was in, so the controller's trajectory time advances one
+    period per sample.  Stamped on arrival, the late sample rounded to the next period: the law compared θ_m of
+    t_k with θ_ref of t_k+1, and one period's duty jumped from 0.49 to 0.83 (NRMSE 0.012, mean current 8.1 A
+    against 0.009 and 3.7 A)."""
+    import os
+    import numpy as np
+    from robust_control_ros.ros.bag import read_bag
+    env = slow_board(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='53',
+                          PYTHONUNBUFFERED='1'), 20, 0.006)
+    can = run_cases(load_scenario('barrier_open_can'), tmp_path / 'run', progress=False, env=env)
+    ref = barrier_runs['barrier_open']['metrics']
+    assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
+    rows = read_bag(can['bag'], ['/barrier/controller_state'])['/barrier/controller_state']
+    labels = rows[0][1].layout.dim[0].label.split(',')
+    state = np.array([m.data for _, m in rows])
+    t_ref = state[state[:, labels.index('active')] == 1.0, labels.index('t_ref')]
+    steps = np.round(np.diff(t_ref) / 0.01).astype(int)
+    assert len(t_ref) >= 450 and set(steps) == {1}, {int(k): int(n) for k, n in zip(*np.unique(steps, return_counts=True))}
+    m = can['metrics']
+    assert m['nrmse_window'] == pytest.approx(ref['nrmse_window'], rel=0.15)
+    assert m['max_current_mean'] == pytest.approx(ref['max_current_mean'], rel=0.05)
+
+
 # ------------------------------------------------------------------ faults over ROS
 class Bridge:
     """A can_bridge process on ra_pkm_s1_can, its /diagnostics and its services, seen from the probe."""
