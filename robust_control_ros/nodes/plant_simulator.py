@@ -8,9 +8,11 @@ measurement of t_k on ``joint_states`` (and what else the model measures), waits
 [t_k, t_k + T) with that command held, and publishes the ground truth of the period on
 ``plant_state``.  A reply that comes later is held for the next period and counted as late
 (``late_commands`` on /diagnostics, counted from the last ``~/reset`` of a model that has one).  A model
-with ``plant_clock`` (the PMSM) stamps each measurement with its plant time (the time of the first period plus k periods), so the controller's trajectory time
-is exact even when a round trip takes longer than a period and the loop falls behind the wall clock
-(``realtime_factor`` on /diagnostics: plant time over wall time); the others stamp with the wall clock.
+with ``plant_clock`` (barrier, PMSM, RA-PKM, visual servo) stamps each measurement with its plant time (the
+time of the first period plus k periods), so the controller's trajectory time is exact even when a round trip
+takes longer than a period, a tick wakes late or deadlines are skipped and the loop falls behind the wall clock
+(``realtime_factor`` on /diagnostics: plant time over wall time); the identification rig stamps with the wall
+clock (its estimators read the rig's own time).
 A rejected command (non-finite, wrong size, out of range) is
 replaced by the model's safe command at once, and no valid command within
 ``plant.command_timeout`` gives the safe command too (zero duty, zero voltage).

@@ -20,6 +20,9 @@ class BarrierPlantModel:
     """
 
     safe_command = 0.0
+    #: stamps in plant time (first tick + k T): a tick that woke late or a skipped deadline must not shift the
+    #: controller's trajectory time (it rounds the stamp to a period) against the plant, which advances one T a tick
+    plant_clock = True
 
     def __init__(self, node, values, publish_qos):
         self.params = BarrierParams.from_mapping(unflatten(values, 'params'), where='params')

@@ -127,32 +127,37 @@ def late_reader(tmp_path):
     return env_with
 
 
-SLOW_BOARD_SITECUSTOMIZE = '''
-import os, sys, time
-if 'can_bridge' in ' '.join(sys.orig_argv):
-    from robust_control_ros.can import sim_board
-    answer = sim_board.SimulatedBoard._on_message
-    every, delay = int(os.environ['SLOW_BOARD_EVERY']), float(os.environ['SLOW_BOARD_DELAY_S'])
 
-    def answer_late(self, msg):
-        if self.cycles % every == every - 1:
+SLOW_CALL_SITECUSTOMIZE = '''
+import importlib, itertools, os, sys, time
+if os.environ.get('SLOW_CALL_NODE', '?') in ' '.join(sys.orig_argv):
+    module, _, qualname = os.environ['SLOW_CALL_TARGET'].partition(':')
+    owner_name, _, method = qualname.rpartition('.')
+    owner = getattr(importlib.import_module(module), owner_name)
+    call = getattr(owner, method)
+    every, delay = int(os.environ['SLOW_CALL_EVERY']), float(os.environ['SLOW_CALL_DELAY_S'])
+    calls = itertools.count(1)
+
+    def slow(*args, **kwargs):
+        if next(calls) % every == 0:
             time.sleep(delay)
-        answer(self, msg)
+        return call(*args, **kwargs)
 
-    sim_board.SimulatedBoard._on_message = answer_late
+    setattr(owner, method, slow)
 '''
 
 
 @pytest.fixture
-def slow_board(tmp_path):
-    """``env_with(env, every, seconds)``: ``env`` in which the simulated DBC board of a ``can_bridge`` process
-    answers every ``every``-th command frame that late, as when the bridge's process is busy on a loaded machine
-    (a ``sitecustomize`` on the child's PYTHONPATH wraps ``SimulatedBoard._on_message``)."""
-    site = tmp_path / 'slow_board_site'
+def slow_call(tmp_path):
+    """``env_with(env, node, target, every, seconds)``: ``env`` in which, in the node process ``node``, every
+    ``every``-th call of ``target`` (``"module:Class.method"``) starts that late, as when a process is busy on
+    a loaded machine (a ``sitecustomize`` on the child's PYTHONPATH wraps the method)."""
+    site = tmp_path / 'slow_call_site'
     site.mkdir()
-    (site / 'sitecustomize.py').write_text(SLOW_BOARD_SITECUSTOMIZE)
+    (site / 'sitecustomize.py').write_text(SLOW_CALL_SITECUSTOMIZE)
 
-    def env_with(env, every, seconds):
+    def env_with(env, node, target, every, seconds):
         path = os.pathsep.join(p for p in (str(site), env.get('PYTHONPATH', '')) if p)
-        return dict(env, PYTHONPATH=path, SLOW_BOARD_EVERY=str(every), SLOW_BOARD_DELAY_S=str(seconds))
+        return dict(env, PYTHONPATH=path, SLOW_CALL_NODE=node, SLOW_CALL_TARGET=target,
+                    SLOW_CALL_EVERY=str(every), SLOW_CALL_DELAY_S=str(seconds))
     return env_with

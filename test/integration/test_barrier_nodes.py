@@ -241,6 +241,30 @@ def test_a_late_start_request_still_records_the_whole_opening(ros_env, tmp_path,
     assert metrics['final_angle_deg'] > 89.0
 
 
+
+def test_a_stalled_plant_tick_does_not_shift_the_controllers_trajectory_time(ros_env, tmp_path, slow_call):
+    """Every 100th period the plant process stalls 25 ms (a loaded machine): deadlines are skipped, but the
+    lock-step plant still advances one period a tick and stamps its plant time, so the controller's trajectory
+    time (the stamp rounded to a period) advances one period per measurement.  Stamped with the wall clock, the
+    sample after a stall looked three periods younger and the law compared θ_m of t_k with θ_ref of t_k+3."""
+    import numpy as np
+    from robust_control_ros.ros.bag import read_bag
+    env = slow_call(ros_env, 'plant_simulator', 'robust_control_ros.ros.barrier_plant:BarrierPlantModel.step',
+                    100, 0.025)
+    summary = run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=env)
+    plant = next(v for k, v in summary['loop_statistics'].items() if 'plant_simulator' in k)
+    assert plant['loop.missed_deadlines'] >= 4            # the stalls really skipped deadlines
+    rows = read_bag(summary['bag'], ['/barrier/controller_state'])['/barrier/controller_state']
+    labels = rows[0][1].layout.dim[0].label.split(',')
+    state = np.array([m.data for _, m in rows])
+    t_ref = state[state[:, labels.index('active')] == 1.0, labels.index('t_ref')]
+    steps = np.round(np.diff(t_ref) / 0.01).astype(int)
+    assert len(t_ref) >= 450 and set(steps) == {1}, {int(k): int(n) for k, n in zip(*np.unique(steps, return_counts=True))}
+    metrics = summary['metrics']
+    assert metrics['periods'] == 500 and metrics['t99'] < 4.5 and metrics['speed_peaks'] == 1
+    assert metrics['impact_ok'] is True
+
+
 def test_a_run_whose_experiment_never_begins_fails_with_what_it_waited_for(ros_env, tmp_path, monkeypatch):
     """A controller that accepts the start but never shows it began must not keep the runner forever."""
     from robust_control_ros.barrier import runspec

@@ -99,7 +99,7 @@ def test_barrier_opens_through_the_dbc_board_as_on_the_plant_simulator(barrier_r
 
 
 @pytest.mark.slow
-def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(barrier_runs, slow_board, tmp_path):
+def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(barrier_runs, slow_call, tmp_path):
     """Every 20th board reply 6 ms late (a busy bridge process, as on CI): the joint_states of that cycle carry
     the instant the board sampled, not when its reply was in, so the controller's trajectory time advances one
     period per sample.  Stamped on arrival, the late sample rounded to the next period: the law compared θ_m of
@@ -108,8 +108,9 @@ def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(barri
     import os
     import numpy as np
     from robust_control_ros.ros.bag import read_bag
-    env = slow_board(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='53',
-                          PYTHONUNBUFFERED='1'), 20, 0.006)
+    env = slow_call(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='53',
+                         PYTHONUNBUFFERED='1'), 'can_bridge', 'robust_control_ros.can.sim_board:SimulatedBoard._on_message',
+                    20, 0.006)
     can = run_cases(load_scenario('barrier_open_can'), tmp_path / 'run', progress=False, env=env)
     ref = barrier_runs['barrier_open']['metrics']
     assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
