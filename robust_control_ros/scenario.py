@@ -171,11 +171,14 @@ def _can_section(raw):
     """The checked ``can:`` section (hardware bridge instead of the plant simulator), or None.
 
     ``config``: the bus/drive YAML (a path, or a name in ``config/can/``); ``simulate``: run the simulated
-    devices (with the scenario's plant behind them) on python-can's virtual bus inside the bridge process.
+    devices (with the scenario's plant behind them) on python-can's virtual bus inside the bridge process;
+    ``stamps``: what stamps the measurements, ``plant`` (first cycle + k periods, the simulated devices' own
+    time: their plant steps one period per cycle whatever the wall clock did) or ``sync`` (the ROS time at which
+    each cycle's frames went out, when real devices sample); default ``plant`` when simulated, else ``sync``.
     """
     if raw is None:
         return None
-    cv.section(raw, 'can', required=('config',), optional=('simulate',))
+    cv.section(raw, 'can', required=('config',), optional=('simulate', 'stamps'))
     config = raw['config']
     if not isinstance(config, str) or not config:
         raise ConfigError('can.config', f'must name a bus configuration file, got {config!r}')
@@ -184,7 +187,13 @@ def _can_section(raw):
         candidate = config_path('can', config)
         if not candidate.is_file():
             raise ConfigError('can.config', f'no such file: {config} (nor config/can/{config})')
-    return {'config': str(candidate.resolve()), 'simulate': cv.flag(raw.get('simulate', True), 'can.simulate')}
+    simulate = cv.flag(raw.get('simulate', True), 'can.simulate')
+    stamps = raw.get('stamps', 'plant' if simulate else 'sync')
+    if stamps not in ('plant', 'sync'):
+        raise ConfigError('can.stamps', f"must be 'plant' or 'sync', got {stamps!r}")
+    if stamps == 'plant' and not simulate:
+        raise ConfigError('can.stamps', "'plant' needs simulated devices (real ones run on the wall clock: 'sync')")
+    return {'config': str(candidate.resolve()), 'simulate': simulate, 'stamps': stamps}
 
 
 def _read_with_bases(path, depth=0):

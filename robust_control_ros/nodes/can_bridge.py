@@ -18,6 +18,9 @@ counted in ``late_commands``), the SYNC goes out, the feedback of that SYNC come
 ``joint_states``.  The command computed from the feedback of cycle k leaves with the SYNC of cycle k+1 and acts
 over [t_{k+1}, t_{k+2}): one SYNC period of delay against the lock-step ``plant_simulator``.  The SYNC period
 is the scenario's plant period (the controller's Ts; the barrier's half-wave), written to 0x1006 of every drive.
+``can.stamps`` picks the measurement stamp (the controllers take their trajectory time from it): ``sync``, the
+ROS time at which the cycle's frames went out (when real devices sample; the default on hardware), or ``plant``,
+the first cycle's time plus k periods (the simulated devices' plant time; their default).
 
 ``/diagnostics``: one status per device (``can_bridge: <device>``: NMT state, CiA 402 / board state, last EMCY
 code, fault and its detail, held, missed cycles, bad frames; ERROR while faulted, WARN while held) and one for
@@ -113,6 +116,7 @@ class CanBridgeNode(LifecycleNode):
         self.scenario = scenario
         self.values = values
         self.simulate = bool(values.get('can.simulate', True))
+        self.plant_clock = values.get('can.stamps', 'plant' if self.simulate else 'sync') == 'plant'
         if 'can.config' not in values:
             raise ConfigError('can.config', f'scenario {scenario.name} has no can: section (run plant_simulator '
                                             f'for it, or pass a scenario with can: {{config: ...}})')
@@ -293,7 +297,7 @@ class CanBridgeNode(LifecycleNode):
         now_ns = self.get_clock().now().nanoseconds
         if self._first_stamp_ns is None:
             self._first_stamp_ns = now_ns
-        if self.model.plant_clock:
+        if self.plant_clock:
             stamp_ns = self._first_stamp_ns + self._ticks * int(round(self.period * 1e9))
         else:       # the sampling instant: the feedback of a slow cycle must not look one period younger
             stamp_ns = now_ns - int(round((time.perf_counter() - feedback.sync_time) * 1e9))
@@ -352,7 +356,7 @@ class CanBridgeNode(LifecycleNode):
             d.set_value(key, value)
         for key, value in self.latency.snapshot('sync_feedback_latency').items():
             d.set_value(key, round(value, 1))
-        if self.model.plant_clock and self._ticks > 1:
+        if self.plant_clock and self._ticks > 1:
             wall = self.get_clock().now().nanoseconds - self._first_stamp_ns
             if wall > 0:
                 d.set_value('realtime_factor', round((self._ticks - 1) * self.period * 1e9 / wall, 4))

@@ -11,7 +11,7 @@ The plant is wrapped so that every step leaves a record (plant time t_k before t
 what was applied over [t_k, t_k + T)); the node pairs a record with the stamp of the ``joint_states`` that
 carried the measurement of the same t_k and publishes it after the cycle, as ``plant_simulator`` does.
 
-Models hold ``period``, ``command_timeout``, ``safe_command``, ``plant_clock``, ``names`` (device order) and
+Models hold ``period``, ``command_timeout``, ``safe_command``, ``names`` (device order) and
 ``describe()``, ``decode_command(msg)``, ``joint_state(feedback, stamp_ns)``, ``simulated_devices(bus_config)``,
 ``reset()``, ``plant_state_rows(stamps)``.
 """
@@ -89,11 +89,8 @@ class RaPkmCanModel:
 
     The drives' scaling quantises the torque (rated torque / 1000 per unit) and the encoder angle (2π / counts per
     rev); ``plant.quantization`` and ``plant.offset`` of the scenario act inside the simulated plant as on
-    ``plant_simulator``.  Stamps follow the plant clock (first stamp + k periods), as ``plant_simulator``'s
-    RA-PKM does, so the controller's trajectory time is exact.
+    ``plant_simulator``.
     """
-
-    plant_clock = True
 
     def __init__(self, node, values):
         from robust_control_ros.ra_pkm import topics
@@ -194,12 +191,8 @@ class BarrierCanModel:
     """The boom barrier through its DBC motor board named ``motor``: command δ ∈ [0, 1], safe command 0.
 
     ``joint_states`` as on ``plant_simulator``: the motor shaft from the board (θ_m, ω_m, k_t i_a of the period
-    just ended) and the bar through the gear (θ_m N_g, ω_m N_g, k_t i_a η / N_g).  Stamps are the ROS time at
-    which the board's command frame went out, when the board sampled (as ``plant_simulator`` stamps at its
-    tick), not when its reply was in: the controller takes its trajectory time from the stamp.
+    just ended) and the bar through the gear (θ_m N_g, ω_m N_g, k_t i_a η / N_g).
     """
-
-    plant_clock = False
     safe_command = np.zeros(1)
 
     def __init__(self, node, values):

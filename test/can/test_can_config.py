@@ -132,3 +132,16 @@ def test_with_master_rechecks_the_values(channel):
     with pytest.raises(ConfigError) as info:
         c.with_master(on_fault='maybe')
     assert info.value.field == 'master.on_fault'
+
+
+def test_a_scenarios_can_stamps_default_to_the_devices_clock_and_bad_ones_are_refused():
+    """``can.stamps``: plant time for simulated devices, the SYNC instant for real ones; plant time on real
+    devices (they run on the wall clock) and unknown values are refused, naming the field."""
+    from robust_control_ros.scenario import load_scenario
+    assert load_scenario('barrier_open_can').can['stamps'] == 'plant'
+    assert load_scenario('barrier_open_can', {'can': {'simulate': False}}).can['stamps'] == 'sync'
+    assert load_scenario('barrier_open_can', {'can': {'stamps': 'sync'}}).can['stamps'] == 'sync'
+    with pytest.raises(ConfigError, match=r"can\.stamps.*needs simulated devices"):
+        load_scenario('barrier_open_can', {'can': {'simulate': False, 'stamps': 'plant'}})
+    with pytest.raises(ConfigError, match=r"can\.stamps.*'plant' or 'sync', got 'wall'"):
+        load_scenario('barrier_open_can', {'can': {'stamps': 'wall'}})

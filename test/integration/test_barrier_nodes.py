@@ -73,6 +73,30 @@ class _Diagnostics:
         return None
 
 
+def _trajectory_lags(bag, period=0.01):
+    """Periods by which the controller's trajectory time t_ref lags the plant time t of the measurement it
+    answered (joined on the stamp), with how many samples showed each: one value for a consistent clock."""
+    import numpy as np
+    from robust_control_ros.ros.bag import read_bag
+    topics = read_bag(bag, ['/barrier/controller_state', '/barrier/plant_state'])
+
+    def table(topic):
+        rows = topics[topic]
+        labels = rows[0][1].layout.dim[0].label.split(',')
+        return labels, np.array([m.data for _, m in rows])
+
+    c_labels, control = table('/barrier/controller_state')
+    p_labels, plant = table('/barrier/plant_state')
+    plant_t = {round(stamp, 5): t for stamp, t in plant[:, [p_labels.index('stamp'), p_labels.index('t')]]}
+    active = control[control[:, c_labels.index('active')] == 1.0]
+    lags = [round((plant_t[round(stamp, 5)] - t_ref) / period)
+            for stamp, t_ref in active[:, [c_labels.index('stamp'), c_labels.index('t_ref')]]
+            if round(stamp, 5) in plant_t]
+    assert len(lags) >= 450, f'{len(lags)} of {len(active)} active controller rows matched a plant row'
+    values, counts = np.unique(lags, return_counts=True)
+    return {int(v): int(n) for v, n in zip(values, counts)}
+
+
 def _no_traceback(err):
     assert 'Traceback' not in err, err
 
@@ -247,19 +271,13 @@ def test_a_stalled_plant_tick_does_not_shift_the_controllers_trajectory_time(ros
     lock-step plant still advances one period a tick and stamps its plant time, so the controller's trajectory
     time (the stamp rounded to a period) advances one period per measurement.  Stamped with the wall clock, the
     sample after a stall looked three periods younger and the law compared θ_m of t_k with θ_ref of t_k+3."""
-    import numpy as np
-    from robust_control_ros.ros.bag import read_bag
     env = slow_call(ros_env, 'plant_simulator', 'robust_control_ros.ros.barrier_plant:BarrierPlantModel.step',
                     100, 0.025)
     summary = run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=env)
     plant = next(v for k, v in summary['loop_statistics'].items() if 'plant_simulator' in k)
     assert plant['loop.missed_deadlines'] >= 4            # the stalls really skipped deadlines
-    rows = read_bag(summary['bag'], ['/barrier/controller_state'])['/barrier/controller_state']
-    labels = rows[0][1].layout.dim[0].label.split(',')
-    state = np.array([m.data for _, m in rows])
-    t_ref = state[state[:, labels.index('active')] == 1.0, labels.index('t_ref')]
-    steps = np.round(np.diff(t_ref) / 0.01).astype(int)
-    assert len(t_ref) >= 450 and set(steps) == {1}, {int(k): int(n) for k, n in zip(*np.unique(steps, return_counts=True))}
+    lags = _trajectory_lags(summary['bag'])
+    assert len(lags) == 1, lags
     metrics = summary['metrics']
     assert metrics['periods'] == 500 and metrics['t99'] < 4.5 and metrics['speed_peaks'] == 1
     assert metrics['impact_ok'] is True

@@ -16,7 +16,7 @@ from robust_control_ros.ra_pkm.simulate import check
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 
-from .test_barrier_nodes import _Diagnostics, _array, _no_traceback
+from .test_barrier_nodes import _Diagnostics, _array, _no_traceback, _trajectory_lags
 
 BRIDGE = 'robust_control_ros.nodes.can_bridge'
 DRIVES = ('actuator_1', 'actuator_2', 'actuator_3')
@@ -98,31 +98,44 @@ def test_barrier_opens_through_the_dbc_board_as_on_the_plant_simulator(barrier_r
 
 
 
+def _slow_barrier_run(slow_call, tmp_path, target, every, seconds, stamps):
+    import os
+    env = slow_call(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='53',
+                         PYTHONUNBUFFERED='1'), 'can_bridge', target, every, seconds)
+    scenario = load_scenario('barrier_open_can', {'can': {'stamps': stamps}})
+    return run_cases(scenario, tmp_path / 'run', progress=False, env=env)
+
+
 @pytest.mark.slow
 def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(barrier_runs, slow_call, tmp_path):
-    """Every 20th board reply 6 ms late (a busy bridge process, as on CI): the joint_states of that cycle carry
-    the instant the board sampled, not when its reply was in, so the controller's trajectory time advances one
-    period per sample.  Stamped on arrival, the late sample rounded to the next period: the law compared θ_m of
-    t_k with θ_ref of t_k+1, and one period's duty jumped from 0.49 to 0.83 (NRMSE 0.012, mean current 8.1 A
-    against 0.009 and 3.7 A)."""
-    import os
-    import numpy as np
-    from robust_control_ros.ros.bag import read_bag
-    env = slow_call(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='53',
-                         PYTHONUNBUFFERED='1'), 'can_bridge', 'robust_control_ros.can.sim_board:SimulatedBoard._on_message',
-                    20, 0.006)
-    can = run_cases(load_scenario('barrier_open_can'), tmp_path / 'run', progress=False, env=env)
+    """``can.stamps: sync`` (the hardware default), every 20th board reply 6 ms late (a busy bridge process, as
+    on CI): the joint_states of that cycle carry the instant the board sampled, not when its reply was in, so
+    the controller's trajectory time keeps one lag behind the plant time.  Stamped on arrival, the late sample
+    rounded to the next period: the law compared θ_m of t_k with θ_ref of t_k+1, and one period's duty jumped
+    from 0.49 to 0.83 (NRMSE 0.012, mean current 8.1 A against 0.009 and 3.7 A)."""
+    can = _slow_barrier_run(slow_call, tmp_path, 'robust_control_ros.can.sim_board:SimulatedBoard._on_message',
+                            20, 0.006, 'sync')
     ref = barrier_runs['barrier_open']['metrics']
     assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
-    rows = read_bag(can['bag'], ['/barrier/controller_state'])['/barrier/controller_state']
-    labels = rows[0][1].layout.dim[0].label.split(',')
-    state = np.array([m.data for _, m in rows])
-    t_ref = state[state[:, labels.index('active')] == 1.0, labels.index('t_ref')]
-    steps = np.round(np.diff(t_ref) / 0.01).astype(int)
-    assert len(t_ref) >= 450 and set(steps) == {1}, {int(k): int(n) for k, n in zip(*np.unique(steps, return_counts=True))}
+    lags = _trajectory_lags(can['bag'])
+    assert len(lags) == 1, lags
     m = can['metrics']
     assert m['nrmse_window'] == pytest.approx(ref['nrmse_window'], rel=0.15)
     assert m['max_current_mean'] == pytest.approx(ref['max_current_mean'], rel=0.05)
+
+
+@pytest.mark.slow
+def test_a_stalled_bridge_cycle_does_not_shift_the_simulated_boards_time(slow_call, tmp_path):
+    """``can.stamps: plant`` (the default with simulated devices), every 100th bridge cycle stalled 25 ms: the
+    simulated board still steps its plant one period per command frame, and plant-time stamps keep the
+    controller's trajectory time one lag behind it where SYNC-instant stamps jump by the skipped deadlines."""
+    can = _slow_barrier_run(slow_call, tmp_path, 'robust_control_ros.can.bridge:CanBridge.cycle',
+                            100, 0.025, 'plant')
+    assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
+    assert can['loop_statistics']['can_bridge: bus']['loop.missed_deadlines'] >= 4
+    lags = _trajectory_lags(can['bag'])
+    assert len(lags) == 1, lags
+    assert can['metrics']['t99'] < 4.5 and can['metrics']['speed_peaks'] == 1
 
 
 # ------------------------------------------------------------------ faults over ROS
