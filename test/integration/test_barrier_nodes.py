@@ -75,7 +75,7 @@ class _Diagnostics:
 
 def _trajectory_lags(bag, period=0.01):
     """Periods by which the controller's trajectory time t_ref lags the plant time t of the measurement it
-    answered (joined on the stamp), with how many samples showed each: one value for a consistent clock."""
+    answered (joined on the stamp), per active controller row in order: one value for a consistent clock."""
     import numpy as np
     from robust_control_ros.ros.bag import read_bag
     topics = read_bag(bag, ['/barrier/controller_state', '/barrier/plant_state'])
@@ -93,9 +93,11 @@ def _trajectory_lags(bag, period=0.01):
             for stamp, t_ref in active[:, [c_labels.index('stamp'), c_labels.index('t_ref')]]
             if round(stamp, 5) in plant_t]
     assert len(lags) >= 450, f'{len(lags)} of {len(active)} active controller rows matched a plant row'
-    values, counts = np.unique(lags, return_counts=True)
-    return {int(v): int(n) for v, n in zip(values, counts)}
+    return lags
 
+
+def _counts(values):
+    return {v: values.count(v) for v in sorted(set(values))}
 
 def _no_traceback(err):
     assert 'Traceback' not in err, err
@@ -277,7 +279,7 @@ def test_a_stalled_plant_tick_does_not_shift_the_controllers_trajectory_time(ros
     plant = next(v for k, v in summary['loop_statistics'].items() if 'plant_simulator' in k)
     assert plant['loop.missed_deadlines'] >= 4            # the stalls really skipped deadlines
     lags = _trajectory_lags(summary['bag'])
-    assert len(lags) == 1, lags
+    assert len(set(lags)) == 1, _counts(lags)
     metrics = summary['metrics']
     assert metrics['periods'] == 500 and metrics['t99'] < 4.5 and metrics['speed_peaks'] == 1
     assert metrics['impact_ok'] is True

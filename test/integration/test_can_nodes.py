@@ -16,7 +16,7 @@ from robust_control_ros.ra_pkm.simulate import check
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 
-from .test_barrier_nodes import _Diagnostics, _array, _no_traceback, _trajectory_lags
+from .test_barrier_nodes import _Diagnostics, _array, _counts, _no_traceback, _trajectory_lags
 
 BRIDGE = 'robust_control_ros.nodes.can_bridge'
 DRIVES = ('actuator_1', 'actuator_2', 'actuator_3')
@@ -107,35 +107,39 @@ def _slow_barrier_run(slow_call, tmp_path, target, every, seconds, stamps):
 
 
 @pytest.mark.slow
-def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(barrier_runs, slow_call, tmp_path):
+def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(slow_call, tmp_path):
     """``can.stamps: sync`` (the hardware default), every 20th board reply 6 ms late (a busy bridge process, as
-    on CI): the joint_states of that cycle carry the instant the board sampled, not when its reply was in, so
-    the controller's trajectory time keeps one lag behind the plant time.  Stamped on arrival, the late sample
-    rounded to the next period: the law compared θ_m of t_k with θ_ref of t_k+1, and one period's duty jumped
-    from 0.49 to 0.83 (NRMSE 0.012, mean current 8.1 A against 0.009 and 3.7 A)."""
+    on CI): the joint_states of that cycle carry the instant the board sampled, not when its reply was in, so a
+    late reply does not make its sample look younger.  Stamped on arrival, the late sample rounded to the next
+    period (its lag dropped by one and came back): the law compared θ_m of t_k with θ_ref of t_k+1, and one
+    period's duty jumped from 0.49 to 0.83 (NRMSE 0.012, mean current 8.1 A against 0.009 and 3.7 A).  SYNC
+    instants are wall-clock time, so a SYNC the bridge's loop missed lowers the lag for good (the simulated
+    board stepped one period while two passed): that is the only change allowed."""
     can = _slow_barrier_run(slow_call, tmp_path, 'robust_control_ros.can.sim_board:SimulatedBoard._on_message',
                             20, 0.006, 'sync')
-    ref = barrier_runs['barrier_open']['metrics']
     assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
     lags = _trajectory_lags(can['bag'])
-    assert len(lags) == 1, lags
-    m = can['metrics']
-    assert m['nrmse_window'] == pytest.approx(ref['nrmse_window'], rel=0.15)
-    assert m['max_current_mean'] == pytest.approx(ref['max_current_mean'], rel=0.05)
+    changes = [b - a for a, b in zip(lags, lags[1:]) if b != a]
+    missed = can['loop_statistics']['can_bridge: bus']['loop.missed_deadlines']
+    assert all(c < 0 for c in changes) and -sum(changes) <= missed, (_counts(lags), changes, missed)
 
 
 @pytest.mark.slow
-def test_a_stalled_bridge_cycle_does_not_shift_the_simulated_boards_time(slow_call, tmp_path):
+def test_a_stalled_bridge_cycle_does_not_shift_the_simulated_boards_time(barrier_runs, slow_call, tmp_path):
     """``can.stamps: plant`` (the default with simulated devices), every 100th bridge cycle stalled 25 ms: the
     simulated board still steps its plant one period per command frame, and plant-time stamps keep the
-    controller's trajectory time one lag behind it where SYNC-instant stamps jump by the skipped deadlines."""
+    controller's trajectory time one lag behind it (SYNC-instant stamps jump by the skipped deadlines), so the
+    opening is the one without stalls."""
     can = _slow_barrier_run(slow_call, tmp_path, 'robust_control_ros.can.bridge:CanBridge.cycle',
                             100, 0.025, 'plant')
     assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
     assert can['loop_statistics']['can_bridge: bus']['loop.missed_deadlines'] >= 4
     lags = _trajectory_lags(can['bag'])
-    assert len(lags) == 1, lags
-    assert can['metrics']['t99'] < 4.5 and can['metrics']['speed_peaks'] == 1
+    assert len(set(lags)) == 1, _counts(lags)
+    m, ref = can['metrics'], barrier_runs['barrier_open']['metrics']
+    assert m['t99'] < 4.5 and m['speed_peaks'] == 1 and m['impact_ok'] is True
+    assert m['nrmse_window'] == pytest.approx(ref['nrmse_window'], rel=0.15)
+    assert m['max_current_mean'] == pytest.approx(ref['max_current_mean'], rel=0.05)
 
 
 # ------------------------------------------------------------------ faults over ROS
