@@ -20,6 +20,10 @@ common:
   # delay_margin: the scan overrides the configured d only if its residual rms is lower by this fraction
   offline: {delay_scan: [0, 1, 2, 3], delay_margin: 0.02, estimator: null}
 
+# limits.u_start (DC models, V): after a reset the recursive estimator updates from the first sample with |u|
+# above it; the rest before an experiment carries only noise, and a warm-up spent on it starts the experiment
+# from a wrong estimate whose outlier test then rejects good samples.  null: 5 % of scale.voltage; 0: at once.
+
 # [BB] §IV-B electrical test, eq. (10)-(11): R_a, L_a (and the acquisition delay) under a locked rotor.
 dc_locked_rotor:
   input_delay_samples: 0       # the acquisition measures the terminal voltage (review check 1)
@@ -30,7 +34,7 @@ dc_locked_rotor:
   memory_time: null
   scale: {current: 5.0, voltage: 12.0}
   initial: {R0: 3.0, L0: 6.0e-3}
-  limits: {u_sat: null, i_clip: null, i_min: null, omega_lock: 1.0}
+  limits: {u_sat: null, i_clip: null, i_min: null, u_start: null, omega_lock: 1.0}
   voltage_source: measured     # measured | commanded (the zero-current rule applies to commanded only)
   min_transitions: 2           # input steps |du| > 5 % U_n per PE window (spec §4.6)
 
@@ -47,7 +51,7 @@ dc_mechanical:
   initial: {b0: 1.0e-3, J0: 1.0e-4}
   known: {k_t: null, k_t_std: 0.0, R_a: null, R_a_std: 0.0}
   coulomb: false               # extension: a sign(omega) regressor identifies the Coulomb torque tau_c
-  limits: {u_sat: null, i_clip: null, i_min: null, omega_stick: 1.0}
+  limits: {u_sat: null, i_clip: null, i_min: null, u_start: null, omega_stick: 1.0}
   voltage_source: measured
   iv_iterations: 3
   b_share_min: 0.05            # spec §3.2: warn when b R / (b R + k_t^2) is below this
@@ -62,7 +66,7 @@ dc_motor_inservice:
   memory_time: null
   scale: {current: 5.0, voltage: 12.0, speed: 100.0}
   initial: {R0: 1.0, L0: 1.0e-3, k_t0: 0.05}
-  limits: {u_sat: null, i_clip: null, i_min: null}
+  limits: {u_sat: null, i_clip: null, i_min: null, u_start: null}
   voltage_source: measured
   iv_iterations: 3
 

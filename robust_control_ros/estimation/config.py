@@ -64,6 +64,7 @@ _CHECKS = {
     'limits.u_sat': ('number', dict(lo=0.0, hi=1e5, unit='V', lo_open=True, nullable=True)),
     'limits.i_clip': ('number', dict(lo=0.0, hi=1e5, unit='A', lo_open=True, nullable=True)),
     'limits.i_min': ('number', dict(lo=0.0, hi=1e5, unit='A', nullable=True)),
+    'limits.u_start': ('number', dict(lo=0.0, hi=1e5, unit='V', nullable=True)),
     'limits.omega_lock': ('number', dict(lo=0.0, hi=1e5, unit='rad/s', nullable=True)),
     'limits.omega_stick': ('number', dict(lo=0.0, hi=1e5, unit='rad/s')),
     'voltage_source': ('choice', dict(choices=('measured', 'commanded'))),

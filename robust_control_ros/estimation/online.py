@@ -56,6 +56,9 @@ class Estimate:
         Rejection code -> count since the last reset.
     extra : dict
         Plant-model diagnostics (e.g. the PMSM coupling gate, Mode-A predictor error).
+    samples_before_excitation : int
+        Valid samples since the reset that came before the first excited one and so did not update (DC models,
+        ``limits.u_start``).
     """
 
     t: float
@@ -78,6 +81,7 @@ class Estimate:
     warnings: tuple
     rejected: dict
     extra: dict = field(default_factory=dict)
+    samples_before_excitation: int = 0
 
     @property
     def status_code(self):
@@ -97,6 +101,7 @@ class Estimate:
                 'units': dict(zip(self.names, self.units)), 'pe_min_eig': self.pe_min_eig,
                 'pe_condition': self.pe_condition, 'residual_rms': self.residual_rms,
                 'samples_used': self.samples_used, 'samples_rejected': self.samples_rejected, 'gaps': self.gaps,
+                'samples_before_excitation': self.samples_before_excitation,
                 'warnings': list(self.warnings), 'rejected': dict(self.rejected), 'extra': dict(self.extra)}
 
 
@@ -160,6 +165,7 @@ class OnlineEstimator:
         self.rejected = {code: 0 for code in codes.REJECTIONS}
         self.samples_used = 0
         self.samples_rejected = 0
+        self.samples_before_excitation = 0
         self.n_samples = 0
         self._poor = False
         self._pe = (0.0, math.inf)
@@ -266,7 +272,9 @@ class OnlineEstimator:
         if ok:
             self.hist.append(entry)
             self._on_entry(t, entry)
-            if len(self.hist) == self.hist.maxlen:
+            if self._before_excitation(entry):
+                self.samples_before_excitation += 1
+            elif len(self.hist) == self.hist.maxlen:
                 self._update_row()
         else:
             self.hist.clear()
@@ -280,6 +288,10 @@ class OnlineEstimator:
 
     def _on_entry(self, t, entry):
         pass
+
+    def _before_excitation(self, entry):
+        """True while the experiment has not begun: the sample joins the lag chain but does not update."""
+        return False
 
     def _row(self):
         return self.model.online_row(self.hist)
@@ -402,7 +414,7 @@ class OnlineEstimator:
                         pe_condition=float(self._pe[1]), residual_rms=self._residual_rms(),
                         samples_used=self.samples_used, samples_rejected=self.samples_rejected,
                         gaps=self.rejected[codes.GAP], warnings=tuple(warnings), rejected=dict(self.rejected),
-                        extra=self._extra())
+                        extra=self._extra(), samples_before_excitation=self.samples_before_excitation)
 
 
 class OnlineDcEstimator(OnlineEstimator):
@@ -410,6 +422,9 @@ class OnlineDcEstimator(OnlineEstimator):
 
     def __init__(self, config, *, fields=None, backend='numba'):
         model = DC_MODELS[config.plant_model](config)
+        u_start = config.get('limits.u_start')
+        #: V; the first sample with |u| above it after a reset begins the experiment (estimator.yaml)
+        self.u_start = 0.05 * model.U_n if u_start is None else u_start
         super().__init__(config, model, fields=fields, backend=backend)
 
     @property
@@ -419,6 +434,12 @@ class OnlineDcEstimator(OnlineEstimator):
     def _reset_model(self):
         self._steps = SlidingStats(1, self.window)
         self._last_u = None
+        self._excited = False
+
+    def _before_excitation(self, entry):
+        if not self._excited and abs(entry[0]) > self.u_start:
+            self._excited = True
+        return not self._excited
 
     def _on_gap(self):
         self._last_u = None

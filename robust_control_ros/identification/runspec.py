@@ -2,8 +2,10 @@
 
 The plant runs at rest (rest command) from the moment it starts; ``parameter_estimator/reset`` drops what the
 online estimator learnt from the rest samples (noise only: a recursive estimator that warms up on them starts
-the experiment from a wrong estimate and rejects the good samples as outliers), then
-``excitation_source/start`` begins the schedule at the next measurement and the run lasts the schedule plus a short tail.  The plant is not reset,
+the experiment from a wrong estimate and rejects the good samples as outliers; after the reset a DC estimator
+updates from the first excited sample, ``limits.u_start``, so a start request that arrives late does not let it
+warm up on the rest in between), then ``excitation_source/start`` begins the schedule at the next measurement
+and the run lasts the schedule plus a short tail.  The plant is not reset,
 so the online estimator sees one monotonic sample clock.  The summary holds the online estimator's final
 values and the offline fit of the bag (``robust-control identify``'s path), each against the true machine.
 """

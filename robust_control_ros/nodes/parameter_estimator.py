@@ -125,6 +125,7 @@ class ParameterEstimator(Node):
         d.set_value('samples', self.samples)
         d.set_value('samples_used', est.samples_used)
         d.set_value('samples_rejected', est.samples_rejected)
+        d.set_value('samples_before_excitation', est.samples_before_excitation)
         for name, value, std in zip(est.names, est.values, est.std_dev):
             d.set_value(name, float(value))
             d.set_value(f'{name}_std', float(std))

@@ -180,3 +180,46 @@ def test_run_online_feeds_arrays_and_records_history(s1_record):
     assert history[-1] is final and history[0].status == 'INIT'
     assert all(h.t <= g.t for h, g in zip(history, history[1:]))
     assert math.isfinite(final.residual_rms) and final.residual_rms == pytest.approx(0.02 * 1.5, rel=0.5)
+
+
+@pytest.fixture(scope='module')
+def staircase_after_rest():
+    """The identification_staircase experiment (the barrier gear-motor on the rig, its noise and seed) after
+    2 s at rest, as when the start request reaches the excitation source late after the estimator's reset."""
+    from robust_control_ros.estimation.rig import RigMotor, simulate_rig, staircase
+    from .conftest import S2_LEVELS
+    motor = RigMotor(R_a=0.96, L_a=0.68e-3, k_t=0.084, J=1.44e-4, b=3e-4, tau_c=0.09)
+    u = np.concatenate([np.zeros(4001), staircase(S2_LEVELS, 0.25, TS), np.zeros(500)])
+    rec = simulate_rig(motor, u, TS, setup='free', model='full', delay=1.5e-4,
+                       noise={'current': 0.02, 'voltage': 0.02, 'speed': 0.5}, seed=5)
+    return motor, rec
+
+
+def _in_service_errors(rec, motor, **over):
+    est = make_online_estimator(estimator_config('dc_motor_inservice', {'sample_time': TS, **over}))
+    sig = {'voltage': rec['u_a_mean'], 'current': rec['i_mean'], 'speed': rec['omega_m']}
+    final, _ = run_online(est, rec['t'], sig)
+    truth = {'R_a': motor.R_a, 'L_a': motor.L_a, 'k_t': motor.k_t}
+    return est, final, {n: abs(final.value(n) / truth[n] - 1) for n in truth}
+
+
+def test_rest_before_the_experiment_does_not_spend_the_warm_up(staircase_after_rest):
+    """limits.u_start: the DC estimator updates from the first sample above 5 % of scale.voltage after a reset,
+    so 2 s at rest leave the staircase's online estimate as good as a prompt start (R_a 0.18 %, L_a 3 %).  Warmed
+    up on the noise of the rest (u_start 0, the behaviour before), its outlier test rejected good samples and
+    R_a ended 2.5 %, L_a 82 % off — what a late start request did over ROS."""
+    motor, rec = staircase_after_rest
+    est, final, err = _in_service_errors(rec, motor)
+    u_start = 0.05 * est.config['scale.voltage']
+    first = int(np.argmax(np.abs(rec['u_a_mean']) > u_start))
+    assert first > 3900 and final.samples_before_excitation == first
+    assert final.samples_rejected == 0 and final.status == 'CONVERGED'
+    assert err['R_a'] < 0.005 and err['L_a'] < 0.05 and err['k_t'] < 0.002
+    _, before, err_before = _in_service_errors(rec, motor, limits={'u_start': 0.0})
+    assert before.samples_before_excitation == 0 and before.samples_rejected > 500
+    assert err_before['R_a'] > 0.015 and err_before['L_a'] > 0.5
+    # a reset waits for the next experiment again
+    est.reset()
+    for k in range(100):
+        est.update(k * TS, {'u_a_mean': 0.01, 'i_mean': 0.0, 'omega_m': 0.0})
+    assert est.estimate.samples_before_excitation == 100 and est.samples_used == 0

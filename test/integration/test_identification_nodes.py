@@ -37,17 +37,15 @@ def test_a_late_start_request_still_runs_the_whole_staircase(own_domain, tmp_pat
     reached excitation_source late (CI: online R_a 20 % off): the last steps and the tail at rest, which refresh
     the poorly excited online in-service estimate (the PE window, spec §4.6).  Every start request leaves the
     runner 1 s late here (about 0.2 s of rig time each); the run counts from excitation_state, so the bag holds
-    every sample of the schedule and the whole 0.25 s tail after it, and the offline fits and the online k_t
-    meet their criteria.  The online R_a and L_a are not asserted: the estimator's reset goes out 1 s before
-    the schedule begins, and the recursive estimate warms up again on the rest samples in between, which
-    biases it (R_a 1.4–2.4 % off against its 2 % criterion, L_a 54–82 %; 0.1–0.3 % and 1–3.4 % when the requests
-    are prompt) — open, see docs/performance.md."""
+    every sample of the schedule and the whole 0.25 s tail after it.  The estimator's reset goes out 1 s before
+    the schedule begins; it updates from the first excited sample only (``limits.u_start``), so the rest in
+    between does not spend its warm-up (which had left R_a 1.4–2.4 % off against its 2 % criterion, L_a 54–82 %):
+    every criterion, online and offline, passes."""
     late_start_requests(1.0)
     scenario = load_scenario('identification_staircase')
     summary = run_cases(scenario, tmp_path / 'run', progress=False, env=own_domain)
     assert 'error' not in summary, summary.get('error')
-    checked = [c for c in summary['criteria'] if c['criterion'].startswith(('offline', 'online k_t'))]
-    assert len(checked) == 5 and all(c['passed'] for c in checked), [c for c in checked if not c['passed']]
+    assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
     detail = scenario.detail
     n = schedule_length(detail.experiment, detail.excitation, detail.sample_time)
     bag = read_bag(tmp_path / 'run' / 'bag', topics=['/identification/excitation_state', '/identification/plant_state'])
