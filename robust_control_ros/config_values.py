@@ -98,6 +98,13 @@ def choice(value, field, choices):
     return value
 
 
+def items(value, field, of=''):
+    """Return ``value`` if it is a non-empty list; ``of`` names its entries in the message."""
+    if not isinstance(value, list) or not value:
+        raise ConfigError(field, f'must be a non-empty list{" of " + of if of else ""}')
+    return value
+
+
 def flag(value, field):
     """Return ``value`` if it is a YAML boolean."""
     if not isinstance(value, bool):

@@ -188,9 +188,7 @@ def _can_section(raw):
         if not candidate.is_file():
             raise ConfigError('can.config', f'no such file: {config} (nor config/can/{config})')
     simulate = cv.flag(raw.get('simulate', True), 'can.simulate')
-    stamps = raw.get('stamps', 'plant' if simulate else 'sync')
-    if stamps not in ('plant', 'sync'):
-        raise ConfigError('can.stamps', f"must be 'plant' or 'sync', got {stamps!r}")
+    stamps = cv.choice(raw.get('stamps', 'plant' if simulate else 'sync'), 'can.stamps', ('plant', 'sync'))
     if stamps == 'plant' and not simulate:
         raise ConfigError('can.stamps', "'plant' needs simulated devices (real ones run on the wall clock: 'sync')")
     return {'config': str(candidate.resolve()), 'simulate': simulate, 'stamps': stamps}

@@ -249,9 +249,7 @@ def lmi_settings_from_mapping(mapping, where='lmi'):
         raise ConfigError(f'{where}.scaling.state', f'must be a list of 2 positive numbers, got {state!r}')
     state = tuple(cv.number(v, f'{where}.scaling.state[{i}]', lo=0.0, lo_open=True) for i, v in enumerate(state))
 
-    points = mapping['operating_points']
-    if not isinstance(points, list) or not points:
-        raise ConfigError(f'{where}.operating_points', 'must be a non-empty list of {alpha_decay, theta_sector}')
+    points = cv.items(mapping['operating_points'], f'{where}.operating_points', '{alpha_decay, theta_sector}')
     operating_points = []
     for i, point in enumerate(points):
         field = f'{where}.operating_points[{i}]'
@@ -261,9 +259,7 @@ def lmi_settings_from_mapping(mapping, where='lmi'):
             cv.number(point['theta_sector'], f'{field}.theta_sector', lo=0.0, hi=_HALF_PI, lo_open=True,
                       unit='rad')))
 
-    grids = mapping['tradeoff']
-    if not isinstance(grids, list) or not grids:
-        raise ConfigError(f'{where}.tradeoff', 'must be a non-empty list of {theta_sector, alpha_decay}')
+    grids = cv.items(mapping['tradeoff'], f'{where}.tradeoff', '{theta_sector, alpha_decay}')
     tradeoff = []
     for i, grid in enumerate(grids):
         field = f'{where}.tradeoff[{i}]'

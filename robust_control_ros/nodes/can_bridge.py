@@ -116,10 +116,10 @@ class CanBridgeNode(LifecycleNode):
         self.scenario = scenario
         self.values = values
         self.simulate = bool(values.get('can.simulate', True))
-        self.plant_clock = values.get('can.stamps', 'plant' if self.simulate else 'sync') == 'plant'
         if 'can.config' not in values:
             raise ConfigError('can.config', f'scenario {scenario.name} has no can: section (run plant_simulator '
                                             f'for it, or pass a scenario with can: {{config: ...}})')
+        self.plant_clock = values['can.stamps'] == 'plant'      # default resolved by the scenario's can: section
         self.model = can_model(self, values)
         self.period = self.model.period
         self.bus_config = self._bus_config(values['can.config'])

@@ -164,10 +164,8 @@ def _controller(m, where):
 
 
 def _cases(items, where, scheme):
-    if not isinstance(items, list) or not items:
-        raise ConfigError(where, 'must be a non-empty list of cases')
     cases, names = [], set()
-    for i, m in enumerate(items):
+    for i, m in enumerate(cv.items(items, where, 'cases')):
         field = f'{where}[{i}]'
         cv.section(m, field, required=('name',), optional=('delta', 'observer_in_loop'))
         name = str(m['name'])
@@ -187,10 +185,8 @@ def _cases(items, where, scheme):
 
 
 def _criteria(items, where):
-    if not isinstance(items, list) or not items:
-        raise ConfigError(where, 'must be a non-empty list of criteria')
     out = []
-    for i, m in enumerate(items):
+    for i, m in enumerate(cv.items(items, where, 'criteria')):
         field = f'{where}[{i}]'
         cv.section(m, field, required=('metric',), optional=('le', 'gt', 'window', 'or_diverged'))
         metric = cv.choice(m['metric'], f'{field}.metric', METRICS)

@@ -135,12 +135,6 @@ def _positive(m, key, where, unit='s'):
     return cv.number(m[key], f'{where}.{key}', lo=0.0, lo_open=True, unit=unit)
 
 
-def _items(value, field):
-    if not isinstance(value, list) or not value:
-        raise ConfigError(field, 'must be a non-empty list')
-    return value
-
-
 def _s7(raw, where):
     cv.section(raw, where, required=_HEADER + ('tau', 'omega', 'accuracy', 'noise'))
     acc = cv.section(raw['accuracy'], f'{where}.accuracy',
@@ -154,7 +148,7 @@ def _s7(raw, where):
                     converge_before=_positive(acc, 'converge_before', f'{where}.accuracy'), cases=[])
     if accuracy['window'][1] > accuracy['duration']:
         raise ConfigError(f'{where}.accuracy.window', f'must end within the duration {accuracy["duration"]:g} s')
-    for i, c in enumerate(_items(acc['cases'], f'{where}.accuracy.cases')):
+    for i, c in enumerate(cv.items(acc['cases'], f'{where}.accuracy.cases')):
         field = f'{where}.accuracy.cases[{i}]'
         cv.section(c, field, required=('n', 'discretization', 'table'))
         n = cv.integer(c['n'], f'{field}.n', lo=1, hi=5)
@@ -168,7 +162,7 @@ def _s7(raw, where):
     for key, check in (('n', lambda v, f: cv.integer(v, f, lo=1, hi=5)),
                        ('discretization', lambda v, f: cv.choice(v, f, DISCRETIZATIONS)),
                        ('eps', lambda v, f: cv.number(v, f, lo=0.0, lo_open=True))):
-        values = _items(noise[key], f'{where}.noise.{key}')
+        values = cv.items(noise[key], f'{where}.noise.{key}')
         lists[key] = tuple(check(v, f'{where}.noise.{key}[{j}]') for j, v in enumerate(values))
     out['accuracy'] = accuracy
     out['noise'] = dict(lists, duration=_positive(noise, 'duration', f'{where}.noise'),
@@ -180,7 +174,7 @@ def _s7(raw, where):
 def _s8(raw, where):
     cv.section(raw, where, required=_HEADER + ('tau', 'duration', 'cases'))
     out = dict(tau=_positive(raw, 'tau', where), duration=_positive(raw, 'duration', where), cases=[])
-    for i, c in enumerate(_items(raw['cases'], f'{where}.cases')):
+    for i, c in enumerate(cv.items(raw['cases'], f'{where}.cases')):
         field = f'{where}.cases[{i}]'
         cv.section(c, field, required=('name', 'r', 'alpha', 's0', 'mu'), optional=('lam_c', 'converge_within'))
         r = cv.integer(c['r'], f'{field}.r', lo=1, hi=4)

@@ -178,10 +178,8 @@ def _switches(items, where, duration):
 
 
 def _cases(items, where, plant_default, controller_default, duration):
-    if not isinstance(items, list) or not items:
-        raise ConfigError(where, 'must be a non-empty list of cases')
     cases, names = [], set()
-    for i, m in enumerate(items):
+    for i, m in enumerate(cv.items(items, where, 'cases')):
         field = f'{where}[{i}]'
         cv.section(m, field, required=('name',), optional=('description', 'plant', 'controller', 'switches'))
         name = m['name']
@@ -201,10 +199,8 @@ def _cases(items, where, plant_default, controller_default, duration):
 
 
 def _criteria(items, where, case_names):
-    if not isinstance(items, list) or not items:
-        raise ConfigError(where, 'must be a non-empty list of criteria')
     out = []
-    for i, m in enumerate(items):
+    for i, m in enumerate(cv.items(items, where, 'criteria')):
         field = f'{where}[{i}]'
         cv.section(m, field, required=('metric',),
                    optional=_OPS + ('rtol', 'atol', 'window', 'case', 'against', 'or_failed'))

@@ -130,9 +130,7 @@ def _reference(m, where):
         for key in ('center_deg', 'sin_deg', 'cos_deg', 'period'):
             if key in m:
                 raise ConfigError(f'{where}.{key}', 'belongs to kind harmonic')
-        steps = m.get('steps')
-        if not isinstance(steps, list) or not steps:
-            raise ConfigError(f'{where}.steps', 'must be a non-empty list of {t, phi_d_deg}')
+        steps = cv.items(m.get('steps'), f'{where}.steps', '{t, phi_d_deg}')
         out, last = [], -math.inf
         for i, s in enumerate(steps):
             f = f'{where}.steps[{i}]'

@@ -7,6 +7,7 @@ import pytest
 from robust_control_ros.can.config import bus_config_from_mapping, bus_load, load_bus_config
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
+from robust_control_ros.scenario import load_scenario
 from can_rig import BOARD, bus_mapping, drive_entry
 
 def test_ra_pkm_example_has_three_cst_drives_at_1khz():
@@ -137,11 +138,10 @@ def test_with_master_rechecks_the_values(channel):
 def test_a_scenarios_can_stamps_default_to_the_devices_clock_and_bad_ones_are_refused():
     """``can.stamps``: plant time for simulated devices, the SYNC instant for real ones; plant time on real
     devices (they run on the wall clock) and unknown values are refused, naming the field."""
-    from robust_control_ros.scenario import load_scenario
     assert load_scenario('barrier_open_can').can['stamps'] == 'plant'
     assert load_scenario('barrier_open_can', {'can': {'simulate': False}}).can['stamps'] == 'sync'
     assert load_scenario('barrier_open_can', {'can': {'stamps': 'sync'}}).can['stamps'] == 'sync'
     with pytest.raises(ConfigError, match=r"can\.stamps.*needs simulated devices"):
         load_scenario('barrier_open_can', {'can': {'simulate': False, 'stamps': 'plant'}})
-    with pytest.raises(ConfigError, match=r"can\.stamps.*'plant' or 'sync', got 'wall'"):
+    with pytest.raises(ConfigError, match=r"can\.stamps.*must be one of plant, sync; got 'wall'"):
         load_scenario('barrier_open_can', {'can': {'stamps': 'wall'}})
