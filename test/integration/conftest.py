@@ -111,21 +111,28 @@ if os.environ.get('LATE_READER_NODE', '?') in ' '.join(sys.orig_argv):
 '''
 
 
+def _site_env(site_dir, source):
+    """``with_site(env, **variables)``: ``env`` with ``source`` as the ``sitecustomize`` of the child processes
+    (written into ``site_dir``, put first on their PYTHONPATH) and the variables it reads."""
+    site_dir.mkdir()
+    (site_dir / 'sitecustomize.py').write_text(source)
+
+    def with_site(env, **variables):
+        path = os.pathsep.join(p for p in (str(site_dir), env.get('PYTHONPATH', '')) if p)
+        return dict(env, PYTHONPATH=path, **variables)
+    return with_site
+
+
 @pytest.fixture
 def late_reader(tmp_path):
     """``env_with(env, node, topic, seconds)``: ``env`` in which the node process ``node`` creates its
     subscription to ``topic`` that late, as when DDS matches one reader seconds after the others on a loaded
     machine (a ``sitecustomize`` on the child's PYTHONPATH wraps ``Node.create_subscription``)."""
-    site = tmp_path / 'late_reader_site'
-    site.mkdir()
-    (site / 'sitecustomize.py').write_text(LATE_READER_SITECUSTOMIZE)
+    with_site = _site_env(tmp_path / 'late_reader_site', LATE_READER_SITECUSTOMIZE)
 
     def env_with(env, node, topic, seconds):
-        path = os.pathsep.join(p for p in (str(site), env.get('PYTHONPATH', '')) if p)
-        return dict(env, PYTHONPATH=path, LATE_READER_NODE=node, LATE_READER_TOPIC=topic,
-                    LATE_READER_DELAY_S=str(seconds))
+        return with_site(env, LATE_READER_NODE=node, LATE_READER_TOPIC=topic, LATE_READER_DELAY_S=str(seconds))
     return env_with
-
 
 
 SLOW_CALL_SITECUSTOMIZE = '''
@@ -152,12 +159,9 @@ def slow_call(tmp_path):
     """``env_with(env, node, target, every, seconds)``: ``env`` in which, in the node process ``node``, every
     ``every``-th call of ``target`` (``"module:Class.method"``) starts that late, as when a process is busy on
     a loaded machine (a ``sitecustomize`` on the child's PYTHONPATH wraps the method)."""
-    site = tmp_path / 'slow_call_site'
-    site.mkdir()
-    (site / 'sitecustomize.py').write_text(SLOW_CALL_SITECUSTOMIZE)
+    with_site = _site_env(tmp_path / 'slow_call_site', SLOW_CALL_SITECUSTOMIZE)
 
     def env_with(env, node, target, every, seconds):
-        path = os.pathsep.join(p for p in (str(site), env.get('PYTHONPATH', '')) if p)
-        return dict(env, PYTHONPATH=path, SLOW_CALL_NODE=node, SLOW_CALL_TARGET=target,
-                    SLOW_CALL_EVERY=str(every), SLOW_CALL_DELAY_S=str(seconds))
+        return with_site(env, SLOW_CALL_NODE=node, SLOW_CALL_TARGET=target, SLOW_CALL_EVERY=str(every),
+                         SLOW_CALL_DELAY_S=str(seconds))
     return env_with

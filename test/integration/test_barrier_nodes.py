@@ -1,6 +1,7 @@
 """Barrier nodes in separate processes over real DDS: the closed loop, bad input, parameters, shutdown."""
 import json
 import math
+from collections import Counter
 import signal
 import subprocess
 import sys
@@ -76,28 +77,14 @@ class _Diagnostics:
 def _trajectory_lags(bag, period=0.01):
     """Periods by which the controller's trajectory time t_ref lags the plant time t of the measurement it
     answered (joined on the stamp), per active controller row in order: one value for a consistent clock."""
-    import numpy as np
-    from robust_control_ros.ros.bag import read_bag
     topics = read_bag(bag, ['/barrier/controller_state', '/barrier/plant_state'])
-
-    def table(topic):
-        rows = topics[topic]
-        labels = rows[0][1].layout.dim[0].label.split(',')
-        return labels, np.array([m.data for _, m in rows])
-
-    c_labels, control = table('/barrier/controller_state')
-    p_labels, plant = table('/barrier/plant_state')
-    plant_t = {round(stamp, 5): t for stamp, t in plant[:, [p_labels.index('stamp'), p_labels.index('t')]]}
-    active = control[control[:, c_labels.index('active')] == 1.0]
-    lags = [round((plant_t[round(stamp, 5)] - t_ref) / period)
-            for stamp, t_ref in active[:, [c_labels.index('stamp'), c_labels.index('t_ref')]]
-            if round(stamp, 5) in plant_t]
+    plant_t = {round(row['stamp'], 5): row['t'] for row in labelled_rows(topics['/barrier/plant_state'])}
+    active = [row for row in labelled_rows(topics['/barrier/controller_state']) if row['active'] == 1.0]
+    lags = [round((plant_t[round(row['stamp'], 5)] - row['t_ref']) / period)
+            for row in active if round(row['stamp'], 5) in plant_t]
     assert len(lags) >= 450, f'{len(lags)} of {len(active)} active controller rows matched a plant row'
     return lags
 
-
-def _counts(values):
-    return {v: values.count(v) for v in sorted(set(values))}
 
 def _no_traceback(err):
     assert 'Traceback' not in err, err
@@ -267,7 +254,6 @@ def test_a_late_start_request_still_records_the_whole_opening(ros_env, tmp_path,
     assert metrics['final_angle_deg'] > 89.0
 
 
-
 def test_a_stalled_plant_tick_does_not_shift_the_controllers_trajectory_time(ros_env, tmp_path, slow_call):
     """Every 100th period the plant process stalls 25 ms (a loaded machine): deadlines are skipped, but the
     lock-step plant still advances one period a tick and stamps its plant time, so the controller's trajectory
@@ -279,7 +265,7 @@ def test_a_stalled_plant_tick_does_not_shift_the_controllers_trajectory_time(ros
     plant = next(v for k, v in summary['loop_statistics'].items() if 'plant_simulator' in k)
     assert plant['loop.missed_deadlines'] >= 4            # the stalls really skipped deadlines
     lags = _trajectory_lags(summary['bag'])
-    assert len(set(lags)) == 1, _counts(lags)
+    assert len(set(lags)) == 1, Counter(lags)
     metrics = summary['metrics']
     assert metrics['periods'] == 500 and metrics['t99'] < 4.5 and metrics['speed_peaks'] == 1
     assert metrics['impact_ok'] is True

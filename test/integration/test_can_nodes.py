@@ -2,6 +2,7 @@
 tolerance of one SYNC of delay and quantisation; every fault of part 4 stops that drive, is reported on
 /diagnostics, holds the others, and clears only on ~/recover; the lifecycle runs through the standard services."""
 import json
+from collections import Counter
 
 import pytest
 from lifecycle_msgs.msg import Transition
@@ -16,7 +17,7 @@ from robust_control_ros.ra_pkm.simulate import check
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 
-from .test_barrier_nodes import _Diagnostics, _array, _counts, _no_traceback, _trajectory_lags
+from .test_barrier_nodes import _Diagnostics, _array, _no_traceback, _trajectory_lags
 
 BRIDGE = 'robust_control_ros.nodes.can_bridge'
 DRIVES = ('actuator_1', 'actuator_2', 'actuator_3')
@@ -97,17 +98,14 @@ def test_barrier_opens_through_the_dbc_board_as_on_the_plant_simulator(barrier_r
     assert can['loop_statistics']['can_bridge: bus']['loop.rate_hz'] == pytest.approx(100.0, rel=0.05)
 
 
-
-def _slow_barrier_run(slow_call, tmp_path, target, every, seconds, stamps):
-    import os
-    env = slow_call(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='53',
-                         PYTHONUNBUFFERED='1'), 'can_bridge', target, every, seconds)
+def _slow_barrier_run(env, slow_call, tmp_path, target, every, seconds, stamps):
+    env = slow_call(env, 'can_bridge', target, every, seconds)
     scenario = load_scenario('barrier_open_can', {'can': {'stamps': stamps}})
     return run_cases(scenario, tmp_path / 'run', progress=False, env=env)
 
 
 @pytest.mark.slow
-def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(slow_call, tmp_path):
+def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(ros_env, slow_call, tmp_path):
     """``can.stamps: sync`` (the hardware default), every 20th board reply 6 ms late (a busy bridge process, as
     on CI): the joint_states of that cycle carry the instant the board sampled, not when its reply was in, so a
     late reply does not make its sample look younger.  Stamped on arrival, the late sample rounded to the next
@@ -116,28 +114,29 @@ def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(slow_
     instants are wall-clock time, so a SYNC the bridge's loop missed lowers the lag for good (the simulated
     board stepped one period while two passed), and a cycle whose SYNC left more than half a period late would
     dip and return like a late reply: two such returns are allowed, against the 25 of arrival stamps."""
-    can = _slow_barrier_run(slow_call, tmp_path, 'robust_control_ros.can.sim_board:SimulatedBoard._on_message',
-                            20, 0.006, 'sync')
+    can = _slow_barrier_run(ros_env, slow_call, tmp_path,
+                            'robust_control_ros.can.sim_board:SimulatedBoard._on_message', 20, 0.006, 'sync')
     assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
     lags = _trajectory_lags(can['bag'])
     changes = [b - a for a, b in zip(lags, lags[1:]) if b != a]
     missed = can['loop_statistics']['can_bridge: bus']['loop.missed_deadlines']
     returns = sum(1 for c in changes if c > 0)
-    assert returns <= 2 and -sum(changes) <= missed, (_counts(lags), changes, missed)
+    assert returns <= 2 and -sum(changes) <= missed, (Counter(lags), changes, missed)
 
 
 @pytest.mark.slow
-def test_a_stalled_bridge_cycle_does_not_shift_the_simulated_boards_time(barrier_runs, slow_call, tmp_path):
+def test_a_stalled_bridge_cycle_does_not_shift_the_simulated_boards_time(barrier_runs, ros_env, slow_call,
+                                                                          tmp_path):
     """``can.stamps: plant`` (the default with simulated devices), every 100th bridge cycle stalled 25 ms: the
     simulated board still steps its plant one period per command frame, and plant-time stamps keep the
     controller's trajectory time one lag behind it (SYNC-instant stamps jump by the skipped deadlines), so the
     opening is the one without stalls."""
-    can = _slow_barrier_run(slow_call, tmp_path, 'robust_control_ros.can.bridge:CanBridge.cycle',
+    can = _slow_barrier_run(ros_env, slow_call, tmp_path, 'robust_control_ros.can.bridge:CanBridge.cycle',
                             100, 0.025, 'plant')
     assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
     assert can['loop_statistics']['can_bridge: bus']['loop.missed_deadlines'] >= 4
     lags = _trajectory_lags(can['bag'])
-    assert len(set(lags)) == 1, _counts(lags)
+    assert len(set(lags)) == 1, Counter(lags)
     m, ref = can['metrics'], barrier_runs['barrier_open']['metrics']
     assert m['t99'] < 4.5 and m['speed_peaks'] == 1 and m['impact_ok'] is True
     assert m['nrmse_window'] == pytest.approx(ref['nrmse_window'], rel=0.15)
