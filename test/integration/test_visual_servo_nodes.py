@@ -162,18 +162,33 @@ class _Loop:
         self.stamp_ns += 20_000_000
         return self.stamp_ns
 
+    @staticmethod
+    def _sent(state):
+        return [state[k] for k in topics.COMMAND_LABELS]
+
+    def _answered(self, key, n):
+        """The controller_state row of the frame ``key`` (µs) is in, and the command it sent after the n-th."""
+        state = self.states.get(key)
+        return state is not None and self._sent(state) in self.commands[n:]
+
     def _answer(self, key, n):
         """(controller_state row of the frame ``key`` (µs), the torques it sent), once that command has arrived."""
-        def sent(state):
-            return [state[k] for k in topics.COMMAND_LABELS]
-
-        def answered():
-            state = self.states.get(key)
-            return state is not None and sent(state) in self.commands[n:]
-        assert self.spin_until(answered, timeout=5.0), 'no answer'
+        assert self.spin_until(lambda: self._answered(key, n), timeout=5.0), 'no answer'
         state = self.states[key]
         assert state['brake'] == 0.0, 'a running controller answers with torques'
-        return state, sent(state)[:3]
+        return state, self._sent(state)[:3]
+
+    def warm_up(self, image, timeout=60.0):
+        """Send ``image`` every 0.2 s (inside the controller's 0.3 s measurement timeout) until a frame is
+        answered: DDS matches each writer–reader pair on its own, and a frame sent before every link of
+        image → tracker → φ → controller → this probe has matched is lost."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            stamp, n = self._next_stamp(), len(self.commands)
+            self.image_pub.publish(_image_msg(image, stamp))
+            if self.spin_until(lambda: self._answered(stamp // 1000, n), timeout=0.2):
+                return True
+        return False
 
     def frame(self, image, encoding='mono8'):
         """Publish a camera frame; return (phi entries, controller_state row, command) answering it."""
@@ -225,6 +240,7 @@ def loop():
                                 timeout=60.0), 'tracker/controller did not come up'
         future = start.call_async(Trigger.Request())
         assert probe.spin_until(future.done) and future.result().success
+        assert probe.warm_up(GOOD), 'no frame came back answered: a link of the image path did not match'
         probe.nodes = nodes
         yield probe
         for process in nodes:
