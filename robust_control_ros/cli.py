@@ -6,6 +6,9 @@
     robust-control sweep barrier --n 200 --out DIR random plants: proposed vs baseline
     robust-control bench [--json]                  measure loop timing, latency and compute time
     robust-control scenarios                       list the scenarios shipped in config/scenarios
+
+Exit status of ``run``: 0 verdict PASS, 1 the run failed, 2 configuration error, 3 verdict FAIL, 130
+interrupted (``robust-control run --help``, docs/scenarios.md).
 """
 import argparse
 import signal
@@ -16,15 +19,31 @@ from pathlib import Path
 
 from robust_control_ros.errors import ConfigError
 
-EXIT_CONFIG_ERROR = 2
+#: Exit status of ``run``: the run could not be carried out or judged (a node died, the start was refused, ...).
 EXIT_RUN_FAILED = 1
+#: Exit status of every command: the scenario or another input is invalid (the message names the field).
+EXIT_CONFIG_ERROR = 2
+#: Exit status of ``run``: the run was carried out and its verdict is FAIL.
+EXIT_VERDICT_FAILED = 3
+#: Exit status of ``run``: stopped early by Ctrl-C or SIGTERM (the bag holds everything recorded until then).
 EXIT_INTERRUPTED = 130
+
+RUN_EPILOG = f"""exit status:
+  0    the run completed and its verdict is PASS (an expected failure: its failure criteria held)
+  {EXIT_RUN_FAILED}    the run failed: a node died, the start was refused, the experiment never began, or the
+       bag could not be summarised (summary.json says what happened, with passed: false)
+  {EXIT_CONFIG_ERROR}    configuration error: the scenario is invalid; nothing was started
+  {EXIT_VERDICT_FAILED}    the run completed and its verdict is FAIL (summary.json: criteria, verdict_reason)
+  {EXIT_INTERRUPTED}  interrupted by Ctrl-C or SIGTERM (passed: false; the bag is complete up to then)
+"""
 
 
 def _parser():
     parser = argparse.ArgumentParser(prog='robust-control', description=__doc__.split('\n\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
-    run = sub.add_parser('run', help='run a scenario over ROS 2 and write bag, summary.json and plots')
+    run = sub.add_parser('run', help='run a scenario over ROS 2 and write bag, summary.json and plots',
+                         description='Run a scenario over ROS 2 and write bag, summary.json and plots.',
+                         epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     run.add_argument('scenario', help='scenario name (see `robust-control scenarios`) or path to a YAML file')
     run.add_argument('--out', type=Path, default=None,
                      help='output directory (default: results/<scenario>-<date>-<time>)')
@@ -116,7 +135,8 @@ def _run(args):
     try:
         summary = run_cases(scenario, out, progress=not args.quiet, interrupt=interrupt)
     except RunError as exc:
-        print(f'robust-control run: {exc}', file=sys.stderr)
+        written = f'; details in {Path(out) / "summary.json"} and {Path(out) / "logs"}' if exc.summary else ''
+        print(f'robust-control run: {str(exc).splitlines()[0].rstrip(":")}{written}', file=sys.stderr)
         return EXIT_RUN_FAILED
     print(f'\nscenario {scenario.name}: results in {Path(out).resolve()}')
     print(f'  bag:      {summary["bag"]}')
@@ -135,15 +155,17 @@ def _run(args):
     if summary['interrupted']:
         print('\nrun interrupted: the bag holds everything recorded until then', file=sys.stderr)
         return EXIT_INTERRUPTED
+    if not summary.get('passed'):
+        return EXIT_VERDICT_FAILED
     return 0
 
 
 def _summary_text(scenario, summary):
-    """The short table printed after a run."""
-    if scenario.system == 'barrier':
-        from robust_control_ros.barrier.report import summary_table
-        return summary_table(summary['metrics']) if 'metrics' in summary else ''
+    """The short table printed after a run: the barrier's figures, then every system's verdict."""
     from robust_control_ros.verdict import verdict_table
+    if scenario.system == 'barrier' and 'metrics' in summary:
+        from robust_control_ros.barrier.report import summary_table
+        return summary_table(summary['metrics']) + '\n\n' + verdict_table(summary)
     return verdict_table(summary)
 
 

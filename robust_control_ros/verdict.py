@@ -1,4 +1,69 @@
-"""The short table printed after a run of a scenario with pass criteria (PMSM, RA-PKM, ...)."""
+"""A run's verdict: what the runner adds to a system's criteria, and the short table printed after a run.
+
+A system's summariser judges the recorded run by its criteria (``criteria``, ``passed``; for an expected failure
+``passed`` means the criteria of the failure held).  :func:`runner_verdict` then turns ``passed`` false, and says
+why in ``verdict_reason``, when the recording cannot be judged or something unsafe happened: the run was
+interrupted, it failed (``error``), plant periods are missing from the bag, or the controller latched a fault.
+"""
+
+#: The fault an expected failure raises itself (its law runs away and trips the following-error window): in a
+#: scenario with ``expect: failure`` it is listed in ``controller_faults`` but does not fail the run.
+EXPECTED_FAILURE_FAULTS = ('following_error',)
+
+
+def runner_verdict(summary, duration, *, interrupted=False, elapsed=None):
+    """Turn ``summary['passed']`` false where the run itself says the criteria cannot stand; return ``summary``.
+
+    Parameters
+    ----------
+    summary : dict
+        One case's run summary after the system's summariser: ``error``, ``recording`` and ``controller_faults``
+        (name -> rows) are read if present, ``passed`` and ``verdict_reason`` (the reasons, ``'; '``-joined) set.
+    duration : float
+        The scenario's duration, s of plant time.
+    interrupted : bool
+        The run was stopped early.
+    elapsed : float, optional
+        Plant time of the experiment when the run stopped, s (None: the experiment never began).
+
+    Notes
+    -----
+    A summary without ``passed`` (a summariser that reached no verdict) fails too.
+    """
+    reasons = []
+    if interrupted:
+        done = 'before the experiment began' if elapsed is None else f'after {max(elapsed, 0.0):.2f} s'
+        reasons.append(f'interrupted {done} of plant time of {duration:g} s')
+    if 'error' in summary:
+        reasons.append(f'the run failed: {str(summary["error"]).splitlines()[0]}')
+    missing = (summary.get('recording') or {}).get('missing')
+    if missing:
+        reasons.append(f'{missing} plant periods missing from the bag')
+    tolerated = EXPECTED_FAILURE_FAULTS if summary.get('expect') == 'failure' else ()
+    faults = {name: rows for name, rows in (summary.get('controller_faults') or {}).items() if name not in tolerated}
+    if faults:
+        named = ', '.join(f'{name} ({rows} rows)' for name, rows in faults.items())
+        reasons.append(f'latched controller faults: {named}')
+    if not reasons and 'passed' not in summary:
+        reasons.append('no verdict was reached')
+    if reasons:
+        summary['passed'] = False
+        summary['verdict_reason'] = '; '.join(reasons)
+    return summary
+
+
+def cases_verdict(summary, n_cases):
+    """The runner's part of a multi-case verdict: ``passed`` false if a case has a ``verdict_reason`` or a case did
+    not run; return ``summary`` (its ``cases`` are the case summaries that ran, in order)."""
+    cases = summary['cases']
+    reasons = [f'{name}: {case["verdict_reason"]}' for name, case in cases.items() if case.get('verdict_reason')]
+    if len(cases) < n_cases:
+        stopped = ' (interrupted)' if summary.get('interrupted') else ''
+        reasons.append(f'{len(cases)} of {n_cases} cases ran{stopped}')
+    if reasons:
+        summary['passed'] = False
+        summary['verdict_reason'] = '; '.join(reasons)
+    return summary
 
 
 def verdict_table(summary):
@@ -31,7 +96,8 @@ def verdict_table(summary):
     if summary.get('passed') is not None:
         expect = summary.get('expect') or next(iter(cases.values())).get('expect', 'pass')
         lines.append(f'scenario: {"PASS" if summary["passed"] else "FAIL"}'
-                     + (' (criteria of an expected failure)' if expect == 'failure' else ''))
+                     + (' (criteria of an expected failure)' if expect == 'failure' else '')
+                     + (f': {summary["verdict_reason"]}' if summary.get('verdict_reason') else ''))
     return '\n'.join(lines)
 
 

@@ -1,7 +1,9 @@
-"""The robust-control command: clear errors for bad scenarios, listing, no tracebacks."""
+"""The robust-control command: clear errors for bad scenarios, listing, exit codes, no tracebacks."""
+import signal
 import subprocess
 import sys
 
+import pytest
 import yaml
 
 from robust_control_ros.resources import config_path
@@ -54,3 +56,67 @@ def test_batch_only_unit_scenarios_are_listed_and_run_says_how_to_run_them(tmp_p
     assert result.returncode == 2 and 'Traceback' not in result.stderr
     assert 'python -m robust_control_ros.pmsm.unit_scenarios' in result.stderr
     assert not (tmp_path / 'out').exists()
+
+
+# ------------------------------------------------------------------ exit codes of run (runner replaced)
+def _criterion(name, passed):
+    return {'criterion': name, 'value': 1.0, 'passed': passed}
+
+
+def _summary(passed, **extra):
+    return dict({'scenario': 'barrier_open', 'bag': 'bag', 'interrupted': False, 'metrics': {'t99': 2.2},
+                 'criteria': [_criterion('opening completed', True), _criterion('max period-mean current', passed)],
+                 'passed': passed}, **extra)
+
+
+@pytest.fixture
+def run_with(monkeypatch, capsys, tmp_path):
+    """``run_with(outcome)``: ``robust-control run barrier_open`` in this process with the runner returning (or
+    raising) ``outcome``; returns the exit status, stdout and stderr."""
+    from robust_control_ros import cli
+    from robust_control_ros.ros import bringup
+    monkeypatch.setattr(signal, 'signal', lambda *args: None)   # keep pytest's own handlers
+
+    def run(outcome):
+        def run_cases(scenario, out_dir, **kwargs):
+            if isinstance(outcome, Exception):
+                raise outcome
+            return outcome
+        monkeypatch.setattr(bringup, 'run_cases', run_cases)
+        status = cli.main(['run', 'barrier_open', '--out', str(tmp_path / 'out'), '--quiet'])
+        out, err = capsys.readouterr()
+        return status, out, err
+    return run
+
+
+def test_a_run_whose_verdict_fails_exits_3_after_printing_its_verdict(run_with):
+    """Exit 3 for a failed verdict; an interrupted run (130) and a failed one (1) keep their own codes, though
+    their verdict fails too."""
+    from robust_control_ros.cli import EXIT_VERDICT_FAILED
+    status, out, _ = run_with(_summary(False))
+    assert status == EXIT_VERDICT_FAILED == 3
+    assert 'max period-mean current' in out and 'FAIL' in out and out.rstrip().endswith('scenario: FAIL')
+    assert run_with(_summary(False, interrupted=True, verdict_reason='interrupted after 1.00 s'))[0] == 130
+    assert run_with(_summary(False, error='no opening was recorded'))[0] == 1
+
+
+def test_a_run_whose_verdict_passes_exits_0_after_printing_its_verdict(run_with):
+    status, out, _ = run_with(_summary(True))
+    assert status == 0 and out.rstrip().endswith('scenario: PASS')
+
+
+def test_a_run_that_could_not_be_carried_out_exits_1_with_one_line_pointing_at_its_summary(run_with, tmp_path):
+    from robust_control_ros.ros.bringup import RunError
+    error = RunError('node barrier_controller exited with status -9:\n[INFO] ready\n[INFO] opening')
+    error.summary = _summary(False, error=str(error))
+    status, _, err = run_with(error)
+    assert status == 1
+    assert err.splitlines() == [f'robust-control run: node barrier_controller exited with status -9; details in '
+                                f'{tmp_path / "out" / "summary.json"} and {tmp_path / "out" / "logs"}']
+
+
+def test_run_help_lists_the_exit_codes():
+    result = _cli('run', '--help')
+    assert result.returncode == 0
+    codes = {line.split()[0] for line in result.stdout.split('exit status:')[1].splitlines() if line[:3].strip()}
+    assert codes == {'0', '1', '2', '3', '130'}

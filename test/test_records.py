@@ -1,8 +1,14 @@
-"""Recording checks on bag messages: periods missing from a plant_state stream, and how a run reports them."""
+"""Recording checks on bag messages: periods missing from a plant_state stream, controller faults, and how a
+run's verdict reports them."""
 from types import SimpleNamespace
 
-from robust_control_ros.records import missing_periods
-from robust_control_ros.verdict import verdict_table
+from robust_control_ros.barrier import topics as barrier_topics
+from robust_control_ros.barrier.params import BarrierParams
+from robust_control_ros.barrier.report import opening_criteria
+from robust_control_ros.records import controller_faults, latched_faults, missing_periods
+from robust_control_ros.resources import config_path
+from robust_control_ros.scenario import load_scenario
+from robust_control_ros.verdict import cases_verdict, runner_verdict, verdict_table
 
 
 def _rows(times):
@@ -44,3 +50,134 @@ def test_only_the_experiment_counts_when_its_start_is_given():
     times = [0.001 * k for k in range(30)] + [0.001 * k for k in range(100) if k != 50]
     assert missing_periods(_rows(times), t_from=0.0) == {'rows': 99, 'period': missing_periods(
         _rows(times), t_from=0.0)['period'], 'missing': 1}
+
+
+# ------------------------------------------------------------------ controller faults
+def _controller_rows(faults, first_active=2, active_until=None):
+    """controller_state rows with the given fault codes, idle before ``first_active`` (and from ``active_until``)."""
+    active_until = len(faults) if active_until is None else active_until
+    return [{'stamp': 0.01 * k, 't_ref': 0.01 * (k - first_active), 'active': float(first_active <= k < active_until),
+             'fault': float(code)} for k, code in enumerate(faults)]
+
+
+def test_faults_count_from_the_first_active_row_by_name():
+    gap, rejected = barrier_topics.FAULT_CODES['measurement_gap'], barrier_topics.FAULT_CODES['rejected_measurement']
+    rows = _controller_rows([rejected, rejected, 0, rejected, 0, gap, gap, gap, 99], active_until=5)
+    assert controller_faults(rows, barrier_topics.FAULT_CODES) == {'rejected_measurement': 1, 'measurement_gap': 3,
+                                                                   'code 99': 1}
+    assert controller_faults(rows, barrier_topics.FAULT_CODES, names=('measurement_gap', 'no_such_fault')) == {
+        'measurement_gap': 3}
+
+
+def test_a_bag_without_the_fault_column_or_without_an_opening_has_no_faults():
+    rows = [{'stamp': 0.01 * k, 'active': 1.0, 't_ref': 0.01 * k} for k in range(10)]
+    assert controller_faults(rows, barrier_topics.FAULT_CODES) == {}
+    idle = _controller_rows([barrier_topics.FAULT_CODES['measurement_gap']] * 5, first_active=5)
+    assert controller_faults(idle, barrier_topics.FAULT_CODES) == {}
+
+
+def test_only_latched_faults_of_the_systems_table_count():
+    from robust_control_ros.ra_pkm import topics as ra_pkm_topics
+    from robust_control_ros.visual_servo import topics as vs_topics
+    codes = ra_pkm_topics.FAULT_CODES
+    ra_pkm = _controller_rows([0, 0, 0, codes['rejected_measurement'], codes['stale_measurement'],
+                               codes['stale_measurement']])
+    assert latched_faults('ra_pkm', ra_pkm) == {'stale_measurement': 2}
+    # a lost image feature is refused for one frame in normal visual-servo runs: not a latched fault
+    lost = _controller_rows([0, 0, vs_topics.FAULT_CODES['lost_feature'], vs_topics.FAULT_CODES['stale_phi']])
+    assert latched_faults('visual_servo', lost) == {}
+    assert latched_faults('identification', ra_pkm) == {}      # no fault table
+
+
+# ------------------------------------------------------------------ the runner's verdict
+def test_an_interrupted_run_fails_and_says_how_far_it_got():
+    summary = runner_verdict({'criteria': [], 'passed': True}, 4.0, interrupted=True, elapsed=1.0)
+    assert summary['passed'] is False
+    assert summary['verdict_reason'] == 'interrupted after 1.00 s of plant time of 4 s'
+    early = runner_verdict({'passed': True}, 5.0, interrupted=True, elapsed=None)
+    assert early['passed'] is False and 'before the experiment began' in early['verdict_reason']
+
+
+def test_a_complete_run_keeps_the_verdict_of_its_criteria():
+    assert runner_verdict({'passed': True, 'recording': {'missing': 0}}, 4.0) == {'passed': True,
+                                                                                 'recording': {'missing': 0}}
+    assert runner_verdict({'passed': False}, 4.0) == {'passed': False}
+
+
+def test_a_failed_run_a_run_with_holes_latched_faults_or_no_verdict_fail_with_their_reasons():
+    failed = runner_verdict({'error': 'node barrier_controller exited with status -9:\nlog tail'}, 5.0)
+    assert failed['passed'] is False
+    assert failed['verdict_reason'] == 'the run failed: node barrier_controller exited with status -9:'
+    holes = runner_verdict({'passed': True, 'recording': {'missing': 3}}, 5.0)
+    assert holes['passed'] is False and holes['verdict_reason'] == '3 plant periods missing from the bag'
+    faulted = runner_verdict({'passed': True, 'controller_faults': {'measurement_gap': 12}}, 5.0)
+    assert faulted['passed'] is False
+    assert faulted['verdict_reason'] == 'latched controller faults: measurement_gap (12 rows)'
+    assert runner_verdict({'metrics': {}}, 5.0)['passed'] is False
+
+
+def test_an_expected_failure_may_trip_the_following_error_window_but_not_lose_its_measurements():
+    runaway = {'expect': 'failure', 'passed': True, 'controller_faults': {'following_error': 40}}
+    assert runner_verdict(dict(runaway), 4.0)['passed'] is True
+    stalled = dict(runaway, controller_faults={'following_error': 40, 'stale_measurement': 1})
+    assert runner_verdict(stalled, 4.0)['verdict_reason'] == 'latched controller faults: stale_measurement (1 rows)'
+    assert runner_verdict(dict(runaway, expect='pass'), 4.0)['passed'] is False
+
+
+def test_a_multi_case_run_fails_if_a_case_was_interrupted_or_did_not_run():
+    first = runner_verdict({'passed': True}, 4.0, interrupted=True, elapsed=1.0)
+    summary = cases_verdict({'cases': {'R+50': first}, 'interrupted': True, 'passed': True}, 2)
+    assert summary['passed'] is False
+    assert summary['verdict_reason'] == ('R+50: interrupted after 1.00 s of plant time of 4 s; '
+                                         '1 of 2 cases ran (interrupted)')
+    both = cases_verdict({'cases': {'a': {'passed': True}, 'b': {'passed': True}}, 'passed': True}, 2)
+    assert both['passed'] is True and 'verdict_reason' not in both
+
+
+def test_the_verdict_table_says_why_the_runner_failed_the_run():
+    summary = runner_verdict({'criteria': [{'criterion': 'emax <= 0.01', 'value': 0.002, 'passed': True}],
+                              'passed': True}, 4.0, interrupted=True, elapsed=1.0)
+    assert verdict_table(summary).splitlines()[-1] == (
+        'scenario: FAIL: interrupted after 1.00 s of plant time of 4 s')
+
+
+# ------------------------------------------------------------------ the barrier's verdict
+def _barrier_params():
+    return BarrierParams.from_mapping(load_scenario(config_path('scenarios', 'barrier_open.yaml')).sections['params'])
+
+
+def _opening_rows(last_t_ref, faults=()):
+    """Active controller rows of an opening from t_ref 0 to ``last_t_ref``, then idle rows (codes ``faults``)."""
+    n = int(round(last_t_ref / 0.01)) + 1
+    rows = [{'stamp': 0.01 * k, 't_ref': 0.01 * k, 'active': 1.0, 'fault': 0.0} for k in range(n)]
+    return rows + [{'stamp': 0.01 * (n + k), 't_ref': float('nan'), 'active': 0.0, 'fault': float(code)}
+                   for k, code in enumerate(faults)]
+
+
+GOOD_OPENING = {'impact_speed_bar': None, 'impact_ok': True, 'max_current_mean': 12.0}
+
+
+def _failed(criteria):
+    return [c['criterion'] for c in criteria if not c['passed']]
+
+
+def test_a_complete_gentle_opening_within_the_rating_passes_every_criterion():
+    criteria = opening_criteria(GOOD_OPENING, _opening_rows(4.99, faults=(0, 0)), _barrier_params(), 5.0)
+    assert len(criteria) == 4 and not _failed(criteria)
+    assert criteria[0]['value'] == 4.99 and criteria[1]['value'] == 0
+
+
+def test_an_aborted_opening_fails_and_names_its_fault():
+    gap = barrier_topics.FAULT_CODES['measurement_gap']
+    criteria = opening_criteria(GOOD_OPENING, _opening_rows(1.2, faults=(gap,) * 30), _barrier_params(), 5.0)
+    assert _failed(criteria) == ['opening completed: last active t_ref >= 4.98 s', 'no controller fault: '
+                                 'measurement_gap (30)']
+    assert criteria[0]['value'] == 1.2 and criteria[1]['faults'] == {'measurement_gap': 30}
+
+
+def test_a_hard_stop_impact_or_a_current_above_the_rating_fails():
+    rows = _opening_rows(4.99)
+    hard = opening_criteria(dict(GOOD_OPENING, impact_speed_bar=0.2, impact_ok=False), rows, _barrier_params(), 5.0)
+    assert _failed(hard) == ['stop impact speed <= 0.05 rad/s (bar)'] and hard[2]['value'] == 0.2
+    hot = opening_criteria(dict(GOOD_OPENING, max_current_mean=20.5), rows, _barrier_params(), 5.0)
+    assert _failed(hot) == ['max period-mean current <= i_aM = 20 A']

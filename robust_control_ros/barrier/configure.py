@@ -23,7 +23,11 @@ REFERENCE_KINDS = ('rest_to_rest', 'design')
 #: ``reference.design`` value that asks for a design made for the scenario's parameters at start-up
 FRESH_DESIGN = 'fresh'
 FEEDFORWARDS = ('inverse_model', 'none')
-CONTROLLER_NODE_KEYS = ('measurement_timeout',)
+#: Following-error supervision of an opening (:mod:`robust_control_ros.supervision`): the motor-angle error
+#: |θ_m* − θ_m| may exceed the window (rad, 0 = off) for this long (s) before the opening is aborted.
+FOLLOWING_ERROR_DEFAULTS = {'following_error_window': 0.0, 'following_error_time': 0.1}
+#: Controller keys of the node (supervision), not of the control law.
+CONTROLLER_NODE_KEYS = ('measurement_timeout',) + tuple(FOLLOWING_ERROR_DEFAULTS)
 
 
 def resolve_plant(raw, field='plant'):
@@ -98,8 +102,14 @@ def resolve_controller(raw, params, design=None, field='controller', skip_design
                                                        lo=0.0, hi=math.pi / 2, lo_open=True, unit='rad')}
         elif key == 'measurement_timeout':
             resolved[key] = cv.number(value, f'{field}.measurement_timeout', lo=0.005, hi=10.0, unit='s')
+        elif key == 'following_error_window':
+            resolved[key] = cv.number(value, f'{field}.{key}', lo=0.0, hi=1e4, unit='rad')
+        elif key == 'following_error_time':
+            resolved[key] = cv.number(value, f'{field}.{key}', lo=0.0, hi=10.0, unit='s')
         else:
             resolved[key] = cv.number(value, f'{field}.{key}')
+    for key, value in FOLLOWING_ERROR_DEFAULTS.items():
+        resolved.setdefault(key, value)
     if not (skip_design_point and 'design_point' in resolved):
         build_controller(params, resolved, design, field=field)
     return resolved
@@ -225,6 +235,7 @@ def node_parameters(scenario):
     sections = scenario.sections
     return {
         'plant_simulator': flatten({'params': sections['params'], 'plant': sections['plant']}),
-        'barrier_controller': flatten({'params': sections['params'], 'controller': sections['controller'],
+        'barrier_controller': flatten({'params': sections['params'],
+                                       'controller': dict(FOLLOWING_ERROR_DEFAULTS, **sections['controller']),
                                        'reference': dict(sections['reference'], duration=scenario.duration)}),
     }

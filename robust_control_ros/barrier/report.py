@@ -8,8 +8,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robust_control_ros.barrier.metrics import opening_metrics
+from robust_control_ros.barrier.metrics import IMPACT_SPEED_LIMIT, opening_metrics
 from robust_control_ros.barrier.plant import Impact
+from robust_control_ros.barrier.topics import FAULT_CODES
+from robust_control_ros.records import controller_faults
 
 
 @dataclass
@@ -107,6 +109,48 @@ def opening_summary(record, params):
     metrics['periods'] = int(len(record.t))
     metrics['periods_without_controller_record'] = int(np.count_nonzero(~np.isfinite(record.omega_ref)))
     return metrics
+
+
+def opening_criteria(metrics, controller_rows, params, duration):
+    """The verdict of a recorded opening: four criteria, each ``{criterion, value, passed}``.
+
+    Parameters
+    ----------
+    metrics : dict
+        :func:`opening_summary` of the opening.
+    controller_rows : list of dict
+        ``controller_state`` rows as label -> value, in recorded order.
+    params : BarrierParams
+        The scenario's parameters (T, the current rating i_aM).
+    duration : float
+        Length of the manoeuvre, s.
+
+    Returns
+    -------
+    list of dict
+        * the opening completed: ``t_ref`` of the last active row (s) ≥ duration − 2 T (an opening the
+          controller aborted ends early; −2 T allows the last row to be missing from the bag);
+        * no controller fault from the opening's start on: the rows with a non-zero ``fault``, each fault
+          named with its rows in ``faults`` and in the criterion (a bag without the column has none);
+        * the open-stop impact speed ≤ 0.05 rad/s at the bar (no impact passes; value null then);
+        * the max period-mean current ≤ the rating i_aM (A).
+    """
+    active = [row for row in controller_rows if row.get('active', 0.0) > 0.5]
+    last = active[-1]['t_ref'] if active else None
+    end = duration - 2.0 * params.T
+    faults = controller_faults(controller_rows, FAULT_CODES)
+    named = ', '.join(f'{name} ({rows})' for name, rows in faults.items())
+    current = metrics.get('max_current_mean')
+    return [
+        {'criterion': f'opening completed: last active t_ref >= {end:.2f} s', 'value': last,
+         'passed': last is not None and last >= end - 1e-9},
+        {'criterion': 'no controller fault' + (f': {named}' if named else ''), 'value': sum(faults.values()),
+         'passed': not faults, 'faults': faults},
+        {'criterion': f'stop impact speed <= {IMPACT_SPEED_LIMIT:g} rad/s (bar)',
+         'value': metrics.get('impact_speed_bar'), 'passed': bool(metrics.get('impact_ok'))},
+        {'criterion': f'max period-mean current <= i_aM = {params.i_aM:g} A', 'value': current,
+         'passed': current is not None and current <= params.i_aM},
+    ]
 
 
 def plot_opening(record, params, out_dir, title=''):

@@ -25,19 +25,26 @@ def progress_text(scenario, row):
 
 
 def summarise(scenario, out_dir, bag, summary):
-    """Opening metrics (spec §6.4) and plots of a recorded run, added to ``summary``."""
+    """Opening metrics (spec §6.4), the verdict and plots of a recorded run, added to ``summary``.
+
+    ``criteria`` are those of :func:`robust_control_ros.barrier.report.opening_criteria` (the opening completed,
+    no controller fault, stop impact, current within the rating); ``passed`` is their conjunction.
+    """
     from robust_control_ros.barrier.params import BarrierParams
-    from robust_control_ros.barrier.report import opening_record_from_rows, opening_summary, plot_opening
+    from robust_control_ros.barrier.report import (opening_criteria, opening_record_from_rows, opening_summary,
+                                                   plot_opening)
 
     ns = scenario.namespace
     params = BarrierParams.from_mapping(scenario.sections['params'])
-    record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
-                                      labelled_rows(bag.get(f'{ns}/controller_state', [])),
+    controller_rows = labelled_rows(bag.get(f'{ns}/controller_state', []))
+    record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])), controller_rows,
                                       scenario.duration, params.T)
     if record is None:
         summary['error'] = 'no opening was recorded'
         return summary
     summary['metrics'] = opening_summary(record, params)
+    summary['criteria'] = opening_criteria(summary['metrics'], controller_rows, params, scenario.duration)
+    summary['passed'] = all(c['passed'] for c in summary['criteria'])
     summary['plots'] = [str(p.name) for p in plot_opening(record, params, out_dir,
                                                            title=f'{scenario.name}: {scenario.description}')]
     return summary

@@ -23,6 +23,12 @@ PLANT_STATE_LABELS = ('stamp', 't', 'theta_m', 'omega_m', 'theta_bar', 'omega_ba
 CONTACT_CODES = {None: 0.0, 'closed': 1.0, 'open': 2.0}
 
 #: ``<ns>/controller_state``: one message per controller update. ``stamp`` is the stamp (s) of
-#: the measurement the update answered, ``t_ref`` the manoeuvre time, ``active`` 1 while opening.
+#: the measurement the update answered, ``t_ref`` the manoeuvre time, ``active`` 1 while opening,
+#: ``fault`` why the duty is the safe one (0 ok, :data:`FAULT_CODES`).
 CONTROLLER_STATE_LABELS = ('stamp', 't_ref', 'active', 'theta_m_ref', 'omega_ref', 'u_ff', 'u_fb', 'u', 'u_s',
-                           'delta', 'e_theta', 'e_omega')
+                           'delta', 'e_theta', 'e_omega', 'fault')
+
+#: ``fault`` entry of controller_state.  ``measurement_gap``, ``stale_measurement`` and ``following_error``
+#: abort the opening (duty 0 until the next ``~/open``, :mod:`robust_control_ros.supervision`).
+FAULT_CODES = {'ok': 0.0, 'rejected_measurement': 1.0, 'stale_measurement': 2.0, 'measurement_gap': 7.0,
+               'following_error': 8.0}

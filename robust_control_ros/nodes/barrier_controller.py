@@ -10,8 +10,15 @@ An opening starts on the ``~/open`` service (std_srvs/Trigger) and runs for ``re
 seconds of measurement time, after which the duty returns to 0 (spec §6.1 step 5).  ``~/close``
 aborts an opening (duty 0; the closing manoeuvre itself is not modelled, spec §0).  While idle the
 controller answers every measurement with duty 0, so the command stream stays alive for the
-plant's watchdog.  If the measurements stop while opening, a watchdog aborts the manoeuvre and
-sends duty 0.
+plant's watchdog.
+
+Supervision (:mod:`robust_control_ros.supervision`): a measurement whose stamp repeats the last one,
+goes back, or runs ahead of this node's clock is not answered.  A gap longer than
+``controller.measurement_timeout`` between two measurements while opening (in their stamps or their
+arrival: a stalled controller, a lost link), or no measurement for that long, aborts the opening with
+duty 0 and an ERROR on /diagnostics; the controller never jumps ahead on its reference, and only a new
+``~/open`` starts again.  ``controller.following_error_window`` (motor rad, 0 = off) and
+``controller.following_error_time`` abort it the same way when the angle error stays beyond the window.
 """
 import math
 import time
@@ -31,12 +38,13 @@ from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.plant import BarrierMeasurement
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import ERROR, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
+from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: only the newest measurement is worth answering; an older one queued behind it is stale
@@ -68,10 +76,6 @@ class BarrierController(Node):
         self.diagnostics.add_watchdog(self.watchdog)
 
         self.latency = LatencyWindow()  # joint_states stamp -> received here, one DDS hop
-        self.active = False
-        self._start_ns = None
-        self._open_requested = False
-        self._last_wake_ns = None
         self.get_logger().info(f'{self.config["kind"]} controller ready (scenario {scenario.name}); '
                                f'call ~/open to start an opening')
 
@@ -88,6 +92,14 @@ class BarrierController(Node):
         sections = {'controller': self.config, 'reference': reference}
         self.law, self.reference, _ = controller_parts(self.params, sections, self.duration, design)
         self.watchdog = InputWatchdog('joint_states', self.config['measurement_timeout'], armed=False)
+        self.supervisor = ControlSupervisor(
+            self.period, self.config['measurement_timeout'], duration_s=self.duration,
+            following=FollowingErrorWindow(self.config['following_error_window'],
+                                           self.config['following_error_time']))
+
+    @property
+    def active(self):
+        return self.supervisor.active
 
     def _on_set_parameters(self, parameters):
         """Accept a gain change only if the whole controller section still builds (names the bad field)."""
@@ -101,84 +113,90 @@ class BarrierController(Node):
             return SetParametersResult(successful=False, reason=str(exc))
         self.config, self.law = config, law
         self.watchdog.timeout_s = config['measurement_timeout']
+        self.supervisor.set_timeout(config['measurement_timeout'])
+        self.supervisor.following = FollowingErrorWindow(config['following_error_window'],
+                                                         config['following_error_time'])
         return SetParametersResult(successful=True)
 
     # -- services -------------------------------------------------------------------------------
     def on_open(self, request, response):
-        if self.active:
-            response.success, response.message = False, 'already opening'
-            return response
-        self._open_requested = True
-        response.success = True
-        response.message = f'opening: {self.duration:g} s manoeuvre starts with the next measurement'
+        ok, text = self.supervisor.request_start()
+        response.success = ok
+        response.message = f'opening: {self.duration:g} s manoeuvre {text}' if ok else 'already opening'
         return response
 
     def on_close(self, request, response):
-        was_active = self.active or self._open_requested
-        self._stop_manoeuvre()
+        was_active = self.supervisor.state != 'idle'
+        self.supervisor.stop()
         response.success = False
         response.message = ('opening aborted, duty 0; ' if was_active else '') + \
             'the closing manoeuvre is not modelled (only the opening is, spec section 0)'
         return response
 
-    def _stop_manoeuvre(self):
-        self.active = False
-        self._open_requested = False
-        self._start_ns = None
-
     # -- loop -------------------------------------------------------------------------------------
     def on_measurement(self, msg):
         wake_ns = time.monotonic_ns()
         stamp_ns = stamp_to_ns(msg.header.stamp)
+        now = time.monotonic()
         try:
-            position, velocity, _ = from_joint_state(msg, (topics.JOINT_NAMES[0],))
+            position, velocity, _ = from_joint_state(msg, (topics.JOINT_NAMES[0],), require_velocity=True)
+            rejected = None
         except CommandError as exc:
-            self.diagnostics.fault('rejected_measurement', f'{exc}; duty set to 0')
-            self._publish(stamp_ns, math.nan, BarrierCommand.safe())
+            rejected = exc
+        clock_ns = self.get_clock().now().nanoseconds
+        decision = self.supervisor.measurement(stamp_ns * 1e-9, now, valid=rejected is None, clock_s=clock_ns * 1e-9)
+        if decision.action == 'refuse':     # a copy, an old or an impossible stamp: not answered
+            self.diagnostics.fault(decision.fault, decision.message)
             return
-        self.watchdog.feed(time.monotonic())
-        self.latency.add(self.get_clock().now().nanoseconds - stamp_ns)
-        if self._open_requested:
-            self._open_requested = False
-            self.active = True
-            self._start_ns = stamp_ns
-        t_ref = math.nan
-        command = BarrierCommand.safe()
-        if self.active:
-            k = round((stamp_ns - self._start_ns) * 1e-9 / self.period)
-            t_ref = k * self.period
-            if t_ref >= self.duration - 1e-9:
-                self.get_logger().info('opening finished: duty 0')
-                self._stop_manoeuvre()
+        if rejected is not None:
+            self.diagnostics.fault('rejected_measurement', f'{rejected}; duty set to 0')
+            self._publish(stamp_ns, math.nan, BarrierCommand.safe(), 'rejected_measurement')
+            return
+        self.watchdog.feed(now)
+        self.latency.add(clock_ns - stamp_ns)
+        if decision.fault is not None:
+            self._report(decision)
+        if decision.finished:
+            self.get_logger().info('opening finished: duty 0')
+        command, fault = BarrierCommand.safe(), self.supervisor.fault or 'ok'
+        t_ref = decision.t_ref
+        if decision.action == 'control':
+            measurement = BarrierMeasurement(theta_m=float(position[0]), omega_m=float(velocity[0]))
+            try:
+                command = self.law.update(t_ref, measurement, self.reference.sample(t_ref))
+            except CommandError as exc:
+                self.diagnostics.fault('rejected_measurement', f'{exc}; duty set to 0')
+                command, fault = BarrierCommand.safe(), 'rejected_measurement'
             else:
-                measurement = BarrierMeasurement(theta_m=float(position[0]), omega_m=float(velocity[0]))
-                try:
-                    command = self.law.update(t_ref, measurement, self.reference.sample(t_ref))
-                except CommandError as exc:
-                    self.diagnostics.fault('rejected_measurement', f'{exc}; duty set to 0')
-                    command = BarrierCommand.safe()
-        self._publish(stamp_ns, t_ref, command)
+                tripped = self.supervisor.check_error(t_ref, command.e_theta)
+                if tripped is not None:
+                    self._report(tripped)
+                    command, fault = BarrierCommand.safe(), tripped.fault
+        self._publish(stamp_ns, t_ref, command, fault)
         done_ns = time.monotonic_ns()
         self.stats.record(wake_ns, wake_ns, done_ns)
         if self.latency.count % 10 == 0:
             for key, value in self.latency.snapshot('measurement_latency').items():
                 self.diagnostics.set_value(key, value)
 
-    def _publish(self, stamp_ns, t_ref, command):
+    def _publish(self, stamp_ns, t_ref, command, fault='ok'):
         self.command_pub.publish(to_multiarray([command.delta], topics.COMMAND_LABELS))
         ref = self.reference.sample(t_ref) if self.active and math.isfinite(t_ref) else None
         self.state_pub.publish(to_multiarray([
             stamp_ns * 1e-9, t_ref, 1.0 if self.active else 0.0,
             ref.theta_m if ref else math.nan, ref.omega_m if ref else math.nan,
             command.u_ff, command.u_fb, command.u, command.u_s, command.delta, command.e_theta, command.e_omega,
+            topics.FAULT_CODES[fault],
         ], topics.CONTROLLER_STATE_LABELS))
 
+    def _report(self, decision):
+        self.diagnostics.fault(decision.fault, decision.message, level=ERROR)
+
     def check_watchdog(self):
-        if self.active and self.watchdog.is_stale(time.monotonic()):
-            self._stop_manoeuvre()
-            self.diagnostics.fault('stale_measurement',
-                                   f'no joint_states for {self.watchdog.timeout_s:g} s while opening: '
-                                   'manoeuvre aborted, duty 0')
+        stale = self.supervisor.check_stale(time.monotonic())
+        if stale is not None:
+            self.watchdog.is_stale(time.monotonic())   # count the trip
+            self._report(stale)
             self.command_pub.publish(to_multiarray([0.0], topics.COMMAND_LABELS))
 
 

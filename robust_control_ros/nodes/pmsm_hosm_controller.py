@@ -19,13 +19,19 @@ Reference (``reference.source``):
 The safe output is zero voltage.  It is sent while idle (so the plant's command watchdog stays fed), and
 instead of the law for a measurement that is not finite (or lacks the currents the scheme needs), a
 reference sample beyond ``reference.max_*`` or jumping by more than ``reference.max_step``, a reference
-older than ``controller.measurement_timeout``, and when measurements stop (a timer sends it then).  None of
-these reaches the differentiators: the core refuses non-finite input before touching its state.  After a
-gap longer than ``controller.measurement_timeout`` the law restarts its differentiators from the present
-sample.  Each refusal is counted on /diagnostics (``fault.<reason>``) and named in ``controller_state``.
+older than ``controller.measurement_timeout``.  None of these reaches the differentiators: the core refuses
+non-finite input before touching its state.  Each refusal is counted on /diagnostics (``fault.<reason>``)
+and named in ``controller_state``.
+
+Supervision (:mod:`robust_control_ros.supervision`): a measurement whose stamp repeats the last one, goes
+back, or runs ahead of this node's clock is not answered.  Three faults end the trajectory with zero voltage
+and an ERROR on /diagnostics, latched until ``~/start`` (internal reference) or a fresh reference sample
+(topic reference): a gap longer than ``controller.measurement_timeout`` between two measurements (stamps or
+arrival), no measurement for that long (a timer), and a following error |θ − θ_ref| beyond
+``controller.following_error_window`` for ``controller.following_error_time`` (the CiA 402 following-error
+window).  The controller never jumps ahead on its trajectory after a stall.
 """
 import array
-import math
 import time
 
 from rcl_interfaces.msg import SetParametersResult
@@ -43,12 +49,13 @@ from robust_control_ros.pmsm.configure import (build_controller, internal_refere
 from robust_control_ros.pmsm.controller_b import SchemeBSignals
 from robust_control_ros.pmsm.reference import checked_reference_sample, extrapolated
 from robust_control_ros.ros.conversions import from_joint_state, from_multiarray, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import ERROR, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
+from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: only the newest measurement is worth answering; an older one queued behind it is stale
@@ -82,6 +89,8 @@ class PmsmHosmController(Node):
         self.create_service(Trigger, '~/stop', self.on_stop)
 
         self.watchdog = InputWatchdog('joint_states', self.config['measurement_timeout'], armed=False)
+        self.supervisor = ControlSupervisor(self.tau, self.config['measurement_timeout'],
+                                            following=_following(self.config))
         self.stats = LoopStats(self.tau)
         self.diagnostics = DiagnosticsReporter(self, 'controller')
         self.diagnostics.add_loop('loop', self.stats)
@@ -92,11 +101,6 @@ class PmsmHosmController(Node):
         self._command_msg = to_multiarray(_SAFE, topics.COMMAND_LABELS)
         self._state_msg = to_multiarray([_NAN] * len(topics.CONTROLLER_STATE_LABELS), topics.CONTROLLER_STATE_LABELS)
 
-        self.active = False
-        self._start_requested = False
-        self._start_ns = None
-        self._last_update_ns = None   # stamp of the last sample the law computed
-        self._stale_reported = False
         self._ref_sample = None       # newest accepted topic reference sample
         self._ref_received = None     # monotonic time it arrived
         self._ref_engaged = False
@@ -129,33 +133,32 @@ class PmsmHosmController(Node):
             return SetParametersResult(successful=False, reason='controller.tau is fixed at start-up')
         self.config, self.law = config, law
         self.watchdog.timeout_s = config['measurement_timeout']
+        self.supervisor.set_timeout(config['measurement_timeout'])
+        self.supervisor.following = _following(config)
         return SetParametersResult(successful=True)
+
+    @property
+    def active(self):
+        return self.supervisor.active
 
     # -- services ---------------------------------------------------------------------------------------------
     def on_start(self, request, response):
         if self.reference_config['source'] != 'internal':
             response.success, response.message = False, 'reference.source is "topic": the reference stream drives'
-        elif self.active:
-            response.success, response.message = False, 'a trajectory is already running'
         else:
-            self._start_requested = True
-            response.success = True
-            response.message = (f'trajectory of {self.reference_config["duration"]:g} s starts with the next '
-                                'measurement')
+            ok, text = self.supervisor.request_start()
+            response.success = ok
+            response.message = (f'trajectory of {self.reference_config["duration"]:g} s {text}' if ok
+                                else 'a trajectory is already running')
         return response
 
     def on_stop(self, request, response):
-        was = self.active or self._start_requested
-        self._idle()
+        was = self.supervisor.state != 'idle'
+        self.supervisor.stop()
+        self._ref_engaged = False
         response.success = True
         response.message = 'stopped, zero voltage' if was else 'was idle'
         return response
-
-    def _idle(self):
-        self.active = False
-        self._start_requested = False
-        self._start_ns = None
-        self._ref_engaged = False
 
     # -- inputs -----------------------------------------------------------------------------------------------
     def on_reference(self, msg):
@@ -167,74 +170,80 @@ class PmsmHosmController(Node):
             sample = checked_reference_sample(values, self.limits, previous, dt)
         except CommandError as exc:
             self._ref_engaged = False
-            self.active = False
+            self.supervisor.stop()
             self._ref_sample = None
             self.diagnostics.fault('rejected_reference', f'{exc}; zero voltage until a valid reference near '
                                                          'the motor position arrives')
             return
         self._ref_sample = sample
         self._ref_received = now
+        self.supervisor.rearm()     # a fresh plan: after a latched fault the stream may engage again
 
     def on_measurement(self, msg):
         wake_ns = time.monotonic_ns()
         stamp_ns = stamp_to_ns(msg.header.stamp)
+        now = time.monotonic()
         wanted = topics.JOINT_NAMES if needs_currents(self.config) else topics.JOINT_NAMES[:1]
         try:
             position, _, _ = from_joint_state(msg, wanted)
-            theta = float(position[0])
-            if not all(math.isfinite(v) for v in position):
-                raise CommandError(f'joint_states holds a non-finite value: {dict(zip(wanted, position))}')
+            rejected = None
         except CommandError as exc:
-            self._refuse(stamp_ns, 'rejected_measurement', f'{exc}; zero voltage, differentiators untouched')
+            rejected = exc
+        clock_ns = self.get_clock().now().nanoseconds
+        decision = self.supervisor.measurement(stamp_ns * 1e-9, now, valid=rejected is None, clock_s=clock_ns * 1e-9)
+        if decision.action == 'refuse':     # a copy, an old or an impossible stamp: not answered
+            self.diagnostics.fault(decision.fault, decision.message)
             return
-        self.watchdog.feed(time.monotonic())
-        self._stale_reported = False
-        self.latency.add(self.get_clock().now().nanoseconds - stamp_ns)
+        if rejected is not None:
+            self._refuse(stamp_ns, 'rejected_measurement', f'{rejected}; zero voltage, differentiators untouched')
+            return
+        self.watchdog.feed(now)
+        self.latency.add(clock_ns - stamp_ns)
+        theta = float(position[0])
         currents = (float(position[1]), float(position[2])) if len(position) == 3 else (0.0, 0.0)
-        self._answer(stamp_ns, theta, wake_ns, currents=currents)
+        if decision.fault is not None:      # a latched fault raised by this sample (a gap)
+            self._fault(decision)
+        self._answer(stamp_ns, theta, wake_ns, currents, decision)
 
     # -- the sample -------------------------------------------------------------------------------------------
-    def _answer(self, stamp_ns, theta, wake_ns, currents):
+    def _answer(self, stamp_ns, theta, wake_ns, currents, decision):
+        if decision.engaged:
+            self.law.reset()        # a new trajectory: the differentiators start from this sample
         reference, fault = self._reference_for(stamp_ns, theta)
         if fault is not None:
             self._refuse(stamp_ns, *fault, theta=theta)
             return
-        if reference is None:  # idle
-            self._publish(stamp_ns, _NAN, None, theta, _SAFE, 'ok')
+        if reference is None or not self.supervisor.active:  # idle or faulted
+            self._publish(stamp_ns, _NAN, None, theta, _SAFE, self.supervisor.fault or 'ok')
             self._record(wake_ns)
             return
-        t_ref = round((stamp_ns - self._start_ns) * 1e-9 / self.tau) * self.tau
-        if self._last_update_ns is not None and (stamp_ns - self._last_update_ns) * 1e-9 > \
-                self.config['measurement_timeout']:
-            self.law.reset()  # a long gap: the differentiators restart from this sample
+        t_ref = round((stamp_ns * 1e-9 - self.supervisor.start_stamp_s) / self.tau) * self.tau
         try:
             command = self.law.update(t_ref, theta, currents, reference)
         except CommandError as exc:
             self._refuse(stamp_ns, 'controller_refused', f'{exc}; zero voltage', theta=theta)
             return
-        self._last_update_ns = stamp_ns
-        self._publish(stamp_ns, t_ref, reference, theta, command, 'ok')
+        tripped = self.supervisor.check_error(t_ref, theta - reference[0])
+        if tripped is not None:
+            self._fault(tripped)
+            self._publish(stamp_ns, t_ref, reference, theta, _SAFE, tripped.fault)
+        else:
+            self._publish(stamp_ns, t_ref, reference, theta, command, 'ok')
         self._record(wake_ns)
 
     def _reference_for(self, stamp_ns, theta):
         """(reference sample or None when idle, fault (key, text) or None) for the measurement at ``stamp_ns``."""
         if self.reference_config['source'] == 'internal':
-            if self._start_requested:
-                self._start_requested = False
-                self.active = True
-                self._start_ns = stamp_ns
-                self._last_update_ns = None
-                self.law.reset()
-            if not self.active:
+            if not self.supervisor.active:
                 return None, None
-            t_ref = round((stamp_ns - self._start_ns) * 1e-9 / self.tau) * self.tau
+            t_ref = round((stamp_ns * 1e-9 - self.supervisor.start_stamp_s) / self.tau) * self.tau
             return self.trajectory(t_ref), None
-        if self._ref_sample is None:
+        if self._ref_sample is None or self.supervisor.faulted:
             return None, None
         age = time.monotonic() - self._ref_received
         if age > self.config['measurement_timeout']:
             self._ref_engaged = False
-            self.active = False
+            self.supervisor.stop()
             return None, ('stale_reference', f'no reference for {age:.3g} s; zero voltage')
         sample = extrapolated(self._ref_sample, age)
         if not self._ref_engaged:
@@ -243,11 +252,15 @@ class PmsmHosmController(Node):
                 return None, ('rejected_reference', f'reference is {distance:.4g} rad from the motor position '
                                                     f'(limit {self.limits.max_step:g} rad); zero voltage')
             self._ref_engaged = True
-            self.active = True
-            self._start_ns = stamp_ns
-            self._last_update_ns = None
+            self.supervisor.engage(stamp_ns * 1e-9)
             self.law.reset()
         return sample, None
+
+    def _fault(self, decision):
+        """Report a latched fault; a topic reference must send a fresh sample before the law engages again."""
+        self.diagnostics.fault(decision.fault, decision.message, level=ERROR)
+        self._ref_engaged = False
+        self._ref_sample = None
 
     def _refuse(self, stamp_ns, key, text, theta=_NAN):
         self.diagnostics.fault(key, text)
@@ -272,12 +285,16 @@ class PmsmHosmController(Node):
         self.state_pub.publish(self._state_msg)
 
     def check_watchdog(self):
-        if self.active and not self._stale_reported and self.watchdog.is_stale(time.monotonic()):
-            self._stale_reported = True
-            self.diagnostics.fault('stale_measurement', f'no joint_states for {self.watchdog.timeout_s:g} s: '
-                                                        'zero voltage until measurements return')
+        stale = self.supervisor.check_stale(time.monotonic())
+        if stale is not None:
+            self.watchdog.is_stale(time.monotonic())   # count the trip
+            self._fault(stale)
             self._command_msg.data = array.array('d', _SAFE)
             self.command_pub.publish(self._command_msg)
+
+
+def _following(config):
+    return FollowingErrorWindow(config['following_error_window'], config['following_error_time'])
 
 
 def _estimates(signals):

@@ -45,6 +45,11 @@ ROS_KEYS = LOCKSTEP_KEYS + ('tau', 'gains')
 DEFAULT_ROS_TAU = 1.0e-3
 #: Largest voltage the simulated inverter accepts, V; a command beyond it is rejected (zero voltage).
 DEFAULT_VOLTAGE_LIMIT = 1000.0
+#: Following-error supervision of the controller (:mod:`robust_control_ros.supervision`): |θ − θ_ref| may exceed
+#: this window (rad) for this long (s) before the controller faults to zero voltage.  The chapter's runs stay
+#: below 2e-2 rad (S1–S3 at 8 kHz, spec §7); a runaway or a diverging law leaves the window within ms.
+FOLLOWING_ERROR_WINDOW = 0.5
+FOLLOWING_ERROR_TIME = 0.05
 #: Reference sources of the controller: the §7.1 trajectory inside the node, or samples on ``reference``.
 REFERENCE_SOURCES = ('internal', 'topic')
 
@@ -96,7 +101,8 @@ def node_sections(scenario, ros):
     controller = {'scheme': c['scheme'], 'gains': ros['gains'], 'tau': ros['tau'],
                   'tl_comp': bool(c.get('tl_comp', False)), 'torque_estimator': bool(c.get('torque_estimator', False)),
                   'observer_in_loop': bool(oil), 'discretization': c['discretization'],
-                  'measurement_timeout': ros['measurement_timeout']}
+                  'measurement_timeout': ros['measurement_timeout'],
+                  'following_error_window': FOLLOWING_ERROR_WINDOW, 'following_error_time': FOLLOWING_ERROR_TIME}
     limits = ReferenceLimits()
     reference = {'source': 'internal', 'A': scenario.reference['A'], 'omega': scenario.reference['omega'],
                  'duration': scenario.duration, 'max_velocity': limits.max_velocity,
@@ -169,7 +175,11 @@ def resolve_controller(controller):
            'observer_in_loop': cv.flag(controller['observer_in_loop'], f'{where}.observer_in_loop'),
            'discretization': cv.choice(controller['discretization'], f'{where}.discretization', ('euler', 'taylor')),
            'measurement_timeout': cv.number(controller['measurement_timeout'], f'{where}.measurement_timeout',
-                                            lo=0.0, lo_open=True, hi=10.0, unit='s')}
+                                            lo=0.0, lo_open=True, hi=10.0, unit='s'),
+           'following_error_window': cv.number(controller['following_error_window'],
+                                               f'{where}.following_error_window', lo=0.0, hi=1e4, unit='rad'),
+           'following_error_time': cv.number(controller['following_error_time'], f'{where}.following_error_time',
+                                             lo=0.0, hi=10.0, unit='s')}
     if out['tl_comp'] and not out['torque_estimator']:
         raise ConfigError(f'{where}.torque_estimator', 'must be true when tl_comp is true')
     return out

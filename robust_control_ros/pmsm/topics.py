@@ -33,4 +33,5 @@ REFERENCE_LABELS = ('theta', 'dtheta', 'ddtheta', 'dddtheta', 'ddddtheta')
 
 #: ``fault`` entry of controller_state: why the last output was the safe one (zero voltage).
 FAULT_CODES = {'ok': 0.0, 'rejected_measurement': 1.0, 'stale_measurement': 2.0, 'missing_currents': 3.0,
-               'rejected_reference': 4.0, 'stale_reference': 5.0, 'controller_refused': 6.0}
+               'rejected_reference': 4.0, 'stale_reference': 5.0, 'controller_refused': 6.0,
+               'measurement_gap': 7.0, 'following_error': 8.0}

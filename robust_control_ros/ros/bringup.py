@@ -5,7 +5,10 @@ with a ROS params file written from the scenario), talking over DDS on this host
 itself is a small node that records every topic into a rosbag2 MCAP bag, asks the controller to
 start, follows the plant time to show progress, and, after the scenario's duration, stops the
 nodes with SIGINT, closes the bag and writes ``summary.json`` and the plots.  On Ctrl-C the same
-stop path runs: the bag is closed and keeps every message received before the signal.
+stop path runs: the bag is closed and keeps every message received before the signal.  When the run
+fails (a node dies, the start is refused, the experiment never begins) the nodes are stopped and
+``summary.json`` is written too, with ``passed: false`` and the ``error``, before :class:`RunError`
+is raised.
 """
 import ctypes
 import json
@@ -17,6 +20,7 @@ import subprocess
 import sys
 import threading
 import time
+import traceback
 from pathlib import Path
 
 import rclpy
@@ -27,10 +31,11 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.records import labelled_rows, missing_periods, node_loop_statistics  # noqa: F401
+from robust_control_ros.records import labelled_rows, latched_faults, missing_periods, node_loop_statistics
 from robust_control_ros.ros.bag import BagRecorder, read_bag
 from robust_control_ros.ros.conversions import labels_of
 from robust_control_ros.ros.executors import make_executor
+from robust_control_ros.verdict import cases_verdict, runner_verdict
 
 #: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
 STARTUP_TIMEOUT_S = 90.0
@@ -50,7 +55,15 @@ RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', '
 
 
 class RunError(RuntimeError):
-    """A run could not be carried out (a node failed to start, the controller refused, ...)."""
+    """A run could not be carried out (a node failed to start, the controller refused, ...).
+
+    Attributes
+    ----------
+    summary : dict or None
+        The summary written to ``summary.json`` before the error was raised (None if none was written).
+    """
+
+    summary = None
 
 
 class _Interrupted(Exception):
@@ -207,13 +220,15 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     Returns
     -------
     dict
-        The summary written to ``summary.json`` (``interrupted`` is True after an early stop).
+        The summary written to ``summary.json`` (``interrupted`` is True after an early stop, and
+        ``passed`` then False).
 
     Raises
     ------
     RunError
-        A node exited during start-up or the controller did not accept the start request;
-        the message carries the end of that node's log.
+        A node exited, the nodes were not ready in time, a start request was refused or the experiment
+        did not begin; the message carries the end of that node's log.  ``summary.json`` is written
+        first (``passed: false``, ``error``, what the bag holds) and is the exception's ``summary``.
     """
     out_dir = prepare_output(out_dir)
     interrupt = interrupt or threading.Event()
@@ -242,7 +257,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     links = _ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
     processes = []
     interrupted = False
-    t_start = None
+    failure = None
+    t_start = elapsed = None
     bar = _Progress(scenario.duration) if progress else None
     try:
         for name in scenario.nodes:
@@ -285,6 +301,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             recorder.drain(executor, max_s=END_GRACE_S)
     except _Interrupted:
         interrupted = True
+    except RunError as exc:
+        failure = exc
     finally:
         if bar:
             bar.done()
@@ -295,9 +313,12 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    summary = summarise_run(scenario, out_dir, processes, interrupted, t_start)
+    summary = summarise_run(scenario, out_dir, processes, interrupted, t_start, failure=failure, elapsed=elapsed)
     summary['wall_time_s'] = round(time.monotonic() - started, 2)
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=False) + '\n')
+    if failure is not None:
+        failure.summary = summary
+        raise failure
     return summary
 
 
@@ -419,8 +440,33 @@ def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected
                    f'links without data: {", ".join(links.pending()) or "none"})')
 
 
-def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=None):
-    """Read the run's bag and write plots; return the summary dictionary (``t_start``: plant time of the start)."""
+def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=None, *, failure=None, elapsed=None):
+    """Read the run's bag, write plots and judge the run; return the summary dictionary.
+
+    Parameters
+    ----------
+    scenario : robust_control_ros.scenario.Scenario
+    out_dir : pathlib.Path
+        The run's output directory (``bag/`` in it).
+    processes : sequence of _NodeProcess
+        The stopped node processes (their exit status goes into ``node_exit_status``).
+    interrupted : bool
+        The run was stopped early.
+    t_start : float, optional
+        Plant time of the experiment's start, s (None: it never began).
+    failure : RunError, optional
+        What ended the run (a node died, the start was refused, ...): its message is the summary's ``error``.
+    elapsed : float, optional
+        Plant time of the experiment when the run stopped, s.
+
+    Notes
+    -----
+    The system's summariser runs whenever the bag reads back, also on the partial bag of a failed run; if it
+    fails there, that goes into ``error`` too.  :func:`robust_control_ros.verdict.runner_verdict` then judges
+    what the criteria cannot: an interrupted or failed run, periods missing from the bag, latched controller
+    faults (``controller_faults``).
+    """
+    ns = scenario.namespace
     summary = {
         'scenario': scenario.name,
         'scenario_file': str(scenario.path),
@@ -428,25 +474,44 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
         'bag': str(out_dir / 'bag'),
         'node_exit_status': {p.name: p.process.returncode for p in processes},
     }
+    errors = [] if failure is None else [str(failure)]
     try:
         bag = read_bag(out_dir / 'bag')
     except Exception as exc:  # an unreadable bag is reported, not hidden
-        summary['error'] = f'could not read the bag: {exc}'
+        bag = None
+        errors.append(f'could not read the bag: {exc}')
+    if bag is not None:
+        summary['messages'] = {topic: len(items) for topic, items in bag.items()}
+        summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
+        summary['recording'] = missing_periods(bag.get(f'{ns}/plant_state', []), t_start)
+        summary = _system_summary(scenario, out_dir, bag, summary)
+        errors += [summary.pop('error')] if 'error' in summary else []
+        faults = latched_faults(scenario.system, labelled_rows(bag.get(f'{ns}/controller_state', [])))
+        if faults:
+            summary['controller_faults'] = faults
+    if errors:
+        summary['error'] = '\n'.join(errors)
+    return runner_verdict(summary, scenario.duration, interrupted=interrupted, elapsed=elapsed)
+
+
+def _system_summary(scenario, out_dir, bag, summary):
+    """The system's summariser (``runspec(system).summarise``) on the bag; its failure is the summary's ``error``."""
+    try:
+        return runspec(scenario.system).summarise(scenario, out_dir, bag, summary)
+    except Exception as exc:  # a partial bag may not hold what the summariser needs: say so, keep the rest
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        summary['error'] = (f'summarising the bag failed: {type(exc).__name__}: {exc} '
+                            f'({Path(where.filename).name}:{where.lineno})')
         return summary
-    summary['messages'] = {topic: len(items) for topic, items in bag.items()}
-    summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
-    summary['recording'] = missing_periods(bag.get(f'{scenario.namespace}/plant_state', []), t_start)
-    summary = runspec(scenario.system).summarise(scenario, out_dir, bag, summary)
-    if summary['recording']['missing'] and summary.get('passed'):
-        summary['passed'] = False       # figures from a bag with holes are not the run's figures
-    return summary
 
 
 def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     """Run every case of a scenario (:func:`run_scenario` each); one case writes into ``out_dir`` itself.
 
     With several cases each goes into ``out_dir/<case>/`` and ``out_dir/summary.json`` lists them with
-    the scenario's overall verdict (every case must pass).
+    the scenario's overall verdict (every case must pass, and every case must have run).  A case that
+    raises :class:`RunError` ends the run: the overall summary is written with that case's, then the
+    error is raised again with the overall summary as its ``summary``.
     """
     cases = scenario.cases
     if len(cases) == 1:
@@ -454,14 +519,19 @@ def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     out_dir = prepare_output(out_dir)
     interrupt = interrupt or threading.Event()
     results = {}
+    failure = None
     for name in cases:
         if interrupt.is_set():
             break
         _say(progress, f'case {name} ({len(results) + 1} of {len(cases)})')
-        results[name] = run_scenario(scenario.with_case(name), out_dir / _case_dir(name), progress=progress,
-                                     env=env, interrupt=interrupt)
+        try:
+            results[name] = run_scenario(scenario.with_case(name), out_dir / _case_dir(name), progress=progress,
+                                         env=env, interrupt=interrupt)
+        except RunError as exc:
+            results[name], failure = exc.summary, exc
+            break
     summary = {'scenario': scenario.name, 'scenario_file': str(scenario.path), 'cases': results,
-               'interrupted': interrupt.is_set() or len(results) < len(cases),
+               'interrupted': interrupt.is_set(),
                'passed': bool(results) and all(r.get('passed', False) for r in results.values())
                and len(results) == len(cases),
                'bag': ', '.join(r['bag'] for r in results.values())}
@@ -471,7 +541,11 @@ def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     errors = [f'{name}: {r["error"]}' for name, r in results.items() if 'error' in r]
     if errors:
         summary['error'] = '; '.join(errors)
+    cases_verdict(summary, len(cases))
     (Path(out_dir) / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    if failure is not None:
+        failure.summary = summary
+        raise failure
     return summary
 
 

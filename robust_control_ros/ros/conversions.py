@@ -184,7 +184,7 @@ def to_joint_state(stamp, names, position, velocity=None, effort=None):
     return msg
 
 
-def from_joint_state(msg, names, field='joint_states'):
+def from_joint_state(msg, names, field='joint_states', *, require_velocity=False):
     """Extract the named joints of a ``sensor_msgs/JointState``, in the order of ``names``.
 
     Parameters
@@ -195,6 +195,8 @@ def from_joint_state(msg, names, field='joint_states'):
         Joints the receiver needs.
     field : str, optional
         Name used in error messages (the topic, by default).
+    require_velocity : bool, optional
+        The receiver needs the velocities: an empty ``velocity`` is refused.
 
     Returns
     -------
@@ -208,7 +210,7 @@ def from_joint_state(msg, names, field='joint_states'):
     ------
     CommandError
         A needed joint is missing, a joint is listed twice, a non-empty vector's length differs
-        from the number of names, or a needed entry is NaN/infinite.
+        from the number of names, a needed entry is NaN/infinite, or velocities are required and missing.
     """
     msg_names = list(msg.name)
     index = {name: i for i, name in enumerate(msg_names)}
@@ -223,7 +225,7 @@ def from_joint_state(msg, names, field='joint_states'):
     out = []
     for attr in ('position', 'velocity', 'effort'):
         values = np.asarray(getattr(msg, attr), dtype=np.float64)
-        if values.size == 0 and attr != 'position':
+        if values.size == 0 and attr != 'position' and not (require_velocity and attr == 'velocity'):
             out.append(None)
             continue
         if values.size != len(msg_names):

@@ -144,7 +144,11 @@ class DiagnosticsReporter:
             suppressed = self._suppressed.pop(key, 0)
             suffix = f' (+{suppressed} more since the last log line)' if suppressed else ''
             logger = self._node.get_logger()
-            (logger.error if level >= ERROR else logger.warning)(f'{key}: {message}{suffix}')
+            # rclpy refuses one call site that logs at two severities: one line each
+            if level >= ERROR:
+                logger.error(f'{key}: {message}{suffix}')
+            else:
+                logger.warning(f'{key}: {message}{suffix}')
             self._last_log[key] = now
         else:
             self._suppressed[key] = self._suppressed.get(key, 0) + 1

@@ -151,8 +151,11 @@ def test_controller_rejects_bad_measurements_and_aborts_on_stale_input(start_nod
         msg.effort = [0.0, 0.0]
         return msg
 
-    pub.publish(measurement(0.0, math.nan))
-    assert probe.spin_until(lambda: len(commands) >= 1, timeout=10.0)
+    for _ in range(100):        # until the links are matched: one sample sent too early is lost
+        pub.publish(measurement(0.0, math.nan))
+        if probe.spin_until(lambda: len(commands) >= 1, timeout=0.1):
+            break
+    assert commands, 'the controller answered no measurement'
     assert commands[-1] == 0.0
     assert probe.spin_until(lambda: (diagnostics.value('barrier_controller', 'fault.rejected_measurement')
                                      or '0') != '0', timeout=5.0)

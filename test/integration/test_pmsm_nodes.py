@@ -100,14 +100,20 @@ def test_controller_refuses_non_finite_position_and_recovers(start_node, probe):
     _no_traceback(err)
 
 
-def test_controller_sends_zero_voltage_on_stale_measurements_and_recovers(start_node, probe):
+def test_controller_latches_zero_voltage_on_stale_measurements_until_a_new_start(start_node, probe):
+    """Measurements stop mid-run: zero voltage and a latched stale_measurement fault.  When they return the
+    controller stays safe (it must not pick the manoeuvre up where the clock has gone on); ~/start resumes it."""
     node, states, commands, pub = _controller(start_node, probe, '/t_pmsm_stale',
                                               '-p', 'controller.measurement_timeout:=0.1')
     diagnostics = _Diagnostics(probe)
     start = probe.create_client(Trigger, '/t_pmsm_stale/pmsm_hosm_controller/start')
     assert probe.spin_until(start.service_is_ready, timeout=60.0)
-    future = start.call_async(Trigger.Request())
-    assert probe.spin_until(future.done, timeout=10.0) and future.result().success
+
+    def call_start():
+        future = start.call_async(Trigger.Request())
+        assert probe.spin_until(future.done, timeout=10.0) and future.result().success, future.result()
+
+    call_start()
     timer = probe.create_timer(0.005, lambda: pub.publish(_measurement(probe, 0.02)))
     assert probe.spin_until(lambda: len(commands) > 20 and commands[-1] != [0.0, 0.0], timeout=10.0)
     timer.cancel()
@@ -117,8 +123,15 @@ def test_controller_sends_zero_voltage_on_stale_measurements_and_recovers(start_
     assert probe.spin_until(
         lambda: int(diagnostics.value('pmsm_hosm_controller', 'fault.stale_measurement') or 0) >= 1, timeout=5.0)
     timer.reset()
+    n = len(commands)
+    assert probe.spin_until(lambda: len(commands) > n + 20, timeout=10.0)
+    assert all(command == [0.0, 0.0] for command in commands[n:]), 'the controller resumed without a new start'
+    row = _last_state(states)
+    assert row['active'] == 0.0 and FAULT[row['fault']] == 'stale_measurement'
+    call_start()
+    n = len(commands)
     assert probe.spin_until(lambda: len(commands) > n + 10 and commands[-1] != [0.0, 0.0], timeout=10.0), \
-        'the controller did not resume when measurements returned'
+        'the controller did not resume after ~/start'
     assert _last_state(states)['fault'] == 0.0
     timer.cancel()
     code, _, err = node.stop(signal.SIGTERM)
