@@ -167,6 +167,12 @@ def recording_throughput(rate_hz=2500, topics=4, duration_s=5.0):
     return {kind: measure_recording(kind, rate_hz, duration_s, topics) for kind in ('events', 'single')}
 
 
+def command_flood(rate_hz=10000.0):
+    """The barrier plant's CPU share quiet and under a ``rate_hz`` flood of commands."""
+    from robust_control_ros.ros.flood_bench import measure_flood
+    return measure_flood(rate_hz)
+
+
 def run_benchmarks(duration_s=10.0, as_json=False):
     """Run every benchmark; print a table (or one JSON object with ``as_json``)."""
     def step(name, function, *args):
@@ -183,6 +189,7 @@ def run_benchmarks(duration_s=10.0, as_json=False):
         'batch': step('batch simulation', batch_speed),
         'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
         'recording': step('recorder throughput (10,000 messages/s)', recording_throughput),
+        'flood': step('plant under a command flood (10,000 messages/s)', command_flood),
     }
     if as_json:
         print(json.dumps(results, indent=2))
@@ -220,6 +227,11 @@ def format_results(results):
     for kind, r in results.get('recording', {}).items():
         lines.append(f'recorder ({kind:<6})      {r["recorded"]} of {r["offered"]} messages at '
                      f'{r["offered_per_s"]:.0f}/s, {r["cpu_us_per_message"]:.0f} us CPU each')
+    f = results.get('flood')
+    if f:
+        lines.append(f'command flood          plant CPU {f["plant_cpu_quiet_percent"]:.1f} % quiet, '
+                     f'{f["plant_cpu_flooded_percent"]:.1f} % under {f["reached_hz"]:.0f} messages/s '
+                     f'({f["cpu_us_per_message"]:.0f} us each)')
     return '\n'.join(lines)
 
 

@@ -24,7 +24,9 @@ REFERENCE_KINDS = ('rest_to_rest', 'design')
 FRESH_DESIGN = 'fresh'
 FEEDFORWARDS = ('inverse_model', 'none')
 #: Following-error supervision of an opening (:mod:`robust_control_ros.supervision`): the motor-angle error
-#: |θ_m* − θ_m| may exceed the window (rad, 0 = off) for this long (s) before the opening is aborted.
+#: |θ_m* − θ_m| may exceed the window (rad, 0 = off) for this long (s) before the opening is aborted.  Off by
+#: default: over ROS the shipped scenarios open safely with errors from 0.09 rad (S0avg) to 108 rad (S6; S9
+#: 97 rad) at the motor, so no one window suits them all; set it for the machine at hand.
 FOLLOWING_ERROR_DEFAULTS = {'following_error_window': 0.0, 'following_error_time': 0.1}
 #: Controller keys of the node (supervision), not of the control law.
 CONTROLLER_NODE_KEYS = ('measurement_timeout',) + tuple(FOLLOWING_ERROR_DEFAULTS)

@@ -16,12 +16,17 @@ clock (its estimators read the rig's own time).
 A rejected command (non-finite, wrong size, out of range) is
 replaced by the model's safe command at once, and no valid command within
 ``plant.command_timeout`` gives the safe command too (zero duty, zero voltage).
+
+The work a flood of commands can cause is bounded: the subscription takes each message as its serialised
+bytes and keeps only the newest; the loop decodes one message per period, the one it applies.  A flood
+costs the take and a short callback per message, not a deserialisation, a decode and a fault report each.
 """
 import importlib
 import time
 
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from robust_control_ros.errors import CommandError, ConfigError
@@ -69,13 +74,14 @@ class PlantSimulator(Node):
         self.period = self.model.period
         self.command_wait = self.model.command_wait
         self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
-        self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS)
+        self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS, raw=True)
 
         self.stats = LoopStats(self.period)
         self.diagnostics.add_loop('loop', self.stats)
         self.diagnostics.add_watchdog(self.watchdog)
 
         self._command = self.model.safe_command  # last valid command, held until replaced
+        self._pending = None                     # the newest command message not yet decoded (bytes)
         self._fresh = False                      # a command arrived since the last measurement
         self._commands_seen = False
         self._late_commands = 0
@@ -85,23 +91,36 @@ class PlantSimulator(Node):
         self.reply_latency = LatencyWindow()
         self.get_logger().info(f'{self.model.describe()} at {1.0 / self.period:.0f} Hz, scenario {scenario.name}')
 
-    def on_command(self, msg):
+    def on_command(self, data):
+        """Keep the newest command message as it came (serialised); :meth:`_take_command` decodes it."""
+        if not self._fresh and self._published_ns is not None:
+            self.reply_latency.add(time.monotonic_ns() - self._published_ns)
+        self._pending = data
+        self._fresh = True
+
+    def _take_command(self):
+        """Decode the newest command message, if one came: it replaces the held command, a bad one by the safe
+        command (the fault counted once for the period)."""
+        if self._pending is None:
+            return
+        data, self._pending = self._pending, None
         try:
-            command = self.model.decode_command(msg)
+            command = self.model.decode_command(deserialize_message(data, Float64MultiArray))
         except CommandError as exc:
             self._command = self.model.safe_command
             self.diagnostics.fault('rejected_command', f'{exc}; safe command {self.model.safe_command} applied')
             return
-        now_ns = time.monotonic_ns()
-        if not self._fresh and self._published_ns is not None:
-            self.reply_latency.add(now_ns - self._published_ns)
-            if self.reply_latency.count % 10 == 0:
-                for key, value in self.reply_latency.snapshot('reply_latency').items():
-                    self.diagnostics.set_value(key, value)
+        except Exception as exc:  # bytes that are not a Float64MultiArray
+            self._command = self.model.safe_command
+            self.diagnostics.fault('rejected_command', f'commands: undecodable message ({type(exc).__name__}); '
+                                   f'safe command {self.model.safe_command} applied')
+            return
         self._command = command
-        self._fresh = True
         self._commands_seen = True
         self.watchdog.feed(time.monotonic())
+        if self.reply_latency.count and self.reply_latency.count % 10 == 0:
+            for key, value in self.reply_latency.snapshot('reply_latency').items():
+                self.diagnostics.set_value(key, value)
 
     def restart_counts(self):
         """Count late replies from here on: a model calls this when ``~/reset`` starts a new experiment, so the
@@ -139,6 +158,7 @@ class PlantSimulator(Node):
         if self._commands_seen and not self._fresh:
             self._late_commands += 1
             self.diagnostics.set_value('late_commands', self._late_commands)
+        self._take_command()
         self.model.step(self._held_command(), stamp_ns)
 
     def _held_command(self):

@@ -2,7 +2,6 @@
 measurements.  Motion that goes wrong must stop the machine (safe output, ERROR on /diagnostics), never
 jump ahead on the reference, and re-engage only on a new start."""
 import math
-import os
 import signal
 import subprocess
 import sys
