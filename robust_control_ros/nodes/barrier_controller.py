@@ -42,6 +42,7 @@ from robust_control_ros.ros.diagnostics import ERROR, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
+from robust_control_ros.ros.supervised import screen_measurement
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
 from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
@@ -143,10 +144,9 @@ class BarrierController(Node):
             rejected = None
         except CommandError as exc:
             rejected = exc
-        clock_ns = self.get_clock().now().nanoseconds
-        decision = self.supervisor.measurement(stamp_ns * 1e-9, now, valid=rejected is None, clock_s=clock_ns * 1e-9)
-        if decision.action == 'refuse':     # a copy, an old or an impossible stamp: not answered
-            self.diagnostics.fault(decision.fault, decision.message)
+        decision, clock_ns = screen_measurement(self, self.supervisor, self.diagnostics, stamp_ns, now,
+                                                valid=rejected is None)
+        if decision is None:
             return
         if rejected is not None:
             self.diagnostics.fault('rejected_measurement', f'{rejected}; duty set to 0')

@@ -13,10 +13,17 @@ limit, the antagonistic (null-space) torque η̂η̂ᵀc and its norm — the pr
 /diagnostics reports the prestress, the EE error and the mode with the loop statistics.
 
 The EE reference (``reference.*``: the triangle of §6.1 or a setpoint) starts with ``~/start`` at the next
-measurement; ``~/stop`` returns to idle.  The safe output is zero torque: sent while idle, for a measurement
+measurement; ``~/stop`` returns to idle.  The safe output is zero torque: sent while idle, and for a measurement
 the controller refuses (non-finite, wrong size, angles that fit no closed configuration — a working-mode flip
-or an encoder fault — or a configuration next to a singularity; the law's state is not touched), and when
-measurements stop (a timer sends it).  The next valid sample resumes the law.
+or an encoder fault — or a configuration next to a singularity; the law's state is not touched); the next
+valid sample resumes the law.
+
+Supervision (:mod:`robust_control_ros.supervision`): a measurement whose stamp repeats the last one, goes back
+or runs ahead of this node's clock is not answered.  No measurement for ``watchdog.measurement_timeout``, two
+valid measurements further apart than that (in stamps or in arrival: a stalled controller), or an EE position
+error beyond ``watchdog.following_error_window`` (m, 0 = off) for ``watchdog.following_error_time`` aborts
+the run: zero torque, an ERROR on /diagnostics, and zero torque until the next ``~/start``.  The controller
+never jumps ahead on its reference.
 """
 import array
 import math
@@ -30,18 +37,22 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from robust_control_ros import config_values as cv
 from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ra_pkm import topics
-from robust_control_ros.ra_pkm.configure import build_controller, resolve_controller, resolve_reference
+from robust_control_ros.ra_pkm.configure import (FOLLOWING_ERROR_LIMITS, build_controller, resolve_controller,
+                                                  resolve_reference)
 from robust_control_ros.ra_pkm.control_step import N_SIGNALS, SIGNAL_LAYOUT
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import ERROR, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
+from robust_control_ros.ros.supervised import screen_measurement
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
+from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
@@ -75,6 +86,12 @@ class RaPkmController(Node):
 
         timeout = values['watchdog.measurement_timeout']
         self.watchdog = InputWatchdog('joint_states', timeout, armed=False)
+        following = FollowingErrorWindow(
+            cv.number(values['watchdog.following_error_window'], 'watchdog.following_error_window',
+                      lo=0.0, hi=FOLLOWING_ERROR_LIMITS['window'], unit='m'),
+            cv.number(values['watchdog.following_error_time'], 'watchdog.following_error_time',
+                      lo=0.0, hi=FOLLOWING_ERROR_LIMITS['time'], unit='s'))
+        self.supervisor = ControlSupervisor(self.period, timeout, following=following)
         self.stats = LoopStats(self.period)
         self.diagnostics = DiagnosticsReporter(self, 'controller')
         self.diagnostics.add_loop('loop', self.stats)
@@ -85,10 +102,6 @@ class RaPkmController(Node):
         self._state_msg = to_multiarray([math.nan] * len(topics.CONTROLLER_STATE_LABELS),
                                         topics.CONTROLLER_STATE_LABELS)
         self._nan_signals = (math.nan,) * N_SIGNALS
-        self.active = False
-        self._start_requested = False
-        self._start_ns = None
-        self._stale_reported = False
         self._max_prestress = 0.0
         self._samples = 0
         self._warm_up()
@@ -125,19 +138,20 @@ class RaPkmController(Node):
                                    f'{self.config.switch_time:g} s)')
         return SetParametersResult(successful=True)
 
+    @property
+    def active(self):
+        return self.supervisor.active
+
     # -- services ---------------------------------------------------------------------------------------------
     def on_start(self, request, response):
-        if self.active:
-            response.success, response.message = False, 'already running'
-        else:
-            self._start_requested = True
-            response.success, response.message = True, 'reference starts with the next measurement'
+        ok, text = self.supervisor.request_start()
+        response.success = ok
+        response.message = f'reference {text}' if ok else 'already running'
         return response
 
     def on_stop(self, request, response):
-        was = self.active or self._start_requested
-        self.active = False
-        self._start_requested = False
+        was = self.supervisor.state != 'idle'
+        self.supervisor.stop()
         response.success = True
         response.message = 'stopped, zero torque' if was else 'was idle'
         return response
@@ -146,26 +160,33 @@ class RaPkmController(Node):
     def on_measurement(self, msg):
         wake_ns = time.monotonic_ns()
         stamp_ns = stamp_to_ns(msg.header.stamp)
+        now = time.monotonic()
         try:
-            position, velocity, _ = from_joint_state(msg, topics.JOINT_NAMES)
+            position, velocity, _ = from_joint_state(msg, topics.JOINT_NAMES, require_velocity=True)
             measurement = np.concatenate((position, velocity))
             if measurement.shape != (6,) or not np.all(np.isfinite(measurement)):
                 raise CommandError(f'joint_states must hold 3 finite angles and 3 finite rates, got '
                                    f'{measurement.tolist()}')
+            rejected = None
         except CommandError as exc:
-            self._refuse(stamp_ns, 'rejected_measurement', f'{exc}; zero torque')
+            rejected = exc
+        decision, _ = screen_measurement(self, self.supervisor, self.diagnostics, stamp_ns, now,
+                                         valid=rejected is None)
+        if decision is None:
             return
-        self.watchdog.feed(time.monotonic())
-        self._stale_reported = False
-        if self._start_requested:
-            self._start_requested = False
-            self.active = True
-            self._start_ns = stamp_ns
+        if rejected is not None:
+            self._refuse(stamp_ns, 'rejected_measurement', f'{rejected}; zero torque')
+            return
+        self.watchdog.feed(now)
+        if decision.fault is not None:      # a latched fault raised by this sample (a gap)
+            self._fault(decision)
+        if decision.engaged:
             self.law.reset()
-        if not self.active:
-            self._publish(stamp_ns, math.nan, 'ok', measurement, _NAN6, _ZERO, self._nan_signals)
+        if decision.action != 'control':    # idle or faulted
+            self._publish(stamp_ns, math.nan, self.supervisor.fault or 'ok', measurement, _NAN6, _ZERO,
+                          self._nan_signals)
             return
-        t_ref = round((stamp_ns - self._start_ns) * 1e-9 / self.period) * self.period
+        t_ref = decision.t_ref
         reference = np.asarray(self.reference(t_ref), dtype=float)
         try:
             c = self.law.update(t_ref, measurement, reference)
@@ -173,9 +194,17 @@ class RaPkmController(Node):
             self._refuse(stamp_ns, 'controller_refused', f'{exc}; zero torque', measurement, reference, t_ref)
             return
         signals = self.law.signal_vector
-        self._publish(stamp_ns, t_ref, 'ok', measurement, reference, c, signals)
+        tripped = self.supervisor.check_error(t_ref, math.hypot(signals[_EE_ERROR], signals[_EE_ERROR + 1]))
+        if tripped is not None:
+            self._fault(tripped)
+            self._publish(stamp_ns, t_ref, tripped.fault, measurement, reference, _ZERO, signals)
+        else:
+            self._publish(stamp_ns, t_ref, 'ok', measurement, reference, c, signals)
         self.stats.record(wake_ns, wake_ns, time.monotonic_ns())
         self._report(signals)
+
+    def _fault(self, decision):
+        self.diagnostics.fault(decision.fault, decision.message, level=ERROR)
 
     def _report(self, signals):
         self._samples += 1
@@ -198,10 +227,10 @@ class RaPkmController(Node):
         self.state_pub.publish(self._state_msg)
 
     def check_watchdog(self):
-        if self.active and not self._stale_reported and self.watchdog.is_stale(time.monotonic()):
-            self._stale_reported = True
-            self.diagnostics.fault('stale_measurement', f'no joint_states for {self.watchdog.timeout_s:g} s: '
-                                                        'zero torque until measurements return')
+        stale = self.supervisor.check_stale(time.monotonic())
+        if stale is not None:
+            self.watchdog.is_stale(time.monotonic())   # count the trip
+            self._fault(stale)
             self._command_msg.data = array.array('d', _ZERO)
             self.command_pub.publish(self._command_msg)
 

@@ -2,8 +2,9 @@
 
 A scenario (``config/scenarios/ra_pkm_*.yaml``, schema in :mod:`robust_control_ros.ra_pkm.scenarios`) runs over
 ROS 2 at its controller rate (1 kHz) in lock-step (:mod:`robust_control_ros.lockstep`); its optional ``ros:``
-section has the common lock-step keys only (``namespace`` default ``/ra_pkm``, ``case``, ``command_wait``,
-timeouts).  The plant simulator gets the mechanism (the plant's, with the case's base-geometry error), the
+section has the common lock-step keys (``namespace`` default ``/ra_pkm``, ``case``, ``command_wait``,
+timeouts) and the controller's following-error window (``following_error_window``, m of EE position error, 0 =
+off; ``following_error_time``, s).  The plant simulator gets the mechanism (the plant's, with the case's base-geometry error), the
 encoder options and the initial EE position; the controller gets the model, the complete controller settings of
 the case (``config/ra_pkm/controller.yaml`` merged with the scenario's overrides) and the EE reference.
 """
@@ -25,6 +26,13 @@ NODES = ('plant_simulator', 'ra_pkm_controller')
 NO_VARIANT = 'none'
 #: Largest torque the simulated drives accept, N·m; a command beyond it is rejected (zero torque).
 DEFAULT_DRIVE_LIMIT = 1.0e4
+#: Following-error supervision of the controller (:mod:`robust_control_ros.supervision`): the EE position error
+#: may exceed the window (m, 0 = off) for this long (s) before the run is aborted to zero torque.  The shipped
+#: tracking runs stay below 1.2 mm (S5) and the largest designed error is S8's 50 mm setpoint step, so 0.1 m
+#: trips only on motion that has left the plan (foreign torques, a blocked or runaway arm).
+FOLLOWING_ERROR_DEFAULTS = {'following_error_window': 0.1, 'following_error_time': 0.05}
+#: Upper bounds of those two settings (m, s).
+FOLLOWING_ERROR_LIMITS = {'window': 1.0, 'time': 10.0}
 
 
 def load_detail(raw, where, path):
@@ -37,7 +45,16 @@ def ros_settings(raw, scenario, where='ros'):
     """The checked ``ros:`` section (lock-step keys, defaults filled in); the period is the controller's Ts."""
     case = scenario.case((raw or {}).get('case')) if isinstance(raw, dict) and 'case' in raw else scenario.cases[0]
     period = controller_config_from_mapping(controller_mapping(case)).Ts
-    out, _ = lockstep_settings(raw, scenario, where, namespace='/ra_pkm', period=period)
+    out, raw = lockstep_settings(raw, scenario, where, namespace='/ra_pkm', period=period,
+                                 extra_keys=tuple(FOLLOWING_ERROR_DEFAULTS))
+    out['following_error_window'] = cv.number(raw.get('following_error_window',
+                                                      FOLLOWING_ERROR_DEFAULTS['following_error_window']),
+                                              f'{where}.following_error_window', lo=0.0,
+                                              hi=FOLLOWING_ERROR_LIMITS['window'], unit='m')
+    out['following_error_time'] = cv.number(raw.get('following_error_time',
+                                                    FOLLOWING_ERROR_DEFAULTS['following_error_time']),
+                                            f'{where}.following_error_time', lo=0.0,
+                                            hi=FOLLOWING_ERROR_LIMITS['time'], unit='s')
     return dict(out, tau=period)
 
 
@@ -65,7 +82,9 @@ def node_sections(scenario, ros):
     return {'plant_simulator': {'model': {'variant': variant}, 'plant': plant},
             'ra_pkm_controller': {'model': {'variant': variant}, 'controller': _ros_values(controller),
                                   'reference': reference,
-                                  'watchdog': {'measurement_timeout': ros['measurement_timeout']}}}
+                                  'watchdog': {'measurement_timeout': ros['measurement_timeout'],
+                                               'following_error_window': ros['following_error_window'],
+                                               'following_error_time': ros['following_error_time']}}}
 
 
 def _ros_values(mapping):

@@ -34,4 +34,5 @@ CONTROLLER_STATE_LABELS = (('stamp', 't_ref', 'active', 'fault')
 PLANT_STATE_LABELS = (('stamp', 't') + tuple(f'q_{i}' for i in range(6)) + tuple(f'qd_{i}' for i in range(6))
                       + ('x', 'y', 'xd', 'yd') + COMMAND_LABELS + ('left_workspace',))
 
-FAULT_CODES = {'ok': 0.0, 'rejected_measurement': 1.0, 'stale_measurement': 2.0, 'controller_refused': 3.0}
+FAULT_CODES = {'ok': 0.0, 'rejected_measurement': 1.0, 'stale_measurement': 2.0, 'controller_refused': 3.0,
+               'measurement_gap': 7.0, 'following_error': 8.0}

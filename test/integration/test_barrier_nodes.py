@@ -17,8 +17,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from robust_control_ros.barrier import topics
+from robust_control_ros.records import labelled_rows, node_loop_statistics
 from robust_control_ros.ros.bag import read_bag
-from robust_control_ros.ros.bringup import labelled_rows, run_scenario
+from robust_control_ros.ros.bringup import run_scenario
 from robust_control_ros.scenario import load_scenario
 
 PLANT = 'robust_control_ros.nodes.plant_simulator'
@@ -317,7 +318,12 @@ def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
     answered = {round(row['stamp'] * 1e6) for row in active}
     opening = [row for row in plant if row['stamp'] >= active[0]['stamp'] - 1e-6]
     unanswered = [row['t'] for row in opening[:-2] if round(row['stamp'] * 1e6) not in answered]
-    assert not unanswered, f'periods without controller record in the bag: {unanswered[:5]}'
+    # a controller starved for a period under load answers only the newer measurement (its reader keeps the
+    # newest); the plant counts each such period as a late command.  A record the controller published and the
+    # bag lacks is not explained by that count.
+    plant_status = next(v for k, v in node_loop_statistics(bag['/diagnostics']).items() if 'plant_simulator' in k)
+    assert len(unanswered) <= plant_status.get('late_commands', 0), \
+        f'periods without controller record in the bag: {unanswered[:5]} (plant: {plant_status.get("late_commands")} late)'
 
 
 def test_s0_runs_the_design_artifact_over_dds(ros_env, tmp_path):

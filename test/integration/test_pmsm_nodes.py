@@ -181,15 +181,16 @@ def test_pmsm_plant_refuses_bad_voltages_and_resets(start_node, probe):
     plant = start_node(PLANT, '-r', '__ns:=/t_pmsm_plant', '-p', 'scenario:=pmsm_s3a',
                        '-p', 'plant.command_wait:=0.0005')
     states = []
-    probe.create_subscription(Float64MultiArray, '/t_pmsm_plant/plant_state', lambda m: states.append(m), 100)
+    probe.create_subscription(Float64MultiArray, '/t_pmsm_plant/plant_state', lambda m: states.append(m), 1000)
     joints = []
-    probe.create_subscription(JointState, '/t_pmsm_plant/joint_states', lambda m: joints.append(m), 100)
+    joint_sub = probe.create_subscription(JointState, '/t_pmsm_plant/joint_states', lambda m: joints.append(m), 100)
     diagnostics = _Diagnostics(probe)
     pub = probe.create_publisher(Float64MultiArray, '/t_pmsm_plant/commands', 10)
     command = {'msg': None}
     probe.create_timer(0.002, lambda: command['msg'] is not None and pub.publish(command['msg']))
     assert probe.spin_until(lambda: len(states) > 5 and len(joints) > 5, timeout=60.0)
     assert list(joints[-1].name) == list(topics.JOINT_NAMES) and len(joints[-1].position) == 3
+    probe.destroy_subscription(joint_sub)   # half the probe's load: it must keep up with plant_state at 1 kHz
 
     def applied():
         row = _rows(states[-1:])[0]
@@ -207,9 +208,9 @@ def test_pmsm_plant_refuses_bad_voltages_and_resets(start_node, probe):
     command['msg'] = None
     reset = probe.create_client(Trigger, '/t_pmsm_plant/plant_simulator/reset')
     assert probe.spin_until(reset.service_is_ready, timeout=10.0)
+    n = len(states)         # before the call: the reset's first period may come before its answer
     future = reset.call_async(Trigger.Request())
     assert probe.spin_until(future.done, timeout=10.0) and future.result().success
-    n = len(states)
     assert probe.spin_until(lambda: any(r['t'] == 0.0 for r in _rows(states[n:])), timeout=5.0)
     row = next(r for r in _rows(states[n:]) if r['t'] == 0.0)
     assert row['theta'] == 0.0 and row['omega'] == 0.0 and row['T_l'] == 0.0

@@ -61,6 +61,9 @@ def _set(probe, client, name, value, kind):
     return future.result().results[0]
 
 
+FAULT = {code: name for name, code in topics.FAULT_CODES.items()}
+
+
 def _start(probe, ns, service):
     client = probe.create_client(Trigger, f'{ns}/{service}')
     assert probe.spin_until(client.service_is_ready, timeout=60.0), service
@@ -126,21 +129,30 @@ def _measurement(probe, q_a, qd_a=(0.0, 0.0, 0.0)):
     return msg
 
 
-def test_controller_refuses_bad_measurements_with_zero_torque_and_recovers(start_node, probe):
-    ns = '/t_rapkm_bad'
-    node = start_node(CONTROLLER, '-r', f'__ns:={ns}', '-p', 'scenario:=ra_pkm_s1',
-                      '-p', 'watchdog.measurement_timeout:=0.1')
+def _controller(start_node, probe, ns, *params):
+    """ra_pkm_controller of ra_pkm_s1 in ``ns``, started: (node, commands, states, diagnostics, joint_states pub)."""
+    node = start_node(CONTROLLER, '-r', f'__ns:={ns}', '-p', 'scenario:=ra_pkm_s1', *params)
     commands, states = [], []
-    probe.create_subscription(Float64MultiArray, f'{ns}/commands', lambda m: commands.append(list(m.data)), 100)
-    probe.create_subscription(Float64MultiArray, f'{ns}/controller_state', lambda m: states.append(m), 100)
+    probe.create_subscription(Float64MultiArray, f'{ns}/commands', lambda m: commands.append(list(m.data)), 1000)
+    probe.create_subscription(Float64MultiArray, f'{ns}/controller_state', lambda m: states.append(m), 1000)
     diagnostics = _Diagnostics(probe)
     pub = probe.create_publisher(JointState, f'{ns}/joint_states', 10)
     _start(probe, ns, 'ra_pkm_controller/start')
+    return node, commands, states, diagnostics, pub
+
+
+def test_controller_refuses_bad_measurements_with_zero_torque_and_latches_stale_input(start_node, probe):
+    """Refused measurements give zero torque and the next valid one resumes the law; measurements that stop
+    abort the run (latched stale_measurement, zero torque even when they return) until ~/start."""
+    ns = '/t_rapkm_bad'
+    node, commands, states, diagnostics, pub = _controller(start_node, probe, ns, '-p',
+                                                           'watchdog.measurement_timeout:=0.1')
     p = load_mechanism_params().vector()
     q_good = kin.inverse_kinematics(p, np.array([0.0, -0.139]))[:3]  # 1 mm off the reference start
 
     def send(q_a):
         n, m = len(states), len(commands)
+        probe.spin_until(lambda: False, timeout=0.002)   # a new stamp: copies of the last one are not answered
         pub.publish(_measurement(probe, q_a))
         assert probe.spin_until(lambda: len(states) > n and len(commands) > m, timeout=5.0), 'no answer'
         return _rows(states[-1:])[0]
@@ -160,8 +172,74 @@ def test_controller_refuses_bad_measurements_with_zero_torque_and_recovers(start
                             >= 2 and int(diagnostics.value('ra_pkm_controller', 'fault.controller_refused') or 0)
                             >= 1 and int(diagnostics.value('ra_pkm_controller', 'fault.stale_measurement') or 0)
                             >= 1, timeout=5.0)
+    row = send(q_good)       # measurements are back, but the run was aborted: zero torque, the fault latched
+    assert row['active'] == 0.0 and FAULT[row['fault']] == 'stale_measurement' and commands[-1] == [0.0, 0.0, 0.0]
+    _start(probe, ns, 'ra_pkm_controller/start')
     row = send(q_good)
-    assert row['fault'] == 0.0 and np.abs(commands[-1]).max() > 0.0
+    assert row['active'] == 1.0 and row['fault'] == 0.0 and np.abs(commands[-1]).max() > 0.0
+    code, _, err = node.stop(signal.SIGTERM)
+    assert code == 0
+    _no_traceback(err)
+
+
+def test_a_gap_in_the_measurements_aborts_the_run_instead_of_jumping_ahead(start_node, probe):
+    """A controller stalled for longer than its watchdog (here: measurement stamps that jump 1 s) used to take up
+    its reference 1 s further on with full torque.  Now the first sample after the gap aborts the run: zero
+    torque, an ERROR measurement_gap, and zero torque until ~/start; copies of a stamp are not answered."""
+    ns = '/t_rapkm_gap'
+    node, commands, states, diagnostics, pub = _controller(start_node, probe, ns, '-p',
+                                                           'watchdog.measurement_timeout:=0.2')
+    q_good = kin.inverse_kinematics(load_mechanism_params().vector(), np.array([0.0, -0.139]))[:3]
+    t0 = probe.get_clock().now().nanoseconds - 2_000_000_000    # in the past: the jump must not be a future stamp
+
+    def send(stamp_ns, answer=True):
+        n = len(states)
+        msg = _measurement(probe, q_good)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        pub.publish(msg)
+        if answer:
+            assert probe.spin_until(lambda: len(states) > n, timeout=5.0), 'no answer'
+            return _rows(states[-1:])[0]
+        probe.spin_until(lambda: False, timeout=0.05)
+        assert len(states) == n, 'a copy of a stamp was answered'
+
+    for k in range(5):
+        row = send(t0 + k * 1_000_000)
+    assert row['active'] == 1.0 and row['fault'] == 0.0 and row['t_ref'] == pytest.approx(0.004)
+    send(t0 + 4 * 1_000_000, answer=False)                  # a copy
+    row = send(t0 + 1_004_000_000)                         # 1 s later in its stamps
+    assert FAULT[row['fault']] == 'measurement_gap' and row['active'] == 0.0 and commands[-1] == [0.0, 0.0, 0.0]
+    row = send(t0 + 1_005_000_000)
+    assert FAULT[row['fault']] == 'measurement_gap' and commands[-1] == [0.0, 0.0, 0.0], 'resumed by itself'
+    assert probe.spin_until(lambda: diagnostics.worst_level('ra_pkm_controller') >= 2 and int(
+        diagnostics.value('ra_pkm_controller', 'fault.duplicate_stamp') or 0) >= 1, timeout=5.0)
+    _start(probe, ns, 'ra_pkm_controller/start')
+    row = send(t0 + 1_006_000_000)
+    assert row['active'] == 1.0 and row['fault'] == 0.0 and row['t_ref'] == 0.0
+    code, _, err = node.stop(signal.SIGTERM)
+    assert code == 0
+    _no_traceback(err)
+
+
+def test_an_arm_far_from_its_reference_trips_the_following_error_window(start_node, probe):
+    """The EE held 0.14 m from the reference (at the centre while the triangle starts at y = -0.14 m), beyond
+    the default 0.1 m window for longer than its 0.05 s: zero torque, ERROR following_error, latched."""
+    node, commands, states, _, pub = _controller(start_node, probe, '/t_rapkm_fe')
+    q_centre = kin.inverse_kinematics(load_mechanism_params().vector(), np.array([0.0, 0.0]))[:3]
+    t0 = probe.get_clock().now().nanoseconds - 1_000_000_000
+    for k in range(80):
+        n = len(states)
+        msg = _measurement(probe, q_centre)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0 + k * 1_000_000, 1_000_000_000)
+        pub.publish(msg)
+        assert probe.spin_until(lambda: len(states) > n, timeout=5.0), f'no answer to period {k}'
+    rows = _rows(states)
+    faulted = [i for i, row in enumerate(rows) if FAULT[row['fault']] == 'following_error']
+    assert faulted, f'no following-error fault (EE error {rows[-1]["ee_error_0"]:.3g}, {rows[-1]["ee_error_1"]:.3g} m)'
+    first = rows[faulted[0]]
+    assert first['t_ref'] == pytest.approx(0.05, abs=1.5e-3)
+    assert all(row['active'] == 0.0 for row in rows[faulted[0] + 1:])
+    assert all(c == [0.0, 0.0, 0.0] for c in commands[-(len(rows) - faulted[0]):][-20:])
     code, _, err = node.stop(signal.SIGTERM)
     assert code == 0
     _no_traceback(err)
