@@ -4,6 +4,7 @@ tolerance of one SYNC of delay and quantisation; every fault of part 4 stops tha
 import json
 from collections import Counter
 
+import numpy as np
 import pytest
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -14,6 +15,8 @@ from std_srvs.srv import Trigger
 
 from robust_control_ros.ra_pkm import topics
 from robust_control_ros.ra_pkm.simulate import check
+from robust_control_ros.records import labelled_rows
+from robust_control_ros.ros.bag import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 
@@ -119,9 +122,20 @@ def test_a_slow_board_reply_does_not_shift_the_controllers_trajectory_time(ros_e
     assert can['node_exit_status'] == {'can_bridge': 0, 'barrier_controller': 0}
     lags = _trajectory_lags(can['bag'])
     changes = [b - a for a, b in zip(lags, lags[1:]) if b != a]
-    missed = can['loop_statistics']['can_bridge: bus']['loop.missed_deadlines']
+    missed = _skipped_sync_periods(can['bag'])
     returns = sum(1 for c in changes if c > 0)
     assert returns <= 2 and -sum(changes) <= missed, (Counter(lags), changes, missed)
+
+
+def _skipped_sync_periods(bag, period=0.01):
+    """SYNCs the bridge's loop skipped during the opening, from the bag: with ``sync`` stamps each plant_state row
+    carries its SYNC instant, so a skipped deadline is a stamp step of two periods or more.  (The bridge's
+    ``loop.missed_deadlines`` on /diagnostics is the figure of its last 1 Hz report and can miss the last second.)"""
+    topics = read_bag(bag, ['/barrier/controller_state', '/barrier/plant_state'])
+    active = [row['stamp'] for row in labelled_rows(topics['/barrier/controller_state']) if row['active'] == 1.0]
+    stamps = np.array([row['stamp'] for row in labelled_rows(topics['/barrier/plant_state'])
+                       if active[0] <= row['stamp'] <= active[-1]])
+    return int(np.sum(np.maximum(np.round(np.diff(stamps) / period) - 1, 0)))
 
 
 @pytest.mark.slow
