@@ -96,7 +96,6 @@ def controller_faults(rows, codes, names=None):
     return seen
 
 
-
 def latched_faults(system, rows):
     """Latched supervisor faults of a run of ``system`` in its ``controller_state`` rows, as ``{name: rows}``.
 
