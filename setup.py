@@ -29,6 +29,7 @@ NODE_EXECUTABLES = {
     'bag_recorder': 'robust_control_ros.nodes.bag_recorder:main',
     'can_bridge': 'robust_control_ros.nodes.can_bridge:main',
     'excitation_source': 'robust_control_ros.nodes.excitation_source:main',
+    'control_loop': 'robust_control_ros.nodes.control_loop:main',
 }
 
 setup(

@@ -8,7 +8,9 @@ Measured here, on this machine:
   plant's reply time (joint_states out -> command in), from a closed-loop run of the nodes;
 * compute time of one controller update and of one plant period (switched driver, 1000 sub-steps);
 * a batch (no ROS) 5 s opening on the switched plant, as a real-time factor;
-* the scenario runner's recorder at 10,000 messages/s on the events and the plain executor.
+* the scenario runner's recorder at 10,000 messages/s on the events and the plain executor;
+* a command flood on the barrier plant;
+* PMSM S1, S2, S3-a, S4, S6 at the chapter's 8 kHz in composed execution (docs/performance.md, "Composed").
 """
 import json
 import sys
@@ -173,6 +175,42 @@ def command_flood(rate_hz=10000.0):
     return measure_flood(rate_hz)
 
 
+#: The composed 8 kHz runs of docs/performance.md: (scenario, case); the hardest case of each scenario.
+COMPOSED_RUNS = (('pmsm_s1_8khz', 'nominal'), ('pmsm_s2_8khz', '+++'), ('pmsm_s3a_8khz', 'nominal'),
+                 ('pmsm_s4_8khz', '++++'), ('pmsm_s6_8khz', 'b_observer_in_loop'))
+
+
+def composed_runs(duration_s, runs=COMPOSED_RUNS):
+    """Each PMSM scenario at 8 kHz in composed execution for ``duration_s`` of trajectory: verdict and loop.
+
+    The run is the user's ``robust-control run`` with the scenario's duration set to ``duration_s``; what the
+    summary's ``realtime`` object says is reported, with the samples the bag holds.
+    """
+    from robust_control_ros.ros.bringup import run_scenario
+    from robust_control_ros.scenario import load_scenario
+
+    results = {}
+    for name, case in runs:
+        scenario = load_scenario(name, overrides={'duration': float(duration_s)})
+        if case not in scenario.cases:
+            case = scenario.cases[0]
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                summary = run_scenario(scenario.with_case(case), Path(tmp) / 'run', progress=False)
+            except Exception as exc:  # a failed run is a result too
+                summary = getattr(exc, 'summary', None) or {'error': str(exc)}
+        realtime = summary.get('realtime', {})
+        results[f'{name}/{case}'] = {
+            'passed': bool(summary.get('passed')), 'error': summary.get('error'),
+            'criteria': {c['criterion']: c['value'] for c in summary.get('criteria', [])},
+            'samples': summary.get('samples', {}).get('samples'),
+            'messages': summary.get('messages', {}).get(f'{scenario.namespace}/controller_state'),
+            'missing_in_bag': summary.get('recording', {}).get('missing'),
+            **{key: realtime.get(key) for key in ('rate_hz', 'ticks', 'missed_deadlines', 'overruns',
+                                                  'realtime_factor', 'wake_p99_us', 'work_p99_us', 'wait_policy')}}
+    return results
+
+
 def run_benchmarks(duration_s=10.0, as_json=False):
     """Run every benchmark; print a table (or one JSON object with ``as_json``)."""
     def step(name, function, *args):
@@ -190,6 +228,7 @@ def run_benchmarks(duration_s=10.0, as_json=False):
         'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
         'recording': step('recorder throughput (10,000 messages/s)', recording_throughput),
         'flood': step('plant under a command flood (10,000 messages/s)', command_flood),
+        'composed': step(f'PMSM at 8 kHz in composed execution ({duration_s:g} s each)', composed_runs, duration_s),
     }
     if as_json:
         print(json.dumps(results, indent=2))
@@ -232,7 +271,20 @@ def format_results(results):
         lines.append(f'command flood          plant CPU {f["plant_cpu_quiet_percent"]:.1f} % quiet, '
                      f'{f["plant_cpu_flooded_percent"]:.1f} % under {f["reached_hz"]:.0f} messages/s '
                      f'({f["cpu_us_per_message"]:.0f} us each)')
+    composed = results.get('composed')
+    if composed:
+        lines.append('composed 8 kHz         verdict  ticks   missed  rtf      wake p99  work p99  samples')
+        for name, r in composed.items():
+            missed = r['missed_deadlines']
+            share = f'{100.0 * missed / max(r["ticks"], 1):.2f} %' if missed is not None and r['ticks'] else '—'
+            lines.append(f'  {name:<30} {"PASS" if r["passed"] else "FAIL"} {_fmt(r["ticks"]):>7} '
+                         f'{share:>8} {_fmt3(r["realtime_factor"])} {_fmt(r["wake_p99_us"]):>6} us '
+                         f'{_fmt(r["work_p99_us"]):>6} us {_fmt(r["samples"]):>7}')
     return '\n'.join(lines)
+
+
+def _fmt3(value):
+    return '—' if value is None else f'{value:.4f}'
 
 
 def _fmt(value):

@@ -1,6 +1,7 @@
 """``robust-control``: the user's command line.
 
-    robust-control run SCENARIO [--out DIR]        run a scenario over ROS 2, record a bag, report
+    robust-control run SCENARIO [--out DIR] [--execution composed|separate]
+                                                   run a scenario over ROS 2, record a bag, report
     robust-control design barrier --out DIR        OCP reference/feed-forward + LMI gains -> design artifact
     robust-control evaluate barrier --out DIR      the paper's scenarios S0-S10 in batch, table and plots
     robust-control sweep barrier --n 200 --out DIR random plants: proposed vs baseline
@@ -47,6 +48,9 @@ def _parser():
     run.add_argument('scenario', help='scenario name (see `robust-control scenarios`) or path to a YAML file')
     run.add_argument('--out', type=Path, default=None,
                      help='output directory (default: results/<scenario>-<date>-<time>)')
+    run.add_argument('--execution', choices=('separate', 'composed'), default=None,
+                     help='separate: a process per node, topics in the loop; composed: plant and controller in one '
+                          'process and one fixed-rate loop (for 500 Hz and above); default: the scenario\'s')
     run.add_argument('--quiet', action='store_true', help='no progress display')
     bench = sub.add_parser('bench', help='benchmark: loop timing, plant->controller latency, compute time')
     bench.add_argument('--json', action='store_true', help='print the results as one JSON object')
@@ -120,6 +124,8 @@ def main(argv=None):
 def _run(args):
     from robust_control_ros.scenario import load_scenario
     scenario = load_scenario(args.scenario)
+    if args.execution is not None:
+        scenario = scenario.with_execution(args.execution)
     from robust_control_ros.ros.bringup import RunError, run_cases
     out = args.out or Path('results') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
     interrupt = threading.Event()

@@ -9,7 +9,10 @@ instead and holds a late command for one period.
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 
-KEYS = ('namespace', 'case', 'command_wait', 'command_timeout', 'measurement_timeout')
+KEYS = ('namespace', 'case', 'command_wait', 'command_timeout', 'measurement_timeout', 'execution')
+#: How the nodes run (docs/interfaces.md, "Execution modes"): one process each with topics in the loop, or one
+#: process with one fixed-rate loop (``robust_control_ros.nodes.control_loop``).
+EXECUTIONS = ('separate', 'composed')
 #: The plant waits this long for each reply, s.
 DEFAULT_COMMAND_WAIT = 0.25
 #: Watchdog times of plant (commands) and controller (measurements), longer than any wait for a reply, s.
@@ -37,7 +40,8 @@ def lockstep_settings(raw, detail, where, *, namespace, period, extra_keys=()):
     Returns
     -------
     (dict, dict)
-        ``namespace``, ``case``, ``command_wait``, ``command_timeout``, ``measurement_timeout``; and ``raw``.
+        ``namespace``, ``case``, ``execution``, ``command_wait``, ``command_timeout``, ``measurement_timeout``;
+        and ``raw``.
     """
     raw = cv.section(raw or {}, where, optional=KEYS + tuple(extra_keys))
     ns = raw.get('namespace', namespace)
@@ -46,6 +50,7 @@ def lockstep_settings(raw, detail, where, *, namespace, period, extra_keys=()):
     case = str(raw.get('case', detail.cases[0].name))
     detail.case(case)  # raises, naming the known cases
     out = {'namespace': ns, 'case': case,
+           'execution': cv.choice(raw.get('execution', 'separate'), f'{where}.execution', EXECUTIONS),
            'command_wait': cv.number(raw.get('command_wait', DEFAULT_COMMAND_WAIT), f'{where}.command_wait',
                                      lo=0.0, hi=1.0, lo_open=True, unit='s')}
     for key in ('command_timeout', 'measurement_timeout'):

@@ -3,12 +3,35 @@ the bag and the controller faults of a run (no rclpy)."""
 import math
 
 
+#: Label of the outer layout dimension of a batch of samples (docs/interfaces.md, "Batched samples").
+SAMPLES_LABEL = 'samples'
+
+
+def multiarray_rows(msg):
+    """The labels and the samples of a labelled Float64MultiArray: ``(labels, [row, ...])``.
+
+    A message of one sample has one layout dimension, labelled with the comma-separated entry names; a batch
+    (composed execution) has ``dim[0]`` labelled ``samples`` (n) and ``dim[1]`` with the entry names (m), and
+    n·m numbers, sample after sample.  An unlabelled message is one row without labels.
+    """
+    dims = msg.layout.dim
+    data = msg.data
+    if len(dims) >= 2 and dims[0].label == SAMPLES_LABEL:
+        labels = dims[1].label.split(',') if dims[1].label else []
+        width = int(dims[1].size) or 1
+        n = min(int(dims[0].size), len(data) // width)
+        return labels, [data[i * width:(i + 1) * width] for i in range(n)]
+    labels = dims[0].label.split(',') if dims and dims[0].label else []
+    return labels, [data]
+
+
 def labelled_rows(messages):
-    """Float64MultiArray messages from a bag as dicts label -> value (labels from the layout)."""
+    """Float64MultiArray messages from a bag as dicts label -> value, one per sample (labels from the layout)."""
     rows = []
     for _, msg in messages:
-        labels = msg.layout.dim[0].label.split(',') if msg.layout.dim else []
-        rows.append(dict(zip(labels, (float(v) for v in msg.data))))
+        labels, samples = multiarray_rows(msg)
+        for sample in samples:
+            rows.append(dict(zip(labels, (float(v) for v in sample))))
     return rows
 
 
@@ -29,6 +52,46 @@ def node_loop_statistics(messages):
     return latest
 
 
+def realtime_block(loop_statistics, execution):
+    """The ``realtime`` object of a run's summary: the figures of the loop that paced it.
+
+    Parameters
+    ----------
+    loop_statistics : dict
+        The last /diagnostics status of each node (:func:`node_loop_statistics`).
+    execution : str
+        ``'composed'`` (the ``control_loop`` node's loop paced the run) or ``'separate'`` (the plant simulator's
+        or the CAN bridge's).
+
+    Returns
+    -------
+    dict
+        ``execution``, ``rate_hz``, ``ticks``, ``missed_deadlines``, ``overruns``, ``realtime_factor`` (ticks over
+        the periods that passed), ``wake_p99_us`` and ``work_p99_us`` over the whole run, the loop's
+        ``wait_policy``, ``sched_fifo`` and ``cpu``, and ``source`` (the status they come from); only
+        ``execution`` and ``source`` None when no such status was recorded.
+    """
+    prefixes = ('control_loop',) if execution == 'composed' else ('plant_simulator', 'can_bridge')
+    name = next((k for k in loop_statistics if k.split(':')[0].split('/')[-1].startswith(prefixes)), None)
+    out = {'execution': execution, 'source': name}
+    if name is None:
+        return out
+    values = loop_statistics[name]
+
+    def get(key, cast=float):
+        value = values.get(f'loop.{key}')
+        return cast(value) if isinstance(value, (int, float)) else value
+
+    period_us = get('period_us')
+    out.update({'rate_hz': round(1e6 / period_us, 3) if period_us else None,
+                'ticks': get('ticks', int), 'missed_deadlines': get('missed_deadlines', int),
+                'overruns': get('total_overruns', int), 'realtime_factor': get('run_realtime_factor'),
+                'wake_p99_us': get('run_lateness_p99_us'), 'work_p99_us': get('run_work_p99_us'),
+                'wait_policy': get('wait_policy', str), 'sched_fifo': bool(get('sched_fifo') or 0.0),
+                'cpu': get('cpu', int)})
+    return out
+
+
 def plant_diagnostics(summary):
     """The plant simulator's last /diagnostics values from a run summary's ``loop_statistics`` ({} if none)."""
     return next((v for k, v in summary.get('loop_statistics', {}).items() if k.startswith('plant_simulator')), {})
@@ -45,7 +108,8 @@ def missing_periods(messages, t_from=None):
     reports it.
     """
     import numpy as np
-    t = np.array([float(msg.data[1]) for _, msg in messages if len(msg.data) > 1], dtype=float)
+    t = np.array([float(row[1]) for _, msg in messages for row in multiarray_rows(msg)[1] if len(row) > 1],
+                 dtype=float)
     t = t[np.isfinite(t)]
     if t_from is not None:
         before = np.flatnonzero(t <= t_from + 1e-9)

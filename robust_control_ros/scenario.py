@@ -14,6 +14,8 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
+#: Systems whose plant and controller run in a composed loop (``robust_control_ros.nodes.control_loop``).
+COMPOSED_SYSTEMS = ('pmsm',)
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
 OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo', 'identification')
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
@@ -74,6 +76,31 @@ class Scenario:
         """The case the nodes are configured for."""
         return self.ros['case'] if self.detail is not None else ''
 
+    @property
+    def execution(self):
+        """``'separate'`` (a process per node, topics in the loop) or ``'composed'`` (one process, one loop)."""
+        return (self.ros or {}).get('execution', 'separate')
+
+    def with_execution(self, mode):
+        """This scenario run in ``mode`` (``robust-control run --execution``).
+
+        Raises
+        ------
+        ConfigError
+            For an unknown mode, or ``composed`` for a system that does not run in a composed loop yet.
+        """
+        from robust_control_ros.lockstep import EXECUTIONS
+        mode = cv.choice(mode, 'execution', EXECUTIONS)
+        if mode == 'composed' and (self.system not in COMPOSED_SYSTEMS or self.can):
+            what = f'{self.system} scenarios with a CAN bridge' if self.can else f'{self.system} scenarios'
+            raise ConfigError('execution', f'{what} do not run in a composed loop yet (composed: '
+                                           f'{", ".join(COMPOSED_SYSTEMS)} on the plant simulator); use separate')
+        if mode == self.execution:
+            return self
+        if self.ros is None:    # the barrier's file has no ros: section; separate is all it knows
+            return self
+        return replace(self, ros=dict(self.ros, execution=mode))
+
     def with_case(self, name):
         """The same scenario configured for case ``name``."""
         if self.detail is None:
@@ -118,6 +145,18 @@ class Scenario:
         """
         return {node: dict(values, scenario=str(self.path))
                 for node, values in self.node_parameters().items()}
+
+
+def composed_parameters(scenario):
+    """The params document of a composed run's one process: a section per node under its full name.
+
+    ``{'/pmsm/plant_simulator': {'ros__parameters': {...}}, ..., '/pmsm/control_loop': {...}}``, as a ROS 2 params
+    file holds it; both ``robust-control run`` and the launch files write it for ``control_loop``.
+    """
+    document = {f'{scenario.namespace}/{node}': {'ros__parameters': values}
+                for node, values in scenario.ros_parameters().items()}
+    document[f'{scenario.namespace}/control_loop'] = {'ros__parameters': {'scenario': str(scenario.path)}}
+    return document
 
 
 def scenario_path(name_or_path):
@@ -263,6 +302,12 @@ def _own_schema_scenario(raw, path):
     where = path.stem if path is not None else 'scenario'
     detail = configure.load_detail(raw, where, path)
     ros = configure.ros_settings(raw.get('ros'), detail, where=f'{where}.ros')
-    return Scenario(name=detail.name, system=system, namespace=ros['namespace'], duration=detail.duration,
-                    sections={}, description=detail.description, path=path, nodes=configure.NODES,
-                    detail=detail, ros=ros)
+    scenario = Scenario(name=detail.name, system=system, namespace=ros['namespace'], duration=detail.duration,
+                        sections={}, description=detail.description, path=path, nodes=configure.NODES,
+                        detail=detail, ros=ros)
+    if scenario.execution == 'composed':
+        try:
+            scenario.with_execution('composed')
+        except ConfigError as exc:
+            raise ConfigError(f'{where}.ros.execution', exc.reason) from None
+    return scenario

@@ -2,17 +2,65 @@
 run's verdict reports them."""
 from types import SimpleNamespace
 
+import pytest
+
 from robust_control_ros.barrier import topics as barrier_topics
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.report import opening_criteria
-from robust_control_ros.records import controller_faults, latched_faults, missing_periods
+from robust_control_ros.records import (controller_faults, labelled_rows, latched_faults, missing_periods,
+                                        multiarray_rows, realtime_block)
 from robust_control_ros.resources import config_path
 from robust_control_ros.scenario import load_scenario
 from robust_control_ros.verdict import cases_verdict, runner_verdict, verdict_table
 
 
+def _dim(label, size, stride):
+    return SimpleNamespace(label=label, size=size, stride=stride)
+
+
 def _rows(times):
-    return [(0, SimpleNamespace(data=[100.0 + t, t, 0.0])) for t in times]
+    return [(0, SimpleNamespace(layout=SimpleNamespace(dim=[_dim('stamp,t,x', 3, 3)]), data=[100.0 + t, t, 0.0]))
+            for t in times]
+
+
+def _batches(times, size):
+    """The same samples as composed execution sends them: ``size`` per message (the last one shorter)."""
+    out = []
+    for i in range(0, len(times), size):
+        chunk = times[i:i + size]
+        data = [v for t in chunk for v in (100.0 + t, t, 0.0)]
+        layout = SimpleNamespace(dim=[_dim('samples', len(chunk), 3 * len(chunk)), _dim('stamp,t,x', 3, 3)])
+        out.append((0, SimpleNamespace(layout=layout, data=data)))
+    return out
+
+
+def test_a_batch_reads_as_the_samples_it_carries():
+    times = [0.001 * k for k in range(25)]
+    single, batched = _rows(times), _batches(times, 8)
+    assert len(batched) == 4
+    assert labelled_rows(batched) == labelled_rows(single)
+    labels, samples = multiarray_rows(batched[-1][1])
+    assert labels == ['stamp', 't', 'x'] and len(samples) == 1 and samples[0][1] == pytest.approx(0.024)
+
+
+def test_holes_count_the_same_in_batches():
+    times = [0.0005 * k for k in range(1000) if not (100 <= k < 103 or k == 500)]
+    assert missing_periods(_batches(times, 80)) == missing_periods(_rows(times))
+
+
+def test_the_realtime_block_comes_from_the_loop_that_paced_the_run():
+    stats = {'/pmsm/plant_simulator: plant': {'loop.period_us': 1000.0, 'loop.ticks': 10.0},
+             'control_loop: loop': {'loop.period_us': 125.0, 'loop.ticks': 32000.0, 'loop.missed_deadlines': 16.0,
+                                    'loop.total_overruns': 9.0, 'loop.run_realtime_factor': 0.9995,
+                                    'loop.run_lateness_p99_us': 12.0, 'loop.run_work_p99_us': 61.0,
+                                    'loop.wait_policy': 'spin', 'loop.sched_fifo': 0.0, 'loop.cpu': 1.0}}
+    composed = realtime_block(stats, 'composed')
+    assert composed == {'execution': 'composed', 'source': 'control_loop: loop', 'rate_hz': 8000.0, 'ticks': 32000,
+                        'missed_deadlines': 16, 'overruns': 9, 'realtime_factor': 0.9995, 'wake_p99_us': 12.0,
+                        'work_p99_us': 61.0, 'wait_policy': 'spin', 'sched_fifo': False, 'cpu': 1}
+    separate = realtime_block(stats, 'separate')
+    assert separate['source'] == '/pmsm/plant_simulator: plant' and separate['rate_hz'] == 1000.0
+    assert realtime_block({}, 'composed') == {'execution': 'composed', 'source': None}
 
 
 def test_a_whole_stream_misses_nothing_and_a_reset_is_not_a_gap():

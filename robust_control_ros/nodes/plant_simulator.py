@@ -63,20 +63,39 @@ def _model_class(name):
     return getattr(importlib.import_module(module), cls)
 
 
-class PlantSimulator(Node):
-    """The lock-step loop around one plant model (see the module docstring)."""
+#: Models that run in a composed loop (:mod:`robust_control_ros.ros.composed`): their constructor takes ``composed``.
+COMPOSED_MODELS = ('pmsm',)
 
-    def __init__(self):
+
+class PlantSimulator(Node):
+    """The lock-step loop around one plant model (see the module docstring).
+
+    Parameters
+    ----------
+    composed : robust_control_ros.ros.composed.ComposedLoop, optional
+        Run inside a composed loop, which calls :meth:`composed_read` and :meth:`composed_write` each period;
+        no ``commands`` subscription.  None (default): the node's own loop.
+    """
+
+    def __init__(self, composed=None):
         super().__init__('plant_simulator')
         scenario, values = declare_scenario_parameters(self, 'plant_simulator')
         self.diagnostics = DiagnosticsReporter(self, 'plant')
-        self.model = _model_class(values['plant.model'])(self, values, PUBLISH_QOS)
+        model = values['plant.model']
+        if composed is None:
+            self.model = _model_class(model)(self, values, PUBLISH_QOS)
+        elif model in COMPOSED_MODELS:
+            self.model = _model_class(model)(self, values, PUBLISH_QOS, composed=composed)
+        else:
+            raise ConfigError('plant.model', f'{model!r} does not run in a composed loop yet (composed: '
+                                             f'{", ".join(COMPOSED_MODELS)}); run it with execution separate')
         self.period = self.model.period
         self.command_wait = self.model.command_wait
         self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
-        self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS, raw=True)
+        if composed is None:
+            self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS, raw=True)
 
-        self.stats = LoopStats(self.period)
+        self.stats = LoopStats(self.period) if composed is None else composed.stats
         self.diagnostics.add_loop('loop', self.stats)
         self.diagnostics.add_watchdog(self.watchdog)
 
@@ -131,7 +150,10 @@ class PlantSimulator(Node):
     def run(self, executor, stop):
         self._executor = executor
         self._stop = stop
-        FixedRateLoop(self.period, self.on_tick, executor=executor, stop=stop, stats=self.stats).run()
+        try:
+            FixedRateLoop(self.period, self.on_tick, executor=executor, stop=stop, stats=self.stats).run()
+        finally:
+            self.diagnostics.publish_final()     # the whole run's figures, for a recorder still listening
 
     def on_tick(self, k, deadline_ns):
         now_ns = self.get_clock().now().nanoseconds
@@ -160,6 +182,21 @@ class PlantSimulator(Node):
             self.diagnostics.set_value('late_commands', self._late_commands)
         self._take_command()
         self.model.step(self._held_command(), stamp_ns)
+
+    # -- composed loop (robust_control_ros.ros.composed) ----------------------------------------------------
+    def composed_read(self, stamp_ns):
+        """The measurement of the period starting at ``stamp_ns`` (sent to observers too)."""
+        self._ticks += 1
+        return self.model.publish_measurement(stamp_ns)
+
+    def composed_write(self, command, stamp_ns):
+        """Integrate the period at ``stamp_ns`` with the controller's ``command`` (checked as a received one)."""
+        try:
+            self._command = self.model.check_command(command)
+        except CommandError as exc:
+            self._command = self.model.safe_command
+            self.diagnostics.fault('rejected_command', f'{exc}; safe command {self.model.safe_command} applied')
+        self.model.step(self._command, stamp_ns)
 
     def _held_command(self):
         """The last valid command, or the safe one once commands have gone stale."""

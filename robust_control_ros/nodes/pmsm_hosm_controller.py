@@ -23,6 +23,9 @@ older than ``controller.measurement_timeout``.  None of these reaches the differ
 non-finite input before touching its state.  Each refusal is counted on /diagnostics (``fault.<reason>``)
 and named in ``controller_state``.
 
+The per-sample logic is :class:`robust_control_ros.pmsm.supervised.SupervisedPmsmController` (no rclpy), which a
+composed loop (``control_loop``) drives the same way, straight from the plant.
+
 Supervision (:mod:`robust_control_ros.supervision`): a measurement whose stamp repeats the last one, goes
 back, or runs ahead of this node's clock is not answered.  Three faults end the trajectory with zero voltage
 and an ERROR on /diagnostics, latched until ``~/start`` (internal reference) or a fresh reference sample
@@ -44,227 +47,165 @@ from std_srvs.srv import Trigger
 from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm import topics
-from robust_control_ros.pmsm.configure import (build_controller, internal_reference, needs_currents,
-                                               resolve_controller, resolve_reference)
-from robust_control_ros.pmsm.controller_b import SchemeBSignals
-from robust_control_ros.pmsm.reference import checked_reference_sample, extrapolated
+from robust_control_ros.pmsm.configure import resolve_controller, resolve_reference
+from robust_control_ros.pmsm.supervised import SAFE, SupervisedPmsmController
 from robust_control_ros.ros.conversions import from_joint_state, from_multiarray, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import ERROR, DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
-from robust_control_ros.ros.supervised import screen_measurement
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
-from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: only the newest measurement is worth answering; an older one queued behind it is stale
 CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 _NAN = float('nan')
-_SAFE = (0.0, 0.0)
 
 
 class PmsmHosmController(Node):
-    """ROS adapter of :class:`~robust_control_ros.pmsm.controller_a.SchemeAController` and scheme B."""
+    """ROS adapter of :class:`~robust_control_ros.pmsm.supervised.SupervisedPmsmController`.
 
-    def __init__(self):
+    Parameters
+    ----------
+    composed : robust_control_ros.ros.composed.ComposedLoop, optional
+        Run inside a composed loop: the loop hands each measurement to :meth:`composed_update` and the node
+        publishes its outputs through the loop's batches; no ``joint_states`` subscription, no watchdog timer
+        (the loop owns the timing).  None (default): a node of its own on topics.
+    """
+
+    def __init__(self, composed=None):
         super().__init__('pmsm_hosm_controller')
         scenario, values = declare_scenario_parameters(self, 'pmsm_hosm_controller',
                                                        read_only_prefixes=('params.', 'reference.'))
-        self.params = unflatten(values, 'params')
-        self.config = resolve_controller(unflatten(values, 'controller'))
-        self.law = build_controller(self.params, self.config)
-        self.reference_config = resolve_reference(unflatten(values, 'reference'))
-        self.limits = self.reference_config['limits']
-        self.trajectory = internal_reference(self.reference_config)
-        self.tau = self.config['tau']
+        self.diagnostics = DiagnosticsReporter(self, 'controller')
+        self.core = SupervisedPmsmController(unflatten(values, 'params'),
+                                             resolve_controller(unflatten(values, 'controller')),
+                                             resolve_reference(unflatten(values, 'reference')), self._report)
+        self.tau = self.core.tau
+        self.composed = composed
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
-        self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
-        if self.reference_config['source'] == 'topic':
+        if composed is None:
+            self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
+            self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
+            self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
+        else:
+            self.command_batch = composed.batch(self, 'commands', topics.COMMAND_LABELS)
+            self.state_batch = composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
+        if not self.core.internal:
             self.create_subscription(Float64MultiArray, 'reference', self.on_reference, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self.on_start)
         self.create_service(Trigger, '~/stop', self.on_stop)
 
-        self.watchdog = InputWatchdog('joint_states', self.config['measurement_timeout'], armed=False)
-        self.supervisor = ControlSupervisor(self.tau, self.config['measurement_timeout'],
-                                            following=_following(self.config))
+        timeout = self.core.config['measurement_timeout']
+        self.watchdog = InputWatchdog('joint_states', timeout, armed=False)
         self.stats = LoopStats(self.tau)
-        self.diagnostics = DiagnosticsReporter(self, 'controller')
         self.diagnostics.add_loop('loop', self.stats)
         self.diagnostics.add_watchdog(self.watchdog)
-        self.create_timer(self.config['measurement_timeout'] / 2.0, self.check_watchdog)
         self.latency = LatencyWindow()
-        # one message object per topic, refilled each sample: the layout (labels) never changes
-        self._command_msg = to_multiarray(_SAFE, topics.COMMAND_LABELS)
-        self._state_msg = to_multiarray([_NAN] * len(topics.CONTROLLER_STATE_LABELS), topics.CONTROLLER_STATE_LABELS)
-
-        self._ref_sample = None       # newest accepted topic reference sample
-        self._ref_received = None     # monotonic time it arrived
-        self._ref_engaged = False
-        self._warm_up()
+        if composed is None:
+            self.create_timer(timeout / 2.0, self.check_watchdog)
+            # one message object per topic, refilled each sample: the layout (labels) never changes
+            self._command_msg = to_multiarray(SAFE, topics.COMMAND_LABELS)
+            self._state_msg = to_multiarray([_NAN] * len(topics.CONTROLLER_STATE_LABELS),
+                                            topics.CONTROLLER_STATE_LABELS)
+        config = self.core.config
         self.get_logger().info(
-            f'scheme {self.config["scheme"]} ({self.config["gains"]}) at {1.0 / self.tau:.0f} Hz, reference '
-            f'{self.reference_config["source"]}, scenario {scenario.name}'
-            + ('; call ~/start to run the trajectory' if self.reference_config['source'] == 'internal' else ''))
+            f'scheme {config["scheme"]} ({config["gains"]}) at {1.0 / self.tau:.0f} Hz, reference '
+            f'{self.core.reference_config["source"]}, scenario {scenario.name}'
+            + (', in a composed loop' if composed is not None else '')
+            + ('; call ~/start to run the trajectory' if self.core.internal else ''))
 
-    def _warm_up(self):
-        """Run the law once on a throwaway copy so the first real sample is not slowed by first-call costs."""
-        build_controller(self.params, self.config).update(0.0, 0.0, (0.0, 0.0), self.trajectory(0.0))
+    def _report(self, key, text, error):
+        self.diagnostics.fault(key, text, level=ERROR if error else WARN)
+
+    def _at_boundary(self, action):
+        """Run ``action`` now, or at the composed loop's next period boundary (its result either way)."""
+        return action() if self.composed is None else self.composed.at_boundary(action)
 
     def _on_set_parameters(self, parameters):
         """Accept a controller change (scheme, preset, estimator, observer) only while idle, and only if it builds."""
+        if not any(p.name.startswith('controller.') for p in parameters):
+            return SetParametersResult(successful=True)
         values = {f'controller.{key}': parameter.value
                   for key, parameter in self.get_parameters_by_prefix('controller').items()}
         values.update({p.name: p.value for p in parameters})
-        if not any(p.name.startswith('controller.') for p in parameters):
-            return SetParametersResult(successful=True)
-        if self.active:
-            return SetParametersResult(successful=False,
-                                       reason='the controller is running a trajectory: call ~/stop first')
         try:
             config = resolve_controller(unflatten(values, 'controller'))
-            law = build_controller(self.params, config)
-        except ConfigError as exc:
+            reason = self._at_boundary(lambda: self.core.reconfigure(config))
+        except (ConfigError, TimeoutError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        if config['tau'] != self.tau:
-            return SetParametersResult(successful=False, reason='controller.tau is fixed at start-up')
-        self.config, self.law = config, law
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
         self.watchdog.timeout_s = config['measurement_timeout']
-        self.supervisor.set_timeout(config['measurement_timeout'])
-        self.supervisor.following = _following(config)
         return SetParametersResult(successful=True)
 
     @property
     def active(self):
-        return self.supervisor.active
+        return self.core.active
 
     # -- services ---------------------------------------------------------------------------------------------
     def on_start(self, request, response):
-        if self.reference_config['source'] != 'internal':
-            response.success, response.message = False, 'reference.source is "topic": the reference stream drives'
-        else:
-            ok, text = self.supervisor.request_start()
-            response.success = ok
-            response.message = (f'trajectory of {self.reference_config["duration"]:g} s {text}' if ok
-                                else 'a trajectory is already running')
+        try:
+            response.success, response.message = self._at_boundary(self.core.start)
+        except TimeoutError as exc:
+            response.success, response.message = False, str(exc)
         return response
 
     def on_stop(self, request, response):
-        was = self.supervisor.state != 'idle'
-        self.supervisor.stop()
-        self._ref_engaged = False
+        try:
+            was = self._at_boundary(self.core.stop)
+        except TimeoutError as exc:
+            response.success, response.message = False, str(exc)
+            return response
         response.success = True
         response.message = 'stopped, zero voltage' if was else 'was idle'
         return response
 
     # -- inputs -----------------------------------------------------------------------------------------------
     def on_reference(self, msg):
-        now = time.monotonic()
         try:
             values = from_multiarray(msg, len(topics.REFERENCE_LABELS), field='reference')
-            previous = self._ref_sample if self._ref_engaged else None
-            dt = now - self._ref_received if previous is not None else 0.0
-            sample = checked_reference_sample(values, self.limits, previous, dt)
         except CommandError as exc:
-            self._ref_engaged = False
-            self.supervisor.stop()
-            self._ref_sample = None
-            self.diagnostics.fault('rejected_reference', f'{exc}; zero voltage until a valid reference near '
-                                                         'the motor position arrives')
+            text = str(exc)
+            self._at_boundary(lambda: self.core.refuse_reference(text))
             return
-        self._ref_sample = sample
-        self._ref_received = now
-        self.supervisor.rearm()     # a fresh plan: after a latched fault the stream may engage again
+        self._at_boundary(lambda: self.core.reference(values))
 
     def on_measurement(self, msg):
         wake_ns = time.monotonic_ns()
         stamp_ns = stamp_to_ns(msg.header.stamp)
         now = time.monotonic()
-        wanted = topics.JOINT_NAMES if needs_currents(self.config) else topics.JOINT_NAMES[:1]
         try:
-            position, _, _ = from_joint_state(msg, wanted)
+            position, _, _ = from_joint_state(msg, self.core.wanted_joints)
             rejected = None
         except CommandError as exc:
-            rejected = exc
-        decision, clock_ns = screen_measurement(self, self.supervisor, self.diagnostics, stamp_ns, now,
-                                                valid=rejected is None)
-        if decision is None:
+            position, rejected = None, exc
+        clock_ns = self.get_clock().now().nanoseconds
+        answer = self.core.sample(stamp_ns, position, now, clock_ns, rejected=rejected)
+        if answer is None:
             return
-        if rejected is not None:
-            self._refuse(stamp_ns, 'rejected_measurement', f'{rejected}; zero voltage, differentiators untouched')
-            return
-        self.watchdog.feed(now)
-        self.latency.add(clock_ns - stamp_ns)
-        theta = float(position[0])
-        currents = (float(position[1]), float(position[2])) if len(position) == 3 else (0.0, 0.0)
-        if decision.fault is not None:      # a latched fault raised by this sample (a gap)
-            self._fault(decision)
-        self._answer(stamp_ns, theta, wake_ns, currents, decision)
-
-    # -- the sample -------------------------------------------------------------------------------------------
-    def _answer(self, stamp_ns, theta, wake_ns, currents, decision):
-        if decision.engaged:
-            self.law.reset()        # a new trajectory: the differentiators start from this sample
-        reference, fault = self._reference_for(stamp_ns, theta)
-        if fault is not None:
-            self._refuse(stamp_ns, *fault, theta=theta)
-            return
-        if reference is None or not self.supervisor.active:  # idle or faulted
-            self._publish(stamp_ns, _NAN, None, theta, _SAFE, self.supervisor.fault or 'ok')
-            self._record(wake_ns)
-            return
-        t_ref = round((stamp_ns * 1e-9 - self.supervisor.start_stamp_s) / self.tau) * self.tau
-        try:
-            command = self.law.update(t_ref, theta, currents, reference)
-        except CommandError as exc:
-            self._refuse(stamp_ns, 'controller_refused', f'{exc}; zero voltage', theta=theta)
-            return
-        tripped = self.supervisor.check_error(t_ref, theta - reference[0])
-        if tripped is not None:
-            self._fault(tripped)
-            self._publish(stamp_ns, t_ref, reference, theta, _SAFE, tripped.fault)
-        else:
-            self._publish(stamp_ns, t_ref, reference, theta, command, 'ok')
+        if rejected is None:
+            self.watchdog.feed(now)
+            self.latency.add(clock_ns - stamp_ns)
+        command, row = answer
+        self._command_msg.data = array.array('d', command)
+        self.command_pub.publish(self._command_msg)
+        self._state_msg.data = array.array('d', row)
+        self.state_pub.publish(self._state_msg)
         self._record(wake_ns)
 
-    def _reference_for(self, stamp_ns, theta):
-        """(reference sample or None when idle, fault (key, text) or None) for the measurement at ``stamp_ns``."""
-        if self.reference_config['source'] == 'internal':
-            if not self.supervisor.active:
-                return None, None
-            t_ref = round((stamp_ns * 1e-9 - self.supervisor.start_stamp_s) / self.tau) * self.tau
-            return self.trajectory(t_ref), None
-        if self._ref_sample is None or self.supervisor.faulted:
-            return None, None
-        age = time.monotonic() - self._ref_received
-        if age > self.config['measurement_timeout']:
-            self._ref_engaged = False
-            self.supervisor.stop()
-            return None, ('stale_reference', f'no reference for {age:.3g} s; zero voltage')
-        sample = extrapolated(self._ref_sample, age)
-        if not self._ref_engaged:
-            distance = sample[0] - theta
-            if abs(distance) > self.limits.max_step:
-                return None, ('rejected_reference', f'reference is {distance:.4g} rad from the motor position '
-                                                    f'(limit {self.limits.max_step:g} rad); zero voltage')
-            self._ref_engaged = True
-            self.supervisor.engage(stamp_ns * 1e-9)
-            self.law.reset()
-        return sample, None
-
-    def _fault(self, decision):
-        """Report a latched fault; a topic reference must send a fresh sample before the law engages again."""
-        self.diagnostics.fault(decision.fault, decision.message, level=ERROR)
-        self._ref_engaged = False
-        self._ref_sample = None
-
-    def _refuse(self, stamp_ns, key, text, theta=_NAN):
-        self.diagnostics.fault(key, text)
-        self._publish(stamp_ns, _NAN, None, theta, _SAFE, key)
+    def composed_update(self, stamp_ns, position, now_s, clock_ns):
+        """The composed loop's update: the measurement (θ, i_d, i_q) of ``stamp_ns`` -> the voltages to apply."""
+        answer = self.core.sample(stamp_ns, position, now_s, clock_ns)
+        if answer is None:
+            return SAFE
+        command, row = answer
+        self.watchdog.feed(now_s)
+        self.command_batch.add(command)
+        self.state_batch.add(row)
+        return command
 
     def _record(self, wake_ns):
         done_ns = time.monotonic_ns()
@@ -273,38 +214,11 @@ class PmsmHosmController(Node):
             for key, value in self.latency.snapshot('measurement_latency').items():
                 self.diagnostics.set_value(key, value)
 
-    def _publish(self, stamp_ns, t_ref, reference, theta, command, fault):
-        self._command_msg.data = array.array('d', command)
-        self.command_pub.publish(self._command_msg)
-        th_ref = reference[0] if reference is not None else _NAN
-        signals = self.law.signals if reference is not None and fault == 'ok' else None
-        self._state_msg.data = array.array('d', (
-            stamp_ns * 1e-9, t_ref, 1.0 if self.active else 0.0, th_ref,
-            reference[1] if reference is not None else _NAN, theta, theta - th_ref, command[0], command[1],
-            topics.FAULT_CODES[fault], *_estimates(signals)))
-        self.state_pub.publish(self._state_msg)
-
     def check_watchdog(self):
-        stale = self.supervisor.check_stale(time.monotonic())
-        if stale is not None:
+        if self.core.check_stale(time.monotonic()):
             self.watchdog.is_stale(time.monotonic())   # count the trip
-            self._fault(stale)
-            self._command_msg.data = array.array('d', _SAFE)
+            self._command_msg.data = array.array('d', SAFE)
             self.command_pub.publish(self._command_msg)
-
-
-def _following(config):
-    return FollowingErrorWindow(config['following_error_window'], config['following_error_time'])
-
-
-def _estimates(signals):
-    """(speed, i_d, i_q, load torque, z0 … z3) of the law's last sample; NaN where the scheme has none."""
-    if signals is None:
-        return (_NAN,) * 8
-    if isinstance(signals, SchemeBSignals):
-        return (signals.x2_hat, signals.x3_hat, signals.x4_hat, _NAN,
-                signals.z02, signals.z12, signals.z22, signals.z32)
-    return (signals.x2_hat, _NAN, _NAN, signals.tl_hat, signals.z0, signals.z1, signals.z2, _NAN)
 
 
 main = main_for(PmsmHosmController)

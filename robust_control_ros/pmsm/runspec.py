@@ -29,15 +29,17 @@ def summarise(scenario, out_dir, bag, summary):
                               labelled_rows(bag.get(f'{ns}/controller_state', [])), duration=scenario.duration)
     summary['case'] = scenario.case
     summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
+    summary['execution'] = scenario.execution
     summary['gains'] = scenario.ros['gains']
     summary['samples'] = info
     plant = plant_diagnostics(summary)
     summary['late_commands'] = int(plant.get('late_commands', 0))
-    summary['realtime_factor'] = plant.get('realtime_factor')
+    # separate: plant time over wall time, as the lock-step plant measured it; composed: the loop's own figure
+    summary['realtime_factor'] = plant.get('realtime_factor', summary.get('realtime', {}).get('realtime_factor'))
     if log is None:
         summary['error'] = 'no trajectory sample was recorded'
         return summary
     summary.update(verdict(log, scenario.detail))
     summary['plots'] = [p.name for p in plot_run(log, out_dir, title=f'{scenario.name} ({scenario.case}) over ROS 2 '
-                                                              f'at {summary["rate_hz"]:g} Hz: {scenario.description}')]
+                                                              f'at {summary["rate_hz"]:g} Hz ({scenario.execution}): {scenario.description}')]
     return summary

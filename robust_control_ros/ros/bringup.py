@@ -31,10 +31,11 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.records import labelled_rows, latched_faults, missing_periods, node_loop_statistics
+from robust_control_ros.records import (labelled_rows, latched_faults, missing_periods, multiarray_rows,
+                                        node_loop_statistics, realtime_block)
 from robust_control_ros.ros.bag import BagRecorder, read_bag
-from robust_control_ros.ros.conversions import labels_of
 from robust_control_ros.ros.executors import make_executor
+from robust_control_ros.scenario import composed_parameters
 from robust_control_ros.verdict import cases_verdict, runner_verdict
 
 #: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
@@ -102,10 +103,22 @@ def with_fresh_design(scenario, design_dir, log=None):
     return scenario_from_mapping(raw, path=scenario.path)
 
 
+#: The process of a composed run (robust_control_ros.nodes.control_loop) and its module.
+COMPOSED_NODE = 'control_loop'
+
+
 def write_params_files(scenario, params_dir):
-    """Write one ROS 2 params file per node of ``scenario``; return ``{node: path}``."""
+    """Write one ROS 2 params file per node process of ``scenario``; return ``{process: path}``.
+
+    In composed execution one process hosts every node: its file ``control_loop.yaml`` has a section per node,
+    under the node's full name (``/pmsm/plant_simulator``), and one for ``control_loop`` itself.
+    """
     params_dir.mkdir(parents=True, exist_ok=True)
     files = {}
+    if scenario.execution == 'composed':
+        path = params_dir / f'{COMPOSED_NODE}.yaml'
+        path.write_text(yaml.safe_dump(composed_parameters(scenario), sort_keys=False))
+        return {COMPOSED_NODE: path}
     for node, values in scenario.ros_parameters().items():
         path = params_dir / f'{node}.yaml'
         document = {'/**': {'ros__parameters': values}}
@@ -143,12 +156,13 @@ _PR_SET_PDEATHSIG = 1
 class _NodeProcess:
     """One node in its own process, its output in ``logs/<name>.log``."""
 
-    def __init__(self, name, module, namespace, params_file, log_dir, env):
+    def __init__(self, name, module, namespace, params_file, log_dir, env, rename=True):
         self.name = name
         self.log_path = log_dir / f'{name}.log'
         self._log = open(self.log_path, 'wb')
+        # a process that hosts several nodes (composed) keeps their own names: __node would rename them all
         command = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
-                   '-r', f'__node:={name}', '--params-file', str(params_file)]
+                   *(('-r', f'__node:={name}') if rename else ()), '--params-file', str(params_file)]
         # A new session keeps the terminal's Ctrl-C away from the node: the runner stops it in order.
         # If the runner dies without stopping it (SIGKILL), the kernel sends the node SIGTERM.
         self.process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT, env=env,
@@ -252,7 +266,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     recorder = BagRecorder(node, out_dir / 'bag')
     plant_rows = []
     node.create_subscription(Float64MultiArray, f'{ns}/plant_state',
-                             lambda msg: plant_rows.append(msg.data[:3].tolist()), ROWS_QOS)
+                             lambda msg: plant_rows.extend(list(row[:3]) for row in multiarray_rows(msg)[1]),
+                             ROWS_QOS)
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
     links = _ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
     processes = []
@@ -261,9 +276,13 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     t_start = elapsed = None
     bar = _Progress(scenario.duration) if progress else None
     try:
-        for name in scenario.nodes:
-            processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
-                                          log_dir, env))
+        if scenario.execution == 'composed':
+            processes.append(_NodeProcess(COMPOSED_NODE, f'robust_control_ros.nodes.{COMPOSED_NODE}', ns,
+                                          params_files[COMPOSED_NODE], log_dir, env, rename=False))
+        else:
+            for name in scenario.nodes:
+                processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
+                                              log_dir, env))
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
         clients = [node.create_client(Trigger, f'{ns}/{name.replace("plant_simulator/", scenario.plant_node + "/")}')
                    for name in spec.START_SERVICES]
@@ -345,9 +364,12 @@ class _StartSignal:
 
     def _on_row(self, msg):
         if self.stamp is None:
-            row = dict(zip(labels_of(msg), msg.data))
-            if row.get(self._label, 0.0) > 0.5 and 'stamp' in row:
-                self.stamp = row['stamp']
+            labels, samples = multiarray_rows(msg)
+            for sample in samples:
+                row = dict(zip(labels, sample))
+                if row.get(self._label, 0.0) > 0.5 and 'stamp' in row:
+                    self.stamp = row['stamp']
+                    return
 
     def describe(self):
         """What the runner waits for, in words."""
@@ -386,9 +408,11 @@ class _ReadySignals:
                                      ROWS_QOS)
 
     def _on_row(self, name, label, msg):
-        value = dict(zip(labels_of(msg), msg.data)).get(label)
-        if value is not None and math.isfinite(value):
-            self._seen[name] = True
+        labels, samples = multiarray_rows(msg)
+        for sample in samples:
+            value = dict(zip(labels, sample)).get(label)
+            if value is not None and math.isfinite(value):
+                self._seen[name] = True
 
     def pending(self):
         """The signals not seen yet, in words."""
@@ -470,6 +494,7 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
     summary = {
         'scenario': scenario.name,
         'scenario_file': str(scenario.path),
+        'execution': scenario.execution,
         'interrupted': bool(interrupted),
         'bag': str(out_dir / 'bag'),
         'node_exit_status': {p.name: p.process.returncode for p in processes},
@@ -483,6 +508,7 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
     if bag is not None:
         summary['messages'] = {topic: len(items) for topic, items in bag.items()}
         summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
+        summary['realtime'] = realtime_block(summary['loop_statistics'], scenario.execution)
         summary['recording'] = missing_periods(bag.get(f'{ns}/plant_state', []), t_start)
         summary = _system_summary(scenario, out_dir, bag, summary)
         errors += [summary.pop('error')] if 'error' in summary else []

@@ -71,10 +71,10 @@ def to_multiarray(values, labels):
 
 
 def labels_of(msg):
-    """Entry names of a ``Float64MultiArray`` packed by :func:`to_multiarray` (``[]`` if unlabelled)."""
-    if not msg.layout.dim or not msg.layout.dim[0].label:
-        return []
-    return _label_list(msg.layout.dim[0].label)
+    """Entry names of a ``Float64MultiArray`` packed by :func:`to_multiarray` (``[]`` if unlabelled), or of
+    the samples of a batch (:func:`robust_control_ros.records.multiarray_rows`)."""
+    from robust_control_ros.records import multiarray_rows
+    return [label.strip() for label in multiarray_rows(msg)[0]]
 
 
 def from_multiarray(msg, expected_len, field='command', labels=None):

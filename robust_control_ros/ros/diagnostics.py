@@ -208,6 +208,15 @@ class DiagnosticsReporter:
         self._publisher.publish(msg)
         return msg
 
+    def publish_final(self, timeout_s=0.5):
+        """Publish a last report (a node that stops) and wait up to ``timeout_s`` until readers have it."""
+        self.publish_now()
+        try:
+            from rclpy.duration import Duration
+            self._publisher.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
+        except Exception:  # an rclpy without it, or a context already going down: the report was sent
+            pass
+
     def _on_timer(self):
         self.publish_now()
 

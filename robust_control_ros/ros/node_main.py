@@ -74,6 +74,8 @@ def run_node(node_factory, args=None):
             return EXIT_CONFIG_ERROR
         executor = make_executor()
         executor.add_node(node)
+        for hosted in getattr(node, 'hosted_nodes', ()):
+            executor.add_node(hosted)
         stop.attach(executor)
         runner = getattr(node, 'run', None)
         if runner is not None:
@@ -85,10 +87,11 @@ def run_node(node_factory, args=None):
         pass
     finally:
         if node is not None:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
-            node.destroy_node()
+            for each in (node, *getattr(node, 'hosted_nodes', ())):
+                close = getattr(each, 'close', None)
+                if close is not None:
+                    close()
+                each.destroy_node()
         rclpy.try_shutdown()
     return status
 

@@ -106,6 +106,8 @@ class LoopStats:
         self._wake = np.zeros(self.window, dtype=np.int64)
         self._overrun = np.zeros(self.window, dtype=bool)
         self._info = {}
+        self._run_lateness = RunHistogram()
+        self._run_work = RunHistogram()
         self.reset()
 
     @property
@@ -125,6 +127,10 @@ class LoopStats:
         self._prev_wake = None
         self._prev_overrun = False
         self._origin = None
+        self._first_deadline = None
+        self._last_deadline = None
+        self._run_lateness.reset()
+        self._run_work.reset()
 
     def start(self, first_deadline_ns):
         """Declare the loop's first deadline, so deadlines missed before its first tick count.
@@ -144,10 +150,10 @@ class LoopStats:
         ----------
         key : str
             Snapshot key.
-        value : float or bool
-            Stored as a float so snapshots stay plain floats.
+        value : float, bool or str
+            Numbers and flags are stored as floats, text as it is (a wait policy's name).
         """
-        self._info[str(key)] = float(value)
+        self._info[str(key)] = value if isinstance(value, str) else float(value)
 
     def record(self, deadline_ns, wake_ns, done_ns):
         """Account one tick.
@@ -179,8 +185,15 @@ class LoopStats:
             if self._origin is not None:
                 skipped = max(0, int(round((deadline_ns - self._origin) / period)))
         overrun = done_ns > deadline_ns + period or (skipped > 0 and not self._prev_overrun)
-        self._lateness[i] = (wake_ns - deadline_ns) / _NS_PER_US
-        self._work[i] = (done_ns - wake_ns) / _NS_PER_US
+        lateness = (wake_ns - deadline_ns) / _NS_PER_US
+        work = (done_ns - wake_ns) / _NS_PER_US
+        self._lateness[i] = lateness
+        self._work[i] = work
+        self._run_lateness.add(lateness)
+        self._run_work.add(work)
+        if self._first_deadline is None:
+            self._first_deadline = self._origin if self._origin is not None else deadline_ns
+        self._last_deadline = deadline_ns
         self._wake[i] = wake_ns
         self._overrun[i] = overrun
         self._i = (i + 1) % self.window
@@ -208,6 +221,29 @@ class LoopStats:
         """Deadlines that got no tick since construction or :meth:`reset`."""
         return self._missed
 
+    def run_summary(self):
+        """Figures of the whole run since construction or :meth:`reset`, not of the window.
+
+        Returns
+        -------
+        dict
+            ``rate_hz`` (nominal), ``ticks``, ``missed_deadlines``, ``overruns``, ``realtime_factor``
+            (periods that got a tick over the periods that passed from deadline 0 to the last
+            tick's deadline: 1.0 when none was missed), ``wake_p99_us`` (lateness of the tick's
+            start after its deadline) and ``work_p99_us`` (99th percentiles over every tick, to
+            the bin of :class:`RunHistogram`), and the :meth:`set_info` values.
+        """
+        out = {'rate_hz': round(_NS_PER_S / self.period_ns, 3), 'ticks': self._ticks,
+               'missed_deadlines': self._missed, 'overruns': self._total_overruns,
+               'realtime_factor': None, 'wake_p99_us': None, 'work_p99_us': None}
+        if self._ticks:
+            passed = (self._last_deadline - self._first_deadline) // self.period_ns + 1
+            out['realtime_factor'] = round(self._ticks / max(passed, self._ticks), 6)
+            out['wake_p99_us'] = self._run_lateness.percentile(99.0)
+            out['work_p99_us'] = self._run_work.percentile(99.0)
+        out.update(self._info)
+        return out
+
     def snapshot(self):
         """Return the current statistics as plain floats.
 
@@ -217,7 +253,9 @@ class LoopStats:
             ``rate_hz`` (achieved, over the window), ``period_error_{mean,p99,max}_us``,
             ``lateness_{mean,p99,max}_us``, ``work_{mean,p99,max}_us`` (window),
             ``overruns`` (in the window), ``ticks``, ``total_overruns``, ``missed_deadlines``
-            (cumulative), ``period_us`` (nominal), ``window`` and any :meth:`set_info` values.
+            (cumulative), ``run_lateness_p99_us``, ``run_work_p99_us``, ``run_realtime_factor`` (over
+            the whole run, :meth:`run_summary`), ``period_us`` (nominal), ``window`` and any
+            :meth:`set_info` values.
             Statistics with no sample yet are 0.0.
         """
         n = self._n
@@ -242,9 +280,71 @@ class LoopStats:
              out['period_error_max_us']) = _mean_p99_max(err)
         (out['lateness_mean_us'], out['lateness_p99_us'],
          out['lateness_max_us']) = _mean_p99_max(self._lateness[:n])
+        out['run_lateness_p99_us'] = self._run_lateness.percentile(99.0)
+        out['run_work_p99_us'] = self._run_work.percentile(99.0)
+        out['run_realtime_factor'] = self.run_summary()['realtime_factor'] or 0.0
         out['work_mean_us'], out['work_p99_us'], out['work_max_us'] = _mean_p99_max(self._work[:n])
         out['overruns'] = float(np.count_nonzero(self._overrun[:n]))
         return out
+
+
+class RunHistogram:
+    """Counts of a non-negative time in microseconds over a whole run, for its percentiles.
+
+    A run at 8 kHz for a minute has half a million ticks; keeping them all to sort would cost the
+    loop's memory and a long pause.  Bins are 1 us wide up to 1 ms, 10 us up to 10 ms and 1 ms
+    up to 1 s (one bin beyond), so a percentile is exact to its bin's width.  Negative values
+    (a tick that started before its deadline) count in the first bin.
+    """
+
+    _FINE = 1000            # 1 us bins on [0, 1000) us
+    _MID = 900              # 10 us bins on [1000, 10000) us
+    _COARSE = 990           # 1 ms bins on [10000, 1e6) us
+
+    def __init__(self):
+        self._counts = np.zeros(self._FINE + self._MID + self._COARSE + 1, dtype=np.int64)
+        self._n = 0
+
+    def reset(self):
+        """Forget every sample."""
+        self._counts[:] = 0
+        self._n = 0
+
+    @classmethod
+    def _bin(cls, us):
+        if us < cls._FINE:
+            return int(us) if us > 0.0 else 0
+        if us < 10_000.0:
+            return cls._FINE + int((us - 1000.0) / 10.0)
+        if us < 1_000_000.0:
+            return cls._FINE + cls._MID + int((us - 10_000.0) / 1000.0)
+        return cls._FINE + cls._MID + cls._COARSE
+
+    @classmethod
+    def _upper_edge(cls, index):
+        if index < cls._FINE:
+            return float(index + 1)
+        if index < cls._FINE + cls._MID:
+            return 1000.0 + 10.0 * (index - cls._FINE + 1)
+        return 10_000.0 + 1000.0 * (index - cls._FINE - cls._MID + 1)
+
+    def add(self, us):
+        """Count one sample, us."""
+        self._counts[self._bin(us)] += 1
+        self._n += 1
+
+    @property
+    def count(self):
+        """Samples counted."""
+        return self._n
+
+    def percentile(self, q):
+        """Upper edge of the bin holding the ``q``-th percentile, us (0.0 with no sample)."""
+        if self._n == 0:
+            return 0.0
+        rank = math.ceil(q / 100.0 * self._n)
+        index = int(np.searchsorted(np.cumsum(self._counts), max(rank, 1)))
+        return self._upper_edge(index)
 
 
 def _mean_p99_max(samples):
@@ -329,16 +429,37 @@ class _ThreadTiming:
     RLIMIT_RTPRIO, not Linux), and :attr:`sched_fifo` says whether the first took.
     """
 
-    def __init__(self, realtime, priority):
+    def __init__(self, realtime, priority, cpu=False):
         self.realtime = realtime
         self.priority = priority
+        self.want_cpu = cpu
         self.sched_fifo = False
         self.slack_set = False
+        self.cpu = -1
         self._old_policy = None
         self._old_param = None
         self._old_slack = None
+        self._old_affinity = None
+
+    def _pin(self):
+        if self.want_cpu is False or not hasattr(os, 'sched_setaffinity'):
+            return
+        try:
+            allowed = sorted(os.sched_getaffinity(0))
+            if self.want_cpu is None or self.want_cpu is True:
+                if len(allowed) < 2:
+                    return
+                cpu = allowed[-1]
+            else:
+                cpu = int(self.want_cpu)
+            os.sched_setaffinity(0, {cpu})
+            self._old_affinity = set(allowed)
+            self.cpu = cpu
+        except (OSError, ValueError):
+            self.cpu = -1
 
     def apply(self):
+        self._pin()
         if _LIBC is not None:
             try:
                 old = _LIBC.prctl(_PR_GET_TIMERSLACK, 0, 0, 0, 0)
@@ -371,6 +492,13 @@ class _ThreadTiming:
             except OSError:
                 pass
             self.slack_set = False
+        if self._old_affinity is not None:
+            try:
+                os.sched_setaffinity(0, self._old_affinity)
+            except OSError:
+                pass
+            self._old_affinity = None
+            self.cpu = -1
 
 
 class _PeakHold:
@@ -417,6 +545,43 @@ def _collect_due_generation():
         gc.collect(0)
 
 
+#: Longest busy-wait before a deadline, s: above the p99 wake-up latency of ``clock_nanosleep`` measured
+#: on the 2-core target machine (docs/performance.md).
+MAX_BUSY_WAIT_S = 150e-6
+#: Largest share of a period spent busy-waiting after a sleep (see :class:`FixedRateLoop`, notes).
+MAX_BUSY_SHARE = 0.25
+#: Periods below this busy-wait the whole slack (policy ``spin``), s.
+SPIN_BELOW_S = 1e-3
+
+
+def wait_policy(period_s):
+    """How a loop of period ``period_s`` waits for its deadlines: ``(name, busy_wait_s)``.
+
+    - ``sleep+spin`` (periods of 1 ms and more): an absolute ``clock_nanosleep``, then a busy-wait of
+      the last :data:`MAX_BUSY_WAIT_S`, never more than :data:`MAX_BUSY_SHARE` of the period;
+      ``SCHED_FIFO`` where the system grants it.
+    - ``spin`` (shorter periods): busy-wait the whole slack, without ``SCHED_FIFO``.  Below 1 ms
+      the work is a third of the period or more and a sleep saves little; a wake-up from
+      ``clock_nanosleep`` costs tens of microseconds and a core that slept resumes with cold
+      caches.  A thread that polls all the time must not run under ``SCHED_FIFO``: the kernel's
+      real-time throttling (``sched_rt_runtime_us``) would stop it for tens of ms each second.
+
+    Parameters
+    ----------
+    period_s : float
+        Loop period, s.
+
+    Returns
+    -------
+    (str, float)
+        The policy's name and its busy-wait in s (the whole period for ``spin``).
+    """
+    period_s = float(period_s)
+    if period_s < SPIN_BELOW_S:
+        return 'spin', period_s
+    return 'sleep+spin', min(MAX_BUSY_WAIT_S, MAX_BUSY_SHARE * period_s)
+
+
 class FixedRateLoop:
     """Run ``on_tick`` at absolute deadlines ``t0 + k*T`` and service the executor in between.
 
@@ -436,18 +601,26 @@ class FixedRateLoop:
     stats : LoopStats, optional
         Receives every tick; created with the loop's period if omitted (see :attr:`stats`).
     realtime : bool, optional
-        Try ``SCHED_FIFO`` for the loop thread while :meth:`run` runs (default True).  Refusal is
-        silent; ``stats.snapshot()['sched_fifo']`` says whether it took.
+        Try ``SCHED_FIFO`` for the loop thread while :meth:`run` runs (default True; never with the
+        ``spin`` policy).  Refusal is silent; ``stats.snapshot()['sched_fifo']`` says whether it
+        took.
     priority : int, optional
         ``SCHED_FIFO`` priority, clipped to the system range (default 10: above every ordinary
         process, below the kernel's own real-time threads).
     busy_wait_s : float, optional
-        How long before each deadline the thread stops sleeping and polls the clock, in s
-        (default 150 us: above the p99 wake-up latency measured on the 2-core target machine).
+        How long before each deadline the thread stops sleeping and polls the clock, in s.  By
+        default the wait policy of the period (:func:`wait_policy`): 150 us (above the p99
+        wake-up latency measured on the 2-core target machine) down to a quarter of the period.
     spin_guard_s : float, optional
         Minimum time before each deadline at which the loop stops starting executor work, in s
-        (default 300 us).  The guard widens by itself to the observed peak overshoot of
-        ``spin_once`` (a callback that ran long) over the last few seconds, up to ``T/2``.
+        (default 300 us, at most half the period).  The guard widens by itself to the observed
+        peak overshoot of ``spin_once`` (a callback that ran long) over the last few seconds, up
+        to ``T/2``.
+    cpu : int, bool or None, optional
+        Pin the loop thread to this CPU while :meth:`run` runs.  ``None`` (default) pins it to the
+        last CPU the process may use when it may use more than one, so the loop's cache and the
+        other threads' work stay apart; ``False`` leaves the affinity alone.  Refusal is silent;
+        ``stats.snapshot()['cpu']`` says which CPU it got (-1: not pinned).
     start_ns : int, optional
         Monotonic time of deadline 0; default one period after :meth:`run` is called.
     gc_in_slack : bool, optional
@@ -471,7 +644,12 @@ class FixedRateLoop:
     (``spin_once`` with a timeout bounded by that instant), an absolute ``clock_nanosleep``
     until ``deadline - busy_wait``, then a busy-wait to the deadline.  The last is what buys
     microsecond precision; it costs ``busy_wait_s / T`` of one core (15 % at 1 kHz, 1.5 % at
-    100 Hz).  Deadlines are computed from ``t0``, never from the previous wake-up, so errors do
+    100 Hz, 25 % at 8 kHz).  A busy-wait never exceeds a quarter of the period: under
+    ``SCHED_FIFO`` a thread that polls for most of each period starves the kernel's own work and
+    trips its real-time throttling (``sched_rt_runtime_us``), a stall of tens of ms each second.
+    Periods below 1 ms busy-wait the whole slack instead, without ``SCHED_FIFO``
+    (:func:`wait_policy`).  ``stats.snapshot()['wait_policy']`` names the policy that ran
+    (``spin``, ``sleep+spin`` or ``sleep``) and ``busy_wait_us`` its busy-wait.  Deadlines are computed from ``t0``, never from the previous wake-up, so errors do
     not accumulate (no drift).
 
     A tick that ends after the next deadline, or a wake-up more than a period late, is not
@@ -480,16 +658,28 @@ class FixedRateLoop:
     """
 
     def __init__(self, period_s, on_tick, *, executor, stop, stats=None, realtime=True,
-                 priority=10, busy_wait_s=150e-6, spin_guard_s=300e-6, start_ns=None,
-                 gc_in_slack=True):
+                 priority=10, busy_wait_s=None, spin_guard_s=None, start_ns=None,
+                 gc_in_slack=True, cpu=None):
         self.period_ns = _validated_period_ns(period_s)
         self._on_tick = on_tick
         self._executor = executor
         self._stop = stop
         self.stats = stats if stats is not None else LoopStats(self.period_ns / _NS_PER_S)
-        self._busy_ns = self._margin_ns(busy_wait_s, 'busy_wait_s')
-        self._guard_min_ns = self._margin_ns(spin_guard_s, 'spin_guard_s')
-        self._timing = _ThreadTiming(realtime, priority)
+        period_s = self.period_ns / _NS_PER_S
+        if busy_wait_s is None:
+            self.wait_policy, default_busy = wait_policy(period_s)
+        else:
+            self.wait_policy = 'sleep+spin'
+        if self.wait_policy == 'spin':
+            self._busy_ns = self.period_ns
+            realtime = False        # never SCHED_FIFO with a loop that polls all the time
+        else:
+            self._busy_ns = self._margin_ns(default_busy if busy_wait_s is None else busy_wait_s, 'busy_wait_s')
+        if self._busy_ns == 0:
+            self.wait_policy = 'sleep'
+        self._guard_min_ns = self._margin_ns(min(300e-6, period_s / 2) if spin_guard_s is None else spin_guard_s,
+                                             'spin_guard_s')
+        self._timing = _ThreadTiming(realtime, priority, cpu)
         self._start_ns = start_ns
         self._gc_in_slack = gc_in_slack
         # peak executor overshoot over the last 2-4 s
@@ -520,6 +710,9 @@ class FixedRateLoop:
         gc_in_slack = self._gc_in_slack and gc.isenabled()   # a caller's gc.disable() is respected
         self._timing.apply()
         stats.set_info('sched_fifo', self._timing.sched_fifo)
+        stats.set_info('cpu', self._timing.cpu)
+        stats.set_info('wait_policy', self.wait_policy)
+        stats.set_info('busy_wait_us', self._busy_ns / _NS_PER_US)
         try:
             if gc_in_slack:
                 gc.collect()
@@ -565,6 +758,10 @@ class FixedRateLoop:
                 executor.spin_once(timeout_sec=budget / _NS_PER_S)
                 end = monotonic_ns()
                 self._overshoot.add(end - (start + budget), end)
+        if self.wait_policy == 'spin':      # no system call: a thread of the process may take the GIL meanwhile
+            while monotonic_ns() < deadline:
+                pass
+            return
         if deadline - monotonic_ns() > self._busy_ns:
             sleep_until(deadline - self._busy_ns, stop)
         while monotonic_ns() < deadline:

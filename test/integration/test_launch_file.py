@@ -58,17 +58,36 @@ def launch_module(monkeypatch, request):
 
 def test_launch_declares_scenario_argument(launch_module):
     description = launch_module.generate_launch_description()
-    argument, opaque = description.args[0]
+    argument, execution, opaque = description.args[0]
     assert argument.args[0] == 'scenario' and argument.kwargs['default_value'] == launch_module.expected[0]
+    assert execution.args[0] == 'execution' and execution.kwargs['default_value'] == ''
     assert opaque.kwargs['function'] is launch_module.scenario_nodes
 
 
 def test_launch_nodes_get_the_runner_parameters(launch_module):
     scenario, namespace = launch_module.expected
-    nodes = launch_module.scenario_nodes({'scenario': scenario})
+    nodes = launch_module.scenario_nodes({'scenario': scenario, 'execution': ''})
     expected = load_scenario(scenario).ros_parameters()
     assert sorted(n.kwargs['executable'] for n in nodes) == sorted(expected)
     for node in nodes:
         assert node.kwargs['package'] == 'robust_control_ros'
         assert node.kwargs['namespace'] == namespace
         assert node.kwargs['parameters'] == [expected[node.kwargs['executable']]]
+
+
+def test_execution_composed_starts_one_control_loop_with_each_nodes_parameters(launch_module):
+    scenario, namespace = launch_module.expected
+    if load_scenario(scenario).system != 'pmsm':
+        with pytest.raises(Exception, match='composed'):
+            launch_module.scenario_nodes({'scenario': scenario, 'execution': 'composed'})
+        return
+    import yaml
+    (node,) = launch_module.scenario_nodes({'scenario': scenario, 'execution': 'composed'})
+    assert node.kwargs['executable'] == 'control_loop' and 'name' not in node.kwargs
+    assert node.kwargs['namespace'] == namespace
+    document = yaml.safe_load(Path(node.kwargs['parameters'][0]).read_text())
+    expected = load_scenario(scenario).ros_parameters()
+    for name, values in expected.items():
+        assert document[f'{namespace}/{name}']['ros__parameters'] == values
+    assert document[f'{namespace}/control_loop']['ros__parameters']['scenario'].endswith(f'{scenario}.yaml')
+    Path(node.kwargs['parameters'][0]).unlink()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from robust_control_ros.errors import ConfigError
-from robust_control_ros.ros.timing import FixedRateLoop, LoopStats, TimerLoop, monotonic_ns
+from robust_control_ros.ros.timing import FixedRateLoop, LoopStats, RunHistogram, TimerLoop, monotonic_ns, wait_policy
 
 DOMAIN_ID = 60
 T_NS = 1_000_000          # 1 ms
@@ -201,6 +201,78 @@ def test_fixed_rate_loop_propagates_tick_exception():
 
     with pytest.raises(RuntimeError, match='controller failed'):
         FixedRateLoop(2e-3, on_tick, executor=None, stop=_Flag(), realtime=False).run()
+
+
+# --- wait policies below a millisecond, and the whole run's figures ------------------------------
+
+def test_the_wait_policy_depends_on_the_period():
+    assert wait_policy(125e-6) == ('spin', 125e-6)
+    assert wait_policy(1e-3) == ('sleep+spin', 150e-6)
+    name, busy = wait_policy(400e-6)
+    assert name == 'spin' and busy == 400e-6
+    assert wait_policy(10e-3) == ('sleep+spin', 150e-6)
+
+
+def test_an_8_khz_loop_runs_without_sched_fifo_and_says_how_it_waited():
+    stop = _Flag()
+    ticks = []
+
+    def on_tick(k, deadline_ns):
+        ticks.append(k)
+        if len(ticks) >= 400:
+            stop.set()
+
+    loop = FixedRateLoop(125e-6, on_tick, executor=None, stop=stop)
+    loop.run()
+    snap = loop.stats.snapshot()
+    assert snap['wait_policy'] == 'spin' and snap['sched_fifo'] == 0.0 and snap['busy_wait_us'] == 125.0
+    assert len(ticks) == 400 and ticks == sorted(set(ticks))
+    assert loop.stats.ticks == 400
+
+
+def test_a_loop_pinned_to_a_cpu_gives_the_affinity_back():
+    import os
+    before = os.sched_getaffinity(0)
+    stop = _Flag()
+    seen = []
+    loop = FixedRateLoop(2e-3, lambda k, d: (seen.append(os.sched_getaffinity(0)), stop.set()), executor=None,
+                         stop=stop, realtime=False)
+    loop.run()
+    assert os.sched_getaffinity(0) == before
+    if len(before) > 1:
+        assert seen[0] == {max(before)} and loop.stats.snapshot()['cpu'] == float(max(before))
+    else:
+        assert loop.stats.snapshot()['cpu'] == -1.0
+
+
+def test_the_run_summary_counts_every_tick_and_every_missed_deadline():
+    stats = LoopStats(1e-3, window=10)
+    t0 = 10**12
+    stats.start(t0)
+    k = 0
+    for i in range(100):
+        if i == 50:
+            k += 5                                   # five deadlines without a tick
+        deadline = t0 + k * 1_000_000
+        stats.record(deadline, deadline + 20_000, deadline + 20_000 + (900_000 if i == 10 else 40_000))
+        k += 1
+    run = stats.run_summary()
+    assert run['ticks'] == 100 and run['missed_deadlines'] == 5
+    assert run['realtime_factor'] == pytest.approx(100 / 105)
+    assert run['wake_p99_us'] == 21.0                # every tick started 20 us late: the 1 us bin above
+    assert run['work_p99_us'] == 41.0                # one long tick in 100 is above the 99th percentile
+    assert stats.snapshot()['run_realtime_factor'] == pytest.approx(100 / 105)
+
+
+def test_the_run_histogram_resolves_each_range_to_its_bin():
+    h = RunHistogram()
+    assert h.percentile(99.0) == 0.0
+    for value in (-3.0, 0.5, 999.5, 1005.0, 55_555.0, 5e6):
+        h.add(value)
+    assert h.count == 6
+    assert h.percentile(1.0) == 1.0 and h.percentile(50.0) == 1000.0
+    assert h.percentile(66.0) == 1010.0 and h.percentile(83.0) == 56_000.0
+    assert h.percentile(100.0) == 1_001_000.0        # beyond 1 s: the last bin
 
 
 # --- with rclpy -------------------------------------------------------------------------------

@@ -1,0 +1,80 @@
+"""control_loop: a scenario's plant and controller as nodes of one process, in one fixed-rate loop.
+
+``ros2 run robust_control_ros control_loop --ros-args -p scenario:=pmsm_s1_8khz`` starts the composed execution of
+a scenario (docs/interfaces.md, "Execution modes"): the plant simulator and the controller are created here with
+their usual names, parameters, services and topics, and one loop (:mod:`robust_control_ros.ros.composed`) calls
+read -> update -> write every period, with no DDS hop inside it.  This node, ``control_loop``, reports that loop on
+/diagnostics (``control_loop: loop``: rate, lateness, work, missed deadlines, the wait policy, the CPU).
+
+Parameters: ``scenario`` (name or path), and each hosted node's own parameters under its name, as in separate
+execution (a params file with ``/<ns>/plant_simulator`` and ``/<ns>/<controller>`` sections, or ``-p`` for all).
+"""
+import importlib
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from robust_control_ros.errors import ConfigError
+from robust_control_ros.ros.composed import ComposedLoop
+from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.scenario import load_scenario
+
+#: Systems whose plant and controller run in a composed loop: the controller node's class ("module:Class").
+COMPOSED_CONTROLLERS = {
+    'pmsm': 'robust_control_ros.nodes.pmsm_hosm_controller:PmsmHosmController',
+}
+
+
+def _controller_class(system):
+    if system not in COMPOSED_CONTROLLERS:
+        raise ConfigError('scenario', f'{system} scenarios do not run in a composed loop yet (composed: '
+                                      f'{", ".join(COMPOSED_CONTROLLERS)}); run them with execution separate')
+    module, cls = COMPOSED_CONTROLLERS[system].split(':')
+    return getattr(importlib.import_module(module), cls)
+
+
+class ControlLoop(Node):
+    """The host of a composed loop: builds the loop and its nodes, runs the loop, reports it."""
+
+    def __init__(self):
+        super().__init__('control_loop')
+        name = self.declare_parameter(
+            'scenario', 'pmsm_s1_8khz',
+            ParameterDescriptor(description='scenario name (config/scenarios/) or YAML path', read_only=True)).value
+        scenario = load_scenario(name)
+        controller_class = _controller_class(scenario.system)
+        if scenario.plant_node != 'plant_simulator':
+            raise ConfigError('scenario', f'{scenario.name} drives {scenario.plant_node}, which does not run in a '
+                                          'composed loop yet; run it with execution separate')
+        from robust_control_ros.nodes.plant_simulator import PlantSimulator
+        period = scenario.node_parameters()['plant_simulator']['plant.tau']
+        self.composed = ComposedLoop(period)
+        self.plant = PlantSimulator(composed=self.composed)
+        self.controller = controller_class(composed=self.composed)
+        for node, value in (('plant_simulator', self.plant.period), (controller_class.__name__, self.controller.tau)):
+            if abs(value - period) > 1e-12:
+                raise ConfigError(f'{node}.tau', f'is {value:g} s, the loop period is {period:g} s: both nodes of '
+                                                 'a composed loop run at the scenario period')
+        self.hosted_nodes = (self.plant, self.controller)
+        self.diagnostics = DiagnosticsReporter(self, 'loop')
+        self.diagnostics.add_loop('loop', self.composed.stats)
+        self.diagnostics.set_value('execution', 'composed')
+        self.controller.diagnostics.add_loop('loop', self.composed.stats)
+        self.get_logger().info(f'{scenario.name}: {self.plant.get_name()} and {self.controller.get_name()} in one '
+                               f'loop at {1.0 / period:.0f} Hz, {self.composed.batch_size} samples per message')
+
+    def run(self, executor, stop):
+        try:
+            self.composed.run(self.plant, self.controller, executor, stop,
+                              lambda: self.get_clock().now().nanoseconds)
+        finally:
+            # the figures of the whole run, for the recorder that is still listening
+            for reporter in (self.diagnostics, self.plant.diagnostics, self.controller.diagnostics):
+                reporter.publish_final()
+
+
+main = main_for(ControlLoop)
+
+if __name__ == '__main__':
+    main()

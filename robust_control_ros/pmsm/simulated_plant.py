@@ -1,0 +1,88 @@
+"""The simulated PMSM as a loop drives it: motor model, measurement, ground-truth row, no rclpy.
+
+One object per plant simulator (:mod:`robust_control_ros.ros.pmsm_plant` adapts it to topics; the composed loop
+calls it directly).  Each period the motor model of :class:`robust_control_ros.pmsm.plant.PmsmPlant` integrates
+the held voltages with ``plant.n_sub`` RK4 sub-steps (spec §1.6).  A reset request takes effect at the next
+measurement: back to ``plant.x0`` with the plant time and the load profile at 0.  A diverged model (§7.1) is
+parked at rest, its clock running on, until the next reset.
+"""
+import math
+
+from robust_control_ros.errors import CommandError
+from robust_control_ros.pmsm.configure import build_plant
+from robust_control_ros.pmsm.plant import PlantDiverged
+
+#: The safe command: zero stator voltage (u_d, u_q), V.
+SAFE = (0.0, 0.0)
+
+
+class SimulatedPmsm:
+    """Motor model, encoder and current measurement, ground truth.
+
+    Parameters
+    ----------
+    params : dict
+        Motor parameters (the node's ``params`` section).
+    config : dict
+        Checked ``plant`` section (:func:`robust_control_ros.pmsm.configure.resolve_plant`).
+    report : callable
+        ``report(key, text)``: a fault to count and log (``plant_diverged``).
+    """
+
+    def __init__(self, params, config, report):
+        self.config = config
+        self.plant = build_plant(params, config)
+        build_plant(params, config).step(SAFE, config['tau'])      # compile (numba) now, not in the first period
+        self.period = config['tau']
+        self.voltage_limit = config['voltage_limit']
+        self._report = report
+        self.reset_requested = False
+
+    def check_command(self, command):
+        """The voltages (u_d, u_q) as floats; CommandError for a non-finite one or one beyond the inverter's limit."""
+        u_d, u_q = command
+        for name, value in (('u_d', u_d), ('u_q', u_q)):
+            if not math.isfinite(value):
+                raise CommandError(f'commands.{name} = {value!r} is not finite')
+            if abs(value) > self.voltage_limit:
+                raise CommandError(f'commands.{name} = {value:g} V is beyond plant.voltage_limit '
+                                   f'{self.voltage_limit:g} V')
+        return (float(u_d), float(u_q))
+
+    def measure(self):
+        """The measurement of t_k (θ rad, i_d A, i_q A); a pending reset is applied first.
+
+        Returns
+        -------
+        (tuple, bool)
+            The measurement and whether a reset took effect with it.
+        """
+        reset = self.reset_requested
+        if reset:
+            self.reset_requested = False
+            self.plant.reset(self.config['x0'], 0.0)
+        m = self.plant.measure()
+        return (m.theta, m.i_d, m.i_q), reset
+
+    def step(self, command, stamp_ns):
+        """Integrate [t_k, t_k + τ) with ``command`` held; the period's ``plant_state`` row.
+
+        The row (:data:`robust_control_ros.pmsm.topics.PLANT_STATE_LABELS`): stamp (s), plant time t_k, the true
+        state at t_k, the voltages applied, the load at t_k, 1.0 once diverged.
+        """
+        plant = self.plant
+        t = plant.t
+        x = plant.state
+        load = plant.load_torque(t)
+        if plant.diverged:
+            command = SAFE
+        else:
+            try:
+                plant.step(command, self.period)
+            except PlantDiverged as exc:
+                self._report('plant_diverged', f'{exc}; call ~/reset to start again')
+        if plant.diverged:  # parked at rest, the clock running on, until a reset
+            plant.reset((0.0, 0.0, 0.0, 0.0), t + self.period)
+            plant.diverged = True
+        return (stamp_ns * 1e-9, t, float(x[0]), float(x[1]), float(x[2]), float(x[3]), command[0], command[1],
+                load, 1.0 if plant.diverged else 0.0)

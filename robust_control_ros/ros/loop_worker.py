@@ -1,0 +1,250 @@
+"""The process that runs a composed loop: plant and controller cores, one fixed-rate loop, no rclpy.
+
+:class:`robust_control_ros.ros.composed.ComposedLoop` starts it (``multiprocessing``, spawned) and keeps the ROS
+side: the nodes, their services, parameters and publishers.  Two processes because Python runs one thread of a
+process at a time: an rclpy publish holds the interpreter for 15-200 us, and at 8 kHz every such publish in the
+loop's process delayed a tick past its deadline.  Here the loop shares its interpreter with nothing.
+
+Frames to the parent (``Connection.send_bytes``), each starting with one kind byte:
+
+* ``S`` samples: topic index (u8), sample count (u32), the first sample's stamp (i64 ns), then float64 values,
+  sample after sample (:data:`TOPICS` gives index -> topic and width);
+* ``T`` tick timing: (deadline, wake, done) int64 ns triples, for the parent's :class:`LoopStats` mirror;
+* ``P`` a pickled tuple: ``('info', {...})`` the loop's wait policy, ``SCHED_FIFO`` and CPU; ``('fault', node,
+  key, text, error)``; ``('reply', id, ok, value)`` for a request; ``('reset', node)`` a plant reset took effect.
+
+Requests from the parent (``Connection.send``): ``(id, node, method, args)``, applied between two ticks (the
+loop looks every :data:`REQUEST_POLL_TICKS` ticks), or ``None`` to end the loop.
+"""
+import array
+import ctypes
+import pickle
+import signal
+import struct
+import time
+
+from robust_control_ros.errors import CommandError
+from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
+
+#: The loop looks for requests every this many ticks (1 ms at 8 kHz): a request takes effect at a period boundary.
+REQUEST_POLL_TICKS = 8
+#: Tick timing is sent in frames of this many ticks (or at least once a second).
+TICKS_PER_FRAME = 1000
+_SAMPLES = struct.Struct('<cBIq')
+
+
+class _ShippedStats(LoopStats):
+    """The loop's statistics, also kept as raw (deadline, wake, done) triples for the parent."""
+
+    def __init__(self, period_s):
+        super().__init__(period_s)
+        self.pending = array.array('q')
+        self.info = {}
+
+    def set_info(self, key, value):
+        super().set_info(key, value)
+        self.info[key] = value
+
+    def record(self, deadline_ns, wake_ns, done_ns):
+        self.pending.extend((deadline_ns, wake_ns, done_ns))
+        return super().record(deadline_ns, wake_ns, done_ns)
+
+
+class _Stop:
+    def __init__(self):
+        self.flag = False
+
+    def is_set(self):
+        return self.flag
+
+
+def build_cores(spec, report):
+    """The plant and controller cores of ``spec`` (``system``, ``plant`` and ``controller`` node parameters).
+
+    Returns
+    -------
+    (plant, controller, topics)
+        The cores and the topic table ``[(name, width), ...]`` in frame order.
+    """
+    from robust_control_ros.config_values import unflatten
+    if spec['system'] != 'pmsm':
+        raise ValueError(f'no composed loop for {spec["system"]!r}')
+    from robust_control_ros.pmsm import topics
+    from robust_control_ros.pmsm.configure import resolve_controller, resolve_plant, resolve_reference
+    from robust_control_ros.pmsm.simulated_plant import SimulatedPmsm
+    from robust_control_ros.pmsm.supervised import SupervisedPmsmController
+    plant_values, controller_values = spec['plant'], spec['controller']
+    plant = SimulatedPmsm(unflatten(plant_values, 'params'), resolve_plant(unflatten(plant_values, 'plant')),
+                          lambda key, text: report('plant', key, text, False))
+    controller = SupervisedPmsmController(
+        unflatten(controller_values, 'params'), resolve_controller(unflatten(controller_values, 'controller')),
+        resolve_reference(unflatten(controller_values, 'reference')),
+        lambda key, text, error: report('controller', key, text, error))
+    table = [('joint_states', len(topics.JOINT_NAMES)), ('plant_state', len(topics.PLANT_STATE_LABELS)),
+             ('commands', len(topics.COMMAND_LABELS)), ('controller_state', len(topics.CONTROLLER_STATE_LABELS))]
+    return plant, controller, table
+
+
+class LoopWorker:
+    """One composed loop: read -> update -> write per tick, outputs framed for the parent.
+
+    Parameters
+    ----------
+    spec : dict
+        ``system``, ``period_s``, ``batch_size``, ``clock_offset_ns`` (ROS time minus monotonic time, ns),
+        ``plant`` and ``controller`` (the nodes' flat parameters).
+    send : callable
+        ``send(frame_bytes)``: a frame to the parent.
+    """
+
+    def __init__(self, spec, send):
+        self.send = send
+        self.period_s = float(spec['period_s'])
+        self.period_ns = int(round(self.period_s * 1e9))
+        self.batch_size = int(spec['batch_size'])
+        self.clock_offset_ns = int(spec['clock_offset_ns'])
+        self.plant, self.controller, self.topics = build_cores(spec, self._report)
+        self.nodes = {'plant': self.plant, 'controller': self.controller}
+        self._buffers = [array.array('d') for _ in self.topics]
+        self._counts = [0] * len(self.topics)
+        self._first = [0] * len(self.topics)
+        self._next = 0
+        self.stats = _ShippedStats(self.period_s)
+        self._ticks = 0
+        self._ros0 = None
+        self._last_timing_ns = 0
+
+    # -- frames ----------------------------------------------------------------------------------------------
+    def _report(self, node, key, text, error):
+        self.send(b'P' + pickle.dumps(('fault', node, key, text, error)))
+
+    def _add(self, index, stamp_ns, values):
+        buffer = self._buffers[index]
+        if not self._counts[index]:
+            self._first[index] = stamp_ns
+        buffer.extend(values)
+        self._counts[index] += 1
+
+    def _send_batch(self, index):
+        self.send(_SAMPLES.pack(b'S', index, self._counts[index], self._first[index])
+                  + self._buffers[index].tobytes())
+        self._buffers[index] = array.array('d')
+        self._counts[index] = 0
+
+    def _send_one(self):
+        n = len(self._buffers)
+        for i in range(n):
+            index = (self._next + i) % n
+            if self._counts[index] >= self.batch_size:
+                self._send_batch(index)
+                self._next = (index + 1) % n
+                return
+
+    def send_timing(self):
+        """Ship the tick timing recorded since the last frame."""
+        if len(self.stats.pending):
+            self.send(b'T' + self.stats.pending.tobytes())
+            self.stats.pending = array.array('q')
+
+    def flush(self):
+        """Send every waiting sample and the timing (the end of the loop)."""
+        for index, count in enumerate(self._counts):
+            if count:
+                self._send_batch(index)
+        self.send_timing()
+
+    # -- requests --------------------------------------------------------------------------------------------
+    def serve(self, request):
+        """Apply one request ``(id, node, method, args)`` and send the reply."""
+        request_id, node, method, args = request
+        try:
+            if method == 'request_reset':
+                self.plant.reset_requested = True
+                value = True
+            else:
+                value = getattr(self.nodes[node], method)(*args)
+            reply = ('reply', request_id, True, value)
+        except Exception as exc:  # handed back to the callback that asked
+            reply = ('reply', request_id, False, f'{type(exc).__name__}: {exc}')
+        self.send(b'P' + pickle.dumps(reply))
+
+    # -- the tick --------------------------------------------------------------------------------------------
+    def tick(self, k, deadline_ns):
+        """One period: the plant's measurement, the controller's answer, the plant's step; outputs queued."""
+        now = time.monotonic_ns()
+        if self._ros0 is None:
+            self._ros0 = now + self.clock_offset_ns
+            self._mono0 = now
+        stamp = self._ros0 + self._ticks * self.period_ns
+        self._ticks += 1
+        position, reset = self.plant.measure()
+        if reset:
+            self.send(b'P' + pickle.dumps(('reset', 'plant')))
+        self._add(0, stamp, position)
+        answer = self.controller.sample(stamp, position, now * 1e-9, now + self.clock_offset_ns)
+        if answer is None:
+            command = self._last_command
+        else:
+            command, row = answer
+            self._add(2, stamp, command)
+            self._add(3, stamp, row)
+        try:
+            command = self.plant.check_command(command)
+        except CommandError as exc:
+            self._report('plant', 'rejected_command', f'{exc}; safe command applied', False)
+            command = (0.0, 0.0)
+        self._last_command = command
+        self._add(1, stamp, self.plant.step(command, stamp))
+        self._send_one()
+
+    _last_command = (0.0, 0.0)
+
+
+def _die_with_parent():
+    """Ctrl-C is the parent's to handle (it stops the loop in order); the loop ends with its parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)     # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def worker_main(connection, spec):
+    """Entry point of the loop process: build, say ``info``, run until the parent says stop or goes away."""
+    _die_with_parent()
+    worker = LoopWorker(spec, connection.send_bytes)
+    stop = _Stop()
+    state = {'polls': 0, 'announced': False}
+
+    def on_tick(k, deadline_ns):
+        if not state['announced']:     # the wait policy, SCHED_FIFO and CPU are known once the loop runs
+            state['announced'] = True
+            connection.send_bytes(b'P' + pickle.dumps(('info', dict(worker.stats.info))))
+        worker.tick(k, deadline_ns)
+        state['polls'] += 1
+        if state['polls'] >= REQUEST_POLL_TICKS:
+            state['polls'] = 0
+            try:
+                while connection.poll():
+                    request = connection.recv()
+                    if request is None:
+                        stop.flag = True
+                        return
+                    worker.serve(request)
+            except (EOFError, OSError):     # the parent is gone
+                stop.flag = True
+                return
+            if len(worker.stats.pending) >= 3 * TICKS_PER_FRAME:
+                worker.send_timing()
+
+    loop = FixedRateLoop(worker.period_s, on_tick, executor=None, stop=stop, stats=worker.stats)
+    connection.send_bytes(b'P' + pickle.dumps(('ready', None)))
+    try:
+        loop.run()
+    finally:
+        try:
+            worker.flush()
+            connection.send_bytes(b'P' + pickle.dumps(('done', None)))
+        except OSError:
+            pass
+        connection.close()

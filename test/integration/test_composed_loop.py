@@ -1,0 +1,89 @@
+"""Composed execution over real DDS: the plant and the controller in one process, one loop, observed from outside.
+
+A run of pmsm_s1 in composed execution is the batch loop, with every sample in the bag (batched) and the loop's
+figures in the summary; the control_loop executable serves its nodes' services and parameters from another
+process, and a parameter change takes effect only where the controller allows it (idle).
+"""
+import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from robust_control_ros.pmsm.simulate import check
+from robust_control_ros.records import labelled_rows
+from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.ros.bringup import run_cases
+from robust_control_ros.scenario import load_scenario
+from .test_barrier_nodes import _Diagnostics, _no_traceback
+
+DOMAIN_ID = '58'
+CONTROL_LOOP = 'robust_control_ros.nodes.control_loop'
+
+
+@pytest.fixture
+def ros_env(ros_env, monkeypatch):
+    monkeypatch.setenv('ROS_DOMAIN_ID', DOMAIN_ID)
+    return dict(ros_env, ROS_DOMAIN_ID=DOMAIN_ID)
+
+
+@pytest.mark.slow
+def test_s1_composed_at_1_khz_is_the_batch_loop_with_every_sample_in_the_bag(ros_env, tmp_path):
+    scenario = load_scenario('pmsm_s1').with_execution('composed')
+    summary = run_cases(scenario, tmp_path / 's1', progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['passed'], summary['criteria']
+    assert summary['execution'] == 'composed' and summary['node_exit_status'] == {'control_loop': 0}
+    realtime = summary['realtime']
+    assert realtime['execution'] == 'composed' and realtime['source'] == 'control_loop: loop'
+    assert realtime['rate_hz'] == 1000.0 and realtime['wait_policy'] == 'sleep+spin'
+    assert realtime['ticks'] >= 4000 and 0.0 < realtime['realtime_factor'] <= 1.0
+    assert summary['samples']['samples'] == 4000 and summary['recording']['missing'] == 0
+    log, _ = check('pmsm_s1', tau=1e-3, gains='scheme_a_1khz')
+    batch = log.metrics()
+    assert summary['metrics']['emax'] == pytest.approx(batch['emax'], rel=1e-9)
+    assert summary['metrics']['erms'] == pytest.approx(batch['erms'], rel=1e-9)
+    bag = read_bag(tmp_path / 's1' / 'bag')
+    states = bag['/pmsm/controller_state']
+    assert len(states) * 5 < len(labelled_rows(states)), 'at 1 kHz the samples travel in batches'
+    assert (tmp_path / 's1' / 'params' / 'control_loop.yaml').is_file()
+
+
+def _set(probe, client, name, value):
+    request = SetParameters.Request()
+    request.parameters = [Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                                    string_value=value))]
+    future = client.call_async(request)
+    assert probe.spin_until(future.done, 10.0)
+    return future.result().results[0]
+
+
+def _call(probe, client):
+    future = client.call_async(Trigger.Request())
+    assert probe.spin_until(future.done, 10.0)
+    return future.result()
+
+
+@pytest.mark.slow
+def test_control_loop_alone_serves_its_nodes_from_outside(start_node, probe):
+    ns = '/pmsm_composed'
+    node = start_node(CONTROL_LOOP, '-r', f'__ns:={ns}', '-p', 'scenario:=pmsm_s1')
+    diagnostics = _Diagnostics(probe)
+    states = []
+    probe.create_subscription(Float64MultiArray, f'{ns}/controller_state', states.append, 100)
+    start = probe.create_client(Trigger, f'{ns}/pmsm_hosm_controller/start')
+    stop = probe.create_client(Trigger, f'{ns}/pmsm_hosm_controller/stop')
+    parameters = probe.create_client(SetParameters, f'{ns}/pmsm_hosm_controller/set_parameters')
+    assert probe.spin_until(lambda: start.service_is_ready() and parameters.service_is_ready() and states, 60.0)
+    assert _call(probe, start).success
+    assert probe.spin_until(lambda: any(r['active'] == 1.0 for r in labelled_rows([(0, m) for m in states])), 20.0)
+    refused = _set(probe, parameters, 'controller.gains', 'scheme_a_robust')
+    assert not refused.successful and '~/stop' in refused.reason
+    assert _call(probe, stop).success
+    accepted = _set(probe, parameters, 'controller.gains', 'scheme_a_robust')
+    assert accepted.successful, accepted.reason
+    assert probe.spin_until(lambda: diagnostics.value('control_loop: loop', 'loop.ticks') is not None, 10.0)
+    assert diagnostics.value('control_loop: loop', 'loop.wait_policy') == 'sleep+spin'
+    code, out, err = node.stop()
+    assert code == 0
+    _no_traceback(out + err)
