@@ -3,8 +3,9 @@
 ``ros2 run robust_control_ros control_loop --ros-args -p scenario:=pmsm_s1_8khz`` starts the composed execution of
 a scenario (docs/interfaces.md, "Execution modes"): the plant simulator and the controller are created here with
 their usual names, parameters, services and topics, and one loop (:mod:`robust_control_ros.ros.composed`) calls
-read -> update -> write every period, with no DDS hop inside it.  This node, ``control_loop``, reports that loop on
-/diagnostics (``control_loop: loop``: rate, lateness, work, missed deadlines, the wait policy, the CPU).
+read -> update -> write every period, with no DDS hop inside it.  The loop itself runs in a process of its own
+(:mod:`robust_control_ros.ros.loop_worker`); this node, ``control_loop``, reports it on /diagnostics
+(``control_loop: loop``: rate, lateness, work, missed deadlines, the wait policy, the CPU).
 
 Parameters: ``scenario`` (name or path), and each hosted node's own parameters under its name, as in separate
 execution (a params file with ``/<ns>/plant_simulator`` and ``/<ns>/<controller>`` sections, or ``-p`` for all).
@@ -23,6 +24,7 @@ from robust_control_ros.scenario import load_scenario
 #: Systems whose plant and controller run in a composed loop: the controller node's class ("module:Class").
 COMPOSED_CONTROLLERS = {
     'pmsm': 'robust_control_ros.nodes.pmsm_hosm_controller:PmsmHosmController',
+    'ra_pkm': 'robust_control_ros.nodes.ra_pkm_controller:RaPkmController',
 }
 
 
@@ -43,12 +45,14 @@ class ControlLoop(Node):
             'scenario', 'pmsm_s1_8khz',
             ParameterDescriptor(description='scenario name (config/scenarios/) or YAML path', read_only=True)).value
         scenario = load_scenario(name)
+        self.system = scenario.system
         controller_class = _controller_class(scenario.system)
         if scenario.plant_node != 'plant_simulator':
             raise ConfigError('scenario', f'{scenario.name} drives {scenario.plant_node}, which does not run in a '
                                           'composed loop yet; run it with execution separate')
         from robust_control_ros.nodes.plant_simulator import PlantSimulator
-        period = scenario.node_parameters()['plant_simulator']['plant.tau']
+        plant_values = scenario.node_parameters()['plant_simulator']
+        period = plant_values['plant.tau'] if 'plant.tau' in plant_values else plant_values['plant.Ts']
         self.composed = ComposedLoop(period)
         self.plant = PlantSimulator(composed=self.composed)
         self.controller = controller_class(composed=self.composed)
@@ -60,14 +64,16 @@ class ControlLoop(Node):
         self.diagnostics = DiagnosticsReporter(self, 'loop')
         self.diagnostics.add_loop('loop', self.composed.stats)
         self.diagnostics.set_value('execution', 'composed')
-        self.controller.diagnostics.add_loop('loop', self.composed.stats)
         self.get_logger().info(f'{scenario.name}: {self.plant.get_name()} and {self.controller.get_name()} in one '
                                f'loop at {1.0 / period:.0f} Hz, {self.composed.batch_size} samples per message')
 
     def run(self, executor, stop):
+        import time
+        spec = {'system': self.system, 'plant': dict(self.plant.parameter_values),
+                'controller': dict(self.controller.parameter_values),
+                'clock_offset_ns': self.get_clock().now().nanoseconds - time.monotonic_ns()}
         try:
-            self.composed.run(self.plant, self.controller, executor, stop,
-                              lambda: self.get_clock().now().nanoseconds)
+            self.composed.run(spec, executor, stop)
         finally:
             # the figures of the whole run, for the recorder that is still listening
             for reporter in (self.diagnostics, self.plant.diagnostics, self.controller.diagnostics):

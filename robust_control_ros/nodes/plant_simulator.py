@@ -64,7 +64,7 @@ def _model_class(name):
 
 
 #: Models that run in a composed loop (:mod:`robust_control_ros.ros.composed`): their constructor takes ``composed``.
-COMPOSED_MODELS = ('pmsm',)
+COMPOSED_MODELS = ('pmsm', 'ra_pkm')
 
 
 class PlantSimulator(Node):
@@ -73,13 +73,14 @@ class PlantSimulator(Node):
     Parameters
     ----------
     composed : robust_control_ros.ros.composed.ComposedLoop, optional
-        Run inside a composed loop, which calls :meth:`composed_read` and :meth:`composed_write` each period;
-        no ``commands`` subscription.  None (default): the node's own loop.
+        The plant of a composed loop: the loop process runs the model's core, this node keeps the services,
+        parameters, outputs and diagnostics; no ``commands`` subscription.  None (default): the node's own loop.
     """
 
     def __init__(self, composed=None):
         super().__init__('plant_simulator')
         scenario, values = declare_scenario_parameters(self, 'plant_simulator')
+        self.parameter_values = values
         self.diagnostics = DiagnosticsReporter(self, 'plant')
         model = values['plant.model']
         if composed is None:
@@ -94,6 +95,8 @@ class PlantSimulator(Node):
         self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
         if composed is None:
             self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS, raw=True)
+        else:
+            composed.attach('plant', self.diagnostics, on_reset=self.restart_counts)
 
         self.stats = LoopStats(self.period) if composed is None else composed.stats
         self.diagnostics.add_loop('loop', self.stats)
@@ -182,21 +185,6 @@ class PlantSimulator(Node):
             self.diagnostics.set_value('late_commands', self._late_commands)
         self._take_command()
         self.model.step(self._held_command(), stamp_ns)
-
-    # -- composed loop (robust_control_ros.ros.composed) ----------------------------------------------------
-    def composed_read(self, stamp_ns):
-        """The measurement of the period starting at ``stamp_ns`` (sent to observers too)."""
-        self._ticks += 1
-        return self.model.publish_measurement(stamp_ns)
-
-    def composed_write(self, command, stamp_ns):
-        """Integrate the period at ``stamp_ns`` with the controller's ``command`` (checked as a received one)."""
-        try:
-            self._command = self.model.check_command(command)
-        except CommandError as exc:
-            self._command = self.model.safe_command
-            self.diagnostics.fault('rejected_command', f'{exc}; safe command {self.model.safe_command} applied')
-        self.model.step(self._command, stamp_ns)
 
     def _held_command(self):
         """The last valid command, or the safe one once commands have gone stale."""

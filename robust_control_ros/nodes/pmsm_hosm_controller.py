@@ -69,15 +69,17 @@ class PmsmHosmController(Node):
     Parameters
     ----------
     composed : robust_control_ros.ros.composed.ComposedLoop, optional
-        Run inside a composed loop: the loop hands each measurement to :meth:`composed_update` and the node
-        publishes its outputs through the loop's batches; no ``joint_states`` subscription, no watchdog timer
-        (the loop owns the timing).  None (default): a node of its own on topics.
+        The controller of a composed loop: the loop process runs the core on the plant's measurements, this node
+        forwards services, parameter changes and reference samples to it and publishes its outputs; no
+        ``joint_states`` subscription, no watchdog timer (the loop owns the timing).  None (default): a node of
+        its own on topics.
     """
 
     def __init__(self, composed=None):
         super().__init__('pmsm_hosm_controller')
         scenario, values = declare_scenario_parameters(self, 'pmsm_hosm_controller',
                                                        read_only_prefixes=('params.', 'reference.'))
+        self.parameter_values = values
         self.diagnostics = DiagnosticsReporter(self, 'controller')
         self.core = SupervisedPmsmController(unflatten(values, 'params'),
                                              resolve_controller(unflatten(values, 'controller')),
@@ -91,8 +93,9 @@ class PmsmHosmController(Node):
             self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
             self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
         else:
-            self.command_batch = composed.batch(self, 'commands', topics.COMMAND_LABELS)
-            self.state_batch = composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
+            composed.batch(self, 'commands', topics.COMMAND_LABELS)
+            composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
+            composed.attach('controller', self.diagnostics)
         if not self.core.internal:
             self.create_subscription(Float64MultiArray, 'reference', self.on_reference, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self.on_start)
@@ -100,11 +103,11 @@ class PmsmHosmController(Node):
 
         timeout = self.core.config['measurement_timeout']
         self.watchdog = InputWatchdog('joint_states', timeout, armed=False)
-        self.stats = LoopStats(self.tau)
+        self.stats = LoopStats(self.tau) if composed is None else composed.stats
         self.diagnostics.add_loop('loop', self.stats)
-        self.diagnostics.add_watchdog(self.watchdog)
         self.latency = LatencyWindow()
         if composed is None:
+            self.diagnostics.add_watchdog(self.watchdog)
             self.create_timer(timeout / 2.0, self.check_watchdog)
             # one message object per topic, refilled each sample: the layout (labels) never changes
             self._command_msg = to_multiarray(SAFE, topics.COMMAND_LABELS)
@@ -120,9 +123,11 @@ class PmsmHosmController(Node):
     def _report(self, key, text, error):
         self.diagnostics.fault(key, text, level=ERROR if error else WARN)
 
-    def _at_boundary(self, action):
-        """Run ``action`` now, or at the composed loop's next period boundary (its result either way)."""
-        return action() if self.composed is None else self.composed.at_boundary(action)
+    def _core(self, method, *args):
+        """``method(*args)`` of the controller core: this node's, or the composed loop's between two ticks."""
+        if self.composed is None:
+            return getattr(self.core, method)(*args)
+        return self.composed.call('controller', method, *args)
 
     def _on_set_parameters(self, parameters):
         """Accept a controller change (scheme, preset, estimator, observer) only while idle, and only if it builds."""
@@ -133,8 +138,10 @@ class PmsmHosmController(Node):
         values.update({p.name: p.value for p in parameters})
         try:
             config = resolve_controller(unflatten(values, 'controller'))
-            reason = self._at_boundary(lambda: self.core.reconfigure(config))
-        except (ConfigError, TimeoutError) as exc:
+            reason = self._core('reconfigure', config)
+            if reason is None and self.composed is not None:
+                self.core.reconfigure(config)       # this node's copy (idle) keeps the configuration it reports
+        except (ConfigError, TimeoutError, RuntimeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if reason is not None:
             return SetParametersResult(successful=False, reason=reason)
@@ -148,15 +155,15 @@ class PmsmHosmController(Node):
     # -- services ---------------------------------------------------------------------------------------------
     def on_start(self, request, response):
         try:
-            response.success, response.message = self._at_boundary(self.core.start)
-        except TimeoutError as exc:
+            response.success, response.message = self._core('start')
+        except (TimeoutError, RuntimeError) as exc:
             response.success, response.message = False, str(exc)
         return response
 
     def on_stop(self, request, response):
         try:
-            was = self._at_boundary(self.core.stop)
-        except TimeoutError as exc:
+            was = self._core('stop')
+        except (TimeoutError, RuntimeError) as exc:
             response.success, response.message = False, str(exc)
             return response
         response.success = True
@@ -168,10 +175,9 @@ class PmsmHosmController(Node):
         try:
             values = from_multiarray(msg, len(topics.REFERENCE_LABELS), field='reference')
         except CommandError as exc:
-            text = str(exc)
-            self._at_boundary(lambda: self.core.refuse_reference(text))
+            self._core('refuse_reference', str(exc))
             return
-        self._at_boundary(lambda: self.core.reference(values))
+        self._core('reference', [float(v) for v in values])
 
     def on_measurement(self, msg):
         wake_ns = time.monotonic_ns()
@@ -195,17 +201,6 @@ class PmsmHosmController(Node):
         self._state_msg.data = array.array('d', row)
         self.state_pub.publish(self._state_msg)
         self._record(wake_ns)
-
-    def composed_update(self, stamp_ns, position, now_s, clock_ns):
-        """The composed loop's update: the measurement (θ, i_d, i_q) of ``stamp_ns`` -> the voltages to apply."""
-        answer = self.core.sample(stamp_ns, position, now_s, clock_ns)
-        if answer is None:
-            return SAFE
-        command, row = answer
-        self.watchdog.feed(now_s)
-        self.command_batch.add(command)
-        self.state_batch.add(row)
-        return command
 
     def _record(self, wake_ns):
         done_ns = time.monotonic_ns()

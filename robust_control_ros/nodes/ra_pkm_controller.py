@@ -18,6 +18,9 @@ the controller refuses (non-finite, wrong size, angles that fit no closed config
 or an encoder fault — or a configuration next to a singularity; the law's state is not touched); the next
 valid sample resumes the law.
 
+The per-sample logic is :class:`robust_control_ros.ra_pkm.supervised.SupervisedRaPkmController` (no rclpy), which
+a composed loop (``control_loop``) drives the same way, straight from the plant.
+
 Supervision (:mod:`robust_control_ros.supervision`): a measurement whose stamp repeats the last one, goes back
 or runs ahead of this node's clock is not answered.  No measurement for ``watchdog.measurement_timeout``, two
 valid measurements further apart than that (in stamps or in arrival: a stalled controller), or an EE position
@@ -37,87 +40,91 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros import config_values as cv
 from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ra_pkm import topics
-from robust_control_ros.ra_pkm.configure import (FOLLOWING_ERROR_LIMITS, build_controller, resolve_controller,
-                                                  resolve_reference)
-from robust_control_ros.ra_pkm.control_step import N_SIGNALS, SIGNAL_LAYOUT
+from robust_control_ros.ra_pkm.configure import resolve_controller, resolve_reference
+from robust_control_ros.ra_pkm.supervised import SAFE, SupervisedRaPkmController
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import ERROR, DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
-from robust_control_ros.ros.supervised import screen_measurement
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
-from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: Parameters that may change while running; the rest are fixed at start-up.
 RUNTIME = ('controller.mode', 'controller.torque_limit')
-_ZERO = (0.0, 0.0, 0.0)
-_NAN6 = (math.nan,) * 6
-_PRESTRESS = SIGNAL_LAYOUT['prestress'][0]
-_EE_ERROR = SIGNAL_LAYOUT['ee_error'][0]
 
 
 class RaPkmController(Node):
-    """ROS adapter of :class:`robust_control_ros.ra_pkm.controllers.RaPkmController`."""
+    """ROS adapter of :class:`robust_control_ros.ra_pkm.supervised.SupervisedRaPkmController`.
 
-    def __init__(self):
+    Parameters
+    ----------
+    composed : robust_control_ros.ros.composed.ComposedLoop, optional
+        The controller of a composed loop: the loop process runs the core on the plant's measurements, this node
+        forwards services and parameter changes to it and publishes its outputs.  None (default): on topics.
+    """
+
+    def __init__(self, composed=None):
         super().__init__('ra_pkm_controller')
         scenario, values = declare_scenario_parameters(self, 'ra_pkm_controller',
                                                        read_only_prefixes=('model.', 'reference.'))
-        self.model = unflatten(values, 'model')
-        self.config = resolve_controller(unflatten(values, 'controller'))
-        self.law = build_controller(self.model, self.config)
-        self.reference = resolve_reference(unflatten(values, 'reference'))
-        self.period = self.config.Ts
+        self.parameter_values = values
+        self.diagnostics = DiagnosticsReporter(self, 'controller')
+        watchdog = {key: values[f'watchdog.{key}'] for key in
+                    ('measurement_timeout', 'following_error_window', 'following_error_time')}
+        self.core = SupervisedRaPkmController(unflatten(values, 'model'),
+                                              resolve_controller(unflatten(values, 'controller')),
+                                              resolve_reference(unflatten(values, 'reference')), watchdog,
+                                              self._report_fault)
+        self.period = self.tau = self.core.period
+        self.composed = composed
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
-        self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
+        if composed is None:
+            self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
+            self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
+            self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
+        else:
+            composed.batch(self, 'commands', topics.COMMAND_LABELS)
+            composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
+            composed.attach('controller', self.diagnostics, on_status=self._set_status)
         self.create_service(Trigger, '~/start', self.on_start)
         self.create_service(Trigger, '~/stop', self.on_stop)
 
-        timeout = values['watchdog.measurement_timeout']
+        timeout = watchdog['measurement_timeout']
         self.watchdog = InputWatchdog('joint_states', timeout, armed=False)
-        following = FollowingErrorWindow(
-            cv.number(values['watchdog.following_error_window'], 'watchdog.following_error_window',
-                      lo=0.0, hi=FOLLOWING_ERROR_LIMITS['window'], unit='m'),
-            cv.number(values['watchdog.following_error_time'], 'watchdog.following_error_time',
-                      lo=0.0, hi=FOLLOWING_ERROR_LIMITS['time'], unit='s'))
-        self.supervisor = ControlSupervisor(self.period, timeout, following=following)
-        self.stats = LoopStats(self.period)
-        self.diagnostics = DiagnosticsReporter(self, 'controller')
+        self.stats = LoopStats(self.period) if composed is None else composed.stats
         self.diagnostics.add_loop('loop', self.stats)
-        self.diagnostics.add_watchdog(self.watchdog)
-        self.create_timer(timeout / 2.0, self.check_watchdog)
         self.latency = LatencyWindow()
-        self._command_msg = to_multiarray(_ZERO, topics.COMMAND_LABELS)
-        self._state_msg = to_multiarray([math.nan] * len(topics.CONTROLLER_STATE_LABELS),
-                                        topics.CONTROLLER_STATE_LABELS)
-        self._nan_signals = (math.nan,) * N_SIGNALS
-        self._max_prestress = 0.0
+        if composed is None:
+            self.diagnostics.add_watchdog(self.watchdog)
+            self.create_timer(timeout / 2.0, self.check_watchdog)
+            self._command_msg = to_multiarray(SAFE, topics.COMMAND_LABELS)
+            self._state_msg = to_multiarray([math.nan] * len(topics.CONTROLLER_STATE_LABELS),
+                                            topics.CONTROLLER_STATE_LABELS)
         self._samples = 0
-        self._warm_up()
-        self.get_logger().info(f'mode {self.law.mode} at {1.0 / self.period:.0f} Hz, torque limit '
-                               f'{self.law.torque_limit:g} N m, scenario {scenario.name}; call ~/start')
+        law = self.core.law
+        self.get_logger().info(f'mode {law.mode} at {1.0 / self.period:.0f} Hz, torque limit '
+                               f'{law.torque_limit:g} N m, scenario {scenario.name}'
+                               + (', in a composed loop' if composed is not None else '') + '; call ~/start')
 
-    def _warm_up(self):
-        """One update on a throwaway copy: the compiled kernels load before the first real sample."""
-        law = build_controller(self.model, self.config)
-        from robust_control_ros.ra_pkm import kinematics as kin
-        r = np.asarray(self.reference(0.0), dtype=float)
-        q = kin.inverse_kinematics(law.params.vector(), r[:2])
-        try:
-            law.update(0.0, np.concatenate((q[:3], np.zeros(3))), r)
-        except CommandError:
-            pass
+    def _report_fault(self, key, text, error):
+        self.diagnostics.fault(key, text, level=ERROR if error else WARN)
+
+    def _core(self, method, *args):
+        """``method(*args)`` of the controller core: this node's, or the composed loop's between two ticks."""
+        if self.composed is None:
+            return getattr(self.core, method)(*args)
+        return self.composed.call('controller', method, *args)
+
+    def _set_status(self, values):
+        for key, value in values.items():
+            self.diagnostics.set_value(key, value)
 
     def _on_set_parameters(self, parameters):
         """Mode and torque limit change at run time (bumpless); anything else of the controller is refused."""
@@ -128,30 +135,34 @@ class RaPkmController(Node):
         try:
             for p in parameters:
                 if p.name == 'controller.mode':
-                    self.law.set_mode(p.value)
+                    self._core('set_mode', p.value)
                 elif p.name == 'controller.torque_limit':
-                    self.law.set_torque_limit(p.value)
-        except ConfigError as exc:
+                    self._core('set_torque_limit', p.value)
+        except (ConfigError, TimeoutError, RuntimeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         if any(p.name == 'controller.mode' for p in parameters):
-            self.get_logger().info(f'mode -> {self.law.mode} (torque difference faded out over '
-                                   f'{self.config.switch_time:g} s)')
+            self.get_logger().info(f'mode -> {next(p.value for p in parameters if p.name == "controller.mode")} '
+                                   f'(torque difference faded out over {self.core.config.switch_time:g} s)')
         return SetParametersResult(successful=True)
 
     @property
     def active(self):
-        return self.supervisor.active
+        return self.core.active
 
     # -- services ---------------------------------------------------------------------------------------------
     def on_start(self, request, response):
-        ok, text = self.supervisor.request_start()
-        response.success = ok
-        response.message = f'reference {text}' if ok else 'already running'
+        try:
+            response.success, response.message = self._core('start')
+        except (TimeoutError, RuntimeError) as exc:
+            response.success, response.message = False, str(exc)
         return response
 
     def on_stop(self, request, response):
-        was = self.supervisor.state != 'idle'
-        self.supervisor.stop()
+        try:
+            was = self._core('stop')
+        except (TimeoutError, RuntimeError) as exc:
+            response.success, response.message = False, str(exc)
+            return response
         response.success = True
         response.message = 'stopped, zero torque' if was else 'was idle'
         return response
@@ -161,77 +172,34 @@ class RaPkmController(Node):
         wake_ns = time.monotonic_ns()
         stamp_ns = stamp_to_ns(msg.header.stamp)
         now = time.monotonic()
+        measurement, rejected = None, None
         try:
             position, velocity, _ = from_joint_state(msg, topics.JOINT_NAMES, require_velocity=True)
             measurement = np.concatenate((position, velocity))
             if measurement.shape != (6,) or not np.all(np.isfinite(measurement)):
                 raise CommandError(f'joint_states must hold 3 finite angles and 3 finite rates, got '
                                    f'{measurement.tolist()}')
-            rejected = None
         except CommandError as exc:
-            rejected = exc
-        decision, _ = screen_measurement(self, self.supervisor, self.diagnostics, stamp_ns, now,
-                                         valid=rejected is None)
-        if decision is None:
+            measurement, rejected = None, exc
+        answer = self.core.sample(stamp_ns, measurement, now, self.get_clock().now().nanoseconds, rejected=rejected)
+        if answer is None:
             return
-        if rejected is not None:
-            self._refuse(stamp_ns, 'rejected_measurement', f'{rejected}; zero torque')
-            return
-        self.watchdog.feed(now)
-        if decision.fault is not None:      # a latched fault raised by this sample (a gap)
-            self._fault(decision)
-        if decision.engaged:
-            self.law.reset()
-        if decision.action != 'control':    # idle or faulted
-            self._publish(stamp_ns, math.nan, self.supervisor.fault or 'ok', measurement, _NAN6, _ZERO,
-                          self._nan_signals)
-            return
-        t_ref = decision.t_ref
-        reference = np.asarray(self.reference(t_ref), dtype=float)
-        try:
-            c = self.law.update(t_ref, measurement, reference)
-        except CommandError as exc:
-            self._refuse(stamp_ns, 'controller_refused', f'{exc}; zero torque', measurement, reference, t_ref)
-            return
-        signals = self.law.signal_vector
-        tripped = self.supervisor.check_error(t_ref, math.hypot(signals[_EE_ERROR], signals[_EE_ERROR + 1]))
-        if tripped is not None:
-            self._fault(tripped)
-            self._publish(stamp_ns, t_ref, tripped.fault, measurement, reference, _ZERO, signals)
-        else:
-            self._publish(stamp_ns, t_ref, 'ok', measurement, reference, c, signals)
-        self.stats.record(wake_ns, wake_ns, time.monotonic_ns())
-        self._report(signals)
-
-    def _fault(self, decision):
-        self.diagnostics.fault(decision.fault, decision.message, level=ERROR)
-
-    def _report(self, signals):
-        self._samples += 1
-        self._max_prestress = max(self._max_prestress, float(signals[_PRESTRESS]))
-        if self._samples % 100 == 0:
-            self.diagnostics.set_value('mode', self.law.mode)
-            self.diagnostics.set_value('prestress', float(signals[_PRESTRESS]))
-            self.diagnostics.set_value('prestress_max', self._max_prestress)
-            self.diagnostics.set_value('ee_error', float(np.hypot(signals[_EE_ERROR], signals[_EE_ERROR + 1])))
-
-    def _refuse(self, stamp_ns, key, text, measurement=_NAN6, reference=_NAN6, t_ref=math.nan):
-        self.diagnostics.fault(key, text)
-        self._publish(stamp_ns, t_ref, key, measurement, reference, _ZERO, self._nan_signals)
-
-    def _publish(self, stamp_ns, t_ref, fault, measurement, reference, c, signals):
-        self._command_msg.data = array.array('d', c)
+        if rejected is None:
+            self.watchdog.feed(now)
+        command, row = answer
+        self._command_msg.data = array.array('d', command)
         self.command_pub.publish(self._command_msg)
-        self._state_msg.data = array.array('d', (stamp_ns * 1e-9, t_ref, 1.0 if self.active else 0.0,
-                                                 topics.FAULT_CODES[fault], *measurement, *reference, *signals))
+        self._state_msg.data = array.array('d', row)
         self.state_pub.publish(self._state_msg)
+        self.stats.record(wake_ns, wake_ns, time.monotonic_ns())
+        self._samples += 1
+        if self._samples % 100 == 0:
+            self._set_status(self.core.status())
 
     def check_watchdog(self):
-        stale = self.supervisor.check_stale(time.monotonic())
-        if stale is not None:
+        if self.core.check_stale(time.monotonic()):
             self.watchdog.is_stale(time.monotonic())   # count the trip
-            self._fault(stale)
-            self._command_msg.data = array.array('d', _ZERO)
+            self._command_msg.data = array.array('d', SAFE)
             self.command_pub.publish(self._command_msg)
 
 

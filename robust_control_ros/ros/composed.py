@@ -1,30 +1,34 @@
-"""The composed control loop: plant (or bridge) and controller nodes in one process, one fixed-rate loop.
+"""The composed control loop: a scenario's plant and controller in one fixed-rate loop, with no DDS hop inside it.
 
 In separate execution every period crosses DDS twice between processes (measurement, then command), which holds
-real time only up to a few hundred hertz.  Here, as in a ros2_control controller manager, one loop that this
-process owns calls, each period: read (the plant's measurement of t_k) -> update (the controller's law) -> write
-(the plant integrates [t_k, t_k + T) with that command).  No message crosses DDS inside the loop.
+real time only up to a few hundred hertz.  Here, as in a ros2_control controller manager, one loop calls, each
+period: read (the plant's measurement of t_k) -> update (the controller's law) -> write (the plant integrates
+[t_k, t_k + T) with that command).
 
-The nodes keep their names, services, parameters and topics.  Their outputs go to observers in batches
-(:class:`SampleBatch`, :class:`JointStateBatch`): every sample is sent, ``batch_size`` per message, and the loop
-sends at most one message per period, so a period's work stays bounded.  The layout is documented in
-docs/interfaces.md ("Batched samples").
+The loop runs in a process of its own with the plain cores (:mod:`robust_control_ros.ros.loop_worker`, no rclpy),
+beside the ``control_loop`` process that hosts the nodes: Python runs one thread of a process at a time, and an
+rclpy publish, a service or a diagnostics report in the loop's process held it for 15-200 us, several 8 kHz
+periods.  The nodes keep their names, services, parameters and topics:
 
-An executor thread (on the other CPUs) serves services, parameter requests and the diagnostics timers.  Whatever
-such a callback wants to change in the loop's objects it hands to :meth:`ComposedLoop.at_boundary`: the loop runs
-it between two periods and the callback answers with the result, so a start, a stop or a gain change takes
-effect at a period boundary and never in the middle of an update.
+* outputs: the loop sends every sample through a pipe, ``batch_size`` per frame; this process publishes them in
+  batches of the same size (:class:`SampleBatch`, :class:`JointStateBatch`; docs/interfaces.md, "Batched
+  samples"), so nothing is dropped;
+* services and parameters: a callback hands its change to the loop (:meth:`ComposedLoop.call`), which applies it
+  between two ticks and answers with the result, so a start, a stop or a gain change takes effect at a period
+  boundary and never in the middle of an update;
+* timing and faults: every tick's (deadline, wake, done) comes back into the nodes' :class:`LoopStats`, every
+  fault into their /diagnostics.
 
 The plant simulator is the clock, as in separate execution: each tick integrates one period and is stamped with
 plant time, so a missed deadline delays the plant (``realtime_factor`` below 1) and never lengthens a period.
 """
 import array
-import collections
 import math
 import os
-import sys
+import pickle
 import threading
-import time
+
+import numpy as np
 
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -32,17 +36,16 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from robust_control_ros.records import SAMPLES_LABEL
 from robust_control_ros.ros.conversions import ns_to_stamp
-from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
+from robust_control_ros.ros.diagnostics import ERROR, WARN
+from robust_control_ros.ros.loop_worker import SAMPLES_HEADER as _SAMPLES
+from robust_control_ros.ros.timing import LoopStats
 
 #: Outputs are queued 10 deep, as in separate execution: a recorder that falls behind for a moment loses nothing.
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: Messages per second and topic a composed loop aims at: above it samples travel in batches.
-MAX_MESSAGE_RATE_HZ = 20.0
-#: How long a service or parameter callback waits for the loop to take its request, s.
+MAX_MESSAGE_RATE_HZ = 100.0
+#: How long a service or parameter callback waits for the loop to answer its request, s.
 BOUNDARY_TIMEOUT_S = 2.0
-#: GIL switch interval while the loop runs, s: a callback in the executor thread gives the loop back its
-#: interpreter within this time (Python's default, 5 ms, is 40 periods at 8 kHz).
-SWITCH_INTERVAL_S = 50e-6
 
 
 def batch_size_for(period_s):
@@ -115,7 +118,7 @@ class SampleBatch:
 
 
 class JointStateBatch:
-    """The samples of a ``sensor_msgs/JointState`` topic, sent ``size`` per message.
+    """The samples of a ``sensor_msgs/JointState`` topic, published ``size`` per message.
 
     Parameters
     ----------
@@ -126,92 +129,68 @@ class JointStateBatch:
         Samples per message; 1 sends each sample as its own message, as in separate execution.
     period_ns : int
         Loop period, ns: sample i of a batch is stamped ``header.stamp + i·period``.
+    fields : tuple of str, optional
+        What a sample holds per joint, of ``position``, ``velocity``, ``effort`` (default position only).
 
     Notes
     -----
-    A batch of n samples repeats ``name`` n times, sample after sample, with ``position`` (and ``velocity`` /
-    ``effort`` where the plant measures them) in the same order; ``header.stamp`` is the first sample's.
+    A batch of n samples repeats ``name`` n times, sample after sample, with each field in the same order;
+    ``header.stamp`` is the first sample's.  A sample as the loop sends it is the fields one after the other
+    (all positions, then all velocities, ...).
     """
 
-    def __init__(self, publisher, names, size, period_ns):
+    def __init__(self, publisher, names, size, period_ns, fields=('position',)):
         self.publisher = publisher
         self.names = list(names)
         self.size = int(size)
         self.period_ns = int(period_ns)
-        self._stamp_ns = None
-        self._position = array.array('d')
-        self._velocity = array.array('d')
-        self.count = 0
+        self.fields = tuple(fields)
+        self.width = len(self.names) * len(self.fields)
         self.sent = 0
 
-    def add(self, stamp_ns, position, velocity=()):
-        """Append the sample measured at ``stamp_ns``."""
-        if self._stamp_ns is None:
-            self._stamp_ns = stamp_ns
-        self._position.extend(position)
-        if velocity:
-            self._velocity.extend(velocity)
-        self.count += 1
-
-    @property
-    def ready(self):
-        """A whole message's samples are waiting."""
-        return self.count >= self.size
-
-    def take(self):
-        """The waiting samples, handed over for :meth:`send`; the batch starts anew."""
-        taken = (self.count, self._stamp_ns, self._position, self._velocity)
-        self._stamp_ns = None
-        self._position = array.array('d')
-        self._velocity = array.array('d')
-        self.count = 0
-        return taken
-
     def send(self, taken):
-        """Publish samples taken by :meth:`take` (nothing if none)."""
-        count, stamp_ns, position, velocity = taken
+        """Publish ``(count, first stamp ns, values)``: ``count`` samples of ``width`` numbers each."""
+        count, stamp_ns, values = taken
         if not count:
             return
         msg = JointState()
         msg.header.stamp = ns_to_stamp(stamp_ns)
         msg.name = self.names * count
-        msg.position = position
-        if len(velocity):
-            msg.velocity = velocity
+        block = np.frombuffer(values, dtype=np.float64).reshape(count, len(self.fields), len(self.names))
+        for index, field in enumerate(self.fields):
+            out = array.array('d')
+            out.frombytes(np.ascontiguousarray(block[:, index, :]).tobytes())
+            setattr(msg, field, out)
         self.publisher.publish(msg)
         self.sent += count
 
-    def flush(self):
-        """Send the waiting samples now (nothing if none)."""
-        self.send(self.take())
-
 
 class _Request:
-    __slots__ = ('action', 'done', 'result', 'error')
+    __slots__ = ('done', 'ok', 'value')
 
-    def __init__(self, action):
-        self.action = action
+    def __init__(self):
         self.done = threading.Event()
-        self.result = None
-        self.error = None
+        self.ok = False
+        self.value = None
 
 
 class ComposedLoop:
-    """One fixed-rate loop around a plant node and a controller node (see the module docstring).
+    """The ROS side of a composed loop: the nodes' batched outputs, their requests, and the loop process.
 
     Parameters
     ----------
     period_s : float
         Loop period T, s (down to the 125 us of the PMSM chapter).
     stats : LoopStats, optional
-        The loop's statistics (the plant node reports them on /diagnostics); created if omitted.
+        The loop's statistics, fed from the loop process tick by tick (the nodes report them on /diagnostics).
 
     Notes
     -----
-    The plant node provides ``composed_read(stamp_ns) -> position`` (the measurement of t_k),
-    ``composed_write(command, stamp_ns)`` (integrate the period with that command); the controller node
-    ``composed_update(stamp_ns, position, now_s, clock_ns) -> command``.  Stamps are plant time: the ROS time of
-    the first tick plus one period per tick.
+    The loop itself runs in a process of its own (:mod:`robust_control_ros.ros.loop_worker`, no rclpy), built
+    from the nodes' parameters: the plant's measurement -> the controller's update -> the plant's step, each
+    period.  This process publishes what it sends (:meth:`batch`, :meth:`joint_batch`), forwards service and
+    parameter requests (:meth:`call`: applied between two ticks, answered with the result) and reports the
+    loop's faults through the nodes' diagnostics.
     """
 
     def __init__(self, period_s, stats=None):
@@ -219,152 +198,193 @@ class ComposedLoop:
         self.stats = stats if stats is not None else LoopStats(self.period_s)
         self.period_ns = int(round(self.period_s * 1e9))
         self.batch_size = batch_size_for(self.period_s)
-        self._batches = []
-        self._next_batch = 0
-        self._requests = collections.deque()
-        self._running = False
-        self._loop_thread = None
-        self.loop = None
+        self._outputs = {}                  # topic -> batch (its send() publishes what the loop sent)
+        self._reporters = {}                # 'plant' / 'controller' -> the node's DiagnosticsReporter
+        self._on_reset = None
+        self._on_status = {}
+        self._requests = {}
+        self._queued = []                   # requests made before the loop process runs
+        self._next_id = 0
+        self._lock = threading.Lock()
+        self._connection = None
+        self._topics = []
+        self.info = {}
 
     # -- outputs ------------------------------------------------------------------------------------------------
     def batch(self, node, topic, labels):
-        """A :class:`SampleBatch` publishing ``topic`` (under ``node``'s namespace) of this loop."""
+        """A :class:`SampleBatch` that publishes what the loop sends on ``topic`` (under ``node``'s namespace)."""
         batch = SampleBatch(node.create_publisher(Float64MultiArray, topic, PUBLISH_QOS), labels, self.batch_size)
-        self._batches.append(batch)
+        self._outputs[topic] = batch
         return batch
 
-    def joint_batch(self, node, topic, names):
-        """A :class:`JointStateBatch` publishing ``topic`` of this loop."""
+    def joint_batch(self, node, topic, names, fields=('position',)):
+        """A :class:`JointStateBatch` that publishes what the loop sends on ``topic``."""
         batch = JointStateBatch(node.create_publisher(JointState, topic, PUBLISH_QOS), names, self.batch_size,
-                                self.period_ns)
-        self._batches.append(batch)
+                                self.period_ns, fields)
+        self._outputs[topic] = batch
         return batch
 
-    def _send_one(self):
-        """After a tick: send at most one full batch, the topics in turn, so a period carries one publish at most.
+    def attach(self, role, diagnostics, on_reset=None, on_status=None):
+        """Report the loop's faults of ``role`` (``'plant'`` or ``'controller'``) on that node's ``diagnostics``.
 
-        The publish runs in the loop's thread: in a thread of its own it would hold the interpreter lock for the
-        publish (rclpy keeps it) at moments the loop cannot choose, which cost more deadlines at 8 kHz than this.
+        ``on_reset()`` is called when a plant reset took effect; ``on_status(values)`` with what the core
+        reports besides faults (a dict, a few times a second).
         """
-        batches = self._batches
-        n = len(batches)
-        for i in range(n):
-            batch = batches[(self._next_batch + i) % n]
-            if batch.ready:
-                batch.flush()
-                self._next_batch = (self._next_batch + i + 1) % n
-                return
-
-    def flush(self):
-        """Send every waiting sample (the end of a run)."""
-        for batch in self._batches:
-            batch.flush()
+        self._reporters[role] = diagnostics
+        if on_reset is not None:
+            self._on_reset = on_reset
+        if on_status is not None:
+            self._on_status[role] = on_status
 
     # -- requests from callbacks --------------------------------------------------------------------------------
-    def at_boundary(self, action, timeout_s=BOUNDARY_TIMEOUT_S):
-        """Run ``action()`` between two periods of the loop and return its result (raise what it raised).
+    def call(self, role, method, *args, timeout_s=BOUNDARY_TIMEOUT_S):
+        """Call ``method(*args)`` of the loop's ``role`` core between two ticks; its result (raise what it raised).
 
-        Called from the executor thread (a service or parameter callback).  When the loop is not running, or
-        from the loop's own thread, the action runs at once.
+        Called from a service or parameter callback.  Before the loop process runs the request waits for it.
 
         Raises
         ------
         TimeoutError
-            If the loop did not reach a period boundary within ``timeout_s``.
+            If the loop did not answer within ``timeout_s``.
+        RuntimeError
+            With the core's error message, if the method raised.
         """
-        if not self._running or threading.get_ident() == self._loop_thread:
-            return action()
-        request = _Request(action)
-        self._requests.append(request)
-        deadline = time.monotonic() + timeout_s
-        while not request.done.wait(0.05):
-            if not self._running:           # the loop ended meanwhile: nothing else serves requests now
-                self._serve_requests()
-            elif time.monotonic() > deadline:
-                raise TimeoutError(f'the control loop did not reach a period boundary within {timeout_s:g} s')
-        if request.error is not None:
-            raise request.error
-        return request.result
-
-    def _serve_requests(self):
-        requests = self._requests
-        while requests:
-            request = requests.popleft()
-            try:
-                request.result = request.action()
-            except Exception as exc:  # handed back to the callback that asked
-                request.error = exc
-            request.done.set()
+        request = _Request()
+        with self._lock:
+            self._next_id += 1
+            request_id = self._next_id
+            self._requests[request_id] = request
+            message = (request_id, role, method, args)
+            if self._connection is None:
+                self._queued.append(message)
+            else:
+                self._connection.send(message)
+        if not request.done.wait(timeout_s):
+            self._requests.pop(request_id, None)
+            raise TimeoutError(f'the control loop did not answer within {timeout_s:g} s')
+        if not request.ok:
+            raise RuntimeError(request.value)
+        return request.value
 
     # -- the loop -----------------------------------------------------------------------------------------------
-    def run(self, plant, controller, executor, stop, clock_ns):
-        """Run until ``stop`` is set; the executor is spun in a thread of its own meanwhile.
+    def run(self, spec, executor, stop):
+        """Start the loop process with ``spec`` and serve it until ``stop`` is set and it has ended.
 
         Parameters
         ----------
-        plant, controller : rclpy.node.Node
-            The nodes of the loop (see the class notes).
+        spec : dict
+            ``system``, ``plant`` and ``controller`` (the nodes' flat parameter values) and ``clock_offset_ns``
+            (ROS time minus monotonic time); the period and batch size are added here.
         executor : rclpy.executors.Executor
-            Holds both nodes (services, parameters, timers).
+            Holds the nodes; spun in a thread of its own on the CPUs the loop does not use.
         stop : object with ``is_set()``
-        clock_ns : callable
-            ROS time now, ns (the plant node's clock): the stamp of deadline 0 and the controller's clock.
         """
-        on_tick = self.make_tick(plant, controller, clock_ns)
+        import multiprocessing
+        from robust_control_ros.ros.loop_worker import worker_main
+
+        spec = dict(spec, period_s=self.period_s, batch_size=self.batch_size)
+        context = multiprocessing.get_context('spawn')
+        mine, theirs = context.Pipe(duplex=True)
+        process = context.Process(target=worker_main, args=(theirs, spec), name='control-loop', daemon=True)
         spinner = threading.Thread(target=self._spin, args=(executor, stop), name='composed-executor', daemon=True)
-        self.loop = FixedRateLoop(self.period_s, on_tick, executor=None, stop=stop, stats=self.stats)
-        previous_interval = sys.getswitchinterval()
-        self._loop_thread = threading.get_ident()
-        self._running = True
         spinner.start()
+        process.start()
+        theirs.close()
+        _leave_loop_cpu()
+        stopping = False
         try:
-            sys.setswitchinterval(SWITCH_INTERVAL_S)
-            self.loop.run()
+            while True:
+                if stop.is_set() and not stopping and self._connection is not None:
+                    stopping = True
+                    with self._lock:
+                        mine.send(None)
+                if not mine.poll(0.05):
+                    if not process.is_alive() and not mine.poll(0):
+                        break
+                    continue
+                try:
+                    frame = mine.recv_bytes()
+                except EOFError:
+                    break
+                if self._frame(frame, mine):
+                    break
         finally:
-            sys.setswitchinterval(previous_interval)
-            self._running = False
-            self._serve_requests()          # answer whatever came in the last period
-            spinner.join(timeout=1.0)
-            self.flush()
+            with self._lock:
+                self._connection = None
+            for request in list(self._requests.values()):
+                request.value, request.done = 'the control loop has ended', _set(request.done)
+            process.join(5.0)
+            if process.is_alive():
+                process.terminate()
+            spinner.join(1.0)
+        if process.exitcode not in (0, None) and not stop.is_set():
+            raise RuntimeError(f'the control loop process ended with status {process.exitcode}')
 
-    def make_tick(self, plant, controller, clock_ns):
-        """The loop's ``on_tick(k, deadline_ns)``: read -> update -> write, one period of the plant.
-
-        The plant is the clock, as in separate execution: the n-th tick is stamped with the ROS time of the first
-        tick plus n periods, whatever deadlines the loop missed on the way, so the closed loop is the discrete
-        loop of the batch runs exactly and a missed deadline costs wall-clock time (``realtime_factor``), not a
-        longer period.  Tests call it directly to step the loop without a clock.
-        """
-        period = self.period_ns
-        origin = []                                     # (ROS time of the first tick, its monotonic time)
-        ticks = [0]
-        read, update, write = plant.composed_read, controller.composed_update, plant.composed_write
-        serve, send = self._serve_requests, self._send_one
-        requests = self._requests
-        monotonic_ns = time.monotonic_ns
-
-        def on_tick(k, deadline_ns):
-            if not origin:
-                mono = monotonic_ns()
-                origin.append((clock_ns(), mono))
-            ros0, mono0 = origin[0]
-            if requests:
-                serve()
-            stamp = ros0 + ticks[0] * period
-            ticks[0] += 1
-            position = read(stamp)
-            now = monotonic_ns()
-            command = update(stamp, position, now * 1e-9, ros0 + (now - mono0))
-            write(command, stamp)
-            send()
-
-        return on_tick
+    def _frame(self, frame, connection):
+        """Handle one frame of the loop process; True once it said it is done."""
+        kind = frame[:1]
+        if kind == b'S':
+            _, index, count, stamp_ns = _SAMPLES.unpack_from(frame)
+            values = array.array('d')
+            values.frombytes(frame[_SAMPLES.size:])
+            batch = self._outputs.get(self._topics[index])
+            if isinstance(batch, JointStateBatch):
+                batch.send((count, stamp_ns, values))
+            elif batch is not None:
+                batch.send((count, values))
+            return False
+        if kind == b'T':
+            ticks = array.array('q')
+            ticks.frombytes(frame[1:])
+            record = self.stats.record
+            for i in range(0, len(ticks), 3):
+                record(ticks[i], ticks[i + 1], ticks[i + 2])
+            return False
+        message = pickle.loads(frame[1:])
+        what = message[0]
+        if what == 'ready':
+            self._topics = list(message[1])
+            with self._lock:
+                self._connection = connection
+                for queued in self._queued:
+                    connection.send(queued)
+                self._queued = []
+        elif what == 'info':
+            self.info = dict(message[1])
+            origin = self.info.pop('origin_ns', None)
+            if origin is not None:
+                self.stats.start(origin)
+            for key, value in self.info.items():
+                self.stats.set_info(key, value)
+        elif what == 'fault':
+            _, role, key, text, error = message
+            reporter = self._reporters.get(role)
+            if reporter is not None:
+                reporter.fault(key, text, level=ERROR if error else WARN)
+        elif what == 'reply':
+            _, request_id, ok, value = message
+            request = self._requests.pop(request_id, None)
+            if request is not None:
+                request.ok, request.value = ok, value
+                request.done.set()
+        elif what == 'reset' and self._on_reset is not None:
+            self._on_reset()
+        elif what == 'status' and message[1] in self._on_status:
+            self._on_status[message[1]](message[2])
+        elif what == 'done':
+            return True
+        return False
 
     def _spin(self, executor, stop):
         """The executor thread: callbacks on the CPUs the loop does not use."""
         _leave_loop_cpu()
         while not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
+
+
+def _set(event):
+    event.set()
+    return event
 
 
 def _leave_loop_cpu():

@@ -9,7 +9,8 @@ Frames to the parent (``Connection.send_bytes``), each starting with one kind by
 
 * ``S`` samples: topic index (u8), sample count (u32), the first sample's stamp (i64 ns), then float64 values,
   sample after sample (:data:`TOPICS` gives index -> topic and width);
-* ``T`` tick timing: (deadline, wake, done) int64 ns triples, for the parent's :class:`LoopStats` mirror;
+* ``T`` tick timing: (deadline, wake, done) int64 ns triples, for the parent's :class:`LoopStats` mirror
+  (every :data:`TIMING_EVERY_S`);
 * ``P`` a pickled tuple: ``('info', {...})`` the loop's wait policy, ``SCHED_FIFO`` and CPU; ``('fault', node,
   key, text, error)``; ``('reply', id, ok, value)`` for a request; ``('reset', node)`` a plant reset took effect.
 
@@ -28,9 +29,10 @@ from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
 
 #: The loop looks for requests every this many ticks (1 ms at 8 kHz): a request takes effect at a period boundary.
 REQUEST_POLL_TICKS = 8
-#: Tick timing is sent in frames of this many ticks (or at least once a second).
-TICKS_PER_FRAME = 1000
-_SAMPLES = struct.Struct('<cBIq')
+#: Tick timing is sent this often, s.
+TIMING_EVERY_S = 0.2
+#: Header of a samples frame: kind, topic index, sample count, first stamp (ns).
+SAMPLES_HEADER = struct.Struct('<cBIq')
 
 
 class _ShippedStats(LoopStats):
@@ -45,6 +47,10 @@ class _ShippedStats(LoopStats):
         super().set_info(key, value)
         self.info[key] = value
 
+    def start(self, first_deadline_ns):
+        super().start(first_deadline_ns)
+        self.info['origin_ns'] = int(first_deadline_ns)
+
     def record(self, deadline_ns, wake_ns, done_ns):
         self.pending.extend((deadline_ns, wake_ns, done_ns))
         return super().record(deadline_ns, wake_ns, done_ns)
@@ -58,31 +64,60 @@ class _Stop:
         return self.flag
 
 
-def build_cores(spec, report):
-    """The plant and controller cores of ``spec`` (``system``, ``plant`` and ``controller`` node parameters).
+class _Cores:
+    """The plant and controller cores of one system, and how a measurement goes from one to the other."""
 
-    Returns
-    -------
-    (plant, controller, topics)
-        The cores and the topic table ``[(name, width), ...]`` in frame order.
+    def __init__(self, plant, controller, topics, safe, read):
+        self.plant, self.controller, self.topics, self.safe, self.read = plant, controller, topics, safe, read
+
+
+def build_cores(spec, report):
+    """The cores of ``spec`` (``system``, ``plant`` and ``controller`` node parameters) as a :class:`_Cores`.
+
+    ``topics`` is the frame order ``[(name, width), ...]``; ``read()`` returns ``(joint_states row, controller
+    input, reset)`` for the current period.
     """
     from robust_control_ros.config_values import unflatten
-    if spec['system'] != 'pmsm':
-        raise ValueError(f'no composed loop for {spec["system"]!r}')
-    from robust_control_ros.pmsm import topics
-    from robust_control_ros.pmsm.configure import resolve_controller, resolve_plant, resolve_reference
-    from robust_control_ros.pmsm.simulated_plant import SimulatedPmsm
-    from robust_control_ros.pmsm.supervised import SupervisedPmsmController
     plant_values, controller_values = spec['plant'], spec['controller']
-    plant = SimulatedPmsm(unflatten(plant_values, 'params'), resolve_plant(unflatten(plant_values, 'plant')),
-                          lambda key, text: report('plant', key, text, False))
-    controller = SupervisedPmsmController(
-        unflatten(controller_values, 'params'), resolve_controller(unflatten(controller_values, 'controller')),
-        resolve_reference(unflatten(controller_values, 'reference')),
-        lambda key, text, error: report('controller', key, text, error))
-    table = [('joint_states', len(topics.JOINT_NAMES)), ('plant_state', len(topics.PLANT_STATE_LABELS)),
-             ('commands', len(topics.COMMAND_LABELS)), ('controller_state', len(topics.CONTROLLER_STATE_LABELS))]
-    return plant, controller, table
+    plant_report = lambda key, text: report('plant', key, text, False)         # noqa: E731
+    controller_report = lambda key, text, error: report('controller', key, text, error)   # noqa: E731
+    if spec['system'] == 'pmsm':
+        from robust_control_ros.pmsm import topics
+        from robust_control_ros.pmsm.configure import resolve_controller, resolve_plant, resolve_reference
+        from robust_control_ros.pmsm.simulated_plant import SAFE, SimulatedPmsm
+        from robust_control_ros.pmsm.supervised import SupervisedPmsmController
+        plant = SimulatedPmsm(unflatten(plant_values, 'params'), resolve_plant(unflatten(plant_values, 'plant')),
+                              plant_report)
+        controller = SupervisedPmsmController(
+            unflatten(controller_values, 'params'), resolve_controller(unflatten(controller_values, 'controller')),
+            resolve_reference(unflatten(controller_values, 'reference')), controller_report)
+
+        def read():
+            position, reset = plant.measure()
+            return position, position, reset
+    elif spec['system'] == 'ra_pkm':
+        import numpy as np
+        from robust_control_ros.ra_pkm import topics
+        from robust_control_ros.ra_pkm.configure import resolve_controller, resolve_plant, resolve_reference
+        from robust_control_ros.ra_pkm.simulated_plant import SAFE, SimulatedRaPkm
+        from robust_control_ros.ra_pkm.supervised import SupervisedRaPkmController
+        plant = SimulatedRaPkm(unflatten(plant_values, 'model'), resolve_plant(unflatten(plant_values, 'plant')),
+                               plant_report)
+        watchdog = {key: controller_values[f'watchdog.{key}'] for key in
+                    ('measurement_timeout', 'following_error_window', 'following_error_time')}
+        controller = SupervisedRaPkmController(
+            unflatten(controller_values, 'model'), resolve_controller(unflatten(controller_values, 'controller')),
+            resolve_reference(unflatten(controller_values, 'reference')), watchdog, controller_report)
+
+        def read():
+            (position, velocity, effort), reset = plant.measure()
+            return (*position, *velocity, *effort), np.concatenate((position, velocity)), reset
+    else:
+        raise ValueError(f'no composed loop for {spec["system"]!r}')
+    table = [('joint_states', len(topics.JOINT_NAMES) * (3 if spec['system'] == 'ra_pkm' else 1)),
+             ('plant_state', len(topics.PLANT_STATE_LABELS)), ('commands', len(topics.COMMAND_LABELS)),
+             ('controller_state', len(topics.CONTROLLER_STATE_LABELS))]
+    return _Cores(plant, controller, table, SAFE, read)
 
 
 class LoopWorker:
@@ -103,7 +138,9 @@ class LoopWorker:
         self.period_ns = int(round(self.period_s * 1e9))
         self.batch_size = int(spec['batch_size'])
         self.clock_offset_ns = int(spec['clock_offset_ns'])
-        self.plant, self.controller, self.topics = build_cores(spec, self._report)
+        cores = build_cores(spec, self._report)
+        self.plant, self.controller, self.topics, self._read = cores.plant, cores.controller, cores.topics, cores.read
+        self.safe = self._last_command = cores.safe
         self.nodes = {'plant': self.plant, 'controller': self.controller}
         self._buffers = [array.array('d') for _ in self.topics]
         self._counts = [0] * len(self.topics)
@@ -112,7 +149,6 @@ class LoopWorker:
         self.stats = _ShippedStats(self.period_s)
         self._ticks = 0
         self._ros0 = None
-        self._last_timing_ns = 0
 
     # -- frames ----------------------------------------------------------------------------------------------
     def _report(self, node, key, text, error):
@@ -126,7 +162,7 @@ class LoopWorker:
         self._counts[index] += 1
 
     def _send_batch(self, index):
-        self.send(_SAMPLES.pack(b'S', index, self._counts[index], self._first[index])
+        self.send(SAMPLES_HEADER.pack(b'S', index, self._counts[index], self._first[index])
                   + self._buffers[index].tobytes())
         self._buffers[index] = array.array('d')
         self._counts[index] = 0
@@ -177,11 +213,11 @@ class LoopWorker:
             self._mono0 = now
         stamp = self._ros0 + self._ticks * self.period_ns
         self._ticks += 1
-        position, reset = self.plant.measure()
+        joints, measurement, reset = self._read()
         if reset:
             self.send(b'P' + pickle.dumps(('reset', 'plant')))
-        self._add(0, stamp, position)
-        answer = self.controller.sample(stamp, position, now * 1e-9, now + self.clock_offset_ns)
+        self._add(0, stamp, joints)
+        answer = self.controller.sample(stamp, measurement, now * 1e-9, now + self.clock_offset_ns)
         if answer is None:
             command = self._last_command
         else:
@@ -192,12 +228,17 @@ class LoopWorker:
             command = self.plant.check_command(command)
         except CommandError as exc:
             self._report('plant', 'rejected_command', f'{exc}; safe command applied', False)
-            command = (0.0, 0.0)
+            command = self.safe
         self._last_command = command
         self._add(1, stamp, self.plant.step(command, stamp))
         self._send_one()
 
-    _last_command = (0.0, 0.0)
+    def send_status(self):
+        """Ship what the cores report on /diagnostics besides faults (the RA-PKM's mode and prestress)."""
+        for role, core in self.nodes.items():
+            status = getattr(core, 'status', None)
+            if status is not None:
+                self.send(b'P' + pickle.dumps(('status', role, status())))
 
 
 def _die_with_parent():
@@ -214,7 +255,7 @@ def worker_main(connection, spec):
     _die_with_parent()
     worker = LoopWorker(spec, connection.send_bytes)
     stop = _Stop()
-    state = {'polls': 0, 'announced': False}
+    state = {'polls': 0, 'announced': False, 'timing': time.monotonic()}
 
     def on_tick(k, deadline_ns):
         if not state['announced']:     # the wait policy, SCHED_FIFO and CPU are known once the loop runs
@@ -234,11 +275,14 @@ def worker_main(connection, spec):
             except (EOFError, OSError):     # the parent is gone
                 stop.flag = True
                 return
-            if len(worker.stats.pending) >= 3 * TICKS_PER_FRAME:
+            now = time.monotonic()
+            if now - state['timing'] >= TIMING_EVERY_S:
+                state['timing'] = now
                 worker.send_timing()
+                worker.send_status()
 
     loop = FixedRateLoop(worker.period_s, on_tick, executor=None, stop=stop, stats=worker.stats)
-    connection.send_bytes(b'P' + pickle.dumps(('ready', None)))
+    connection.send_bytes(b'P' + pickle.dumps(('ready', [name for name, _ in worker.topics])))
     try:
         loop.run()
     finally:

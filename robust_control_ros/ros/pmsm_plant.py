@@ -42,9 +42,10 @@ class PmsmPlantModel:
             self._send_measurement = lambda stamp_ns, position: joint_pub.publish(
                 to_joint_state(ns_to_stamp(stamp_ns), topics.JOINT_NAMES, position=position))
             self._send_state = lambda row: state_pub.publish(to_multiarray(row, topics.PLANT_STATE_LABELS))
-        else:       # one loop in this process reads and writes; observers get the samples in batches
-            self._send_measurement = composed.joint_batch(node, 'joint_states', topics.JOINT_NAMES).add
-            self._send_state = composed.batch(node, 'plant_state', topics.PLANT_STATE_LABELS).add
+        else:       # the loop process runs the model; observers get its samples in batches
+            composed.joint_batch(node, 'joint_states', topics.JOINT_NAMES)
+            composed.batch(node, 'plant_state', topics.PLANT_STATE_LABELS)
+        self.composed = composed
         node.create_service(Trigger, '~/reset', self.on_reset)
 
     def describe(self):
@@ -53,7 +54,14 @@ class PmsmPlantModel:
                 f'parameter errors {self.config["delta"]})')
 
     def on_reset(self, request, response):
-        self.core.reset_requested = True
+        if self.composed is None:
+            self.core.reset_requested = True
+        else:
+            try:
+                self.composed.call('plant', 'request_reset')
+            except (TimeoutError, RuntimeError) as exc:
+                response.success, response.message = False, str(exc)
+                return response
         response.success = True
         response.message = f'motor back to x0 = {list(self.config["x0"])} with t = 0 at the next period'
         return response

@@ -82,8 +82,36 @@ def test_control_loop_alone_serves_its_nodes_from_outside(start_node, probe):
     assert _call(probe, stop).success
     accepted = _set(probe, parameters, 'controller.gains', 'scheme_a_robust')
     assert accepted.successful, accepted.reason
-    assert probe.spin_until(lambda: diagnostics.value('control_loop: loop', 'loop.ticks') is not None, 10.0)
+    assert probe.spin_until(lambda: int(diagnostics.value('control_loop: loop', 'loop.ticks') or 0) > 0, 10.0), \
+        'the loop process reports its ticks'
     assert diagnostics.value('control_loop: loop', 'loop.wait_policy') == 'sleep+spin'
+    code, out, err = node.stop()
+    assert code == 0
+    _no_traceback(out + err)
+
+
+@pytest.mark.slow
+def test_ra_pkm_s1_composed_passes_and_a_mode_switch_reaches_the_loop(ros_env, tmp_path, start_node, probe):
+    summary = run_cases(load_scenario('ra_pkm_s1').with_execution('composed'), tmp_path / 's1', progress=False,
+                        env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['passed'], summary.get('criteria')
+    realtime = summary['realtime']
+    assert realtime['source'] == 'control_loop: loop' and realtime['rate_hz'] == 1000.0
+    assert summary['recording']['missing'] == 0
+    ns = '/ra_pkm_composed'
+    node = start_node(CONTROL_LOOP, '-r', f'__ns:={ns}', '-p', 'scenario:=ra_pkm_s1')
+    diagnostics = _Diagnostics(probe)
+    start = probe.create_client(Trigger, f'{ns}/ra_pkm_controller/start')
+    parameters = probe.create_client(SetParameters, f'{ns}/ra_pkm_controller/set_parameters')
+    assert probe.spin_until(lambda: start.service_is_ready() and parameters.service_is_ready(), 60.0)
+    assert _call(probe, start).success
+    switched = _set(probe, parameters, 'controller.mode', 'ctc')
+    assert switched.successful, switched.reason
+    assert probe.spin_until(lambda: diagnostics.value('ra_pkm_controller', 'mode') == 'ctc', 10.0), \
+        'the loop process runs the new mode and says so'
+    bad = _set(probe, parameters, 'controller.mode', 'no_such_mode')
+    assert not bad.successful and 'mode' in bad.reason
     code, out, err = node.stop()
     assert code == 0
     _no_traceback(out + err)

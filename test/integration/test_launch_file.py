@@ -77,7 +77,8 @@ def test_launch_nodes_get_the_runner_parameters(launch_module):
 
 def test_execution_composed_starts_one_control_loop_with_each_nodes_parameters(launch_module):
     scenario, namespace = launch_module.expected
-    if load_scenario(scenario).system != 'pmsm':
+    from robust_control_ros.scenario import COMPOSED_SYSTEMS
+    if load_scenario(scenario).system not in COMPOSED_SYSTEMS:
         with pytest.raises(Exception, match='composed'):
             launch_module.scenario_nodes({'scenario': scenario, 'execution': 'composed'})
         return

@@ -1,21 +1,22 @@
-"""The composed loop with its real nodes in this process, stepped tick by tick (no clock, no DDS traffic).
+"""The composed loop's two halves in this process, without DDS: the loop process's worker stepped tick by tick,
+and the frames it sends read back by the ROS side into (caught) publishers, statistics and replies.
 
-What the loop publishes is caught at the batches' publishers: every sample is there, in batches of the
-documented layout, and the closed loop is the batch run's.  Requests from callbacks run at period boundaries.
+Every sample arrives, in batches of the documented layout, and the closed loop is the batch run's; a request
+is applied between two ticks and answered; faults reach the node's diagnostics.
 """
+import pickle
 import threading
 
 import numpy as np
-import pytest
-import rclpy
 
 from robust_control_ros.pmsm import topics
 from robust_control_ros.pmsm.simulate import run
 from robust_control_ros.records import labelled_rows
-from robust_control_ros.ros.composed import SampleBatch, batch_size_for
+from robust_control_ros.ros.composed import ComposedLoop, JointStateBatch, SampleBatch, batch_size_for
+from robust_control_ros.ros.loop_worker import LoopWorker
 from robust_control_ros.scenario import load_scenario
 
-DOMAIN_ID = 67
+T0_NS = 10**18
 
 
 class _Catch:
@@ -26,76 +27,106 @@ class _Catch:
         self.messages.append(msg)
 
 
-@pytest.fixture
-def composed_nodes(monkeypatch):
-    """ControlLoop's nodes for pmsm_s1_8khz on rclpy's default context, their publishers caught."""
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID))
-    rclpy.init(args=['test', '--ros-args', '-r', '__ns:=/pmsm', '-p', 'scenario:=pmsm_s1_8khz'])
-    from robust_control_ros.nodes.control_loop import ControlLoop
-    host = ControlLoop()
+class _Reporter:
+    def __init__(self):
+        self.faults = []
+
+    def fault(self, key, text, level=None):
+        self.faults.append((key, level))
+
+
+def _halves(name='pmsm_s1_8khz'):
+    scenario = load_scenario(name)
+    values = scenario.node_parameters()
+    period = scenario.ros['tau']
+    loop = ComposedLoop(period)
     caught = {}
-    for batch in host.composed._batches:
-        caught[batch.publisher.topic_name] = batch.publisher = _Catch()
-    try:
-        yield host, caught
-    finally:
-        for node in (host, *host.hosted_nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
+    for topic, labels in (('plant_state', topics.PLANT_STATE_LABELS), ('commands', topics.COMMAND_LABELS),
+                          ('controller_state', topics.CONTROLLER_STATE_LABELS)):
+        caught[topic] = _Catch()
+        loop._outputs[topic] = SampleBatch(caught[topic], labels, loop.batch_size)
+    caught['joint_states'] = _Catch()
+    loop._outputs['joint_states'] = JointStateBatch(caught['joint_states'], topics.JOINT_NAMES, loop.batch_size,
+                                                    loop.period_ns)
+    frames = []
+    spec = {'system': 'pmsm', 'plant': values['plant_simulator'], 'controller': values['pmsm_hosm_controller'],
+            'clock_offset_ns': T0_NS, 'period_s': period, 'batch_size': loop.batch_size}
+    worker = LoopWorker(spec, frames.append)
+    loop._topics = [name for name, _ in worker.topics]
+    return scenario, loop, worker, frames, caught
 
 
-def test_the_loop_publishes_every_sample_in_batches_and_is_the_batch_loop(composed_nodes):
-    host, caught = composed_nodes
-    loop = host.composed
+def _deliver(loop, frames):
+    for frame in frames:
+        loop._frame(frame, None)
+    frames.clear()
+
+
+def test_every_sample_arrives_in_batches_and_the_loop_is_the_batch_loop():
+    scenario, loop, worker, frames, caught = _halves()
     assert loop.batch_size == batch_size_for(125e-6) == 80
-    assert set(caught) == {'/pmsm/joint_states', '/pmsm/plant_state', '/pmsm/commands', '/pmsm/controller_state'}
-    tick = loop.make_tick(host.plant, host.controller, lambda: 10**18)
-    host.controller.on_start(None, type('R', (), {})())      # the service callback, outside a run: at once
+    worker.controller.start()
     n = 1000
     for k in range(n):
-        tick(k, 0)
-    loop.flush()
+        worker.tick(k, 0)
+        worker.stats.record(k, k, k + 1)
+    worker.flush()
+    _deliver(loop, frames)
     rows = {topic: labelled_rows([(0, m) for m in catch.messages]) for topic, catch in caught.items()
-            if topic != '/pmsm/joint_states'}
-    assert all(len(r) == n for r in rows.values()), {t: len(r) for t, r in rows.items()}
-    first = caught['/pmsm/controller_state'].messages[0]
-    assert first.layout.dim[0].label == 'samples' and first.layout.dim[1].label == ','.join(
-        topics.CONTROLLER_STATE_LABELS)
-    joint = caught['/pmsm/joint_states'].messages
+            if topic != 'joint_states'}
+    assert {topic: len(r) for topic, r in rows.items()} == dict.fromkeys(rows, n)
+    first = caught['controller_state'].messages[0]
+    # topics take turns (one frame per tick), so the first frames of the later topics are a few samples longer
+    assert first.layout.dim[0].label == 'samples' and 80 <= first.layout.dim[0].size <= 83
+    assert first.layout.dim[1].label == ','.join(topics.CONTROLLER_STATE_LABELS)
+    joint = caught['joint_states'].messages
     assert sum(len(m.position) for m in joint) == 3 * n
-    assert list(joint[0].name) == list(topics.JOINT_NAMES) * (len(joint[0].position) // 3)
-    stamps = [r['stamp'] for r in rows['/pmsm/plant_state']]
+    assert list(joint[0].name) == list(topics.JOINT_NAMES) * 80
+    stamps = [r['stamp'] for r in rows['plant_state']]
     assert np.allclose(np.diff(stamps), 125e-6, atol=1e-6), 'one period of plant time per tick'
-    batch = run(load_scenario('pmsm_s1_8khz').detail, duration=n * 125e-6)
-    theta = np.array([r['theta'] for r in rows['/pmsm/controller_state']])
+    batch = run(scenario.detail, duration=n * 125e-6)
+    theta = np.array([r['theta'] for r in rows['controller_state']])
     assert np.array_equal(theta, batch.theta)
+    assert loop.stats.ticks == n, 'every tick timing reaches the ROS side'
 
 
-def test_a_request_from_a_callback_waits_for_the_period_boundary(composed_nodes):
-    host, _ = composed_nodes
-    loop = host.composed
-    tick = loop.make_tick(host.plant, host.controller, lambda: 10**18)
-    loop._running, loop._loop_thread = True, -1            # as while run() runs in another thread
-    order = []
+def test_a_request_is_applied_between_ticks_and_answered():
+    _, loop, worker, frames, _ = _halves()
+    sent = []
+    loop._connection = type('C', (), {'send': lambda self, m: sent.append(m)})()
     answer = {}
-
-    def callback():
-        answer['start'] = loop.at_boundary(lambda: (order.append('start'), host.controller.core.start())[1])
-
-    thread = threading.Thread(target=callback)
+    thread = threading.Thread(target=lambda: answer.setdefault('start', loop.call('controller', 'start')))
     thread.start()
-    while not loop._requests:
+    while not sent:
         pass
-    assert not host.controller.core.active and 'start' not in answer     # nothing happened between boundaries
-    order.append('tick')
-    tick(0, 0)
+    worker.tick(0, 0)
+    assert not worker.controller.active and 'start' not in answer      # not before the boundary
+    worker.serve(sent[0])
+    _deliver(loop, [f for f in frames if f[:1] == b'P'])
     thread.join(5.0)
-    assert order == ['tick', 'start'] or order == ['start', 'tick']
     assert answer['start'][0] is True
-    tick(1, 0)
-    assert host.controller.core.active
-    loop._running = False
+    worker.tick(1, 0)
+    assert worker.controller.active
+
+
+def test_a_core_error_comes_back_to_the_caller_and_faults_reach_the_diagnostics():
+    _, loop, worker, frames, _ = _halves()
+    reporter = _Reporter()
+    loop.attach('controller', reporter)
+    worker.serve((7, 'controller', 'no_such_method', ()))
+    reply = pickle.loads(frames[-1][1:])
+    assert reply[:3] == ('reply', 7, False) and 'no_such_method' in reply[3]
+    worker.controller.start()
+    worker.tick(0, 0)
+    frames.clear()
+    worker.controller._report('following_error', 'tracking error beyond the window', True)   # the core's sink
+    _deliver(loop, frames)
+    assert reporter.faults == [('following_error', 2)], 'a latched fault is an ERROR'
+    plant_reporter = _Reporter()
+    loop.attach('plant', plant_reporter)
+    worker.plant._report('plant_diverged', 'PMSM plant diverged')
+    _deliver(loop, frames)
+    assert plant_reporter.faults == [('plant_diverged', 1)]
 
 
 def test_a_batch_of_one_is_the_plain_labelled_vector():
