@@ -209,6 +209,7 @@ class ComposedLoop:
         self._connection = None
         self._topics = []
         self.info = {}
+        self.deferred_frames = 0
 
     # -- outputs ------------------------------------------------------------------------------------------------
     def batch(self, node, topic, labels):
@@ -280,39 +281,47 @@ class ComposedLoop:
         stop : object with ``is_set()``
         """
         import multiprocessing
-        from robust_control_ros.ros.loop_worker import worker_main
+        from robust_control_ros.ros.loop_worker import read_frames, worker_main
 
         spec = dict(spec, period_s=self.period_s, batch_size=self.batch_size)
         context = multiprocessing.get_context('spawn')
-        mine, theirs = context.Pipe(duplex=True)
-        process = context.Process(target=worker_main, args=(theirs, spec), name='control-loop', daemon=True)
+        mine, theirs = context.Pipe(duplex=True)                # requests down, nothing up
+        frames_in, frames_out = context.Pipe(duplex=False)      # frames up, written raw (FrameWriter)
+        process = context.Process(target=worker_main, args=(theirs, frames_out, spec), name='control-loop',
+                                  daemon=True)
         spinner = threading.Thread(target=self._spin, args=(executor, stop), name='composed-executor', daemon=True)
         spinner.start()
-        process.start()
-        theirs.close()
-        _leave_loop_cpu()
-        stopping = False
         try:
-            while True:
-                if stop.is_set() and not stopping and self._connection is not None:
-                    stopping = True
-                    with self._lock:
-                        mine.send(None)
-                if not mine.poll(0.05):
-                    if not process.is_alive() and not mine.poll(0):
-                        break
-                    continue
-                try:
-                    frame = mine.recv_bytes()
-                except EOFError:
-                    break
-                if self._frame(frame, mine):
-                    break
+            process.start()
         finally:
+            frames_out.close()
+            theirs.close()
+        _leave_loop_cpu()
+        self._loop_connection = mine
+        state = {'stopping': False, 'done': False}
+
+        def keep_going():
+            if stop.is_set() and not state['stopping'] and self._connection is not None:
+                state['stopping'] = True
+                with self._lock:
+                    mine.send(None)
+            return process.is_alive()
+
+        def on_frame(frame):
+            if stop.is_set() and not state['stopping'] and self._connection is not None:
+                keep_going()
+            state['done'] = self._frame(frame, mine)
+            return state['done']
+
+        try:
+            read_frames(frames_in.fileno(), on_frame, keep_going)
+        finally:
+            frames_in.close()
             with self._lock:
                 self._connection = None
-            for request in list(self._requests.values()):
-                request.value, request.done = 'the control loop has ended', _set(request.done)
+            for request in list(self._requests.values()):      # nobody will answer these any more
+                request.value = 'the control loop has ended'
+                request.done.set()
             process.join(5.0)
             if process.is_alive():
                 process.terminate()
@@ -372,6 +381,7 @@ class ComposedLoop:
         elif what == 'status' and message[1] in self._on_status:
             self._on_status[message[1]](message[2])
         elif what == 'done':
+            self.deferred_frames = message[2] if len(message) > 2 else 0
             return True
         return False
 
@@ -382,13 +392,13 @@ class ComposedLoop:
             executor.spin_once(timeout_sec=0.05)
 
 
-def _set(event):
-    event.set()
-    return event
-
-
 def _leave_loop_cpu():
-    """Keep the calling thread off the CPU that :class:`FixedRateLoop` pins the loop to (the last one)."""
+    """Keep the calling thread off the CPU that :class:`FixedRateLoop` pins the loop process to (the last one).
+
+    Only the threads that do this process's steady work (the executor, the frames' reader) move: with every
+    thread of the process, the middleware's included, held on the other CPU, this process fell behind the
+    loop's output on the 2-core target machine and the 8 kHz loop missed ten times more deadlines.
+    """
     try:
         cpus = os.sched_getaffinity(0)
         if len(cpus) > 1:

@@ -5,7 +5,10 @@ side: the nodes, their services, parameters and publishers.  Two processes becau
 process at a time: an rclpy publish holds the interpreter for 15-200 us, and at 8 kHz every such publish in the
 loop's process delayed a tick past its deadline.  Here the loop shares its interpreter with nothing.
 
-Frames to the parent (``Connection.send_bytes``), each starting with one kind byte:
+Frames to the parent go through a pipe of their own that the loop writes without ever waiting
+(:class:`FrameWriter`: what the pipe cannot take now waits in memory for the next tick, so a parent that
+falls behind for a moment never stalls the loop).  Each frame is its length (u32) and a body that starts
+with one kind byte:
 
 * ``S`` samples: topic index (u8), sample count (u32), the first sample's stamp (i64 ns), then float64 values,
   sample after sample (:data:`TOPICS` gives index -> topic and width);
@@ -14,11 +17,12 @@ Frames to the parent (``Connection.send_bytes``), each starting with one kind by
 * ``P`` a pickled tuple: ``('info', {...})`` the loop's wait policy, ``SCHED_FIFO`` and CPU; ``('fault', node,
   key, text, error)``; ``('reply', id, ok, value)`` for a request; ``('reset', node)`` a plant reset took effect.
 
-Requests from the parent (``Connection.send``): ``(id, node, method, args)``, applied between two ticks (the
-loop looks every :data:`REQUEST_POLL_TICKS` ticks), or ``None`` to end the loop.
+Requests from the parent (``Connection.send`` on a second pipe): ``(id, node, method, args)``, applied between
+two ticks (the loop looks every :data:`REQUEST_POLL_TICKS` ticks), or ``None`` to end the loop.
 """
 import array
 import ctypes
+import os
 import pickle
 import signal
 import struct
@@ -33,6 +37,93 @@ REQUEST_POLL_TICKS = 8
 TIMING_EVERY_S = 0.2
 #: Header of a samples frame: kind, topic index, sample count, first stamp (ns).
 SAMPLES_HEADER = struct.Struct('<cBIq')
+
+
+#: Length prefix of a frame.
+FRAME_LENGTH = struct.Struct('<I')
+#: Pipe capacity asked for, bytes (Linux F_SETPIPE_SZ; 2 s of 8 kHz output).
+PIPE_BYTES = 1 << 20
+_F_SETPIPE_SZ = 1031
+
+
+def widen_pipe(fd):
+    """Ask Linux for a :data:`PIPE_BYTES` pipe behind ``fd`` (silently keep the default where refused)."""
+    try:
+        import fcntl
+        fcntl.fcntl(fd, _F_SETPIPE_SZ, PIPE_BYTES)
+    except (ImportError, OSError):
+        pass
+
+
+class FrameWriter:
+    """Length-prefixed frames to a pipe's write end, never blocking the caller.
+
+    Parameters
+    ----------
+    end : multiprocessing.connection.Connection
+        The write end of a one-way pipe; its descriptor is written raw and set non-blocking here.
+    """
+
+    def __init__(self, end):
+        self.end = end
+        self.fd = end.fileno()
+        os.set_blocking(self.fd, False)
+        widen_pipe(self.fd)
+        self._pending = bytearray()
+        self.deferred = 0           # frames that had to wait for room in the pipe
+
+    def __call__(self, body):
+        """Queue one frame and write what the pipe takes now."""
+        if self._pending:
+            self.deferred += 1
+        self._pending += FRAME_LENGTH.pack(len(body))
+        self._pending += body
+        self.drain()
+
+    def drain(self):
+        """Write what the pipe takes now; True when nothing waits any more."""
+        while self._pending:
+            try:
+                n = os.write(self.fd, self._pending)
+            except BlockingIOError:
+                return False
+            del self._pending[:n]
+        return True
+
+    def close(self, timeout_s=5.0):
+        """Write everything still waiting (blocking up to ``timeout_s``), then close the pipe."""
+        deadline = time.monotonic() + timeout_s
+        while not self.drain() and time.monotonic() < deadline:
+            time.sleep(0.001)
+        self.end.close()
+
+
+def read_frames(fd, on_frame, keep_going):
+    """The parent's side of :class:`FrameWriter`: call ``on_frame(body)`` for each frame until the pipe closes.
+
+    ``keep_going()`` is asked whenever no data came for 50 ms; reading ends when it says False.
+    """
+    import select
+    widen_pipe(fd)
+    buffer = bytearray()
+    while True:
+        ready, _, _ = select.select([fd], [], [], 0.05)
+        if not ready:
+            if not keep_going():
+                return
+            continue
+        chunk = os.read(fd, PIPE_BYTES)
+        if not chunk:
+            return
+        buffer += chunk
+        while len(buffer) >= FRAME_LENGTH.size:
+            (length,) = FRAME_LENGTH.unpack_from(buffer)
+            if len(buffer) < FRAME_LENGTH.size + length:
+                break
+            body = bytes(buffer[FRAME_LENGTH.size:FRAME_LENGTH.size + length])
+            del buffer[:FRAME_LENGTH.size + length]
+            if on_frame(body):
+                return
 
 
 class _ShippedStats(LoopStats):
@@ -250,18 +341,23 @@ def _die_with_parent():
         pass
 
 
-def worker_main(connection, spec):
-    """Entry point of the loop process: build, say ``info``, run until the parent says stop or goes away."""
+def worker_main(connection, frames, spec):
+    """Entry point of the loop process: build, say ``info``, run until the parent says stop or goes away.
+
+    ``connection`` carries the requests (and nothing else); ``frames`` is the write end of the frames' pipe.
+    """
     _die_with_parent()
-    worker = LoopWorker(spec, connection.send_bytes)
+    writer = FrameWriter(frames)
+    worker = LoopWorker(spec, writer)
     stop = _Stop()
     state = {'polls': 0, 'announced': False, 'timing': time.monotonic()}
 
     def on_tick(k, deadline_ns):
         if not state['announced']:     # the wait policy, SCHED_FIFO and CPU are known once the loop runs
             state['announced'] = True
-            connection.send_bytes(b'P' + pickle.dumps(('info', dict(worker.stats.info))))
+            writer(b'P' + pickle.dumps(('info', dict(worker.stats.info))))
         worker.tick(k, deadline_ns)
+        writer.drain()
         state['polls'] += 1
         if state['polls'] >= REQUEST_POLL_TICKS:
             state['polls'] = 0
@@ -282,13 +378,14 @@ def worker_main(connection, spec):
                 worker.send_status()
 
     loop = FixedRateLoop(worker.period_s, on_tick, executor=None, stop=stop, stats=worker.stats)
-    connection.send_bytes(b'P' + pickle.dumps(('ready', [name for name, _ in worker.topics])))
+    writer(b'P' + pickle.dumps(('ready', [name for name, _ in worker.topics])))
     try:
         loop.run()
     finally:
         try:
             worker.flush()
-            connection.send_bytes(b'P' + pickle.dumps(('done', None)))
+            writer(b'P' + pickle.dumps(('done', None, writer.deferred)))
+            writer.close()
         except OSError:
             pass
         connection.close()

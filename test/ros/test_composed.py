@@ -139,3 +139,35 @@ def test_a_batch_of_one_is_the_plain_labelled_vector():
     assert [d.label for d in msg.layout.dim] == ['u_d,u_q'] and list(msg.data) == [1.0, 2.0]
     batch.flush()
     assert len(catch.messages) == 1, 'nothing waiting: nothing sent'
+
+
+class _End:
+    def __init__(self, fd):
+        self.fd = fd
+
+    def fileno(self):
+        return self.fd
+
+    def close(self):
+        import os
+        os.close(self.fd)
+
+
+def test_the_loop_never_waits_for_a_reader_that_fell_behind_and_nothing_is_lost():
+    import os
+    from robust_control_ros.ros.loop_worker import FrameWriter, read_frames
+    read_end, write_end = os.pipe()
+    writer = FrameWriter(_End(write_end))
+    bodies = [bytes([i % 251]) * 30_000 for i in range(200)]        # 6 MB: more than any pipe holds
+    writing = threading.Thread(target=lambda: [writer(body) for body in bodies], daemon=True)
+    writing.start()
+    writing.join(60.0)          # nobody reads yet: a writer that waited for room would never end
+    assert not writing.is_alive() and writer.deferred > 0, 'frames wait in memory, the writer does not'
+    received = []
+    reader = threading.Thread(target=read_frames, args=(read_end, lambda b: received.append(b) and False,
+                                                         lambda: True))
+    reader.start()
+    writer.close()
+    reader.join(10.0)
+    os.close(read_end)
+    assert received == bodies
