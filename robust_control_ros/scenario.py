@@ -15,14 +15,14 @@ from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
 #: Systems whose plant and controller run in a composed loop (``robust_control_ros.nodes.control_loop``).
-COMPOSED_SYSTEMS = ('pmsm', 'ra_pkm')
+COMPOSED_SYSTEMS = ('barrier', 'pmsm', 'ra_pkm')
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
 OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo', 'identification')
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
 BATCH_ONLY = {'estimation': "robust_control_ros.estimation.simulate.check('estimation_s1')",
               'pmsm_unit': 'python -m robust_control_ros.pmsm.unit_scenarios pmsm_s7 pmsm_s8'}
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
-_TOP_OPTIONAL = ('description', 'extends')
+_TOP_OPTIONAL = ('description', 'extends', 'ros')
 #: longest chain of ``extends`` followed before a file is taken to extend itself
 _MAX_EXTENDS = 8
 
@@ -97,9 +97,7 @@ class Scenario:
                                            f'{", ".join(COMPOSED_SYSTEMS)} on the plant simulator); use separate')
         if mode == self.execution:
             return self
-        if self.ros is None:    # the barrier's file has no ros: section; separate is all it knows
-            return self
-        return replace(self, ros=dict(self.ros, execution=mode))
+        return replace(self, ros=dict(self.ros or {}, execution=mode))
 
     def with_case(self, name):
         """The same scenario configured for case ``name``."""
@@ -285,8 +283,11 @@ def scenario_from_mapping(raw, path=None):
     if system == 'barrier':
         from robust_control_ros.barrier.configure import resolve_sections
         sections = resolve_sections(raw, duration, base_dir=path.parent if path is not None else None)
+    from robust_control_ros.lockstep import EXECUTIONS
+    ros_section = cv.section(raw.get('ros') or {}, 'ros', optional=('execution',))
+    ros = {'execution': cv.choice(ros_section.get('execution', 'separate'), 'ros.execution', EXECUTIONS)}
     return Scenario(name=name, system=system, namespace=namespace, duration=duration,
-                    sections=sections, description=str(raw.get('description', '')), path=path)
+                    sections=sections, description=str(raw.get('description', '')), path=path, ros=ros)
 
 
 def _own_schema_scenario(raw, path):

@@ -12,6 +12,9 @@ aborts an opening (duty 0; the closing manoeuvre itself is not modelled, spec §
 controller answers every measurement with duty 0, so the command stream stays alive for the
 plant's watchdog.
 
+The per-sample logic is :class:`robust_control_ros.barrier.supervised.SupervisedBarrierController` (no rclpy),
+which a composed loop (``control_loop``) drives the same way, straight from the plant.
+
 Supervision (:mod:`robust_control_ros.supervision`): a measurement whose stamp repeats the last one,
 goes back, or runs ahead of this node's clock is not answered.  A gap longer than
 ``controller.measurement_timeout`` between two measurements while opening (in their stamps or their
@@ -20,7 +23,6 @@ duty 0 and an ERROR on /diagnostics; the controller never jumps ahead on its ref
 ``~/open`` starts again.  ``controller.following_error_window`` (motor rad, 0 = off) and
 ``controller.following_error_time`` abort it the same way when the angle error stays beyond the window.
 """
-import math
 import time
 
 from rcl_interfaces.msg import SetParametersResult
@@ -31,21 +33,17 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robust_control_ros.barrier import topics
-from robust_control_ros.barrier.configure import (FRESH_DESIGN, build_controller, controller_parts,
-                                                  resolve_controller, resolve_reference, unflatten)
-from robust_control_ros.barrier.control import BarrierCommand
+from robust_control_ros.barrier.configure import unflatten
 from robust_control_ros.barrier.params import BarrierParams
-from robust_control_ros.barrier.plant import BarrierMeasurement
+from robust_control_ros.barrier.supervised import SupervisedBarrierController
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import ERROR, DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
-from robust_control_ros.ros.supervised import screen_measurement
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
-from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: only the newest measurement is worth answering; an older one queued behind it is stale
@@ -53,82 +51,93 @@ CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, histor
 
 
 class BarrierController(Node):
-    """ROS adapter of the barrier control laws (:mod:`robust_control_ros.barrier.control`)."""
+    """ROS adapter of :class:`robust_control_ros.barrier.supervised.SupervisedBarrierController`.
 
-    def __init__(self):
+    Parameters
+    ----------
+    composed : robust_control_ros.ros.composed.ComposedLoop, optional
+        The controller of a composed loop: the loop process runs the core on the plant's measurements, this node
+        forwards services and gain changes to it and publishes its outputs.  None (default): on topics.
+    """
+
+    def __init__(self, composed=None):
         super().__init__('barrier_controller')
         scenario, values = declare_scenario_parameters(self, 'barrier_controller',
                                                        read_only_prefixes=('params.', 'reference.'))
+        self.parameter_values = values
         self.params = BarrierParams.from_mapping(unflatten(values, 'params'), where='params')
-        self.period = self.params.T
-        self._configure(values)
+        self.period = self.tau = self.params.T
+        self.diagnostics = DiagnosticsReporter(self, 'controller')
+        self.core = SupervisedBarrierController(self.params, values, self._report_fault, log=self.get_logger().info)
+        self.composed = composed
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
-        self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
+        if composed is None:
+            self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
+            self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
+            self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
+        else:
+            composed.batch(self, 'commands', topics.COMMAND_LABELS)
+            composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
+            composed.attach('controller', self.diagnostics)
         self.create_service(Trigger, '~/open', self.on_open)
         self.create_service(Trigger, '~/close', self.on_close)
-        self.create_timer(self.period, self.check_watchdog)
 
-        self.stats = LoopStats(self.period)
-        self.diagnostics = DiagnosticsReporter(self, 'controller')
+        self.watchdog = InputWatchdog('joint_states', self.core.config['measurement_timeout'], armed=False)
+        self.stats = LoopStats(self.period) if composed is None else composed.stats
         self.diagnostics.add_loop('loop', self.stats)
-        self.diagnostics.add_watchdog(self.watchdog)
-
+        if composed is None:
+            self.create_timer(self.period, self.check_watchdog)
+            self.diagnostics.add_watchdog(self.watchdog)
+        self._finished = 0
         self.latency = LatencyWindow()  # joint_states stamp -> received here, one DDS hop
-        self.get_logger().info(f'{self.config["kind"]} controller ready (scenario {scenario.name}); '
-                               f'call ~/open to start an opening')
+        self.get_logger().info(f'{self.core.config["kind"]} controller ready (scenario {scenario.name})'
+                               + (', in a composed loop' if composed is not None else '')
+                               + '; call ~/open to start an opening')
 
-    def _configure(self, values):
-        self.duration = values['reference.duration']
-        raw_reference = {k: v for k, v in unflatten(values, 'reference').items() if k != 'duration'}
-        reference, design = resolve_reference(raw_reference, self.params, self.duration)
-        if reference.get('design') == FRESH_DESIGN:
-            from robust_control_ros.barrier.design import run_design
-            self.get_logger().info('designing reference and gains for these parameters (reference.design: fresh)')
-            design = run_design(self.params, log=self.get_logger().info)
-        self.design = design
-        self.config = resolve_controller(unflatten(values, 'controller'), self.params, design)
-        sections = {'controller': self.config, 'reference': reference}
-        self.law, self.reference, _ = controller_parts(self.params, sections, self.duration, design)
-        self.watchdog = InputWatchdog('joint_states', self.config['measurement_timeout'], armed=False)
-        self.supervisor = ControlSupervisor(
-            self.period, self.config['measurement_timeout'], duration_s=self.duration,
-            following=FollowingErrorWindow(self.config['following_error_window'],
-                                           self.config['following_error_time']))
+    def _report_fault(self, key, text, error):
+        self.diagnostics.fault(key, text, level=ERROR if error else WARN)
+
+    def _core(self, method, *args):
+        """``method(*args)`` of the controller core: this node's, or the composed loop's between two ticks."""
+        if self.composed is None:
+            return getattr(self.core, method)(*args)
+        return self.composed.call('controller', method, *args)
 
     @property
     def active(self):
-        return self.supervisor.active
+        return self.core.active
 
     def _on_set_parameters(self, parameters):
         """Accept a gain change only if the whole controller section still builds (names the bad field)."""
         values = {f'controller.{key}': parameter.value
                   for key, parameter in self.get_parameters_by_prefix('controller').items()}
-        values.update({p.name: p.value for p in parameters})
+        values.update({p.name: p.value for p in parameters if p.name.startswith('controller.')})
+        if not any(p.name.startswith('controller.') for p in parameters):
+            return SetParametersResult(successful=True)
         try:
-            config = resolve_controller(unflatten(values, 'controller'), self.params, self.design)
-            law = build_controller(self.params, config, self.design)
-        except ConfigError as exc:
+            timeout = self.core.reconfigure(values)         # builds it here first: a bad field is named at once
+            if self.composed is not None:
+                self._core('reconfigure', values)
+        except (ConfigError, TimeoutError, RuntimeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        self.config, self.law = config, law
-        self.watchdog.timeout_s = config['measurement_timeout']
-        self.supervisor.set_timeout(config['measurement_timeout'])
-        self.supervisor.following = FollowingErrorWindow(config['following_error_window'],
-                                                         config['following_error_time'])
+        self.watchdog.timeout_s = timeout
         return SetParametersResult(successful=True)
 
     # -- services -------------------------------------------------------------------------------
     def on_open(self, request, response):
-        ok, text = self.supervisor.request_start()
-        response.success = ok
-        response.message = f'opening: {self.duration:g} s manoeuvre {text}' if ok else 'already opening'
+        try:
+            response.success, response.message = self._core('open')
+        except (TimeoutError, RuntimeError) as exc:
+            response.success, response.message = False, str(exc)
         return response
 
     def on_close(self, request, response):
-        was_active = self.supervisor.state != 'idle'
-        self.supervisor.stop()
+        try:
+            was_active = self._core('close')
+        except (TimeoutError, RuntimeError) as exc:
+            response.success, response.message = False, str(exc)
+            return response
         response.success = False
         response.message = ('opening aborted, duty 0; ' if was_active else '') + \
             'the closing manoeuvre is not modelled (only the opening is, spec section 0)'
@@ -141,62 +150,31 @@ class BarrierController(Node):
         now = time.monotonic()
         try:
             position, velocity, _ = from_joint_state(msg, (topics.JOINT_NAMES[0],), require_velocity=True)
-            rejected = None
+            measurement, rejected = (float(position[0]), float(velocity[0])), None
         except CommandError as exc:
-            rejected = exc
-        decision, clock_ns = screen_measurement(self, self.supervisor, self.diagnostics, stamp_ns, now,
-                                                valid=rejected is None)
-        if decision is None:
+            measurement, rejected = None, exc
+        clock_ns = self.get_clock().now().nanoseconds
+        answer = self.core.sample(stamp_ns, measurement, now, clock_ns, rejected=rejected)
+        if answer is None:
             return
-        if rejected is not None:
-            self.diagnostics.fault('rejected_measurement', f'{rejected}; duty set to 0')
-            self._publish(stamp_ns, math.nan, BarrierCommand.safe(), 'rejected_measurement')
-            return
-        self.watchdog.feed(now)
-        self.latency.add(clock_ns - stamp_ns)
-        if decision.fault is not None:
-            self._report(decision)
-        if decision.finished:
+        if rejected is None:
+            self.watchdog.feed(now)
+            self.latency.add(clock_ns - stamp_ns)
+        if self.core.finished > self._finished:
+            self._finished = self.core.finished
             self.get_logger().info('opening finished: duty 0')
-        command, fault = BarrierCommand.safe(), self.supervisor.fault or 'ok'
-        t_ref = decision.t_ref
-        if decision.action == 'control':
-            measurement = BarrierMeasurement(theta_m=float(position[0]), omega_m=float(velocity[0]))
-            try:
-                command = self.law.update(t_ref, measurement, self.reference.sample(t_ref))
-            except CommandError as exc:
-                self.diagnostics.fault('rejected_measurement', f'{exc}; duty set to 0')
-                command, fault = BarrierCommand.safe(), 'rejected_measurement'
-            else:
-                tripped = self.supervisor.check_error(t_ref, command.e_theta)
-                if tripped is not None:
-                    self._report(tripped)
-                    command, fault = BarrierCommand.safe(), tripped.fault
-        self._publish(stamp_ns, t_ref, command, fault)
-        done_ns = time.monotonic_ns()
-        self.stats.record(wake_ns, wake_ns, done_ns)
-        if self.latency.count % 10 == 0:
-            for key, value in self.latency.snapshot('measurement_latency').items():
-                self.diagnostics.set_value(key, value)
-
-    def _publish(self, stamp_ns, t_ref, command, fault='ok'):
-        self.command_pub.publish(to_multiarray([command.delta], topics.COMMAND_LABELS))
-        ref = self.reference.sample(t_ref) if self.active and math.isfinite(t_ref) else None
-        self.state_pub.publish(to_multiarray([
-            stamp_ns * 1e-9, t_ref, 1.0 if self.active else 0.0,
-            ref.theta_m if ref else math.nan, ref.omega_m if ref else math.nan,
-            command.u_ff, command.u_fb, command.u, command.u_s, command.delta, command.e_theta, command.e_omega,
-            topics.FAULT_CODES[fault],
-        ], topics.CONTROLLER_STATE_LABELS))
-
-    def _report(self, decision):
-        self.diagnostics.fault(decision.fault, decision.message, level=ERROR)
+        command, row = answer
+        self.command_pub.publish(to_multiarray(command, topics.COMMAND_LABELS))
+        self.state_pub.publish(to_multiarray(row, topics.CONTROLLER_STATE_LABELS))
+        if rejected is None:
+            self.stats.record(wake_ns, wake_ns, time.monotonic_ns())
+            if self.latency.count % 10 == 0:
+                for key, value in self.latency.snapshot('measurement_latency').items():
+                    self.diagnostics.set_value(key, value)
 
     def check_watchdog(self):
-        stale = self.supervisor.check_stale(time.monotonic())
-        if stale is not None:
+        if self.core.check_stale(time.monotonic()):
             self.watchdog.is_stale(time.monotonic())   # count the trip
-            self._report(stale)
             self.command_pub.publish(to_multiarray([0.0], topics.COMMAND_LABELS))
 
 

@@ -23,6 +23,7 @@ from robust_control_ros.scenario import load_scenario
 
 #: Systems whose plant and controller run in a composed loop: the controller node's class ("module:Class").
 COMPOSED_CONTROLLERS = {
+    'barrier': 'robust_control_ros.nodes.barrier_controller:BarrierController',
     'pmsm': 'robust_control_ros.nodes.pmsm_hosm_controller:PmsmHosmController',
     'ra_pkm': 'robust_control_ros.nodes.ra_pkm_controller:RaPkmController',
 }
@@ -52,7 +53,9 @@ class ControlLoop(Node):
                                           'composed loop yet; run it with execution separate')
         from robust_control_ros.nodes.plant_simulator import PlantSimulator
         plant_values = scenario.node_parameters()['plant_simulator']
-        period = plant_values['plant.tau'] if 'plant.tau' in plant_values else plant_values['plant.Ts']
+        period = next((plant_values[key] for key in ('plant.tau', 'plant.Ts') if key in plant_values), None)
+        if period is None:          # the barrier: the driver's half-wave of the mains, T = 1/(2 f_mains)
+            period = 0.5 / plant_values['params.f_mains']
         self.composed = ComposedLoop(period)
         self.plant = PlantSimulator(composed=self.composed)
         self.controller = controller_class(composed=self.composed)

@@ -64,7 +64,7 @@ def _model_class(name):
 
 
 #: Models that run in a composed loop (:mod:`robust_control_ros.ros.composed`): their constructor takes ``composed``.
-COMPOSED_MODELS = ('pmsm', 'ra_pkm')
+COMPOSED_MODELS = ('barrier', 'pmsm', 'ra_pkm')
 
 
 class PlantSimulator(Node):

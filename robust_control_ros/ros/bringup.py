@@ -98,6 +98,8 @@ def with_fresh_design(scenario, design_dir, log=None):
     raw = dict(scenario.sections, name=scenario.name, system=scenario.system, namespace=scenario.namespace,
                duration=scenario.duration, description=scenario.description)
     raw['reference'] = dict(reference, design=str(design_dir))
+    if scenario.ros:
+        raw['ros'] = dict(scenario.ros)
     if scenario.can:
         raw['can'] = dict(scenario.can)
     return scenario_from_mapping(raw, path=scenario.path)

@@ -203,9 +203,24 @@ def build_cores(spec, report):
         def read():
             (position, velocity, effort), reset = plant.measure()
             return (*position, *velocity, *effort), np.concatenate((position, velocity)), reset
+    elif spec['system'] == 'barrier':
+        from robust_control_ros.barrier import topics
+        from robust_control_ros.barrier.configure import resolve_plant
+        from robust_control_ros.barrier.params import BarrierParams
+        from robust_control_ros.barrier.simulated_plant import SAFE, SimulatedBarrier
+        from robust_control_ros.barrier.supervised import SupervisedBarrierController
+        plant = SimulatedBarrier(BarrierParams.from_mapping(unflatten(plant_values, 'params'), where='params'),
+                                 resolve_plant(unflatten(plant_values, 'plant')))
+        controller = SupervisedBarrierController(
+            BarrierParams.from_mapping(unflatten(controller_values, 'params'), where='params'), controller_values,
+            controller_report)
+
+        def read():
+            position, velocity, effort = plant.measure()
+            return (*position, *velocity, *effort), (position[0], velocity[0]), False
     else:
         raise ValueError(f'no composed loop for {spec["system"]!r}')
-    table = [('joint_states', len(topics.JOINT_NAMES) * (3 if spec['system'] == 'ra_pkm' else 1)),
+    table = [('joint_states', len(topics.JOINT_NAMES) * (1 if spec['system'] == 'pmsm' else 3)),
              ('plant_state', len(topics.PLANT_STATE_LABELS)), ('commands', len(topics.COMMAND_LABELS)),
              ('controller_state', len(topics.CONTROLLER_STATE_LABELS))]
     return _Cores(plant, controller, table, SAFE, read)
@@ -236,7 +251,6 @@ class LoopWorker:
         self._buffers = [array.array('d') for _ in self.topics]
         self._counts = [0] * len(self.topics)
         self._first = [0] * len(self.topics)
-        self._next = 0
         self.stats = _ShippedStats(self.period_s)
         self._ticks = 0
         self._ros0 = None
@@ -258,14 +272,12 @@ class LoopWorker:
         self._buffers[index] = array.array('d')
         self._counts[index] = 0
 
-    def _send_one(self):
-        n = len(self._buffers)
-        for i in range(n):
-            index = (self._next + i) % n
-            if self._counts[index] >= self.batch_size:
+    def _send_ready(self):
+        """Send every topic's full batch (a pipe write each: a few microseconds, no publish here)."""
+        size = self.batch_size
+        for index, count in enumerate(self._counts):
+            if count >= size:
                 self._send_batch(index)
-                self._next = (index + 1) % n
-                return
 
     def send_timing(self):
         """Ship the tick timing recorded since the last frame."""
@@ -322,7 +334,7 @@ class LoopWorker:
             command = self.safe
         self._last_command = command
         self._add(1, stamp, self.plant.step(command, stamp))
-        self._send_one()
+        self._send_ready()
 
     def send_status(self):
         """Ship what the cores report on /diagnostics besides faults (the RA-PKM's mode and prestress)."""

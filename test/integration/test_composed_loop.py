@@ -115,3 +115,20 @@ def test_ra_pkm_s1_composed_passes_and_a_mode_switch_reaches_the_loop(ros_env, t
     code, out, err = node.stop()
     assert code == 0
     _no_traceback(out + err)
+
+
+@pytest.mark.slow
+def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tmp_path):
+    scenario = load_scenario('barrier_S0')
+    separate = run_cases(scenario, tmp_path / 'separate', progress=False, env=ros_env)
+    composed = run_cases(scenario.with_execution('composed'), tmp_path / 'composed', progress=False, env=ros_env)
+    for summary in (separate, composed):
+        assert 'error' not in summary, summary.get('error')
+        assert summary['passed'], summary['criteria']
+    assert composed['execution'] == 'composed' and composed['realtime']['source'] == 'control_loop: loop'
+    assert separate['realtime']['source'] == 'plant_simulator: plant', separate['realtime']
+    for key in ('nrmse_window', 't99', 'max_current_mean', 'max_current_inst', 'final_angle_deg', 'max_e_a'):
+        assert composed['metrics'][key] == pytest.approx(separate['metrics'][key], rel=0.01), key
+    bag = read_bag(tmp_path / 'composed' / 'bag')
+    assert len(bag['/barrier/controller_state']) == len(labelled_rows(bag['/barrier/controller_state'])), \
+        'at 100 Hz every sample is a message of its own, as in separate execution'

@@ -76,8 +76,7 @@ def test_every_sample_arrives_in_batches_and_the_loop_is_the_batch_loop():
             if topic != 'joint_states'}
     assert {topic: len(r) for topic, r in rows.items()} == dict.fromkeys(rows, n)
     first = caught['controller_state'].messages[0]
-    # topics take turns (one frame per tick), so the first frames of the later topics are a few samples longer
-    assert first.layout.dim[0].label == 'samples' and 80 <= first.layout.dim[0].size <= 83
+    assert first.layout.dim[0].label == 'samples' and first.layout.dim[0].size == 80
     assert first.layout.dim[1].label == ','.join(topics.CONTROLLER_STATE_LABELS)
     joint = caught['joint_states'].messages
     assert sum(len(m.position) for m in joint) == 3 * n
