@@ -175,23 +175,29 @@ def command_flood(rate_hz=10000.0):
     return measure_flood(rate_hz)
 
 
-#: The composed 8 kHz runs of docs/performance.md: (scenario, case); the hardest case of each scenario.
-COMPOSED_RUNS = (('pmsm_s1_8khz', 'nominal'), ('pmsm_s2_8khz', '+++'), ('pmsm_s3a_8khz', 'nominal'),
-                 ('pmsm_s4_8khz', '++++'), ('pmsm_s6_8khz', 'b_observer_in_loop'))
+#: The composed runs of docs/performance.md: (scenario, case, whether the duration is the benchmark's); the
+#: hardest case of each PMSM scenario at the chapter's 8 kHz, RA-PKM S1 at 1 kHz and the barrier's S0 at 100 Hz
+#: as their scenarios define them.
+COMPOSED_RUNS = (('pmsm_s1_8khz', 'nominal', True), ('pmsm_s2_8khz', '+++', True),
+                 ('pmsm_s3a_8khz', 'nominal', True), ('pmsm_s4_8khz', '++++', True),
+                 ('pmsm_s6_8khz', 'b_observer_in_loop', True), ('ra_pkm_s1', 'pd', False),
+                 ('barrier_S0', '', False))
 
 
 def composed_runs(duration_s, runs=COMPOSED_RUNS):
-    """Each PMSM scenario at 8 kHz in composed execution for ``duration_s`` of trajectory: verdict and loop.
+    """Scenarios in composed execution: verdict, loop figures and the samples in the bag.
 
-    The run is the user's ``robust-control run`` with the scenario's duration set to ``duration_s``; what the
-    summary's ``realtime`` object says is reported, with the samples the bag holds.
+    The run is the user's ``robust-control run <scenario> --execution composed``, with the scenario's duration set
+    to ``duration_s`` where the entry says so (the PMSM trajectories repeat; the barrier's opening and the
+    RA-PKM's triangle have their own length).
     """
     from robust_control_ros.ros.bringup import run_scenario
     from robust_control_ros.scenario import load_scenario
 
     results = {}
-    for name, case in runs:
-        scenario = load_scenario(name, overrides={'duration': float(duration_s)})
+    for name, case, stretch in runs:
+        scenario = load_scenario(name, overrides={'duration': float(duration_s)} if stretch else None)
+        scenario = scenario.with_execution('composed')
         if case not in scenario.cases:
             case = scenario.cases[0]
         with tempfile.TemporaryDirectory() as tmp:
@@ -200,10 +206,11 @@ def composed_runs(duration_s, runs=COMPOSED_RUNS):
             except Exception as exc:  # a failed run is a result too
                 summary = getattr(exc, 'summary', None) or {'error': str(exc)}
         realtime = summary.get('realtime', {})
-        results[f'{name}/{case}'] = {
+        results[f'{name}/{case}' if case else name] = {
             'passed': bool(summary.get('passed')), 'error': summary.get('error'),
             'criteria': {c['criterion']: c['value'] for c in summary.get('criteria', [])},
-            'samples': summary.get('samples', {}).get('samples'),
+            'samples': (summary.get('samples') or {}).get('samples') if isinstance(summary.get('samples'), dict)
+            else summary.get('recording', {}).get('rows'),
             'messages': summary.get('messages', {}).get(f'{scenario.namespace}/controller_state'),
             'missing_in_bag': summary.get('recording', {}).get('missing'),
             **{key: realtime.get(key) for key in ('rate_hz', 'ticks', 'missed_deadlines', 'overruns',
@@ -228,7 +235,8 @@ def run_benchmarks(duration_s=10.0, as_json=False):
         'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
         'recording': step('recorder throughput (10,000 messages/s)', recording_throughput),
         'flood': step('plant under a command flood (10,000 messages/s)', command_flood),
-        'composed': step(f'PMSM at 8 kHz in composed execution ({duration_s:g} s each)', composed_runs, duration_s),
+        'composed': step(f'composed execution (PMSM at 8 kHz, {duration_s:g} s each; RA-PKM S1; barrier S0)',
+                         composed_runs, duration_s),
     }
     if as_json:
         print(json.dumps(results, indent=2))
@@ -273,7 +281,7 @@ def format_results(results):
                      f'({f["cpu_us_per_message"]:.0f} us each)')
     composed = results.get('composed')
     if composed:
-        lines.append('composed 8 kHz         verdict  ticks   missed  rtf      wake p99  work p99  samples')
+        lines.append('composed execution     verdict  ticks   missed  rtf      wake p99  work p99  samples')
         for name, r in composed.items():
             missed = r['missed_deadlines']
             share = f'{100.0 * missed / max(r["ticks"], 1):.2f} %' if missed is not None and r['ticks'] else '—'
