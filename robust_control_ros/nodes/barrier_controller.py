@@ -37,6 +37,7 @@ from robust_control_ros.barrier.configure import unflatten
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.supervised import SupervisedBarrierController
 from robust_control_ros.errors import CommandError, ConfigError
+from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
@@ -100,9 +101,7 @@ class BarrierController(Node):
 
     def _core(self, method, *args):
         """``method(*args)`` of the controller core: this node's, or the composed loop's between two ticks."""
-        if self.composed is None:
-            return getattr(self.core, method)(*args)
-        return self.composed.call('controller', method, *args)
+        return call_core(self.composed, self.core, 'controller', method, *args)
 
     @property
     def active(self):

@@ -49,6 +49,7 @@ from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm import topics
 from robust_control_ros.pmsm.configure import resolve_controller, resolve_reference
 from robust_control_ros.pmsm.supervised import SAFE, SupervisedPmsmController
+from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, from_multiarray, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
@@ -125,9 +126,7 @@ class PmsmHosmController(Node):
 
     def _core(self, method, *args):
         """``method(*args)`` of the controller core: this node's, or the composed loop's between two ticks."""
-        if self.composed is None:
-            return getattr(self.core, method)(*args)
-        return self.composed.call('controller', method, *args)
+        return call_core(self.composed, self.core, 'controller', method, *args)
 
     def _on_set_parameters(self, parameters):
         """Accept a controller change (scheme, preset, estimator, observer) only while idle, and only if it builds."""

@@ -45,6 +45,7 @@ from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ra_pkm import topics
 from robust_control_ros.ra_pkm.configure import resolve_controller, resolve_reference
 from robust_control_ros.ra_pkm.supervised import SAFE, SupervisedRaPkmController
+from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
@@ -118,9 +119,7 @@ class RaPkmController(Node):
 
     def _core(self, method, *args):
         """``method(*args)`` of the controller core: this node's, or the composed loop's between two ticks."""
-        if self.composed is None:
-            return getattr(self.core, method)(*args)
-        return self.composed.call('controller', method, *args)
+        return call_core(self.composed, self.core, 'controller', method, *args)
 
     def _set_status(self, values):
         for key, value in values.items():

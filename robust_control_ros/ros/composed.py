@@ -392,6 +392,31 @@ class ComposedLoop:
             executor.spin_once(timeout_sec=0.05)
 
 
+def call_core(composed, core, role, method, *args):
+    """``method(*args)`` of a node's core: its own (separate execution), or the composed loop's between two ticks.
+
+    Raises
+    ------
+    TimeoutError, RuntimeError
+        In composed execution, as :meth:`ComposedLoop.call`.
+    """
+    if composed is None:
+        return getattr(core, method)(*args)
+    return composed.call(role, method, *args)
+
+
+def request_plant_reset(composed, core):
+    """Ask for a plant reset at the next period (``core.reset_requested``, or the loop's core); an error text or None."""
+    if composed is None:
+        core.reset_requested = True
+        return None
+    try:
+        composed.call('plant', 'request_reset')
+    except (TimeoutError, RuntimeError) as exc:
+        return str(exc)
+    return None
+
+
 def _leave_loop_cpu():
     """Keep the calling thread off the CPU that :class:`FixedRateLoop` pins the loop process to (the last one).
 

@@ -15,6 +15,7 @@ from robust_control_ros.config_values import unflatten
 from robust_control_ros.pmsm import topics
 from robust_control_ros.pmsm.configure import resolve_plant
 from robust_control_ros.pmsm.simulated_plant import SAFE, SimulatedPmsm
+from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state, to_multiarray
 
 
@@ -54,14 +55,10 @@ class PmsmPlantModel:
                 f'parameter errors {self.config["delta"]})')
 
     def on_reset(self, request, response):
-        if self.composed is None:
-            self.core.reset_requested = True
-        else:
-            try:
-                self.composed.call('plant', 'request_reset')
-            except (TimeoutError, RuntimeError) as exc:
-                response.success, response.message = False, str(exc)
-                return response
+        error = request_plant_reset(self.composed, self.core)
+        if error is not None:
+            response.success, response.message = False, error
+            return response
         response.success = True
         response.message = f'motor back to x0 = {list(self.config["x0"])} with t = 0 at the next period'
         return response

@@ -14,6 +14,7 @@ from robust_control_ros.config_values import unflatten
 from robust_control_ros.ra_pkm import topics
 from robust_control_ros.ra_pkm.configure import resolve_plant
 from robust_control_ros.ra_pkm.simulated_plant import SAFE, SimulatedRaPkm
+from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state, to_multiarray
 
 
@@ -47,14 +48,10 @@ class RaPkmPlantModel:
                 f'{list(self.config["offset"])} rad, quantisation {self.config["quantization"]:g} rad)')
 
     def on_reset(self, request, response):
-        if self.composed is None:
-            self.core.reset_requested = True
-        else:
-            try:
-                self.composed.call('plant', 'request_reset')
-            except (TimeoutError, RuntimeError) as exc:
-                response.success, response.message = False, str(exc)
-                return response
+        error = request_plant_reset(self.composed, self.core)
+        if error is not None:
+            response.success, response.message = False, error
+            return response
         response.success = True
         response.message = f'end-effector back to x0 = {list(self.config["x0"])} m at rest, t = 0, at the next period'
         return response
