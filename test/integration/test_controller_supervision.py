@@ -287,7 +287,10 @@ def test_pmsm_following_error_faults_to_zero_voltage_until_a_new_start(start_nod
     pub = probe.create_publisher(JointState, f'{ns}/joint_states', 10)
     diagnostics = _Diagnostics(probe)
     start = probe.create_client(Trigger, f'{ns}/pmsm_hosm_controller/start')
-    assert probe.spin_until(start.service_is_ready, timeout=60.0)
+    # a ready service only says its request reader matched; the node's first report says its writers (the
+    # service's reply among them) have matched this process too, so the reply to the start is not lost
+    assert probe.spin_until(lambda: start.service_is_ready() and diagnostics.find('pmsm_hosm_controller'),
+                            timeout=60.0)
     assert _call(probe, start).success
     clock = probe.get_clock()
     t0 = clock.now().nanoseconds
