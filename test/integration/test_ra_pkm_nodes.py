@@ -89,8 +89,11 @@ def test_mode_switch_at_run_time_has_no_torque_jump(start_node, probe):
         result = _set(probe, params, 'controller.mode', mode, ParameterType.PARAMETER_STRING)
         assert result.successful, result.reason
         n = len(states)
-        assert probe.spin_until(lambda: len(states) > n + 200, timeout=60.0)
-        assert _rows(states[-1:])[0]['mode'] == ('pd', 'pd_af', 'apd', 'ctc', 'ctc_minimal').index(mode)
+        code = ('pd', 'pd_af', 'apd', 'ctc', 'ctc_minimal').index(mode)
+        # the rows already on their way when the switch was accepted still carry the old mode: a loaded test
+        # process can be hundreds of rows behind the loop, so wait for the new mode's first row
+        assert probe.spin_until(lambda: len(states) > n + 200 and _rows(states[-1:])[0]['mode'] == code,
+                                timeout=60.0), f'no row in mode {mode} after the switch was accepted'
     assert np.isfinite(np.array(commands[n_before:])).all()
     # the law's output sample by sample, from controller_state rows (each carries its sample's t_ref and c), and
     # only between consecutive samples: the controller's writer keeps 10 samples, so this test's reader loses
