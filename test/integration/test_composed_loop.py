@@ -11,7 +11,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robust_control_ros.pmsm.simulate import check
-from robust_control_ros.records import labelled_rows
+from robust_control_ros.records import labelled_rows, plant_diagnostics
 from robust_control_ros.ros.bag import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
@@ -127,8 +127,13 @@ def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tm
         assert summary['passed'], summary['criteria']
     assert composed['execution'] == 'composed' and composed['realtime']['source'] == 'control_loop: loop'
     assert separate['realtime']['source'] == 'plant_simulator: plant', separate['realtime']
+    # separate execution holds a reply that misses its period for the next one (barrier: command_wait < T), so
+    # on a loaded machine its figures move; composed execution has no reply to miss.  1 % when the separate run
+    # answered every period in time, as on an idle machine; 5 % when it did not (1.07 % seen beside a CPU hog)
+    late = plant_diagnostics(separate).get('late_commands', 0)
     for key in ('nrmse_window', 't99', 'max_current_mean', 'max_current_inst', 'final_angle_deg', 'max_e_a'):
-        assert composed['metrics'][key] == pytest.approx(separate['metrics'][key], rel=0.01), key
+        assert composed['metrics'][key] == pytest.approx(separate['metrics'][key], rel=0.01 if late == 0 else 0.05), \
+            (key, late)
     bag = read_bag(tmp_path / 'composed' / 'bag')
     assert len(bag['/barrier/controller_state']) == len(labelled_rows(bag['/barrier/controller_state'])), \
         'at 100 Hz every sample is a message of its own, as in separate execution'
