@@ -234,8 +234,16 @@ class ControlSupervisor:
             self._clear()
 
     def stop(self):
-        """End any manoeuvre and forget a latched fault: idle, safe output."""
+        """End any manoeuvre and forget a latched fault: idle, safe output.
+
+        Returns
+        -------
+        bool
+            True if a manoeuvre was starting, running or latched.
+        """
+        was = self.state != IDLE
         self._clear()
+        return was
 
     def trip(self, key, message):
         """Latch the fault ``key`` (one of :data:`LATCHED_FAULTS`): safe output until a new start."""
@@ -255,6 +263,34 @@ class ControlSupervisor:
             self.following.reset()
 
     # -- samples ------------------------------------------------------------------------------------------
+    def screen(self, stamp_ns, now_s, clock_ns, report, valid=True):
+        """:meth:`measurement` in the units of a loop (ns stamps), a refused stamp reported: the first step of a
+        controller with each measurement.
+
+        Parameters
+        ----------
+        stamp_ns : int
+            The measurement's stamp, ns.
+        now_s : float
+            Local monotonic time of arrival, s.
+        clock_ns : int
+            The receiver's clock in the stamps' time base, ns.
+        report : callable
+            ``report(key, text, error)``: a refused stamp is reported with ``error`` False.
+        valid : bool
+            The controller could use the message.
+
+        Returns
+        -------
+        Decision or None
+            None for a refused stamp (a copy, an old or an impossible one), which is not answered.
+        """
+        decision = self.measurement(stamp_ns * 1e-9, now_s, valid=valid, clock_s=clock_ns * 1e-9)
+        if decision.action == 'refuse':
+            report(decision.fault, decision.message, False)
+            return None
+        return decision
+
     def measurement(self, stamp_s, now_s, valid=True, clock_s=None):
         """Decide what to do with the measurement stamped ``stamp_s`` that arrived at ``now_s``.
 

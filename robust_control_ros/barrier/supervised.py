@@ -68,9 +68,7 @@ class SupervisedBarrierController:
 
     def close(self):
         """Abort an opening (duty 0); True if one was running or latched."""
-        was_active = self.supervisor.state != 'idle'
-        self.supervisor.stop()
-        return was_active
+        return self.supervisor.stop()
 
     def reconfigure(self, controller_values):
         """Take a changed ``controller`` section (flat ``controller.*`` values) if it builds.
@@ -96,10 +94,8 @@ class SupervisedBarrierController:
         (tuple, tuple) or None
             The duty ``(δ,)`` and the ``controller_state`` row; None for a refused stamp (not answered).
         """
-        decision = self.supervisor.measurement(stamp_ns * 1e-9, now_s, valid=rejected is None,
-                                               clock_s=clock_ns * 1e-9)
-        if decision.action == 'refuse':
-            self._report(decision.fault, decision.message, False)
+        decision = self.supervisor.screen(stamp_ns, now_s, clock_ns, self._report, valid=rejected is None)
+        if decision is None:
             return None
         if rejected is not None:
             self._report('rejected_measurement', f'{rejected}; duty set to 0', False)

@@ -36,6 +36,7 @@ from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
+from robust_control_ros.scenario import COMPOSED_SYSTEMS
 
 #: Publishers keep 10 samples so a recorder that falls behind for a moment loses nothing;
 #: the command subscription keeps only the newest sample, since an older command is never applied.
@@ -63,8 +64,6 @@ def _model_class(name):
     return getattr(importlib.import_module(module), cls)
 
 
-#: Models that run in a composed loop (:mod:`robust_control_ros.ros.composed`): their constructor takes ``composed``.
-COMPOSED_MODELS = ('barrier', 'pmsm', 'ra_pkm')
 
 
 class PlantSimulator(Node):
@@ -85,11 +84,11 @@ class PlantSimulator(Node):
         model = values['plant.model']
         if composed is None:
             self.model = _model_class(model)(self, values, PUBLISH_QOS)
-        elif model in COMPOSED_MODELS:
+        elif model in COMPOSED_SYSTEMS:     # each such system's plant model is named as the system
             self.model = _model_class(model)(self, values, PUBLISH_QOS, composed=composed)
         else:
             raise ConfigError('plant.model', f'{model!r} does not run in a composed loop yet (composed: '
-                                             f'{", ".join(COMPOSED_MODELS)}); run it with execution separate')
+                                             f'{", ".join(COMPOSED_SYSTEMS)}); run it with execution separate')
         self.period = self.model.period
         self.command_wait = self.model.command_wait
         self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)

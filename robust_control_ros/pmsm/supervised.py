@@ -88,10 +88,8 @@ class SupervisedPmsmController:
 
     def stop(self):
         """Back to idle and zero voltage; True if something was running or latched."""
-        was = self.supervisor.state != 'idle'
-        self.supervisor.stop()
         self._ref_engaged = False
-        return was
+        return self.supervisor.stop()
 
     def reconfigure(self, config):
         """Take a changed ``controller`` section while idle; the reason it is refused, or None.
@@ -156,10 +154,8 @@ class SupervisedPmsmController:
             The voltages (u_d, u_q) and the ``controller_state`` row; None for a refused stamp (a copy, an
             old or an impossible stamp), which is not answered.
         """
-        decision = self.supervisor.measurement(stamp_ns * 1e-9, now_s, valid=rejected is None,
-                                               clock_s=clock_ns * 1e-9)
-        if decision.action == 'refuse':
-            self._report(decision.fault, decision.message, False)
+        decision = self.supervisor.screen(stamp_ns, now_s, clock_ns, self._report, valid=rejected is None)
+        if decision is None:
             return None
         if rejected is not None:
             return self._refuse(stamp_ns, 'rejected_measurement', f'{rejected}; zero voltage, differentiators '

@@ -86,9 +86,7 @@ class SupervisedRaPkmController:
 
     def stop(self):
         """Back to idle and zero torque; True if something was running or latched."""
-        was = self.supervisor.state != 'idle'
-        self.supervisor.stop()
-        return was
+        return self.supervisor.stop()
 
     def set_mode(self, mode):
         """Switch the law (bumpless: the torque difference fades out over ``controller.switch_time``)."""
@@ -118,10 +116,8 @@ class SupervisedRaPkmController:
         (tuple, tuple) or None
             The torques and the ``controller_state`` row; None for a refused stamp (not answered).
         """
-        decision = self.supervisor.measurement(stamp_ns * 1e-9, now_s, valid=rejected is None,
-                                               clock_s=clock_ns * 1e-9)
-        if decision.action == 'refuse':
-            self._report(decision.fault, decision.message, False)
+        decision = self.supervisor.screen(stamp_ns, now_s, clock_ns, self._report, valid=rejected is None)
+        if decision is None:
             return None
         if rejected is not None:
             return self._refuse(stamp_ns, 'rejected_measurement', f'{rejected}; zero torque')

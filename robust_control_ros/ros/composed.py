@@ -54,7 +54,8 @@ def batch_size_for(period_s):
 
 
 class SampleBatch:
-    """The samples of one labelled ``Float64MultiArray`` topic, sent ``size`` per message.
+    """The samples of one labelled ``Float64MultiArray`` topic, published as the loop sends them (``size`` per
+    message).
 
     Parameters
     ----------
@@ -76,29 +77,9 @@ class SampleBatch:
         self.labels = ','.join(labels)
         self.width = len(labels)
         self.size = int(size)
-        self._data = array.array('d')
-        self.count = 0
-        self.sent = 0
-
-    def add(self, values):
-        """Append one sample (``width`` numbers)."""
-        self._data.extend(values)
-        self.count += 1
-
-    @property
-    def ready(self):
-        """A whole message's samples are waiting."""
-        return self.count >= self.size
-
-    def take(self):
-        """The waiting samples ``(count, data)``, handed over for :meth:`send`; the batch starts anew."""
-        taken = (self.count, self._data)
-        self._data = array.array('d')
-        self.count = 0
-        return taken
 
     def send(self, taken):
-        """Publish samples taken by :meth:`take` (nothing if none)."""
+        """Publish ``(count, data)``: ``count`` samples of ``width`` numbers each, as the loop sent them."""
         count, data = taken
         if not count:
             return
@@ -110,43 +91,32 @@ class SampleBatch:
                               MultiArrayDimension(label=self.labels, size=self.width, stride=self.width)]
         msg.data = data
         self.publisher.publish(msg)
-        self.sent += count
-
-    def flush(self):
-        """Send the waiting samples now (nothing if none)."""
-        self.send(self.take())
 
 
 class JointStateBatch:
-    """The samples of a ``sensor_msgs/JointState`` topic, published ``size`` per message.
+    """The samples of a ``sensor_msgs/JointState`` topic, published as the loop sends them.
 
     Parameters
     ----------
     publisher : rclpy.publisher.Publisher
     names : sequence of str
         The joints of one sample.
-    size : int
-        Samples per message; 1 sends each sample as its own message, as in separate execution.
-    period_ns : int
-        Loop period, ns: sample i of a batch is stamped ``header.stamp + i·period``.
     fields : tuple of str, optional
         What a sample holds per joint, of ``position``, ``velocity``, ``effort`` (default position only).
 
     Notes
     -----
     A batch of n samples repeats ``name`` n times, sample after sample, with each field in the same order;
-    ``header.stamp`` is the first sample's.  A sample as the loop sends it is the fields one after the other
+    ``header.stamp`` is the first sample's, sample i is at ``header.stamp + i·T`` (T the loop period); a batch of
+    one is the message of separate execution.  A sample as the loop sends it is the fields one after the other
     (all positions, then all velocities, ...).
     """
 
-    def __init__(self, publisher, names, size, period_ns, fields=('position',)):
+    def __init__(self, publisher, names, fields=('position',)):
         self.publisher = publisher
         self.names = list(names)
-        self.size = int(size)
-        self.period_ns = int(period_ns)
         self.fields = tuple(fields)
         self.width = len(self.names) * len(self.fields)
-        self.sent = 0
 
     def send(self, taken):
         """Publish ``(count, first stamp ns, values)``: ``count`` samples of ``width`` numbers each."""
@@ -162,7 +132,6 @@ class JointStateBatch:
             out.frombytes(np.ascontiguousarray(block[:, index, :]).tobytes())
             setattr(msg, field, out)
         self.publisher.publish(msg)
-        self.sent += count
 
 
 class _Request:
@@ -220,8 +189,7 @@ class ComposedLoop:
 
     def joint_batch(self, node, topic, names, fields=('position',)):
         """A :class:`JointStateBatch` that publishes what the loop sends on ``topic``."""
-        batch = JointStateBatch(node.create_publisher(JointState, topic, PUBLISH_QOS), names, self.batch_size,
-                                self.period_ns, fields)
+        batch = JointStateBatch(node.create_publisher(JointState, topic, PUBLISH_QOS), names, fields)
         self._outputs[topic] = batch
         return batch
 

@@ -280,9 +280,10 @@ class LoopStats:
              out['period_error_max_us']) = _mean_p99_max(err)
         (out['lateness_mean_us'], out['lateness_p99_us'],
          out['lateness_max_us']) = _mean_p99_max(self._lateness[:n])
-        out['run_lateness_p99_us'] = self._run_lateness.percentile(99.0)
-        out['run_work_p99_us'] = self._run_work.percentile(99.0)
-        out['run_realtime_factor'] = self.run_summary()['realtime_factor'] or 0.0
+        run = self.run_summary()
+        out['run_lateness_p99_us'] = run['wake_p99_us']
+        out['run_work_p99_us'] = run['work_p99_us']
+        out['run_realtime_factor'] = run['realtime_factor']
         out['work_mean_us'], out['work_p99_us'], out['work_max_us'] = _mean_p99_max(self._work[:n])
         out['overruns'] = float(np.count_nonzero(self._overrun[:n]))
         return out

@@ -46,8 +46,7 @@ def _halves(name='pmsm_s1_8khz'):
         caught[topic] = _Catch()
         loop._outputs[topic] = SampleBatch(caught[topic], labels, loop.batch_size)
     caught['joint_states'] = _Catch()
-    loop._outputs['joint_states'] = JointStateBatch(caught['joint_states'], topics.JOINT_NAMES, loop.batch_size,
-                                                    loop.period_ns)
+    loop._outputs['joint_states'] = JointStateBatch(caught['joint_states'], topics.JOINT_NAMES)
     frames = []
     spec = {'system': 'pmsm', 'plant': values['plant_simulator'], 'controller': values['pmsm_hosm_controller'],
             'clock_offset_ns': T0_NS, 'period_s': period, 'batch_size': loop.batch_size}
@@ -129,14 +128,13 @@ def test_a_core_error_comes_back_to_the_caller_and_faults_reach_the_diagnostics(
 
 
 def test_a_batch_of_one_is_the_plain_labelled_vector():
+    import array
     catch = _Catch()
     batch = SampleBatch(catch, ('u_d', 'u_q'), 1)
-    batch.add((1.0, 2.0))
-    assert batch.ready
-    batch.flush()
+    batch.send((1, array.array('d', (1.0, 2.0))))
     msg = catch.messages[0]
     assert [d.label for d in msg.layout.dim] == ['u_d,u_q'] and list(msg.data) == [1.0, 2.0]
-    batch.flush()
+    batch.send((0, array.array('d')))
     assert len(catch.messages) == 1, 'nothing waiting: nothing sent'
 
 
