@@ -20,6 +20,27 @@ def ros_env(monkeypatch):
     return dict(os.environ)
 
 
+#: The longest reply wait and watchdog times a scenario's ``ros:`` section allows, s.  Tests of a lock-step loop's
+#: mathematics over DDS use them: on a busy machine the loop then runs slower instead of holding a late reply.
+PATIENT_ROS = {'command_wait': 1.0, 'command_timeout': 3.0, 'measurement_timeout': 3.0}
+
+
+def patient_scenario(name, tmp_path, **changes):
+    """Path of the shipped scenario ``name`` with the ``PATIENT_ROS`` times in its ``ros:`` section.
+
+    ``changes`` replace top-level keys; ``cases`` and ``criteria`` may also be callables filtering the lists.
+    """
+    import yaml
+    from robust_control_ros.resources import config_path
+    raw = yaml.safe_load(config_path('scenarios', f'{name}.yaml').read_text())
+    for key, value in changes.items():
+        raw[key] = [item for item in raw[key] if value(item)] if callable(value) else value
+    raw['ros'] = {**(raw.get('ros') or {}), **PATIENT_ROS}
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
 class NodeProcess:
     """A node executable in its own process; output captured for assertions."""
 

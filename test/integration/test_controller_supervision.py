@@ -42,8 +42,9 @@ def env(ros_env, ros_context):
 
 
 #: A process that waits for the first row of a controller_state topic with ``active`` set and ``t_ref`` at
-#: least ``AT`` s, then runs ``ACTION`` (a Python statement) and exits 0; exit 3 if no such row came.  It runs
-#: beside the runner in a process of its own (two rclpy executors spinning in one process are not safe).
+#: least ``AT`` s, then runs ``ACTION`` (a Python statement), prints that row's ``t_ref`` and exits 0; exit 3 if
+#: no such row came.  It prints ``ready`` once it is subscribed.  It runs beside the runner in a process of its
+#: own (two rclpy executors spinning in one process are not safe).
 WATCHER = """
 import os, signal, sys, time
 import rclpy
@@ -72,30 +73,38 @@ def on_row(msg):
         hit.append(row)
 
 node.create_subscription(Float64MultiArray, os.environ['TOPIC'], on_row, 100)
+print('ready', flush=True)
 deadline = time.monotonic() + 120.0
 while not hit and time.monotonic() < deadline:
     rclpy.spin_once(node, timeout_sec=0.05)
 if not hit:
     sys.exit(3)
 exec(os.environ['ACTION'])
-print('done', flush=True)
+print('done', hit[0]['t_ref'], flush=True)
 """
 
 
 def _watcher(env, topic, at, action, foreign_topic='/unused'):
-    """Start :data:`WATCHER` on ``topic``; ``action`` runs when a row with t_ref >= ``at`` s is seen."""
-    return subprocess.Popen([sys.executable, '-c', WATCHER],
-                            env=dict(env, TOPIC=topic, AT=str(at), ACTION=action, FOREIGN_TOPIC=foreign_topic),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """Start :data:`WATCHER` on ``topic``; ``action`` runs when a row with t_ref >= ``at`` s is seen.  Returns
+    once the watcher is subscribed, so that a busy machine's slow start of it cannot let the run go far past
+    ``at`` before anything watches."""
+    process = subprocess.Popen([sys.executable, '-c', WATCHER],
+                               env=dict(env, TOPIC=topic, AT=str(at), ACTION=action, FOREIGN_TOPIC=foreign_topic),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = process.stdout.readline()
+    assert first.strip() == 'ready', f'watcher did not start: {first!r} {process.poll()}'
+    return process
 
 
 def _watcher_result(process):
+    """The t_ref, s, of the row the watcher acted on."""
     try:
         out, err = process.communicate(timeout=30.0)
     except subprocess.TimeoutExpired:
         process.kill()
         out, err = process.communicate()
     assert process.returncode == 0 and 'done' in out, f'watcher exit {process.returncode}: {err[-2000:]}'
+    return float(out.split('done', 1)[1].split()[0])
 
 
 @pytest.mark.slow
@@ -110,13 +119,16 @@ def test_a_stalled_controller_aborts_the_opening_instead_of_jumping_ahead(env, t
              "os.kill(pid, signal.SIGCONT)")
     watcher = _watcher(env, '/barrier/controller_state', 1.0, stall)
     summary = run_scenario(load_scenario('barrier_open'), out, progress=False, env=env)
-    _watcher_result(watcher)
+    t_hit = _watcher_result(watcher)
+    # the stall begins when the watcher sees t_ref 1 s; a busy machine may show it that row late
+    assert t_hit < 3.0, f'the watcher saw t_ref >= 1 s only at {t_hit:.2f} s: the stall came too late to test'
     bag = read_bag(summary['bag'], ['/barrier/controller_state', '/barrier/plant_state', '/diagnostics'])
     rows = labelled_rows(bag['/barrier/controller_state'])
     active = [row for row in rows if row['active'] == 1.0]
     assert active, 'the opening never started'
     t_stall = max(row['t_ref'] for row in active)
-    assert 1.0 <= t_stall < 1.3, f'the controller went on after the stall, up to t_ref {t_stall:.2f} s'
+    assert t_hit <= t_stall < t_hit + 0.3, f'the controller went on after the stall (at t_ref {t_hit:.2f} s), ' \
+                                           f'up to t_ref {t_stall:.2f} s'
     after = [row for row in rows if row['stamp'] > active[-1]['stamp']]
     assert after, 'no controller row after the stall'
     # whichever the controller handles first after SIGCONT, its watchdog timer or the queued measurement

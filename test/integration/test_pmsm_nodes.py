@@ -14,6 +14,7 @@ from robust_control_ros.pmsm.simulate import check
 from robust_control_ros.ros.bag import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
+from .conftest import patient_scenario
 from .test_barrier_nodes import _Diagnostics, _array, _no_traceback, _rows
 
 PLANT = 'robust_control_ros.nodes.plant_simulator'
@@ -23,7 +24,7 @@ FAULT = {code: name for name, code in topics.FAULT_CODES.items()}
 
 @pytest.mark.slow
 def test_s1_over_ros_at_1_khz_matches_the_batch_run(ros_env, tmp_path):
-    scenario = load_scenario('pmsm_s1')
+    scenario = load_scenario(patient_scenario('pmsm_s1', tmp_path))    # long reply waits: lock-step on a busy machine
     summary = run_cases(scenario, tmp_path / 's1', progress=False, env=ros_env)
     assert 'error' not in summary, summary.get('error')
     assert summary['passed'], summary['criteria']

@@ -5,7 +5,6 @@ import signal
 
 import numpy as np
 import pytest
-import yaml
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
@@ -16,10 +15,10 @@ from robust_control_ros.ra_pkm import kinematics as kin
 from robust_control_ros.ra_pkm import topics
 from robust_control_ros.ra_pkm.params import load_mechanism_params
 from robust_control_ros.ra_pkm.simulate import check
-from robust_control_ros.resources import config_path
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 
+from .conftest import patient_scenario
 from .test_barrier_nodes import _Diagnostics, _no_traceback, _rows
 
 PLANT = 'robust_control_ros.nodes.plant_simulator'
@@ -28,12 +27,10 @@ CONTROLLER = 'robust_control_ros.nodes.ra_pkm_controller'
 
 @pytest.mark.slow
 def test_antagonism_filter_over_ros_removes_the_prestress_and_saves_energy(ros_env, tmp_path):
-    # S3 with its two main cases (PD + filter, plain PD, encoder offsets on both) and the criteria on them
-    raw = yaml.safe_load(config_path('scenarios', 'ra_pkm_s3.yaml').read_text())
-    raw['cases'] = [c for c in raw['cases'] if c['name'] in ('af', 'pd')]
-    raw['criteria'] = [c for c in raw['criteria'] if c.get('case') == 'af' and c.get('against') in (None, 'pd')]
-    path = tmp_path / 'ra_pkm_s3.yaml'
-    path.write_text(yaml.safe_dump(raw))
+    # S3 with its two main cases (PD + filter, plain PD, encoder offsets on both) and the criteria on them; the
+    # plant waits long for each reply (a test of the mathematics over DDS, not of this machine's timing)
+    path = patient_scenario('ra_pkm_s3', tmp_path, cases=lambda c: c['name'] in ('af', 'pd'),
+                            criteria=lambda c: c.get('case') == 'af' and c.get('against') in (None, 'pd'))
     summary = run_cases(load_scenario(path), tmp_path / 'run', progress=False, env=ros_env)
     assert 'error' not in summary, summary.get('error')
     assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]

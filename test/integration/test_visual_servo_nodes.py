@@ -11,14 +11,12 @@ import time
 
 import numpy as np
 import pytest
-import yaml
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.resources import config_path
 from robust_control_ros.ros.bag import read_bag
 from robust_control_ros.ros.bringup import labelled_rows, run_cases
 from robust_control_ros.ros.conversions import ns_to_stamp
@@ -31,7 +29,7 @@ from robust_control_ros.visual_servo.image import MarkerRenderer, render_discs
 from robust_control_ros.visual_servo.params import default_system_params, load_gains
 from robust_control_ros.visual_servo.report import log_from_rows
 from robust_control_ros.visual_servo.simulate import run
-from .conftest import DOMAIN_ID, NodeProcess
+from .conftest import DOMAIN_ID, NodeProcess, patient_scenario
 from .test_barrier_nodes import _Diagnostics, _array, _no_traceback, _rows
 
 PLANT = 'robust_control_ros.nodes.plant_simulator'
@@ -64,7 +62,7 @@ def _image_msg(array, stamp_ns, encoding='mono8'):
 
 @pytest.mark.slow
 def test_s1_over_ros_through_the_image_path(ros_env, tmp_path):
-    scenario = load_scenario('visual_servo_s1')
+    scenario = load_scenario(patient_scenario('visual_servo_s1', tmp_path))    # long reply waits (lock-step)
     out = tmp_path / 's1'
     summary = run_cases(scenario, out, progress=False, env=ros_env)
     assert 'error' not in summary, summary.get('error')
@@ -103,11 +101,7 @@ def test_s1_over_ros_through_the_image_path(ros_env, tmp_path):
 @pytest.mark.slow
 def test_ideal_loop_over_ros_is_the_batch_loop(ros_env, tmp_path):
     """S3 (φ = q bypassing the camera, one frame of latency) for 2 s over DDS equals the batch run."""
-    raw = yaml.safe_load(config_path('scenarios', 'visual_servo_s3.yaml').read_text())
-    raw['duration'] = 2.0
-    path = tmp_path / 'visual_servo_s3.yaml'
-    path.write_text(yaml.safe_dump(raw))
-    scenario = load_scenario(path)
+    scenario = load_scenario(patient_scenario('visual_servo_s3', tmp_path, duration=2.0))
     summary = run_cases(scenario, tmp_path / 's3', progress=False, env=ros_env)
     assert 'error' not in summary, summary.get('error')
     assert summary['measurement']['sensor'] == 'joints' and summary['late_commands'] == 0
