@@ -10,7 +10,8 @@ Measured here, on this machine:
 * a batch (no ROS) 5 s opening on the switched plant, as a real-time factor;
 * the scenario runner's recorder at 10,000 messages/s on the events and the plain executor;
 * a command flood on the barrier plant;
-* PMSM S1, S2, S3-a, S4, S6 at the chapter's 8 kHz in composed execution (docs/performance.md, "Composed").
+* PMSM S1, S2, S3-a, S4, S6 at the chapter's 8 kHz and S1 at 1 kHz in composed execution, with the share of the
+  period that publishing takes (docs/performance.md, "Composed").
 """
 import json
 import sys
@@ -176,12 +177,12 @@ def command_flood(rate_hz=10000.0):
 
 
 #: The composed runs of docs/performance.md: (scenario, case, whether the duration is the benchmark's); the
-#: hardest case of each PMSM scenario at the chapter's 8 kHz, RA-PKM S1 at 1 kHz and the barrier's S0 at 100 Hz
-#: as their scenarios define them.
+#: hardest case of each PMSM scenario at the chapter's 8 kHz, PMSM S1 at its 1 kHz ROS rate, RA-PKM S1 at 1 kHz
+#: and the barrier's S0 at 100 Hz as their scenarios define them.
 COMPOSED_RUNS = (('pmsm_s1_8khz', 'nominal', True), ('pmsm_s2_8khz', '+++', True),
                  ('pmsm_s3a_8khz', 'nominal', True), ('pmsm_s4_8khz', '++++', True),
-                 ('pmsm_s6_8khz', 'b_observer_in_loop', True), ('ra_pkm_s1', 'pd', False),
-                 ('barrier_S0', '', False))
+                 ('pmsm_s6_8khz', 'b_observer_in_loop', True), ('pmsm_s1', 'nominal', True),
+                 ('ra_pkm_s1', 'pd', False), ('barrier_S0', '', False))
 
 
 def composed_runs(duration_s, runs=COMPOSED_RUNS):
@@ -214,7 +215,8 @@ def composed_runs(duration_s, runs=COMPOSED_RUNS):
             'messages': summary.get('messages', {}).get(f'{scenario.namespace}/controller_state'),
             'missing_in_bag': summary.get('recording', {}).get('missing'),
             **{key: realtime.get(key) for key in ('rate_hz', 'ticks', 'missed_deadlines', 'overruns',
-                                                  'realtime_factor', 'wake_p99_us', 'work_p99_us', 'wait_policy')}}
+                                                  'realtime_factor', 'wake_p99_us', 'work_p99_us', 'wait_policy',
+                                                  'publish_share', 'output_share')}}
     return results
 
 
@@ -281,14 +283,21 @@ def format_results(results):
                      f'({f["cpu_us_per_message"]:.0f} us each)')
     composed = results.get('composed')
     if composed:
-        lines.append('composed execution     verdict  ticks   missed  rtf      wake p99  work p99  samples')
+        lines.append('composed execution     verdict  ticks   missed  rtf      wake p99  work p99  samples  '
+                     'publish  output')
         for name, r in composed.items():
             missed = r['missed_deadlines']
             share = f'{100.0 * missed / max(r["ticks"], 1):.2f} %' if missed is not None and r['ticks'] else '—'
             lines.append(f'  {name:<30} {"PASS" if r["passed"] else "FAIL"} {_fmt(r["ticks"]):>7} '
                          f'{share:>8} {_fmt3(r["realtime_factor"])} {_fmt(r["wake_p99_us"]):>6} us '
-                         f'{_fmt(r["work_p99_us"]):>6} us {_fmt(r["samples"]):>7}')
+                         f'{_fmt(r["work_p99_us"]):>6} us {_fmt(r["samples"]):>7}  {_percent(r.get("publish_share"))} '
+                         f'{_percent(r.get("output_share"))}')
     return '\n'.join(lines)
+
+
+def _percent(share):
+    """A share of the period as a percentage, 6 characters."""
+    return '     —' if share is None else f'{100.0 * share:5.1f}%'
 
 
 def _fmt3(value):

@@ -69,7 +69,10 @@ def realtime_block(loop_statistics, execution):
         ``execution``, ``rate_hz``, ``ticks``, ``missed_deadlines``, ``overruns``, ``realtime_factor`` (ticks over
         the periods that passed), ``wake_p99_us`` and ``work_p99_us`` over the whole run, the loop's
         ``wait_policy``, ``sched_fifo`` and ``cpu``, and ``source`` (the status they come from); only
-        ``execution`` and ``source`` None when no such status was recorded.
+        ``execution`` and ``source`` None when no such status was recorded.  A composed loop adds
+        ``publish_share`` (the time the ``control_loop`` process spent publishing the loop's samples, over the
+        periods the loop ran) and ``output_share`` (the loop's own time handing them to that process, per period,
+        over the period).
     """
     prefixes = ('control_loop',) if execution == 'composed' else ('plant_simulator', 'can_bridge')
     name = next((k for k in loop_statistics if k.split(':')[0].split('/')[-1].startswith(prefixes)), None)
@@ -89,6 +92,9 @@ def realtime_block(loop_statistics, execution):
                 'wake_p99_us': get('run_lateness_p99_us'), 'work_p99_us': get('run_work_p99_us'),
                 'wait_policy': get('wait_policy', str), 'sched_fifo': bool(get('sched_fifo') or 0.0),
                 'cpu': get('cpu', int)})
+    for key in ('publish_share', 'output_share'):      # composed execution only
+        if isinstance(values.get(f'loop.{key}'), (int, float)):
+            out[key] = get(key)
     return out
 
 

@@ -27,6 +27,7 @@ import math
 import os
 import pickle
 import threading
+import time
 
 import numpy as np
 
@@ -46,6 +47,9 @@ PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, histo
 MAX_MESSAGE_RATE_HZ = 100.0
 #: How long a service or parameter callback waits for the loop to answer its request, s.
 BOUNDARY_TIMEOUT_S = 2.0
+#: How long a request made before the loop process runs waits for it to start (a spawned interpreter that
+#: imports numpy and the cores: seconds on a busy machine), s, before its own :data:`BOUNDARY_TIMEOUT_S`.
+STARTUP_TIMEOUT_S = 60.0
 
 
 def batch_size_for(period_s):
@@ -176,9 +180,11 @@ class ComposedLoop:
         self._next_id = 0
         self._lock = threading.Lock()
         self._connection = None
+        self._running = threading.Event()   # the loop process has said it is ready
         self._topics = []
         self.info = {}
         self.deferred_frames = 0
+        self._publish_ns = 0                # time this process spent publishing the loop's samples
 
     # -- outputs ------------------------------------------------------------------------------------------------
     def batch(self, node, topic, labels):
@@ -209,7 +215,8 @@ class ComposedLoop:
     def call(self, role, method, *args, timeout_s=BOUNDARY_TIMEOUT_S):
         """Call ``method(*args)`` of the loop's ``role`` core between two ticks; its result (raise what it raised).
 
-        Called from a service or parameter callback.  Before the loop process runs the request waits for it.
+        Called from a service or parameter callback.  Before the loop process runs the request waits for it
+        (:data:`STARTUP_TIMEOUT_S` at most), then ``timeout_s`` for the answer.
 
         Raises
         ------
@@ -224,10 +231,13 @@ class ComposedLoop:
             request_id = self._next_id
             self._requests[request_id] = request
             message = (request_id, role, method, args)
-            if self._connection is None:
+            queued = self._connection is None
+            if queued:
                 self._queued.append(message)
             else:
                 self._connection.send(message)
+        if queued:
+            self._running.wait(STARTUP_TIMEOUT_S)
         if not request.done.wait(timeout_s):
             self._requests.pop(request_id, None)
             raise TimeoutError(f'the control loop did not answer within {timeout_s:g} s')
@@ -290,6 +300,7 @@ class ComposedLoop:
             for request in list(self._requests.values()):      # nobody will answer these any more
                 request.value = 'the control loop has ended'
                 request.done.set()
+            self._running.set()                                 # nor wait for a loop that is gone
             process.join(5.0)
             if process.is_alive():
                 process.terminate()
@@ -305,10 +316,12 @@ class ComposedLoop:
             values = array.array('d')
             values.frombytes(frame[_SAMPLES.size:])
             batch = self._outputs.get(self._topics[index])
+            started = time.perf_counter_ns()
             if isinstance(batch, JointStateBatch):
                 batch.send((count, stamp_ns, values))
             elif batch is not None:
                 batch.send((count, values))
+            self._publish_ns += time.perf_counter_ns() - started
             return False
         if kind == b'T':
             ticks = array.array('q')
@@ -316,6 +329,8 @@ class ComposedLoop:
             record = self.stats.record
             for i in range(0, len(ticks), 3):
                 record(ticks[i], ticks[i + 1], ticks[i + 2])
+            if self.stats.ticks:
+                self.stats.set_info('publish_share', round(self._publish_ns / (self.stats.ticks * self.period_ns), 5))
             return False
         message = pickle.loads(frame[1:])
         what = message[0]
@@ -326,6 +341,7 @@ class ComposedLoop:
                 for queued in self._queued:
                     connection.send(queued)
                 self._queued = []
+            self._running.set()
         elif what == 'info':
             self.info = dict(message[1])
             origin = self.info.pop('origin_ns', None)
@@ -346,6 +362,10 @@ class ComposedLoop:
                 request.done.set()
         elif what == 'reset' and self._on_reset is not None:
             self._on_reset()
+        elif what == 'output':
+            output_ns, ticks = message[1], message[2]
+            if ticks:
+                self.stats.set_info('output_share', round(output_ns / (ticks * self.period_ns), 5))
         elif what == 'status' and message[1] in self._on_status:
             self._on_status[message[1]](message[2])
         elif what == 'done':

@@ -15,7 +15,8 @@ with one kind byte:
 * ``T`` tick timing: (deadline, wake, done) int64 ns triples, for the parent's :class:`LoopStats` mirror
   (every :data:`TIMING_EVERY_S`);
 * ``P`` a pickled tuple: ``('info', {...})`` the loop's wait policy, ``SCHED_FIFO`` and CPU; ``('fault', node,
-  key, text, error)``; ``('reply', id, ok, value)`` for a request; ``('reset', node)`` a plant reset took effect.
+  key, text, error)``; ``('reply', id, ok, value)`` for a request; ``('reset', node)`` a plant reset took effect;
+  ``('output', ns, ticks)`` the time the loop has spent handing its outputs to the pipe over its ticks so far.
 
 Requests from the parent (``Connection.send`` on a second pipe): ``(id, node, method, args)``, applied between
 two ticks (the loop looks every :data:`REQUEST_POLL_TICKS` ticks), or ``None`` to end the loop.
@@ -235,11 +236,13 @@ class LoopWorker:
         ``system``, ``period_s``, ``batch_size``, ``clock_offset_ns`` (ROS time minus monotonic time, ns),
         ``plant`` and ``controller`` (the nodes' flat parameters).
     send : callable
-        ``send(frame_bytes)``: a frame to the parent.
+        ``send(frame_bytes)``: a frame to the parent; its ``drain()``, where it has one, is called after each tick
+        (:class:`FrameWriter`).
     """
 
     def __init__(self, spec, send):
         self.send = send
+        self._drain = getattr(send, 'drain', lambda: None)
         self.period_s = float(spec['period_s'])
         self.period_ns = int(round(self.period_s * 1e9))
         self.batch_size = int(spec['batch_size'])
@@ -254,6 +257,7 @@ class LoopWorker:
         self.stats = _ShippedStats(self.period_s)
         self._ticks = 0
         self._ros0 = None
+        self.output_ns = 0                  # time spent in _send_ready and the pipe writes, ns
 
     # -- frames ----------------------------------------------------------------------------------------------
     def _report(self, node, key, text, error):
@@ -334,10 +338,15 @@ class LoopWorker:
             command = self.safe
         self._last_command = command
         self._add(1, stamp, self.plant.step(command, stamp))
+        started = time.monotonic_ns()
         self._send_ready()
+        self._drain()
+        self.output_ns += time.monotonic_ns() - started
 
     def send_status(self):
-        """Ship what the cores report on /diagnostics besides faults (the RA-PKM's mode and prestress)."""
+        """Ship what the cores report on /diagnostics besides faults (the RA-PKM's mode and prestress), and the
+        loop's output cost."""
+        self.send(b'P' + pickle.dumps(('output', self.output_ns, self._ticks)))
         for role, core in self.nodes.items():
             status = getattr(core, 'status', None)
             if status is not None:
@@ -369,7 +378,6 @@ def worker_main(connection, frames, spec):
             state['announced'] = True
             writer(b'P' + pickle.dumps(('info', dict(worker.stats.info))))
         worker.tick(k, deadline_ns)
-        writer.drain()
         state['polls'] += 1
         if state['polls'] >= REQUEST_POLL_TICKS:
             state['polls'] = 0

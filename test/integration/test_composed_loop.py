@@ -4,13 +4,19 @@ A run of pmsm_s1 in composed execution is the batch loop, with every sample in t
 figures in the summary; the control_loop executable serves its nodes' services and parameters from another
 process, and a parameter change takes effect only where the controller allows it (idle).
 """
+import array
+
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from robust_control_ros.barrier import topics as barrier_topics
+from robust_control_ros.barrier.params import BarrierParams
+from robust_control_ros.barrier.report import opening_record_from_rows, opening_summary
 from robust_control_ros.pmsm.simulate import check
+from robust_control_ros.ros import loop_worker
 from robust_control_ros.records import labelled_rows, plant_diagnostics
 from robust_control_ros.ros.bag import read_bag
 from robust_control_ros.ros.bringup import run_cases
@@ -38,6 +44,7 @@ def test_s1_composed_at_1_khz_is_the_batch_loop_with_every_sample_in_the_bag(ros
     assert realtime['execution'] == 'composed' and realtime['source'] == 'control_loop: loop'
     assert realtime['rate_hz'] == 1000.0 and realtime['wait_policy'] == 'sleep+spin'
     assert realtime['ticks'] >= 4000 and 0.0 < realtime['realtime_factor'] <= 1.0
+    assert 0.0 < realtime['publish_share'] < 1.0 and 0.0 < realtime['output_share'] < 1.0
     assert summary['samples']['samples'] == 4000 and summary['recording']['missing'] == 0
     log, _ = check('pmsm_s1', tau=1e-3, gains='scheme_a_1khz')
     batch = log.metrics()
@@ -117,8 +124,57 @@ def test_ra_pkm_s1_composed_passes_and_a_mode_switch_reaches_the_loop(ros_env, t
     _no_traceback(out + err)
 
 
+class _PlantClock:
+    """Monotonic time that advances one period per tick: the loop process's worker stepped as fast as it computes,
+    its controller seeing every measurement on time."""
+
+    def __init__(self, period_s):
+        self.now, self.step = 10**12, int(round(period_s * 1e9))
+
+    def monotonic_ns(self):
+        return self.now
+
+    def monotonic(self):
+        return self.now * 1e-9
+
+
+def _discrete_opening(scenario, monkeypatch):
+    """The opening metrics of the composed loop's two cores stepped in this process, no DDS and no wall clock."""
+    values = scenario.node_parameters()
+    period = 0.5 / values['plant_simulator']['params.f_mains']
+    clock = _PlantClock(period)
+    monkeypatch.setattr(loop_worker, 'time', clock)
+    frames = []
+    worker = loop_worker.LoopWorker({'system': 'barrier', 'plant': values['plant_simulator'],
+                                     'controller': values['barrier_controller'], 'clock_offset_ns': 0,
+                                     'period_s': period, 'batch_size': 1}, frames.append)
+    ticks = int(round(scenario.duration / period)) + 20
+    for k in range(ticks):
+        if k == 5:
+            worker.serve((1, 'controller', 'open', ()))
+        worker.tick(k, 0)
+        clock.now += clock.step
+    worker.flush()
+    names = [name for name, _ in worker.topics]
+    labels = {'plant_state': barrier_topics.PLANT_STATE_LABELS,
+              'controller_state': barrier_topics.CONTROLLER_STATE_LABELS}
+    rows = {name: [] for name in labels}
+    for frame in frames:
+        if frame[:1] == b'S' and names[frame[1]] in labels:
+            _, index, count, _ = loop_worker.SAMPLES_HEADER.unpack_from(frame)
+            values = array.array('d', frame[loop_worker.SAMPLES_HEADER.size:])
+            these = labels[names[index]]
+            rows[names[index]] += [dict(zip(these, values[i * len(these):(i + 1) * len(these)])) for i in range(count)]
+    params = BarrierParams.from_mapping(scenario.sections['params'])
+    return opening_summary(opening_record_from_rows(rows['plant_state'], rows['controller_state'], scenario.duration,
+                                                    params.T), params)
+
+
+FIGURES = ('nrmse_window', 't99', 'max_current_mean', 'max_current_inst', 'final_angle_deg', 'max_e_a')
+
+
 @pytest.mark.slow
-def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tmp_path):
+def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tmp_path, monkeypatch):
     scenario = load_scenario('barrier_S0')
     separate = run_cases(scenario, tmp_path / 'separate', progress=False, env=ros_env)
     composed = run_cases(scenario.with_execution('composed'), tmp_path / 'composed', progress=False, env=ros_env)
@@ -127,13 +183,16 @@ def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tm
         assert summary['passed'], summary['criteria']
     assert composed['execution'] == 'composed' and composed['realtime']['source'] == 'control_loop: loop'
     assert separate['realtime']['source'] == 'plant_simulator: plant', separate['realtime']
-    # separate execution holds a reply that misses its period for the next one (barrier: command_wait < T), so
-    # on a loaded machine its figures move; composed execution has no reply to miss.  1 % when the separate run
-    # answered every period in time, as on an idle machine; 5 % when it did not (1.07 % seen beside a CPU hog)
-    late = plant_diagnostics(separate).get('late_commands', 0)
-    for key in ('nrmse_window', 't99', 'max_current_mean', 'max_current_inst', 'final_angle_deg', 'max_e_a'):
-        assert composed['metrics'][key] == pytest.approx(separate['metrics'][key], rel=0.01 if late == 0 else 0.05), \
-            (key, late)
+    # composed execution has no reply to miss: its figures are those of the discrete loop, on any machine
+    discrete = _discrete_opening(scenario, monkeypatch)
+    for key in FIGURES:
+        assert composed['metrics'][key] == pytest.approx(discrete[key], rel=1e-9), key
+    # separate execution holds a reply that misses its period for the next one (barrier: command_wait < T), so on
+    # a loaded machine its figures move (6 % on max_current_mean with 3 late replies).  When it answered every
+    # period in time it is the same discrete loop, within 1 %
+    if plant_diagnostics(separate).get('late_commands', 0) == 0:
+        for key in FIGURES:
+            assert composed['metrics'][key] == pytest.approx(separate['metrics'][key], rel=0.01), key
     bag = read_bag(tmp_path / 'composed' / 'bag')
     assert len(bag['/barrier/controller_state']) == len(labelled_rows(bag['/barrier/controller_state'])), \
         'at 100 Hz every sample is a message of its own, as in separate execution'

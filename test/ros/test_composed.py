@@ -86,6 +86,13 @@ def test_every_sample_arrives_in_batches_and_the_loop_is_the_batch_loop():
     theta = np.array([r['theta'] for r in rows['controller_state']])
     assert np.array_equal(theta, batch.theta)
     assert loop.stats.ticks == n, 'every tick timing reaches the ROS side'
+    # what publishing and the loop's own output cost, as shares of the period, reach the loop's statistics
+    assert worker.output_ns > 0
+    worker.send_status()
+    _deliver(loop, frames)
+    snapshot = loop.stats.snapshot()
+    assert snapshot['output_share'] == round(worker.output_ns / (n * 125_000), 5) > 0.0
+    assert snapshot['publish_share'] > 0.0
 
 
 def test_a_request_is_applied_between_ticks_and_answered():
