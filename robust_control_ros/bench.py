@@ -178,11 +178,12 @@ def command_flood(rate_hz=10000.0):
 
 #: The composed runs of docs/performance.md: (scenario, case, whether the duration is the benchmark's); the
 #: hardest case of each PMSM scenario at the chapter's 8 kHz, PMSM S1 at its 1 kHz ROS rate, RA-PKM S1 at 1 kHz
-#: and the barrier's S0 at 100 Hz as their scenarios define them.
+#: (also through the CAN bridge and three simulated drives at 1 kHz SYNC) and the barrier's S0 at 100 Hz as their
+#: scenarios define them.
 COMPOSED_RUNS = (('pmsm_s1_8khz', 'nominal', True), ('pmsm_s2_8khz', '+++', True),
                  ('pmsm_s3a_8khz', 'nominal', True), ('pmsm_s4_8khz', '++++', True),
                  ('pmsm_s6_8khz', 'b_observer_in_loop', True), ('pmsm_s1', 'nominal', True),
-                 ('ra_pkm_s1', 'pd', False), ('barrier_S0', '', False))
+                 ('ra_pkm_s1', 'pd', False), ('ra_pkm_s1_can_1khz', 'pd', False), ('barrier_S0', '', False))
 
 
 def composed_runs(duration_s, runs=COMPOSED_RUNS):
@@ -207,6 +208,7 @@ def composed_runs(duration_s, runs=COMPOSED_RUNS):
             except Exception as exc:  # a failed run is a result too
                 summary = getattr(exc, 'summary', None) or {'error': str(exc)}
         realtime = summary.get('realtime', {})
+        bus = summary.get('loop_statistics', {}).get('can_bridge: bus')
         results[f'{name}/{case}' if case else name] = {
             'passed': bool(summary.get('passed')), 'error': summary.get('error'),
             'criteria': {c['criterion']: c['value'] for c in summary.get('criteria', [])},
@@ -216,30 +218,43 @@ def composed_runs(duration_s, runs=COMPOSED_RUNS):
             'missing_in_bag': summary.get('recording', {}).get('missing'),
             **{key: realtime.get(key) for key in ('rate_hz', 'ticks', 'missed_deadlines', 'overruns',
                                                   'realtime_factor', 'wake_p99_us', 'work_p99_us', 'wait_policy',
-                                                  'publish_share', 'output_share')}}
+                                                  'publish_share', 'output_share')},
+            **({} if bus is None else {
+                'lost_feedback': bus.get('missed_cycles', 0.0) + bus.get('incomplete_cycles', 0.0),
+                'sync_feedback_p99_us': bus.get('sync_feedback_latency_run_p99_us')})}
     return results
 
 
-def run_benchmarks(duration_s=10.0, as_json=False):
-    """Run every benchmark; print a table (or one JSON object with ``as_json``)."""
-    def step(name, function, *args):
-        print(f'[bench] {name} ...', file=sys.stderr, flush=True)
-        return function(*args)
+#: The benchmark groups, in the order they run: key -> (what the progress line says, the function, whether it
+#: takes the duration).
+GROUPS = {
+    'loop': ('loop timing ({d:g} s per case)', lambda d: loop_timing(d)),
+    'compute': ('compute time', lambda d: compute_times()),
+    'pmsm_compute': ('PMSM controller update', lambda d: pmsm_compute_times()),
+    'ra_pkm_compute': ('RA-PKM controller update', lambda d: ra_pkm_compute_times()),
+    'visual_servo_frame': ('visual-servo frame (track + reconstruct + control)', lambda d: visual_servo_frame_cost()),
+    'batch': ('batch simulation', lambda d: batch_speed()),
+    'closed_loop': ('closed loop over DDS (barrier_open)', lambda d: closed_loop_latency()),
+    'recording': ('recorder throughput (10,000 messages/s)', lambda d: recording_throughput()),
+    'flood': ('plant under a command flood (10,000 messages/s)', lambda d: command_flood()),
+    'composed': ('composed execution (PMSM at 8 kHz, {d:g} s each; RA-PKM S1, also over CAN; barrier S0)',
+                 lambda d: composed_runs(d)),
+}
 
-    results = {
-        'machine': _machine(),
-        'loop': step(f'loop timing ({duration_s:g} s per case)', loop_timing, duration_s),
-        'compute': step('compute time', compute_times),
-        'pmsm_compute': step('PMSM controller update', pmsm_compute_times),
-        'ra_pkm_compute': step('RA-PKM controller update', ra_pkm_compute_times),
-        'visual_servo_frame': step('visual-servo frame (track + reconstruct + control)', visual_servo_frame_cost),
-        'batch': step('batch simulation', batch_speed),
-        'closed_loop': step('closed loop over DDS (barrier_open)', closed_loop_latency),
-        'recording': step('recorder throughput (10,000 messages/s)', recording_throughput),
-        'flood': step('plant under a command flood (10,000 messages/s)', command_flood),
-        'composed': step(f'composed execution (PMSM at 8 kHz, {duration_s:g} s each; RA-PKM S1; barrier S0)',
-                         composed_runs, duration_s),
-    }
+
+def run_benchmarks(duration_s=10.0, as_json=False, only=None):
+    """Run every benchmark (or the groups named in ``only``, keys of :data:`GROUPS`); print a table (or one JSON
+    object with ``as_json``)."""
+    unknown = sorted(set(only or ()) - set(GROUPS))
+    if unknown:
+        from robust_control_ros.errors import ConfigError
+        raise ConfigError('--only', f'unknown benchmark group {unknown[0]!r} (groups: {", ".join(GROUPS)})')
+    results = {'machine': _machine()}
+    for key, (text, function) in GROUPS.items():
+        if only and key not in only:
+            continue
+        print(f'[bench] {text.format(d=duration_s)} ...', file=sys.stderr, flush=True)
+        results[key] = function(duration_s)
     if as_json:
         print(json.dumps(results, indent=2))
     else:
@@ -249,15 +264,19 @@ def run_benchmarks(duration_s=10.0, as_json=False):
 
 def format_results(results):
     """A human-readable table of :func:`run_benchmarks` results."""
-    lines = ['loop timing            rate [Hz]  p99 err [us]  max err [us]  missed  cpu [%]']
-    for name, r in results['loop'].items():
-        lines.append(f'  {name:<20} {r["rate_hz"]:9.1f} {r["period_error_p99_us"]:13.1f} '
-                     f'{r["period_error_max_us"]:13.1f} {int(r["missed_deadlines"]):7d} {r.get("cpu_percent", 0):8.1f}')
-    c = results['compute']
-    lines.append(f'controller update      mean {c["controller_update"]["mean_us"]:.1f} us, '
-                 f'p99 {c["controller_update"]["p99_us"]:.1f} us')
-    lines.append(f'plant period (1000 sub-steps) mean {c["plant_period"]["mean_us"]:.1f} us, '
-                 f'p99 {c["plant_period"]["p99_us"]:.1f} us')
+    lines = []
+    if 'loop' in results:
+        lines.append('loop timing            rate [Hz]  p99 err [us]  max err [us]  missed  cpu [%]')
+        for name, r in results['loop'].items():
+            lines.append(f'  {name:<20} {r["rate_hz"]:9.1f} {r["period_error_p99_us"]:13.1f} '
+                         f'{r["period_error_max_us"]:13.1f} {int(r["missed_deadlines"]):7d} '
+                         f'{r.get("cpu_percent", 0):8.1f}')
+    c = results.get('compute')
+    if c:
+        lines.append(f'controller update      mean {c["controller_update"]["mean_us"]:.1f} us, '
+                     f'p99 {c["controller_update"]["p99_us"]:.1f} us')
+        lines.append(f'plant period (1000 sub-steps) mean {c["plant_period"]["mean_us"]:.1f} us, '
+                     f'p99 {c["plant_period"]["p99_us"]:.1f} us')
     for name, r in results.get('pmsm_compute', {}).items():
         lines.append(f'PMSM update {name:<22} mean {r["mean_us"]:.1f} us, p99 {r["p99_us"]:.1f} us')
     for name, r in results.get('ra_pkm_compute', {}).items():
@@ -267,12 +286,14 @@ def format_results(results):
     if v:
         lines.append(f'visual-servo frame     mean {v["mean_us"] / 1e3:.2f} ms, p99 {v["p99_us"] / 1e3:.2f} ms, '
                      f'max {v["max_us"] / 1e3:.2f} ms ({v["frames"]} frames)')
-    b = results['batch']
-    lines.append(f'batch 5 s opening      {b["wall_s"] * 1e3:.1f} ms wall = {b["realtime_factor"]:.0f}x real time')
-    cl = results['closed_loop']
-    lines.append(f'plant -> controller    p50 {_fmt(cl["plant_to_controller_latency_p50_us"])} us, '
-                 f'p99 {_fmt(cl["plant_to_controller_latency_p99_us"])} us; plant reply p50 '
-                 f'{_fmt(cl["plant_reply_time_p50_us"])} us, p99 {_fmt(cl["plant_reply_time_p99_us"])} us')
+    b = results.get('batch')
+    if b:
+        lines.append(f'batch 5 s opening      {b["wall_s"] * 1e3:.1f} ms wall = {b["realtime_factor"]:.0f}x real time')
+    cl = results.get('closed_loop')
+    if cl:
+        lines.append(f'plant -> controller    p50 {_fmt(cl["plant_to_controller_latency_p50_us"])} us, '
+                     f'p99 {_fmt(cl["plant_to_controller_latency_p99_us"])} us; plant reply p50 '
+                     f'{_fmt(cl["plant_reply_time_p50_us"])} us, p99 {_fmt(cl["plant_reply_time_p99_us"])} us')
     for kind, r in results.get('recording', {}).items():
         lines.append(f'recorder ({kind:<6})      {r["recorded"]} of {r["offered"]} messages at '
                      f'{r["offered_per_s"]:.0f}/s, {r["cpu_us_per_message"]:.0f} us CPU each')
@@ -292,6 +313,9 @@ def format_results(results):
                          f'{share:>8} {_fmt3(r["realtime_factor"])} {_fmt(r["wake_p99_us"]):>6} us '
                          f'{_fmt(r["work_p99_us"]):>6} us {_fmt(r["samples"]):>7}  {_percent(r.get("publish_share"))} '
                          f'{_percent(r.get("output_share"))}')
+            if 'lost_feedback' in r:
+                lines.append(f'    CAN: lost feedback {_fmt(r["lost_feedback"])}, SYNC -> feedback p99 '
+                             f'{_fmt(r["sync_feedback_p99_us"])} us')
     return '\n'.join(lines)
 
 

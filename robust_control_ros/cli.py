@@ -55,6 +55,9 @@ def _parser():
     bench = sub.add_parser('bench', help='benchmark: loop timing, plant->controller latency, compute time')
     bench.add_argument('--json', action='store_true', help='print the results as one JSON object')
     bench.add_argument('--duration', type=float, default=10.0, help='seconds per loop measurement (default 10)')
+    bench.add_argument('--only', action='append', metavar='GROUP',
+                       help='run only this group (repeatable): loop, compute, pmsm_compute, ra_pkm_compute, '
+                            'visual_servo_frame, batch, closed_loop, recording, flood, composed')
     sub.add_parser('scenarios', help='list the scenarios in config/scenarios')
     design = sub.add_parser('design', help='run the design procedure (OCP + LMI) and write a design artifact')
     design.add_argument('system', choices=['barrier'])
@@ -99,7 +102,7 @@ def main(argv=None):
             return _run(args)
         if args.command == 'bench':
             from robust_control_ros.bench import run_benchmarks
-            return run_benchmarks(duration_s=args.duration, as_json=args.json)
+            return run_benchmarks(duration_s=args.duration, as_json=args.json, only=args.only)
         if args.command == 'scenarios':
             return _list_scenarios()
         if args.command == 'design':

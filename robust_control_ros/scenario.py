@@ -91,10 +91,10 @@ class Scenario:
         """
         from robust_control_ros.lockstep import EXECUTIONS
         mode = cv.choice(mode, 'execution', EXECUTIONS)
-        if mode == 'composed' and (self.system not in COMPOSED_SYSTEMS or self.can):
-            what = f'{self.system} scenarios with a CAN bridge' if self.can else f'{self.system} scenarios'
-            raise ConfigError('execution', f'{what} do not run in a composed loop yet (composed: '
-                                           f'{", ".join(COMPOSED_SYSTEMS)} on the plant simulator); use separate')
+        if mode == 'composed' and self.system not in COMPOSED_SYSTEMS:
+            raise ConfigError('execution', f'{self.system} scenarios do not run in a composed loop yet (composed: '
+                                           f'{", ".join(COMPOSED_SYSTEMS)}, on the plant simulator or the CAN '
+                                           'bridge); use separate')
         if mode == self.execution:
             return self
         return replace(self, ros=dict(self.ros or {}, execution=mode))

@@ -1,4 +1,5 @@
 """The robust-control command: clear errors for bad scenarios, listing, exit codes, no tracebacks."""
+import json
 import signal
 import subprocess
 import sys
@@ -37,6 +38,16 @@ def test_unparsable_yaml_gives_exit_2(tmp_path):
 def test_unknown_scenario_name_lists_the_known_ones():
     result = _cli('run', 'no_such_scenario')
     assert result.returncode == 2 and 'barrier_open' in result.stderr
+
+
+def test_bench_runs_only_the_groups_asked_for_and_refuses_an_unknown_one():
+    result = _cli('bench', '--only', 'batch', '--only', 'nosuch')
+    assert result.returncode == 2 and "'nosuch'" in result.stderr and 'composed' in result.stderr
+    assert 'Traceback' not in result.stderr and '[bench]' not in result.stderr, 'nothing runs before the check'
+    result = _cli('bench', '--only', 'batch', '--json', timeout=120)
+    assert result.returncode == 0, result.stderr
+    results = json.loads(result.stdout)
+    assert set(results) == {'machine', 'batch'} and results['batch']['realtime_factor'] > 1.0
 
 
 def test_scenarios_lists_the_demo():

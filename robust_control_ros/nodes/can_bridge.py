@@ -35,7 +35,6 @@ device when it is empty — the only way out of a fault).  With ``can.simulate``
 import math
 import time
 
-import can
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -44,11 +43,11 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robust_control_ros.can.bridge import CanBridge
-from robust_control_ros.can.config import load_bus_config
-from robust_control_ros.can.faults import CAN_ERR_BUSOFF, CAN_ERR_CNT, CAN_ERR_CRTL, CAN_ERR_CRTL_TX_PASSIVE
-from robust_control_ros.can import objects as od
 from robust_control_ros.errors import CommandError, ConfigError
-from robust_control_ros.ros.can_bridge_models import can_model, time_key
+from robust_control_ros.ros.can_bridge_models import can_model, remember_stamp
+from robust_control_ros.ros.can_injection import FAULT_INJECTIONS, inject_fault
+from robust_control_ros.ros.can_loop import bus_config_for
+from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, OK, WARN, DiagnosticsReporter, LEVEL_BYTES
 from robust_control_ros.ros.latency import LatencyWindow
@@ -60,23 +59,6 @@ from robust_control_ros.ros.watchdog import InputWatchdog
 
 PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-
-#: ``sim.fault`` values: ``"<kind> [device] [argument]"``.  What each does to the simulated devices.
-FAULT_INJECTIONS = {
-    'bus_off': 'an error frame "controller bus-off" on the bus (every device faults)',
-    'error_passive': 'an error frame "controller error passive", counters tx 130 / rx 0 (every device faults)',
-    'heartbeat_loss': '<drive>: the drive stops its heartbeat (the bridge\'s consumer times out)',
-    'heartbeat_restore': '<drive>: the drive sends its heartbeat again',
-    'emcy': '<drive> [code]: the drive faults and sends EMCY code (default 0x2310, over-current)',
-    'bad_frame': '<drive> [TPDO1|TPDO2|EMCY|heartbeat]: a frame of that COB-ID with the wrong length '
-                 '(default TPDO1); for the board: its feedback frame',
-    'refuse_enable': '<drive>: the drive stays in SWITCH ON DISABLED when asked to enable (e.g. STO open)',
-    'accept_enable': '<drive>: the drive enables again when asked',
-    'board_fault': '<board>: the board latches a fault (its status bit)',
-}
-
-_WRONG_LENGTH = {'TPDO1': (od.TPDO1_BASE, 7), 'TPDO2': (od.TPDO2_BASE, 2), 'EMCY': (od.EMCY_BASE, 5),
-                 'HEARTBEAT': (od.HEARTBEAT_BASE, 2)}
 
 EXTRA_SPECS = (
     ParameterSpec('can.autostart', True, 'configure and activate at start (else: lifecycle services)',
@@ -107,14 +89,25 @@ class DeviceDiagnostics(DiagnosticsReporter):
 
 
 class CanBridgeNode(LifecycleNode):
-    """The lifecycle node of the module docstring."""
+    """The lifecycle node of the module docstring.
 
-    def __init__(self):
+    Parameters
+    ----------
+    composed : robust_control_ros.ros.composed.ComposedLoop, optional
+        The plant of a composed loop: the loop process owns the bus and runs the bus cycle
+        (:class:`robust_control_ros.ros.can_loop.CanLoopPlant`); this node keeps the services, parameters,
+        lifecycle, outputs and statuses, and has no ``commands`` subscription.  None (default): the node's own
+        loop and bus.
+    """
+
+    def __init__(self, composed=None):
         super().__init__('can_bridge')
+        self.composed = composed
         scenario, values = declare_scenario_parameters(self, 'can_bridge', extra_specs=EXTRA_SPECS,
                                                        read_only_prefixes=('params.', 'plant.', 'model.', 'can.'))
         self.scenario = scenario
         self.values = values
+        self.parameter_values = values
         self.simulate = bool(values.get('can.simulate', True))
         if 'can.config' not in values:
             raise ConfigError('can.config', f'scenario {scenario.name} has no can: section (run plant_simulator '
@@ -122,21 +115,24 @@ class CanBridgeNode(LifecycleNode):
         self.plant_clock = values['can.stamps'] == 'plant'      # default resolved by the scenario's can: section
         self.model = can_model(self, values)
         self.period = self.model.period
-        self.bus_config = self._bus_config(values['can.config'])
-        if self.simulate:
-            self.bus_config = self.bus_config.with_master(feedback_timeout=values['sim.feedback_timeout'])
+        self.bus_config = bus_config_for(values, self.period)
         self.model.check_bus(self.bus_config)
         self._recover_device = values['recover.device']
 
-        self.joint_pub = self.create_publisher(JointState, 'joint_states', PUBLISH_QOS)
-        self.state_pub = self.create_publisher(Float64MultiArray, 'plant_state', PUBLISH_QOS)
-        self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS)
+        if composed is None:
+            self.joint_pub = self.create_publisher(JointState, 'joint_states', PUBLISH_QOS)
+            self.state_pub = self.create_publisher(Float64MultiArray, 'plant_state', PUBLISH_QOS)
+            self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS)
+        else:       # the loop process runs the bus cycle; observers get its samples in batches
+            composed.joint_batch(self, 'joint_states', self.model.topics.JOINT_NAMES,
+                                 fields=('position', 'velocity', 'effort'))
+            composed.batch(self, 'plant_state', self.model.topics.PLANT_STATE_LABELS)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.create_service(Trigger, '~/recover', self.on_recover)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
-        self.stats = LoopStats(self.period)
+        self.stats = LoopStats(self.period) if composed is None else composed.stats
         self.diagnostics = DiagnosticsReporter(self, 'bus')
         self.diagnostics.add_loop('loop', self.stats)
         self.diagnostics.add_watchdog(self.watchdog)
@@ -146,6 +142,8 @@ class CanBridgeNode(LifecycleNode):
                   else 'DBC board')
             self.device_diagnostics[name] = DeviceDiagnostics(self, name, hardware_id=hw)
         self.latency = LatencyWindow()
+        if composed is not None:
+            composed.attach('plant', self.diagnostics, on_status=self._on_loop_status)
 
         self.bridge = None
         self.sim = None
@@ -161,25 +159,18 @@ class CanBridgeNode(LifecycleNode):
         self._fault_seen = {}
         self.get_logger().info(f'{self.model.describe()} on {self.bus_config.bus.interface}:'
                                f'{self.bus_config.bus.channel} at {1.0 / self.period:.0f} Hz SYNC'
-                               f'{" (simulated devices)" if self.simulate else ""}, scenario {scenario.name}')
+                               f'{" (simulated devices)" if self.simulate else ""}, scenario {scenario.name}'
+                               f'{", in a composed loop" if composed is not None else ""}')
         if values['can.autostart']:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ConfigError('can.config', f'configure failed: {self._configure_error}')
             self.trigger_activate()
 
-    def _bus_config(self, path):
-        """The bus configuration with the SYNC period of the scenario; the feedback timeout keeps its share of
-        the period (0.8 ms of 1 ms in ``ra_pkm_drives.yaml`` becomes 3.2 ms of 4 ms)."""
-        config = load_bus_config(path)
-        master = config.master
-        if abs(master.period - self.period) > 1e-12:
-            share = min(master.feedback_timeout / master.period, 0.9)
-            config = config.with_master(period=self.period, feedback_timeout=share * self.period)
-        return config
-
     # -- lifecycle ---------------------------------------------------------------------------------------------
     def on_configure(self, state):
         self._configure_error = ''
+        if self.composed is not None:       # the loop process configures and activates the bus when it starts
+            return TransitionCallbackReturn.SUCCESS
         try:
             if self.simulate:
                 self.sim = self.model.simulated_devices(self.bus_config)
@@ -196,6 +187,8 @@ class CanBridgeNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state):
+        if self.composed is not None:
+            return self._loop_transition('activate', state, super().on_activate)
         statuses = self.bridge.activate()
         self._report(statuses)
         self._reset_loop_state()
@@ -203,12 +196,18 @@ class CanBridgeNode(LifecycleNode):
         return super().on_activate(state)
 
     def on_deactivate(self, state):
+        if self.composed is not None:
+            return self._loop_transition('deactivate', state, super().on_deactivate)
         statuses = self.bridge.deactivate()
         self._report(statuses)
         self.get_logger().info(f'inactive (quick stop): {", ".join(_describe(s) for s in statuses)}')
         return super().on_deactivate(state)
 
     def on_cleanup(self, state):
+        if self.composed is not None:
+            self.get_logger().error('cleanup: in a composed loop the loop process owns the bus until it ends '
+                                    '(stop control_loop to release it)')
+            return TransitionCallbackReturn.FAILURE
         self.bridge.cleanup()
         self.bridge = None
         self._stop_sim()
@@ -231,6 +230,20 @@ class CanBridgeNode(LifecycleNode):
                 self.get_logger().warning(f'shutdown: {exc}')
             self.bridge = None
         self._stop_sim()
+
+    def _loop_transition(self, method, state, base):
+        """A lifecycle transition of the composed loop's bridge, between two ticks.  The first activation is the
+        loop's own start (it activates the bus before its first tick)."""
+        if method == 'activate' and not getattr(self, '_loop_activated', False):
+            self._loop_activated = True
+            return base(state)
+        try:
+            names = self.composed.call('plant', method, timeout_s=30.0)
+        except (TimeoutError, RuntimeError) as exc:
+            self.get_logger().error(f'{method} failed: {exc}')
+            return TransitionCallbackReturn.FAILURE
+        self.get_logger().info(f'{method}: {", ".join(names)}')
+        return base(state)
 
     def _stop_sim(self):
         if self.sim is not None:
@@ -302,12 +315,8 @@ class CanBridgeNode(LifecycleNode):
         else:       # the sampling instant: the feedback of a slow cycle must not look one period younger
             stamp_ns = now_ns - int(round((time.perf_counter() - feedback.sync_time) * 1e9))
         self._ticks += 1
-        measured_t = self.model.recorder.measured_t
-        if self.simulate and measured_t is not None:
-            self._stamps[time_key(measured_t)] = stamp_ns * 1e-9
-            if len(self._stamps) > 1000:
-                for key in sorted(self._stamps)[:500]:
-                    del self._stamps[key]
+        if self.simulate:
+            remember_stamp(self._stamps, self.model.recorder, stamp_ns)
         self.joint_pub.publish(self.model.joint_state(feedback, stamp_ns))
         if self.simulate:
             rows, labels = self.model.plant_state_rows(self._stamps)
@@ -322,7 +331,7 @@ class CanBridgeNode(LifecycleNode):
     # -- diagnostics -------------------------------------------------------------------------------------------
     def _report(self, statuses):
         for status in statuses:
-            if self._last_status.get(status.name) is status:
+            if self._last_status.get(status.name) == status:
                 continue
             self._last_status[status.name] = status
             reporter = self.device_diagnostics[status.name]
@@ -335,7 +344,7 @@ class CanBridgeNode(LifecycleNode):
                                ('missed_cycles', status.missed_cycles), ('bad_frames', status.bad_frames)):
                 reporter.set_value(key, value)
             if fault is not None:
-                if self._fault_seen.get(status.name) is not fault:
+                if self._fault_seen.get(status.name) != fault:
                     self._fault_seen[status.name] = fault
                     reporter.fault(fault.kind, f'{status.name}: {fault.detail}; stopped until ~/recover',
                                    level=ERROR)
@@ -346,23 +355,39 @@ class CanBridgeNode(LifecycleNode):
                 reporter.condition = (OK, '')
 
     def _report_bus(self, feedback):
-        bus = feedback.bus
+        self._bus_values(feedback.bus, sum(s.missed_cycles for s in feedback.devices),
+                         self.latency.snapshot('sync_feedback_latency'))
+        if self.plant_clock and self._ticks > 1:
+            wall = self.get_clock().now().nanoseconds - self._first_stamp_ns
+            if wall > 0:
+                self.diagnostics.set_value('realtime_factor',
+                                           round((self._ticks - 1) * self.period * 1e9 / wall, 4))
+
+    def _bus_values(self, bus, missed_cycles, latency):
         d = self.diagnostics
         for key, value in (('bus_state', bus.state), ('error_frames', bus.error_frames), ('tx_errors', bus.tx_errors),
                            ('rx_errors', bus.rx_errors), ('send_failures', bus.send_failures),
                            ('foreign_frames', bus.foreign_frames), ('cycles', bus.cycles),
-                           ('bus_load', round(bus.bus_load, 4)),
-                           ('missed_cycles', sum(s.missed_cycles for s in feedback.devices))):
+                           ('bus_load', round(bus.bus_load, 4)), ('missed_cycles', missed_cycles)):
             d.set_value(key, value)
-        for key, value in self.latency.snapshot('sync_feedback_latency').items():
+        for key, value in latency.items():
             d.set_value(key, round(value, 1))
-        if self.plant_clock and self._ticks > 1:
-            wall = self.get_clock().now().nanoseconds - self._first_stamp_ns
-            if wall > 0:
-                d.set_value('realtime_factor', round((self._ticks - 1) * self.period * 1e9 / wall, 4))
+
+    def _on_loop_status(self, values):
+        """The statuses the composed loop's bridge reports a few times a second."""
+        self._report(values['devices'])
+        if values['bus'] is not None:
+            self._bus_values(values['bus'], sum(s.missed_cycles for s in values['devices']), values['latency'])
+            self.diagnostics.set_value('incomplete_cycles', values['incomplete'])
 
     # -- services and parameters -------------------------------------------------------------------------------
     def on_reset(self, request, response):
+        if self.composed is not None:
+            error = request_plant_reset(self.composed, None)
+            response.success = error is None and self.simulate
+            response.message = error or ('the simulated plant back to its initial state, t = 0, at the next SYNC'
+                                         if self.simulate else 'no simulated plant (can.simulate is false)')
+            return response
         response.message = self.model.reset()
         self._stamps.clear()
         self._late_commands = 0          # a reset starts the experiment: warm-up lateness is not counted in it
@@ -371,6 +396,8 @@ class CanBridgeNode(LifecycleNode):
         return response
 
     def on_recover(self, request, response):
+        if self.composed is not None:
+            return self._recover_in_loop(response)
         if self.bridge is None or self.bridge.state == 'unconfigured':
             response.success, response.message = False, 'not configured: nothing to recover'
             return response
@@ -389,6 +416,20 @@ class CanBridgeNode(LifecycleNode):
         self.get_logger().info(response.message)
         return response
 
+    def _recover_in_loop(self, response):
+        try:
+            names = self.composed.call('plant', 'recover', self._recover_device or None)
+        except (TimeoutError, RuntimeError) as exc:
+            response.success, response.message = False, f'recover.device: {exc}'
+            return response
+        for name in names:
+            self.device_diagnostics[name].condition = (OK, '')
+            self._fault_seen.pop(name, None)
+        response.success = True
+        response.message = f'recovered {", ".join(names)}' if names else 'nothing to recover'
+        self.get_logger().info(response.message)
+        return response
+
     def _on_set_parameters(self, parameters):
         for p in parameters:
             if p.name == 'recover.device':
@@ -399,73 +440,17 @@ class CanBridgeNode(LifecycleNode):
             elif p.name == 'sim.fault' and p.value:
                 try:
                     self.inject(p.value)
-                except ConfigError as exc:
+                except (ConfigError, RuntimeError, TimeoutError) as exc:
                     return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def inject(self, text):
-        """Apply one ``sim.fault`` (:data:`FAULT_INJECTIONS`) to the simulated devices; ConfigError naming
-        ``sim.fault`` for anything else."""
-        if not self.simulate or self.sim is None:
-            raise ConfigError('sim.fault', 'fault injection needs can.simulate and a configured bridge')
-        words = text.split()
-        kind, args = words[0], words[1:]
-        if kind not in FAULT_INJECTIONS:
-            raise ConfigError('sim.fault', f'unknown fault {kind!r} (faults: {", ".join(FAULT_INJECTIONS)})')
-        channel = self.bus_config.bus.channel
-        if kind in ('bus_off', 'error_passive'):
-            if kind == 'bus_off':
-                frame = can.Message(arbitration_id=CAN_ERR_BUSOFF, is_error_frame=True, data=bytes(8))
-            else:
-                frame = can.Message(arbitration_id=CAN_ERR_CRTL | CAN_ERR_CNT, is_error_frame=True,
-                                    data=bytes([0, CAN_ERR_CRTL_TX_PASSIVE, 0, 0, 0, 0, 130, 0]))
-            _send(channel, frame)
+        """Apply one ``sim.fault`` (:data:`~robust_control_ros.ros.can_injection.FAULT_INJECTIONS`) to the
+        simulated devices; ConfigError naming ``sim.fault`` for anything else."""
+        if self.composed is not None:
+            self.composed.call('plant', 'inject', text)
             return
-        if not args:
-            raise ConfigError('sim.fault', f'{kind} needs a device: {FAULT_INJECTIONS[kind]}')
-        name = args[0]
-        drives = {d.name: d for d in self.bus_config.drives}
-        boards = {b.name for b in self.bus_config.boards}
-        if name in boards:
-            if kind == 'board_fault':
-                self.sim.inject_fault()
-            elif kind == 'bad_frame':
-                _send(channel, can.Message(arbitration_id=self.bridge.devices[-1].feedback_id, data=bytes(3),
-                                           is_extended_id=False))
-            else:
-                raise ConfigError('sim.fault', f'{kind} is not a fault of the board {name} (board_fault, bad_frame)')
-            return
-        if name not in drives:
-            raise ConfigError('sim.fault', f'unknown device {name!r} '
-                                           f'(devices: {", ".join(self.bus_config.device_names)})')
-        if kind == 'heartbeat_loss':
-            self.sim.mute_heartbeat(name)
-        elif kind == 'heartbeat_restore':
-            self.sim.mute_heartbeat(name, False)
-        elif kind == 'emcy':
-            try:
-                code = int(args[1], 0) if len(args) > 1 else 0x2310
-            except ValueError:
-                raise ConfigError('sim.fault',
-                                  f'EMCY code must be an integer such as 0x4310, got {args[1]!r}') from None
-            self.sim.inject_fault(name, code)
-        elif kind == 'bad_frame':
-            which = args[1].upper() if len(args) > 1 else 'TPDO1'
-            if which not in _WRONG_LENGTH:
-                raise ConfigError('sim.fault', f'bad_frame takes TPDO1, TPDO2, EMCY or heartbeat, got {args[1]!r}')
-            base, length = _WRONG_LENGTH[which]
-            _send(channel, can.Message(arbitration_id=base + drives[name].node_id, data=bytes(length),
-                                       is_extended_id=False))
-        elif kind in ('refuse_enable', 'accept_enable'):
-            self.sim.set_refuse_enable(name, kind == 'refuse_enable')
-        else:
-            raise ConfigError('sim.fault', f'{kind} is not a fault of the drive {name}')
-
-
-def _send(channel, frame):
-    """Put one frame on the virtual channel from a bus of its own (as another node on the bus would)."""
-    with can.Bus(interface='virtual', channel=channel) as bus:
-        bus.send(frame)
+        inject_fault(text, self.sim if self.simulate else None, self.bus_config, self.bridge)
 
 
 def _describe(status):

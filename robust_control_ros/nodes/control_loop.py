@@ -3,7 +3,8 @@
 ``ros2 run robust_control_ros control_loop --ros-args -p scenario:=pmsm_s1_8khz`` starts the composed execution of
 a scenario (docs/interfaces.md, "Execution modes"): the plant simulator and the controller are created here with
 their usual names, parameters, services and topics, and one loop (:mod:`robust_control_ros.ros.composed`) calls
-read -> update -> write every period, with no DDS hop inside it.  The loop itself runs in a process of its own
+read -> update -> write every period, with no DDS hop inside it; with a ``can:`` section the ``can_bridge`` node
+takes the plant simulator's place and the loop runs one bus cycle per period.  The loop itself runs in a process of its own
 (:mod:`robust_control_ros.ros.loop_worker`); this node, ``control_loop``, reports it on /diagnostics
 (``control_loop: loop``: rate, lateness, work, missed deadlines, the wait policy, the CPU).
 
@@ -48,18 +49,19 @@ class ControlLoop(Node):
         scenario = load_scenario(name)
         self.system = scenario.system
         controller_class = _controller_class(scenario.system)
-        if scenario.plant_node != 'plant_simulator':
-            raise ConfigError('scenario', f'{scenario.name} drives {scenario.plant_node}, which does not run in a '
-                                          'composed loop yet; run it with execution separate')
-        from robust_control_ros.nodes.plant_simulator import PlantSimulator
-        plant_values = scenario.node_parameters()['plant_simulator']
+        plant_values = scenario.node_parameters()[scenario.plant_node]
         period = next((plant_values[key] for key in ('plant.tau', 'plant.Ts') if key in plant_values), None)
         if period is None:          # the barrier: the driver's half-wave of the mains, T = 1/(2 f_mains)
             period = 0.5 / plant_values['params.f_mains']
         self.composed = ComposedLoop(period)
-        self.plant = PlantSimulator(composed=self.composed)
+        if scenario.plant_node == 'can_bridge':     # the loop process owns the bus (robust_control_ros.ros.can_loop)
+            from robust_control_ros.nodes.can_bridge import CanBridgeNode
+            self.plant = CanBridgeNode(composed=self.composed)
+        else:
+            from robust_control_ros.nodes.plant_simulator import PlantSimulator
+            self.plant = PlantSimulator(composed=self.composed)
         self.controller = controller_class(composed=self.composed)
-        for node, value in (('plant_simulator', self.plant.period), (controller_class.__name__, self.controller.tau)):
+        for node, value in ((scenario.plant_node, self.plant.period), (controller_class.__name__, self.controller.tau)):
             if abs(value - period) > 1e-12:
                 raise ConfigError(f'{node}.tau', f'is {value:g} s, the loop period is {period:g} s: both nodes of '
                                                  'a composed loop run at the scenario period')
@@ -79,7 +81,8 @@ class ControlLoop(Node):
             self.composed.run(spec, executor, stop)
         finally:
             # the figures of the whole run, for the recorder that is still listening
-            for reporter in (self.diagnostics, self.plant.diagnostics, self.controller.diagnostics):
+            devices = getattr(self.plant, 'device_diagnostics', {})      # the CAN bridge's, one per device
+            for reporter in (self.diagnostics, self.plant.diagnostics, self.controller.diagnostics, *devices.values()):
                 reporter.publish_final()
 
 

@@ -12,7 +12,8 @@ what was applied over [t_k, t_k + T)); the node pairs a record with the stamp of
 carried the measurement of the same t_k and publishes it after the cycle, as ``plant_simulator`` does.
 
 Models hold ``period``, ``command_timeout``, ``safe_command``, ``names`` (device order) and
-``describe()``, ``decode_command(msg)``, ``joint_state(feedback, stamp_ns)``, ``simulated_devices(bus_config)``,
+``describe()``, ``decode_command(msg)``, ``joint_row(feedback)`` (the ``joint_states`` sample, flat),
+``controller_input(feedback)``, ``joint_state(feedback, stamp_ns)``, ``simulated_devices(bus_config)``,
 ``reset()``, ``plant_state_rows(stamps)``.
 """
 import collections
@@ -29,6 +30,18 @@ from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_
 def time_key(t):
     """Plant time t (s) as an integer key in ns (a record and a measurement of the same t_k meet on it)."""
     return int(round(t * 1e9))
+
+
+def remember_stamp(stamps, recorder, stamp_ns):
+    """Pair the plant time of the devices' last sample (``recorder.measured_t``) with the stamp of the measurement
+    that carried it, in ``stamps`` (time key -> stamp, s; the oldest half dropped beyond 1000 entries)."""
+    measured_t = recorder.measured_t
+    if measured_t is None:
+        return
+    stamps[time_key(measured_t)] = stamp_ns * 1e-9
+    if len(stamps) > 1000:
+        for key in sorted(stamps)[:500]:
+            del stamps[key]
 
 
 class _Recorder:
@@ -143,6 +156,14 @@ class RaPkmCanModel:
         drives' torque limit is the bridge's to check (a command beyond it faults that drive)."""
         return from_multiarray(msg, len(self.topics.COMMAND_LABELS), field='commands')
 
+    def joint_row(self, feedback):
+        """The ``joint_states`` sample of ``feedback``: positions, velocities, efforts of the three joints."""
+        return (*feedback.positions, *feedback.velocities, *feedback.efforts)
+
+    def controller_input(self, feedback):
+        """What the controller core reads of ``feedback``: [q (3), q̇ (3)]."""
+        return np.concatenate((feedback.positions, feedback.velocities))
+
     def joint_state(self, feedback, stamp_ns):
         return to_joint_state(ns_to_stamp(stamp_ns), self.names, position=feedback.positions,
                               velocity=feedback.velocities, effort=feedback.efforts)
@@ -235,11 +256,20 @@ class BarrierCanModel:
         """δ of a ``commands`` message; the board's duty limits are the bridge's to check."""
         return from_multiarray(msg, len(self.topics.COMMAND_LABELS), field='commands')
 
-    def joint_state(self, feedback, stamp_ns):
+    def joint_row(self, feedback):
+        """The ``joint_states`` sample of ``feedback``: positions, velocities, efforts of the motor and the bar."""
         theta, omega, torque = float(feedback.positions[0]), float(feedback.velocities[0]), float(feedback.efforts[0])
         n_g = self.params.N_g
-        return to_joint_state(ns_to_stamp(stamp_ns), self.topics.JOINT_NAMES, position=[theta, theta * n_g],
-                              velocity=[omega, omega * n_g], effort=[torque, torque * self.params.eta / n_g])
+        return theta, theta * n_g, omega, omega * n_g, torque, torque * self.params.eta / n_g
+
+    def controller_input(self, feedback):
+        """What the controller core reads of ``feedback``: (θ_m, ω_m)."""
+        return float(feedback.positions[0]), float(feedback.velocities[0])
+
+    def joint_state(self, feedback, stamp_ns):
+        row = self.joint_row(feedback)
+        return to_joint_state(ns_to_stamp(stamp_ns), self.topics.JOINT_NAMES, position=row[0:2],
+                              velocity=row[2:4], effort=row[4:6])
 
     def plant_state_rows(self, stamps):
         out = []

@@ -38,7 +38,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from robust_control_ros.records import SAMPLES_LABEL
 from robust_control_ros.ros.conversions import ns_to_stamp
 from robust_control_ros.ros.diagnostics import ERROR, WARN
-from robust_control_ros.ros.loop_worker import SAMPLES_HEADER as _SAMPLES
+from robust_control_ros.ros.loop_worker import samples_of
 from robust_control_ros.ros.timing import LoopStats
 
 #: Outputs are queued 10 deep, as in separate execution: a recorder that falls behind for a moment loses nothing.
@@ -312,9 +312,7 @@ class ComposedLoop:
         """Handle one frame of the loop process; True once it said it is done."""
         kind = frame[:1]
         if kind == b'S':
-            _, index, count, stamp_ns = _SAMPLES.unpack_from(frame)
-            values = array.array('d')
-            values.frombytes(frame[_SAMPLES.size:])
+            index, count, stamp_ns, values = samples_of(frame)
             batch = self._outputs.get(self._topics[index])
             started = time.perf_counter_ns()
             if isinstance(batch, JointStateBatch):

@@ -127,6 +127,14 @@ def read_frames(fd, on_frame, keep_going):
                 return
 
 
+def samples_of(frame):
+    """``(topic index, sample count, first stamp ns, values)`` of an ``S`` frame; ``values`` an ``array('d')``."""
+    _, index, count, stamp_ns = SAMPLES_HEADER.unpack_from(frame)
+    values = array.array('d')
+    values.frombytes(frame[SAMPLES_HEADER.size:])
+    return index, count, stamp_ns, values
+
+
 class _ShippedStats(LoopStats):
     """The loop's statistics, also kept as raw (deadline, wake, done) triples for the parent."""
 
@@ -163,65 +171,85 @@ class _Cores:
         self.plant, self.controller, self.topics, self.safe, self.read = plant, controller, topics, safe, read
 
 
+def _can_plant(spec, plant_report):
+    """The CAN bridge and its devices as the plant (:class:`robust_control_ros.ros.can_loop.CanLoopPlant`): the
+    plant, its safe command and the ``read`` of :func:`build_cores`."""
+    from robust_control_ros.ros.can_loop import CanLoopPlant
+    plant = CanLoopPlant(spec['plant'], plant_report, spec['clock_offset_ns'])
+
+    def read(stamp_ns):
+        feedback, stamp_ns, reset = plant.measure(stamp_ns)
+        return plant.model.joint_row(feedback), plant.model.controller_input(feedback), reset, stamp_ns
+    return plant, plant.safe, read
+
+
 def build_cores(spec, report):
     """The cores of ``spec`` (``system``, ``plant`` and ``controller`` node parameters) as a :class:`_Cores`.
 
-    ``topics`` is the frame order ``[(name, width), ...]``; ``read()`` returns ``(joint_states row, controller
-    input, reset)`` for the current period.
+    ``topics`` is the frame order ``[(name, width), ...]``; ``read(stamp_ns)`` returns ``(joint_states row,
+    controller input, reset, stamp_ns)`` for the current period.  With ``can.config`` among the plant's values the
+    plant is the CAN bridge and its devices (:class:`robust_control_ros.ros.can_loop.CanLoopPlant`).
     """
     from robust_control_ros.config_values import unflatten
     plant_values, controller_values = spec['plant'], spec['controller']
     plant_report = lambda key, text: report('plant', key, text, False)         # noqa: E731
     controller_report = lambda key, text, error: report('controller', key, text, error)   # noqa: E731
-    if spec['system'] == 'pmsm':
+    system = spec['system']
+    if system == 'pmsm':
         from robust_control_ros.pmsm import topics
         from robust_control_ros.pmsm.configure import resolve_controller, resolve_plant, resolve_reference
         from robust_control_ros.pmsm.simulated_plant import SAFE, SimulatedPmsm
         from robust_control_ros.pmsm.supervised import SupervisedPmsmController
-        plant = SimulatedPmsm(unflatten(plant_values, 'params'), resolve_plant(unflatten(plant_values, 'plant')),
-                              plant_report)
         controller = SupervisedPmsmController(
             unflatten(controller_values, 'params'), resolve_controller(unflatten(controller_values, 'controller')),
             resolve_reference(unflatten(controller_values, 'reference')), controller_report)
+        plant = SimulatedPmsm(unflatten(plant_values, 'params'), resolve_plant(unflatten(plant_values, 'plant')),
+                              plant_report)
 
-        def read():
+        def read(stamp_ns):
             position, reset = plant.measure()
-            return position, position, reset
-    elif spec['system'] == 'ra_pkm':
+            return position, position, reset, stamp_ns
+    elif system == 'ra_pkm':
         import numpy as np
         from robust_control_ros.ra_pkm import topics
         from robust_control_ros.ra_pkm.configure import resolve_controller, resolve_plant, resolve_reference
-        from robust_control_ros.ra_pkm.simulated_plant import SAFE, SimulatedRaPkm
         from robust_control_ros.ra_pkm.supervised import SupervisedRaPkmController
-        plant = SimulatedRaPkm(unflatten(plant_values, 'model'), resolve_plant(unflatten(plant_values, 'plant')),
-                               plant_report)
         watchdog = {key: controller_values[f'watchdog.{key}'] for key in
                     ('measurement_timeout', 'following_error_window', 'following_error_time')}
         controller = SupervisedRaPkmController(
             unflatten(controller_values, 'model'), resolve_controller(unflatten(controller_values, 'controller')),
             resolve_reference(unflatten(controller_values, 'reference')), watchdog, controller_report)
+        if 'can.config' in plant_values:
+            plant, SAFE, read = _can_plant(spec, plant_report)
+        else:
+            from robust_control_ros.ra_pkm.simulated_plant import SAFE, SimulatedRaPkm
+            plant = SimulatedRaPkm(unflatten(plant_values, 'model'), resolve_plant(unflatten(plant_values, 'plant')),
+                                   plant_report)
 
-        def read():
-            (position, velocity, effort), reset = plant.measure()
-            return (*position, *velocity, *effort), np.concatenate((position, velocity)), reset
-    elif spec['system'] == 'barrier':
+            def read(stamp_ns):
+                (position, velocity, effort), reset = plant.measure()
+                return (*position, *velocity, *effort), np.concatenate((position, velocity)), reset, stamp_ns
+    elif system == 'barrier':
         from robust_control_ros.barrier import topics
         from robust_control_ros.barrier.configure import resolve_plant
         from robust_control_ros.barrier.params import BarrierParams
-        from robust_control_ros.barrier.simulated_plant import SAFE, SimulatedBarrier
         from robust_control_ros.barrier.supervised import SupervisedBarrierController
-        plant = SimulatedBarrier(BarrierParams.from_mapping(unflatten(plant_values, 'params'), where='params'),
-                                 resolve_plant(unflatten(plant_values, 'plant')))
         controller = SupervisedBarrierController(
             BarrierParams.from_mapping(unflatten(controller_values, 'params'), where='params'), controller_values,
             controller_report)
+        if 'can.config' in plant_values:
+            plant, SAFE, read = _can_plant(spec, plant_report)
+        else:
+            from robust_control_ros.barrier.simulated_plant import SAFE, SimulatedBarrier
+            plant = SimulatedBarrier(BarrierParams.from_mapping(unflatten(plant_values, 'params'), where='params'),
+                                     resolve_plant(unflatten(plant_values, 'plant')))
 
-        def read():
-            position, velocity, effort = plant.measure()
-            return (*position, *velocity, *effort), (position[0], velocity[0]), False
+            def read(stamp_ns):
+                position, velocity, effort = plant.measure()
+                return (*position, *velocity, *effort), (position[0], velocity[0]), False, stamp_ns
     else:
-        raise ValueError(f'no composed loop for {spec["system"]!r}')
-    table = [('joint_states', len(topics.JOINT_NAMES) * (1 if spec['system'] == 'pmsm' else 3)),
+        raise ValueError(f'no composed loop for {system!r}')
+    table = [('joint_states', len(topics.JOINT_NAMES) * (1 if system == 'pmsm' else 3)),
              ('plant_state', len(topics.PLANT_STATE_LABELS)), ('commands', len(topics.COMMAND_LABELS)),
              ('controller_state', len(topics.CONTROLLER_STATE_LABELS))]
     return _Cores(plant, controller, table, SAFE, read)
@@ -238,10 +266,14 @@ class LoopWorker:
     send : callable
         ``send(frame_bytes)``: a frame to the parent; its ``drain()``, where it has one, is called after each tick
         (:class:`FrameWriter`).
+    clock : callable, optional
+        Monotonic time, ns, that the controller's watchdogs and stamp checks read (default
+        :func:`time.monotonic_ns`; a test steps it one period per tick to run the loop faster than real time).
     """
 
-    def __init__(self, spec, send):
+    def __init__(self, spec, send, clock=time.monotonic_ns):
         self.send = send
+        self._clock = clock
         self._drain = getattr(send, 'drain', lambda: None)
         self.period_s = float(spec['period_s'])
         self.period_ns = int(round(self.period_s * 1e9))
@@ -250,6 +282,7 @@ class LoopWorker:
         cores = build_cores(spec, self._report)
         self.plant, self.controller, self.topics, self._read = cores.plant, cores.controller, cores.topics, cores.read
         self.safe = self._last_command = cores.safe
+        self._many_rows = getattr(self.plant, 'many_rows', False)    # a CAN plant: its rows as they complete
         self.nodes = {'plant': self.plant, 'controller': self.controller}
         self._buffers = [array.array('d') for _ in self.topics]
         self._counts = [0] * len(self.topics)
@@ -314,13 +347,12 @@ class LoopWorker:
     # -- the tick --------------------------------------------------------------------------------------------
     def tick(self, k, deadline_ns):
         """One period: the plant's measurement, the controller's answer, the plant's step; outputs queued."""
-        now = time.monotonic_ns()
+        now = self._clock()
         if self._ros0 is None:
             self._ros0 = now + self.clock_offset_ns
             self._mono0 = now
-        stamp = self._ros0 + self._ticks * self.period_ns
         self._ticks += 1
-        joints, measurement, reset = self._read()
+        joints, measurement, reset, stamp = self._read(self._ros0 + (self._ticks - 1) * self.period_ns)
         if reset:
             self.send(b'P' + pickle.dumps(('reset', 'plant')))
         self._add(0, stamp, joints)
@@ -337,7 +369,12 @@ class LoopWorker:
             self._report('plant', 'rejected_command', f'{exc}; safe command applied', False)
             command = self.safe
         self._last_command = command
-        self._add(1, stamp, self.plant.step(command, stamp))
+        rows = self.plant.step(command, stamp)
+        if self._many_rows:
+            for row in rows:
+                self._add(1, stamp, row)
+        else:
+            self._add(1, stamp, rows)
         started = time.monotonic_ns()
         self._send_ready()
         self._drain()
@@ -402,6 +439,12 @@ def worker_main(connection, frames, spec):
     try:
         loop.run()
     finally:
+        close = getattr(worker.plant, 'close', None)      # a CAN plant quick-stops its devices, closes its bus
+        if close is not None:
+            try:
+                close()
+            except Exception as exc:  # the bus may be gone already; the loop is ending
+                worker._report('plant', 'close', f'closing the plant failed: {exc}', False)
         try:
             worker.flush()
             writer(b'P' + pickle.dumps(('done', None, writer.deferred)))

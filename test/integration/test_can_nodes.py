@@ -157,14 +157,74 @@ def test_a_stalled_bridge_cycle_does_not_shift_the_simulated_boards_time(barrier
     assert m['max_current_mean'] == pytest.approx(ref['max_current_mean'], rel=0.05)
 
 
+# ------------------------------------------------------------------ the composed loop at 1 kHz
+CONTROL_LOOP = 'robust_control_ros.nodes.control_loop'
+
+
+@pytest.mark.slow
+def test_ra_pkm_s1_through_the_drives_at_1_khz_in_a_composed_loop(ros_env, tmp_path):
+    """Bridge, drives and controller in one loop at the drives' 1 kHz SYNC: every cycle's feedback complete, every
+    sample in the bag, the figures of the 250 Hz separate run's criteria (one SYNC of delay is now 1 ms)."""
+    summary = run_cases(load_scenario('ra_pkm_s1_can_1khz'), tmp_path / 'run', progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['execution'] == 'composed' and summary['node_exit_status'] == {'control_loop': 0}
+    assert summary['passed'], [c for c in summary['criteria'] if not c['passed']]
+    assert summary['samples']['samples'] == 8000 and summary['samples']['safe_output_samples'] == 0
+    assert summary['recording']['missing'] == 0
+    realtime = summary['realtime']
+    assert realtime['source'] == 'control_loop: loop' and realtime['rate_hz'] == 1000.0
+    bus = summary['loop_statistics']['can_bridge: bus']
+    assert bus['missed_cycles'] == 0 and bus['incomplete_cycles'] == 0 and bus['bus_state'] == 'ok'
+    assert bus['sync_feedback_latency_run_p99_us'] > 0.0
+    for name in DRIVES:
+        status = summary['loop_statistics'][f'can_bridge: {name}']
+        assert status['fault'] == 'none' and status['state'] == 'OPERATION ENABLED' and status['level'] == 0
+    # the command computed from the feedback of SYNC k acts from SYNC k+1: the bag shows the drives' torques one
+    # period after the controller's
+    bag = read_bag(summary['bag'], ['/ra_pkm/commands', '/ra_pkm/plant_state', '/ra_pkm/controller_state'])
+    plant = {round(r['stamp'], 6): r for r in labelled_rows(bag['/ra_pkm/plant_state'])}
+    states = labelled_rows(bag['/ra_pkm/controller_state'])
+    commands = labelled_rows(bag['/ra_pkm/commands'])
+    assert len(commands) == len(states)
+    matched = 0
+    for k in range(len(states) - 1):
+        applied = plant.get(round(states[k + 1]['stamp'], 6))
+        if states[k]['active'] == 1.0 and applied is not None:
+            assert [applied[c] for c in topics.COMMAND_LABELS] == pytest.approx(
+                [commands[k][c] for c in topics.COMMAND_LABELS], abs=0.086e-3 / 2 + 1e-12)
+            matched += 1
+    assert matched > 7000
+
+
+@pytest.mark.slow
+def test_a_drive_fault_in_a_composed_loop_stops_it_until_recover_and_the_lifecycle_reaches_the_loop(start_node,
+                                                                                                   probe):
+    bridge = Bridge(start_node, probe, '/t_can_composed', module=CONTROL_LOOP, scenario='ra_pkm_s1_can_1khz')
+    bridge.inject('emcy actuator_2 0x4310')
+    assert bridge.faulted('actuator_2', 'emcy')
+    assert bridge.value('actuator_2', 'last_emcy') == '0x4310'
+    assert bridge.others_held('actuator_2')
+    bridge.assert_stays_stopped_then_recovers('actuator_2')
+    refused = bridge.set('sim.fault', 'emcy no_such_drive')
+    assert not refused.successful and 'no_such_drive' in refused.reason
+    assert bridge.state() == 'active'
+    assert bridge.transition(Transition.TRANSITION_DEACTIVATE)
+    assert bridge.wait(lambda: all(bridge.value(d, 'enabled') == 'false' for d in DRIVES), 5.0)
+    assert not bridge.transition(Transition.TRANSITION_CLEANUP), 'the loop owns the bus while it runs'
+    assert bridge.transition(Transition.TRANSITION_ACTIVATE)
+    assert bridge.wait(lambda: all(bridge.value(d, 'enabled') == 'true' for d in DRIVES), 5.0)
+    bridge.stop()
+
+
 # ------------------------------------------------------------------ faults over ROS
 class Bridge:
-    """A can_bridge process on ra_pkm_s1_can, its /diagnostics and its services, seen from the probe."""
+    """A can_bridge process on ra_pkm_s1_can, its /diagnostics and its services, seen from the probe; or, with
+    ``module`` the control_loop's, the can_bridge node of a composed loop."""
 
-    def __init__(self, start_node, probe, ns, *args):
+    def __init__(self, start_node, probe, ns, *args, module=BRIDGE, scenario='ra_pkm_s1_can'):
         self.probe = probe
         self.ns = ns
-        self.process = start_node(BRIDGE, '-r', f'__ns:={ns}', '-p', 'scenario:=ra_pkm_s1_can', *args)
+        self.process = start_node(module, '-r', f'__ns:={ns}', '-p', f'scenario:={scenario}', *args)
         self.diagnostics = _Diagnostics(probe)
         self.params = probe.create_client(SetParameters, f'{ns}/can_bridge/set_parameters')
         self.recover_client = probe.create_client(Trigger, f'{ns}/can_bridge/recover')

@@ -4,8 +4,6 @@ A run of pmsm_s1 in composed execution is the batch loop, with every sample in t
 figures in the summary; the control_loop executable serves its nodes' services and parameters from another
 process, and a parameter change takes effect only where the controller allows it (idle).
 """
-import array
-
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -125,29 +123,25 @@ def test_ra_pkm_s1_composed_passes_and_a_mode_switch_reaches_the_loop(ros_env, t
 
 
 class _PlantClock:
-    """Monotonic time that advances one period per tick: the loop process's worker stepped as fast as it computes,
-    its controller seeing every measurement on time."""
+    """Monotonic time, ns, that advances one period per tick: the loop process's worker stepped as fast as it
+    computes, its controller seeing every measurement on time."""
 
     def __init__(self, period_s):
         self.now, self.step = 10**12, int(round(period_s * 1e9))
 
-    def monotonic_ns(self):
+    def __call__(self):
         return self.now
 
-    def monotonic(self):
-        return self.now * 1e-9
 
-
-def _discrete_opening(scenario, monkeypatch):
+def _discrete_opening(scenario):
     """The opening metrics of the composed loop's two cores stepped in this process, no DDS and no wall clock."""
     values = scenario.node_parameters()
     period = 0.5 / values['plant_simulator']['params.f_mains']
     clock = _PlantClock(period)
-    monkeypatch.setattr(loop_worker, 'time', clock)
     frames = []
     worker = loop_worker.LoopWorker({'system': 'barrier', 'plant': values['plant_simulator'],
                                      'controller': values['barrier_controller'], 'clock_offset_ns': 0,
-                                     'period_s': period, 'batch_size': 1}, frames.append)
+                                     'period_s': period, 'batch_size': 1}, frames.append, clock)
     ticks = int(round(scenario.duration / period)) + 20
     for k in range(ticks):
         if k == 5:
@@ -161,8 +155,7 @@ def _discrete_opening(scenario, monkeypatch):
     rows = {name: [] for name in labels}
     for frame in frames:
         if frame[:1] == b'S' and names[frame[1]] in labels:
-            _, index, count, _ = loop_worker.SAMPLES_HEADER.unpack_from(frame)
-            values = array.array('d', frame[loop_worker.SAMPLES_HEADER.size:])
+            index, count, _, values = loop_worker.samples_of(frame)
             these = labels[names[index]]
             rows[names[index]] += [dict(zip(these, values[i * len(these):(i + 1) * len(these)])) for i in range(count)]
     params = BarrierParams.from_mapping(scenario.sections['params'])
@@ -174,7 +167,7 @@ FIGURES = ('nrmse_window', 't99', 'max_current_mean', 'max_current_inst', 'final
 
 
 @pytest.mark.slow
-def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tmp_path, monkeypatch):
+def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tmp_path):
     scenario = load_scenario('barrier_S0')
     separate = run_cases(scenario, tmp_path / 'separate', progress=False, env=ros_env)
     composed = run_cases(scenario.with_execution('composed'), tmp_path / 'composed', progress=False, env=ros_env)
@@ -184,7 +177,7 @@ def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tm
     assert composed['execution'] == 'composed' and composed['realtime']['source'] == 'control_loop: loop'
     assert separate['realtime']['source'] == 'plant_simulator: plant', separate['realtime']
     # composed execution has no reply to miss: its figures are those of the discrete loop, on any machine
-    discrete = _discrete_opening(scenario, monkeypatch)
+    discrete = _discrete_opening(scenario)
     for key in FIGURES:
         assert composed['metrics'][key] == pytest.approx(discrete[key], rel=1e-9), key
     # separate execution holds a reply that misses its period for the next one (barrier: command_wait < T), so on
