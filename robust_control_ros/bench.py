@@ -176,6 +176,45 @@ def command_flood(rate_hz=10000.0):
     return measure_flood(rate_hz)
 
 
+def can_cycle_costs(cycles=2000, scenario='ra_pkm_s1_can_1khz'):
+    """Where the time of a CAN cycle goes with simulated drives, in this process as in a composed loop.
+
+    The bridge and the three simulated CiA 402 drives of ``scenario`` on python-can's virtual bus: ``cycles`` bus
+    cycles paced at the SYNC period give the SYNC -> feedback latency; then the drives' own work for one SYNC
+    (latch the RPDOs, sample, send the six TPDOs, step the plant) is timed by calling their SYNC handler directly.
+    """
+    from robust_control_ros.ros.can_loop import CanLoopPlant
+    from robust_control_ros.scenario import load_scenario
+
+    values = dict(load_scenario(scenario).node_parameters()['can_bridge'], **{'sim.feedback_timeout': 0.1})
+    plant = CanLoopPlant(values, lambda key, text: None, 0)
+    try:
+        period_ns = int(round(plant.period * 1e9))
+        deadline = time.monotonic_ns()
+        for k in range(cycles):
+            deadline += period_ns
+            plant.measure(k * period_ns)
+            plant.step(plant.safe, k * period_ns)
+            delay = deadline - time.monotonic_ns()
+            if delay > 0:
+                time.sleep(delay * 1e-9)
+            else:
+                deadline = time.monotonic_ns()
+        latency = plant.status()['latency']
+        handler = []
+        for _ in range(cycles // 4):
+            started = time.perf_counter()
+            plant.sim._on_sync(0x80, b'', 0.0)
+            handler.append((time.perf_counter() - started) * 1e6)
+    finally:
+        plant.close()
+    handler = np.array(handler)
+    return {'sync_feedback_p50_us': latency.get('sync_feedback_latency_run_p50_us'),
+            'sync_feedback_p99_us': latency.get('sync_feedback_latency_run_p99_us'),
+            'drives_sync_work_p50_us': float(np.percentile(handler, 50)),
+            'drives_sync_work_p99_us': float(np.percentile(handler, 99)), 'cycles': cycles}
+
+
 #: The composed runs of docs/performance.md: (scenario, case, whether the duration is the benchmark's); the
 #: hardest case of each PMSM scenario at the chapter's 8 kHz, PMSM S1 at its 1 kHz ROS rate, RA-PKM S1 at 1 kHz
 #: (also through the CAN bridge and three simulated drives at 1 kHz SYNC) and the barrier's S0 at 100 Hz as their
@@ -237,6 +276,7 @@ GROUPS = {
     'closed_loop': ('closed loop over DDS (barrier_open)', lambda d: closed_loop_latency()),
     'recording': ('recorder throughput (10,000 messages/s)', lambda d: recording_throughput()),
     'flood': ('plant under a command flood (10,000 messages/s)', lambda d: command_flood()),
+    'can_cycle': ('CAN cycle with simulated drives (ra_pkm_s1_can_1khz, in process)', lambda d: can_cycle_costs()),
     'composed': ('composed execution (PMSM at 8 kHz, {d:g} s each; RA-PKM S1, also over CAN; barrier S0)',
                  lambda d: composed_runs(d)),
 }
@@ -302,6 +342,11 @@ def format_results(results):
         lines.append(f'command flood          plant CPU {f["plant_cpu_quiet_percent"]:.1f} % quiet, '
                      f'{f["plant_cpu_flooded_percent"]:.1f} % under {f["reached_hz"]:.0f} messages/s '
                      f'({f["cpu_us_per_message"]:.0f} us each)')
+    cc = results.get('can_cycle')
+    if cc:
+        lines.append(f'CAN cycle (simulated)  SYNC -> feedback p50 {_fmt(cc["sync_feedback_p50_us"])} us, p99 '
+                     f'{_fmt(cc["sync_feedback_p99_us"])} us; the drives\' own work per SYNC p50 '
+                     f'{_fmt(cc["drives_sync_work_p50_us"])} us, p99 {_fmt(cc["drives_sync_work_p99_us"])} us')
     composed = results.get('composed')
     if composed:
         lines.append('composed execution     verdict  ticks   missed  rtf      wake p99  work p99  samples  '

@@ -57,7 +57,7 @@ def _parser():
     bench.add_argument('--duration', type=float, default=10.0, help='seconds per loop measurement (default 10)')
     bench.add_argument('--only', action='append', metavar='GROUP',
                        help='run only this group (repeatable): loop, compute, pmsm_compute, ra_pkm_compute, '
-                            'visual_servo_frame, batch, closed_loop, recording, flood, composed')
+                            'visual_servo_frame, batch, closed_loop, recording, flood, can_cycle, composed')
     sub.add_parser('scenarios', help='list the scenarios in config/scenarios')
     design = sub.add_parser('design', help='run the design procedure (OCP + LMI) and write a design artifact')
     design.add_argument('system', choices=['barrier'])
@@ -110,7 +110,7 @@ def main(argv=None):
             return run_design_command(args.params, args.out, paper_variant=args.paper_variant,
                                       tradeoff=not args.no_tradeoff, current_floor=args.current_floor)
         if args.command == 'evaluate':
-            from robust_control_ros.barrier.evaluation import run_evaluation_command
+            from robust_control_ros.barrier.evaluation_command import run_evaluation_command
             return run_evaluation_command(args.out)
         if args.command == 'identify':
             from robust_control_ros.estimation.identify_command import main as identify_main

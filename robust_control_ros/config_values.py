@@ -194,6 +194,28 @@ def read_yaml_file(path, field, section=None):
     return raw[section]
 
 
+def merged(base, override, keep=None):
+    """``base`` updated by ``override``: nested mappings merged key by key, any other value replaced.
+
+    Neither argument is changed, and the result shares no mutable value with them.  ``keep(value)``, where given,
+    is True for an override mapping that replaces the base's mapping whole instead of being merged into it (for
+    example one that names a new ``kind``).  A ``base`` that is not a mapping is replaced by ``override``; an
+    ``override`` of None changes nothing.
+    """
+    import copy
+    if override is None:
+        return copy.deepcopy(base)
+    if not isinstance(base, dict) or not isinstance(override, dict):
+        return copy.deepcopy(override)
+    out = copy.deepcopy(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict) and not (keep is not None and keep(value)):
+            out[key] = merged(out[key], value, keep)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
 def flatten(mapping, prefix=''):
     """``{'a': {'b': 1}}`` -> ``{'a.b': 1}``: nested sections as dotted ROS parameter names."""
     flat = {}

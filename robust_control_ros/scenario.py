@@ -200,7 +200,7 @@ def load_scenario(name_or_path, overrides=None):
     path = scenario_path(name_or_path)
     raw = _read_with_bases(path)
     if overrides:
-        raw = merge_mappings(raw, overrides)
+        raw = cv.merged(raw, overrides)
     return scenario_from_mapping(raw, path=path)
 
 
@@ -242,18 +242,7 @@ def _read_with_bases(path, depth=0):
         raise ConfigError('extends', f'must name a scenario, got {base_name!r}')
     local = path.parent / base_name
     base_path = scenario_path(local if local.suffix in ('.yaml', '.yml') and local.exists() else base_name)
-    merged = merge_mappings(_read_with_bases(base_path, depth + 1), {k: v for k, v in raw.items() if k != 'extends'})
-    return merged
-
-
-def merge_mappings(base, override):
-    """``base`` updated by ``override``: nested mappings merged key by key, other values replaced."""
-    if not isinstance(base, dict):
-        return override
-    merged = dict(base)
-    for key, value in override.items():
-        merged[key] = merge_mappings(base[key], value) if isinstance(value, dict) and isinstance(
-            base.get(key), dict) else value
+    merged = cv.merged(_read_with_bases(base_path, depth + 1), {k: v for k, v in raw.items() if k != 'extends'})
     return merged
 
 

@@ -42,3 +42,17 @@ def test_integer_and_section():
     with pytest.raises(ConfigError) as info:
         cv.section({'a': 1}, 'top', required=('a', 'b'))
     assert info.value.field == 'top.b'
+
+
+def test_merged_merges_nested_mappings_replaces_the_rest_and_shares_nothing():
+    base = {'plant': {'n_sub': 10, 'offset': [1.0, 2.0]}, 'kind': 'a', 'wind': {'kind': 'gust', 'tau': 1.0}}
+    override = {'plant': {'offset': [0.0]}, 'kind': 'b', 'wind': {'kind': 'constant'}}
+    out = cv.merged(base, override)
+    assert out == {'plant': {'n_sub': 10, 'offset': [0.0]}, 'kind': 'b', 'wind': {'kind': 'constant', 'tau': 1.0}}
+    out['plant']['offset'].append(5.0)
+    assert override['plant']['offset'] == [0.0] and base['plant']['offset'] == [1.0, 2.0]
+    # a mapping that names a new kind replaces the base's whole where the caller says so
+    kept = cv.merged(base, override, keep=lambda value: 'kind' in value)
+    assert kept['wind'] == {'kind': 'constant'}
+    assert cv.merged(base, None) == base and cv.merged(base, None) is not base
+    assert cv.merged(3, {'a': 1}) == {'a': 1}

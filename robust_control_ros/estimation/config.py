@@ -92,21 +92,11 @@ def _defaults_file():
     return cv.read_yaml_file(config_path('estimation', 'estimator.yaml'), 'estimator.yaml')
 
 
-def _merge(base, over):
-    out = dict(base)
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def default_settings(plant_model):
     """The defaults of ``plant_model`` as a nested mapping (common section merged with the model's)."""
     cv.choice(plant_model, 'plant_model', PLANT_MODELS)
     raw = _defaults_file()
-    return _merge(raw['common'], raw[plant_model])
+    return cv.merged(raw['common'], raw[plant_model])
 
 
 def _check_overrides(over, allowed, where):
@@ -231,7 +221,7 @@ def estimator_config(plant_model, overrides=None, where='estimator'):
     over = dict(over)
     bounds = _bounds(over.pop('bounds', {}) or {}, f'{where}.bounds')
     _check_overrides(over, defaults, where)
-    merged = cv.flatten(_merge(defaults, over))
+    merged = cv.flatten(cv.merged(defaults, over))
     values = {'bounds': bounds}
     for name, value in merged.items():
         if name == 'offline.delay_scan':

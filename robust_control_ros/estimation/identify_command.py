@@ -1,6 +1,6 @@
 """``robust-control identify BAG [BAG ...] --plant barrier|pmsm --out DIR``: parameters from recorded experiments.
 
-Reads the ``plant_state`` rows of each bag (rosbag2, read without ROS by :func:`robust_control_ros.ros.bag.read_bag`),
+Reads the ``plant_state`` rows of each bag (rosbag2, read without ROS by :func:`robust_control_ros.bags.read_bag`),
 keeps the experiment's samples — those the ``excitation_source`` marked active on ``excitation_state``, with a
 few rest samples before and the response after (a bag without that topic is used whole) — and fits them
 offline (spec §4.5: batch IV, the delay scan, PE metrics, validation NRMSE):
@@ -67,7 +67,7 @@ def experiment_record(bag, namespace=None):
     """
     from robust_control_ros.records import labelled_rows
     if not isinstance(bag, dict):
-        from robust_control_ros.ros.bag import read_bag
+        from robust_control_ros.bags import read_bag
         path = Path(bag)
         if not (path / 'metadata.yaml').is_file() and not any(path.glob('*.mcap')):
             raise ConfigError('bag', f'{path} is not a rosbag2 directory')

@@ -30,7 +30,6 @@ key is an error, numbers may be arithmetic strings.  Schema::
 
 Read with :func:`load_estimation_scenario`; run with :func:`robust_control_ros.estimation.simulate.check`.
 """
-import copy
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -157,13 +156,8 @@ class EstimationScenario(NamedCases):
 
 
 def _merge(base, over):
-    out = copy.deepcopy(base)
-    for key, value in (over or {}).items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict) and 'kind' not in value:
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
+    """``base`` updated by ``over``; a nested mapping that names a ``kind`` replaces the base's whole."""
+    return cv.merged(base, over, keep=lambda value: 'kind' in value)
 
 
 #: Experiment entries that are words, not numbers.

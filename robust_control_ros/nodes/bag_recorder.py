@@ -11,7 +11,7 @@ exclude : string array
     Topics never recorded.
 chunk_flush_period_s : double, [0.05, 60] s, default 1.0
     How often received data is written through to the file, which bounds what a SIGKILL can
-    lose (``robust_control_ros.ros.bag.salvage_bag`` recovers the rest).
+    lose (``robust_control_ros.bags.salvage_bag`` recovers the rest).
 
 On SIGINT/SIGTERM the node takes what is still queued, completes the bag, and logs its path
 and the message count per topic.

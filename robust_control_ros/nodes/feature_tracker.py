@@ -22,7 +22,6 @@ import time
 import numpy as np
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -32,16 +31,13 @@ from robust_control_ros.errors import CommandError
 from robust_control_ros.ros.conversions import from_joint_state, from_multiarray, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
 from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.configure import build_tracker, camera_of, geometry_of, markers_of, resolve_tracker
 from robust_control_ros.visual_servo.image import MarkerRenderer
-
-PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-#: only the newest frame is worth processing; an older one queued behind it is stale
-CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
 def image_array(msg, width, height):

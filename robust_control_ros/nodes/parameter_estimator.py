@@ -23,7 +23,6 @@ import array
 import math
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
@@ -36,11 +35,9 @@ from robust_control_ros.ros.conversions import labels_of, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.node_main import main_for
 from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters
+from robust_control_ros.ros.qos import INPUT_QOS, PUBLISH_QOS
 
 PLANT_MODELS = ('dc_locked_rotor', 'dc_mechanical', 'dc_motor_inservice', 'pmsm_dq')
-#: Every sample counts: a deep reliable queue, so that a burst (a bag replayed fast) is not thinned out.
-INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 SPECS = (
     ParameterSpec('estimator.plant_model', 'dc_locked_rotor', 'which identification problem (spec §3)',

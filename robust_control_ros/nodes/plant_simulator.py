@@ -25,7 +25,6 @@ import importlib
 import time
 
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
@@ -33,15 +32,11 @@ from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
 from robust_control_ros.scenario import COMPOSED_SYSTEMS
-
-#: Publishers keep 10 samples so a recorder that falls behind for a moment loses nothing;
-#: the command subscription keeps only the newest sample, since an older command is never applied.
-PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
 #: ``plant.model`` -> the class behind it ("module:Class"), imported only when chosen.  A model holds
@@ -62,8 +57,6 @@ def _model_class(name):
         raise ConfigError('plant.model', f'unsupported model {name!r} (available: {", ".join(MODELS)})')
     module, cls = MODELS[name].split(':')
     return getattr(importlib.import_module(module), cls)
-
-
 
 
 class PlantSimulator(Node):

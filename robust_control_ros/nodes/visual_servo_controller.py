@@ -27,7 +27,6 @@ import time
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -38,6 +37,7 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
@@ -45,9 +45,6 @@ from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.configure import (REFERENCE_SOURCES, build_controller, checked_phi_d,
                                                         resolve_controller)
 
-PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-#: only the newest φ is worth answering; an older one queued behind it is stale
-CONTROL_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 _NAN = float('nan')
 #: parameters that may change at run time; every other one is fixed at start-up
 _RUNTIME = ('reference.source', 'reference.phi_d')

@@ -14,8 +14,7 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.config_values import flatten
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.lockstep import lockstep_settings
-from robust_control_ros.ra_pkm.controller_config import (controller_config_from_mapping, default_controller_mapping,
-                                                         merged)
+from robust_control_ros.ra_pkm.controller_config import controller_config_from_mapping, default_controller_mapping
 from robust_control_ros.ra_pkm.controllers import RaPkmController
 from robust_control_ros.ra_pkm.params import load_mechanism_params
 from robust_control_ros.ra_pkm.plant import RaPkmPlant
@@ -60,7 +59,7 @@ def ros_settings(raw, scenario, where='ros'):
 
 def controller_mapping(case):
     """The complete ``controller:`` mapping of a case: the defaults file merged with the case's overrides."""
-    return merged(default_controller_mapping(), case.controller)
+    return cv.merged(default_controller_mapping(), case.controller)
 
 
 def node_sections(scenario, ros):

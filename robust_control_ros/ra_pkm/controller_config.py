@@ -129,14 +129,6 @@ def controller_config_from_mapping(mapping, where='controller'):
     )
 
 
-def merged(base, override):
-    """``base`` updated by ``override``, nested mappings merged key by key."""
-    out = dict(base)
-    for key, value in (override or {}).items():
-        out[key] = merged(base[key], value) if isinstance(value, dict) and isinstance(base.get(key), dict) else value
-    return out
-
-
 def default_controller_mapping(path=None):
     """The ``controller:`` section of ``config/ra_pkm/controller.yaml`` (or ``path``) as a plain mapping."""
     path = config_path('ra_pkm', 'controller.yaml') if path is None else Path(path)
@@ -154,4 +146,4 @@ def load_controller_config(overrides=None, path=None):
     base = default_controller_mapping(path)
     if overrides:
         cv.section(overrides, 'controller', optional=_KEYS)
-    return controller_config_from_mapping(merged(base, overrides), 'controller')
+    return controller_config_from_mapping(cv.merged(base, overrides), 'controller')

@@ -42,7 +42,7 @@ import numpy as np
 from robust_control_ros.cases import NamedCases, load_named_scenario
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
-from robust_control_ros.ra_pkm.controller_config import load_controller_config, merged
+from robust_control_ros.ra_pkm.controller_config import load_controller_config
 from robust_control_ros.ra_pkm.laws import MODES
 from robust_control_ros.ra_pkm.metrics import COMPARISONS, METRICS, VECTOR_METRICS
 
@@ -186,9 +186,9 @@ def _cases(items, where, plant_default, controller_default, duration):
         if not isinstance(name, str) or not name or name in names:
             raise ConfigError(f'{field}.name', f'must be a new non-empty name, got {name!r}')
         names.add(name)
-        plant_raw = merged(plant_default, cv.section(m.get('plant', {}) or {}, f'{field}.plant', optional=_PLANT_KEYS))
+        plant_raw = cv.merged(plant_default, cv.section(m.get('plant', {}) or {}, f'{field}.plant', optional=_PLANT_KEYS))
         plant = _plant(plant_raw, f'{field}.plant')
-        ctrl = merged(controller_default, m.get('controller', {}) or {})
+        ctrl = cv.merged(controller_default, m.get('controller', {}) or {})
         try:
             load_controller_config(ctrl)    # every override checked now, not at run time
         except ConfigError as exc:

@@ -1,9 +1,9 @@
-"""Recording topics into rosbag2 bags (MCAP storage) and reading them back.
+"""Recording topics into rosbag2 bags (MCAP storage); :mod:`robust_control_ros.bags` reads them back.
 
 The recorder writes the serialized CDR bytes it receives straight into the bag: no message is
 deserialized on the receive path, so a 1 kHz control stream costs one callback and one buffer
 copy per message.  The connections carry full message definitions and RIHS01 type hashes from
-the rosbags ROS 2 Kilted typestore, so the bag can be read without ROS (``read_bag``) and,
+the rosbags ROS 2 Kilted typestore, so the bag can be read without ROS (``robust_control_ros.bags.read_bag``) and,
 with the publishers' offered QoS profiles stored per topic, replayed by ``ros2 bag play`` on a
 full ROS 2 install.
 
@@ -11,14 +11,13 @@ Closing is what makes a bag complete: ``BagRecorder.close`` writes the last chun
 summary and footer, and ``metadata.yaml``.  Nodes call it from their shutdown path, which
 ``robust_control_ros.ros.node_main.run_node`` reaches on SIGINT and SIGTERM alike.  Against a
 killed process (SIGKILL, the OOM killer) the recorder closes and flushes an MCAP chunk every
-``chunk_flush_period_s``; ``salvage_bag`` turns what reached the file into a readable bag.  The
+``chunk_flush_period_s``; ``robust_control_ros.bags.salvage_bag`` turns what reached the file into a readable bag.  The
 file is flushed to the operating system, not fsynced: a crash of the machine itself can still
 lose what was in the page cache.
 """
 import functools
 import importlib
 import os
-import struct
 import sys
 import threading
 import time
@@ -27,13 +26,12 @@ from datetime import datetime
 from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosbags.highlevel import AnyReader
 from rosbags.interfaces import (
     Nodetype, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
-from rosbags.rosbag2.metadata import parse_qos
-from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
+from rosbags.typesys import TypesysError, get_types_from_msg, get_typestore
 
+from robust_control_ros.bags import TYPESTORE
 from robust_control_ros.errors import ConfigError
 
 #: Topics every ROS 2 node publishes for its own plumbing; not recorded unless named explicitly.
@@ -43,11 +41,6 @@ DEFAULT_EXCLUDE = ('/rosout', '/parameter_events')
 #: discovery pass or a chunk flush on the executor thread never costs a message.
 DEFAULT_QOS_DEPTH = 1000
 
-#: Message definitions come from this rosbags typestore (the ROS distribution of the wheels).
-TYPESTORE = Stores.ROS2_KILTED
-
-_MCAP_MAGIC = b'\x89MCAP0\r\n'
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
 
 
 def default_bag_path(out_dir):
@@ -455,164 +448,3 @@ def _nested_types(fields):
             desc = desc[1][0]
         if desc[0] == Nodetype.NAME:
             yield desc[1]
-
-
-def read_bag(path, topics=None):
-    """Read a rosbag2 bag into deserialized messages, without ROS.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        Bag directory (with ``metadata.yaml``).
-    topics : iterable of str, optional
-        Topics to read; None reads all.
-
-    Returns
-    -------
-    dict of str to list of (int, object)
-        Per topic, ``(log_time_ns, message)`` in log-time order; messages are rosbags
-        dataclasses with the fields of the ROS message (numeric arrays as numpy arrays).
-
-    Raises
-    ------
-    KeyError
-        A requested topic is not in the bag (the message lists the topics it holds).
-
-    Notes
-    -----
-    Types are taken from the definitions stored in the bag; the Kilted typestore is the
-    fallback for a bag that carries none.
-    """
-    with AnyReader([Path(path)], default_typestore=get_typestore(TYPESTORE)) as reader:
-        available = {c.topic for c in reader.connections}
-        wanted = available if topics is None else set(topics)
-        missing = wanted - available
-        if missing:
-            raise KeyError(f'topics {sorted(missing)} not in bag {path}; '
-                           f'it holds {sorted(available)}')
-        connections = [c for c in reader.connections if c.topic in wanted]
-        out = {topic: [] for topic in sorted(wanted)}
-        for connection, stamp, raw in reader.messages(connections=connections):
-            out[connection.topic].append((stamp, reader.deserialize(raw, connection.msgtype)))
-    return out
-
-
-def bag_topics(path):
-    """Topics of a bag with their type and message count.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        Bag directory (with ``metadata.yaml``).
-
-    Returns
-    -------
-    dict of str to (str, int)
-        ``{topic: (msgtype, count)}``, e.g.
-        ``{'/barrier/commands': ('std_msgs/msg/Float64MultiArray', 500)}``.
-    """
-    with AnyReader([Path(path)], default_typestore=get_typestore(TYPESTORE)) as reader:
-        return {name: (info.msgtype, info.msgcount) for name, info in reader.topics.items()}
-
-
-def salvage_bag(path, out=None):
-    """Rebuild a readable bag from the MCAP file of a recording that was never closed.
-
-    A process killed by SIGKILL leaves ``<path>/<name>.mcap`` without summary and footer and
-    no ``metadata.yaml``, which no reader accepts.  Everything up to the last complete chunk
-    (see ``BagRecorder.chunk_flush_period_s``) is still in the file; this copies it into a new
-    bag.  The damaged bag is left untouched.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        Directory of the unfinished bag.
-    out : str or pathlib.Path, optional
-        Directory of the bag to create; default ``<path>_salvaged``.  Must not exist.
-
-    Returns
-    -------
-    pathlib.Path
-        The new bag directory.
-
-    Raises
-    ------
-    FileNotFoundError
-        ``path`` holds no ``.mcap`` file.
-    ValueError
-        The file is not an MCAP file, or uses chunk compression (the recorder writes none).
-    """
-    path = Path(path)
-    files = sorted(path.glob('*.mcap'))
-    if not files:
-        raise FileNotFoundError(f'no .mcap file in {path}')
-    out = Path(out) if out is not None else path.with_name(path.name + '_salvaged')
-    schemas, channels, messages = _complete_records(files[0].read_bytes())
-    with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = {}
-        for cid, (schema_id, topic, encoding, metadata) in sorted(channels.items()):
-            msgtype, msgdef = schemas[schema_id]
-            store = get_typestore(Stores.EMPTY)
-            store.register(get_types_from_msg(msgdef, msgtype))
-            connections[cid] = writer.add_connection(
-                topic, msgtype, msgdef=msgdef, rihs01=store.hash_rihs01(msgtype),
-                serialization_format=encoding,
-                offered_qos_profiles=parse_qos(metadata.get('offered_qos_profiles', '')))
-        for cid, stamp, data in messages:
-            if cid in connections:
-                writer.write(connections[cid], stamp, data)
-    return out
-
-
-def _complete_records(blob):
-    """Schemas, channels and messages of every complete record of an MCAP byte string.
-
-    Reading stops at the first truncated record; a chunk counts only when complete.
-    """
-    if not blob.startswith(_MCAP_MAGIC):
-        raise ValueError('not an MCAP file (bad magic)')
-    schemas, channels, messages = {}, {}, []
-
-    def parse(buf, pos, end):
-        while pos + 9 <= end:
-            op, length = buf[pos], struct.unpack_from('<Q', buf, pos + 1)[0]
-            body_start, body_end = pos + 9, pos + 9 + length
-            if body_end > end:
-                return  # truncated by the crash
-            body = memoryview(buf)[body_start:body_end]
-            if op == _OP_SCHEMA:
-                sid, = struct.unpack_from('<H', body)
-                name, p = _string(body, 2)
-                _, p = _string(body, p)
-                data, _ = _string(body, p)
-                schemas[sid] = (name, data)
-            elif op == _OP_CHANNEL:
-                cid, sid = struct.unpack_from('<HH', body)
-                topic, p = _string(body, 4)
-                encoding, p = _string(body, p)
-                size, = struct.unpack_from('<I', body, p)
-                p, meta_end, metadata = p + 4, p + 4 + size, {}
-                while p < meta_end:
-                    key, p = _string(body, p)
-                    metadata[key], p = _string(body, p)
-                channels[cid] = (sid, topic, encoding, metadata)
-            elif op == _OP_MESSAGE:
-                cid, _, log_time, _ = struct.unpack_from('<HIQQ', body)
-                messages.append((cid, log_time, bytes(body[22:])))
-            elif op == _OP_CHUNK:
-                compression, p = _string(body, 28)  # after start/end time, size, crc
-                if compression:
-                    raise ValueError(f'compressed chunks ({compression}) are not supported')
-                size, = struct.unpack_from('<Q', body, p)
-                inner = bytes(body[p + 8:p + 8 + size])
-                parse(inner, 0, len(inner))
-            pos = body_end
-
-    parse(blob, len(_MCAP_MAGIC), len(blob))
-    messages.sort(key=lambda m: m[1])
-    return schemas, channels, messages
-
-
-def _string(buf, pos):
-    size, = struct.unpack_from('<I', buf, pos)
-    return bytes(buf[pos + 4:pos + 4 + size]).decode(), pos + 4 + size

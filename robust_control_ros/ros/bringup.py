@@ -26,15 +26,16 @@ from pathlib import Path
 import rclpy
 import yaml
 from rclpy.logging import LoggingSeverity
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robust_control_ros.records import (labelled_rows, latched_faults, missing_periods, multiarray_rows,
                                         node_loop_statistics, realtime_block)
-from robust_control_ros.ros.bag import BagRecorder, read_bag
+from robust_control_ros.bags import read_bag
+from robust_control_ros.ros.bag import BagRecorder
 from robust_control_ros.ros.executors import make_executor
+from robust_control_ros.ros.qos import ROWS_QOS
 from robust_control_ros.scenario import composed_parameters
 from robust_control_ros.verdict import cases_verdict, runner_verdict
 
@@ -46,8 +47,6 @@ START_TIMEOUT_S = 30.0
 END_GRACE_S = 0.25
 #: Seconds a node gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
-#: The runner's own readers of plant rows and of start/ready signals: reliable, and deep enough for a burst.
-ROWS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png',
                'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png', 'torques.png', 'ee_error.png',

@@ -31,7 +31,6 @@ import time
 
 import numpy as np
 
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -39,10 +38,9 @@ from robust_control_ros.records import SAMPLES_LABEL
 from robust_control_ros.ros.conversions import ns_to_stamp
 from robust_control_ros.ros.diagnostics import ERROR, WARN
 from robust_control_ros.ros.loop_worker import samples_of
+from robust_control_ros.ros.qos import PUBLISH_QOS
 from robust_control_ros.ros.timing import LoopStats
 
-#: Outputs are queued 10 deep, as in separate execution: a recorder that falls behind for a moment loses nothing.
-PUBLISH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 #: Messages per second and topic a composed loop aims at: above it samples travel in batches.
 MAX_MESSAGE_RATE_HZ = 100.0
 #: How long a service or parameter callback waits for the loop to answer its request, s.

@@ -51,7 +51,6 @@ File schema (every key is checked; an unknown key is an error; numbers may be ar
         note: text                     # optional: where the limit comes from
     ros: {...}                         # optional: how it runs over ROS 2, see visual_servo/configure.py
 """
-import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,7 +64,7 @@ from robust_control_ros.visual_servo.metrics import METRICS, OPS, Criterion
 from robust_control_ros.visual_servo.params import default_system_params, gain_preset_names, load_gains
 from robust_control_ros.visual_servo.reconstruction import MODES
 from robust_control_ros.visual_servo.reference import HarmonicReference, StepReference
-from robust_control_ros.visual_servo.simulate import LOST_POLICIES, RunConfig
+from robust_control_ros.visual_servo.run_config import LOST_POLICIES, RunConfig
 
 SCENARIO_NAMES = ('visual_servo_s0', 'visual_servo_s1', 'visual_servo_s1_image', 'visual_servo_s2',
                   'visual_servo_s3', 'visual_servo_s4a', 'visual_servo_s4b', 'visual_servo_s5a', 'visual_servo_s5b',
@@ -206,16 +205,6 @@ def _gains(m, where):
     return load_gains(preset).overridden({k: v for k, v in m.items() if k != 'preset'}, where)
 
 
-def _merged(base, override):
-    out = copy.deepcopy(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merged(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
-
-
 def _case(name, raw, where, time):
     duration = cv.number(raw['duration'], f'{where}.duration', lo=0.0, lo_open=True, hi=1000.0, unit='s')
     frame_rate = cv.number(raw.get('frame_rate', default_system_params().camera.frame_rate), f'{where}.frame_rate',
@@ -328,7 +317,7 @@ def visual_servo_scenario_from_mapping(raw, where='scenario', path=None):
         if name in names:
             raise ConfigError(f'{f}.name', f'duplicate case name {name!r}')
         names.append(name)
-        merged = _merged(base, {k: v for k, v in m.items() if k != 'name'})
+        merged = cv.merged(base, {k: v for k, v in m.items() if k != 'name'})
         cases.append(_case(name, merged, where if len(items) == 1 and 'cases' not in raw else f, time))
     criteria = _criteria(raw['criteria'], f'{where}.criteria', tuple(names))
     expect = cv.choice(raw['expect'], f'{where}.expect', EXPECT)

@@ -14,7 +14,8 @@ from robust_control_ros.barrier.baseline_tuning import KD_GRID, KP_GRID, tune_ba
 from robust_control_ros.barrier.evaluation import (SCENARIO_IDS, CheckResult, ErrorSignFlip, EvaluationTable,
                                                    compare_with_check_values, evaluate_scenarios, frozen_design,
                                                    impact_safety, load_check_values, paper_controllers,
-                                                   run_evaluation_command, s0_check_controllers)
+                                                   s0_check_controllers)
+from robust_control_ros.barrier.evaluation_command import run_evaluation_command
 from robust_control_ros.barrier.control import FeedbackLinearisingPD
 from robust_control_ros.barrier.metrics import IMPACT_SPEED_LIMIT
 from robust_control_ros.barrier.params import BarrierParams

@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 
 from robust_control_ros.barrier import topics
 from robust_control_ros.records import labelled_rows, node_loop_statistics
-from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_scenario
 from robust_control_ros.scenario import load_scenario
 

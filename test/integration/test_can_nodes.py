@@ -16,7 +16,7 @@ from std_srvs.srv import Trigger
 from robust_control_ros.ra_pkm import topics
 from robust_control_ros.ra_pkm.simulate import check
 from robust_control_ros.records import labelled_rows
-from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 

@@ -16,7 +16,7 @@ from robust_control_ros.barrier.report import opening_record_from_rows, opening_
 from robust_control_ros.pmsm.simulate import check
 from robust_control_ros.ros import loop_worker
 from robust_control_ros.records import labelled_rows, plant_diagnostics
-from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 from .test_barrier_nodes import _Diagnostics, _no_traceback

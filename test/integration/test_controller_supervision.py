@@ -15,7 +15,7 @@ from std_srvs.srv import Trigger
 from robust_control_ros.barrier import topics as barrier_topics
 from robust_control_ros.pmsm import topics as pmsm_topics
 from robust_control_ros.records import labelled_rows
-from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_scenario
 from robust_control_ros.scenario import load_scenario
 from .test_barrier_nodes import _Diagnostics, _no_traceback, _rows

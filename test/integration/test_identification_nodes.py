@@ -5,7 +5,7 @@ import pytest
 from robust_control_ros.cli import main as cli_main
 from robust_control_ros.pmsm.params import default_motor_params, load_motor_params
 from robust_control_ros.identification.scenarios import schedule_length
-from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 

@@ -11,7 +11,7 @@ from std_srvs.srv import Trigger
 
 from robust_control_ros.pmsm import topics
 from robust_control_ros.pmsm.simulate import check
-from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
 from .conftest import patient_scenario

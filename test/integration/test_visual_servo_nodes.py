@@ -17,7 +17,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.ros.bag import read_bag
+from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import labelled_rows, run_cases
 from robust_control_ros.ros.conversions import ns_to_stamp
 from robust_control_ros.scenario import load_scenario

@@ -22,7 +22,8 @@ from rosbags.interfaces import QosReliability
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from robust_control_ros.ros.bag import bag_qos, bag_topics, read_bag, salvage_bag, subscription_qos
+from robust_control_ros.bags import bag_topics, read_bag, salvage_bag
+from robust_control_ros.ros.bag import bag_qos, subscription_qos
 
 THIS = Path(__file__).resolve()
 K = 10           # messages per topic in the contents test

@@ -131,3 +131,11 @@ def test_a_drive_fault_stops_that_drive_whatever_the_controller_sends_until_reco
     worker.send_status()
     status = [m for m in _messages(frames, 'status') if m[1] == 'plant'][-1][2]
     assert all(d.fault is None and not d.held for d in status['devices'])
+
+
+def test_the_can_cycle_benchmark_measures_the_latency_and_the_drives_own_work():
+    from robust_control_ros.bench import can_cycle_costs
+    result = can_cycle_costs(cycles=40)
+    assert result['cycles'] == 40
+    assert 0.0 < result['sync_feedback_p50_us'] <= result['sync_feedback_p99_us']
+    assert 0.0 < result['drives_sync_work_p50_us'] <= result['drives_sync_work_p99_us']
