@@ -186,7 +186,8 @@ def can_cycle_costs(cycles=2000, scenario='ra_pkm_s1_can_1khz'):
     from robust_control_ros.ros.can_loop import CanLoopPlant
     from robust_control_ros.scenario import load_scenario
 
-    values = dict(load_scenario(scenario).node_parameters()['can_bridge'], **{'sim.feedback_timeout': 0.1})
+    values = dict(load_scenario(scenario).node_parameters()['can_bridge'],
+                  **{'sim.feedback_timeout': 0.1, 'sim.watchdog_min': 0.5})
     plant = CanLoopPlant(values, lambda key, text: None, 0)
     try:
         period_ns = int(round(plant.period * 1e9))

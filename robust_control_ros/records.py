@@ -75,7 +75,9 @@ def realtime_block(loop_statistics, execution):
         over the period).
     """
     prefixes = ('control_loop',) if execution == 'composed' else ('plant_simulator', 'can_bridge')
-    name = next((k for k in loop_statistics if k.split(':')[0].split('/')[-1].startswith(prefixes)), None)
+    names = [k for k in loop_statistics if k.split(':')[0].split('/')[-1].startswith(prefixes)]
+    # the node's status that carries the loop (the CAN bridge's bus, not one of its devices)
+    name = next((k for k in names if 'loop.period_us' in loop_statistics[k]), names[0] if names else None)
     out = {'execution': execution, 'source': name}
     if name is None:
         return out

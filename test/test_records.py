@@ -61,6 +61,11 @@ def test_the_realtime_block_comes_from_the_loop_that_paced_the_run():
     separate = realtime_block(stats, 'separate')
     assert separate['source'] == '/pmsm/plant_simulator: plant' and separate['rate_hz'] == 1000.0
     assert realtime_block({}, 'composed') == {'execution': 'composed', 'source': None}
+    # the CAN bridge reports its devices before its bus: the loop's figures are the bus status's
+    can = {'can_bridge: actuator_1': {'state': 'OPERATION ENABLED'},
+           'can_bridge: bus': {'loop.period_us': 4000.0, 'loop.ticks': 2000.0}}
+    block = realtime_block(can, 'separate')
+    assert block['source'] == 'can_bridge: bus' and block['rate_hz'] == 250.0 and block['ticks'] == 2000
 
 
 def test_a_whole_stream_misses_nothing_and_a_reset_is_not_a_gap():

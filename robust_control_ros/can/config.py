@@ -173,6 +173,15 @@ class BusConfig:
         merged = {**self.master.__dict__, **changes}
         return replace(self, master=_master(merged, 'master'))
 
+    def with_watchdogs_at_least(self, seconds):
+        """The same bus with every drive's heartbeat consumer time and every board's reply timeout at least
+        ``seconds`` (s): for devices simulated in the bridge's own process, whose heartbeats and replies stop
+        whenever that process is held up, so a short watchdog there measures the interpreter, not the device."""
+        drives = tuple(replace(d, heartbeat=replace(d.heartbeat, consumer=max(seconds, d.heartbeat.consumer)))
+                       for d in self.drives)
+        boards = tuple(replace(b, timeout=max(seconds, b.timeout)) for b in self.boards)
+        return replace(self, drives=drives, boards=boards)
+
 
 # ------------------------------------------------------------------ loading
 def load_bus_config(source):

@@ -64,6 +64,10 @@ EXTRA_SPECS = (
     ParameterSpec('sim.feedback_timeout', 0.1, 'with can.simulate: how long a cycle waits for the simulated '
                   'devices\' feedback (they share this process and its interpreter lock; lock-step as '
                   'plant_simulator waits for its command)', unit='s', min=1e-4, max=10.0, read_only=True),
+    ParameterSpec('sim.watchdog_min', 0.5, 'with can.simulate: the heartbeat consumer and board reply times are at '
+                  'least this (the simulated heartbeats and replies come from threads of this process, which stop '
+                  'whenever it is held up: a real device\'s would still be on the bus)', unit='s', min=1e-3,
+                  max=60.0, read_only=True),
     ParameterSpec('recover.device', '', 'device that ~/recover clears (empty: every faulted device)'),
     ParameterSpec('sim.fault', '', 'fault to inject into the simulated devices (can.simulate only): '
                   + '; '.join(f'{k} {v}' for k, v in FAULT_INJECTIONS.items())),

@@ -32,7 +32,8 @@ def bus_config_for(values, period):
 
     The feedback timeout keeps its share of the period (0.8 ms of 1 ms in ``ra_pkm_drives.yaml`` becomes 3.2 ms of
     4 ms); with ``can.simulate`` it is ``sim.feedback_timeout`` (the simulated devices share the process and its
-    interpreter, and answer as soon as they run).
+    interpreter, and answer as soon as they run), and the heartbeat consumer and board reply times are at least
+    ``sim.watchdog_min`` (:meth:`~robust_control_ros.can.config.BusConfig.with_watchdogs_at_least`).
     """
     config = load_bus_config(values['can.config'])
     master = config.master
@@ -41,6 +42,7 @@ def bus_config_for(values, period):
         config = config.with_master(period=period, feedback_timeout=share * period)
     if values.get('can.simulate', True):
         config = config.with_master(feedback_timeout=values['sim.feedback_timeout'])
+        config = config.with_watchdogs_at_least(values['sim.watchdog_min'])
     return config
 
 
@@ -50,7 +52,8 @@ class CanLoopPlant:
     Parameters
     ----------
     values : dict
-        The ``can_bridge`` node's flat parameters (``plant.*``, ``can.*``, ``sim.feedback_timeout``).
+        The ``can_bridge`` node's flat parameters (``plant.*``, ``can.*``, ``sim.feedback_timeout``,
+        ``sim.watchdog_min``).
     report : callable
         ``report(key, text)``: a warning for the ``can_bridge`` node's /diagnostics.
     clock_offset_ns : int

@@ -28,9 +28,8 @@ def relaxed(config, consumer=1.0, board_timeout=1.0):
     """``config`` (e.g. an example file) with 1 s heartbeat consumer and board timeouts, for tests that are not
     about those watchdogs, and a feedback timeout of 0.5 s: on a loaded machine timing must not decide a test."""
     from dataclasses import replace
-    drives = tuple(replace(d, heartbeat=replace(d.heartbeat, consumer=max(consumer, d.heartbeat.consumer)))
-                   for d in config.drives)
-    boards = tuple(replace(b, timeout=max(board_timeout, b.timeout)) for b in config.boards)
+    drives = config.with_watchdogs_at_least(consumer).drives
+    boards = config.with_watchdogs_at_least(board_timeout).boards
     return replace(config, drives=drives, boards=boards).with_master(feedback_timeout=0.5)
 
 

@@ -29,7 +29,7 @@ class _Clock:
 def can_loop():
     scenario = load_scenario('ra_pkm_s1_can')
     values = scenario.node_parameters()
-    plant = dict(values['can_bridge'], **{'sim.feedback_timeout': 0.1})
+    plant = dict(values['can_bridge'], **{'sim.feedback_timeout': 0.1, 'sim.watchdog_min': 0.5})
     period = plant['plant.Ts']
     clock = _Clock(period)
     frames = []
