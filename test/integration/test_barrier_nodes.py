@@ -199,7 +199,14 @@ def test_runtime_gain_change_is_validated(start_node, probe):
     start_node(CONTROLLER, '-r', '__ns:=/t_gain')
     setter = probe.create_client(SetParameters, '/t_gain/barrier_controller/set_parameters')
     getter = probe.create_client(GetParameters, '/t_gain/barrier_controller/get_parameters')
-    assert probe.spin_until(setter.service_is_ready, timeout=30.0)
+    assert probe.spin_until(lambda: setter.service_is_ready() and getter.service_is_ready(), timeout=30.0)
+    # a ready service can still lose its first replies while the node's reply writers match this probe: ask
+    # (a read, which changes nothing) until one answer comes back, then every call below must be answered
+    for _ in range(12):
+        first = getter.call_async(GetParameters.Request(names=['controller.k_p']))
+        if probe.spin_until(first.done, timeout=5.0):
+            break
+    assert first.done(), 'get_parameters never answered'
 
     def set_kp(value):
         request = SetParameters.Request()

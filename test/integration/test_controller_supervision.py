@@ -269,9 +269,11 @@ def test_barrier_following_error_window_aborts_the_opening(start_node, probe):
     # a new ~/open clears the fault and starts from t_ref = 0
     assert _call(probe, client).success
     n = len(states)
-    stamp = clock.now().nanoseconds
-    pub.publish(_barrier_measurement(stamp))
-    assert probe.spin_until(lambda: len(states) > n, timeout=5.0)
+    for _ in range(5):                         # measurements 1 s apart until one is answered
+        pub.publish(_barrier_measurement(clock.now().nanoseconds))
+        if probe.spin_until(lambda: len(states) > n, timeout=1.0):
+            break
+    assert len(states) > n, 'no answer to a measurement after the new ~/open'
     restart = _rows(states[n:])[0]
     assert restart['active'] == 1.0 and restart['t_ref'] == 0.0 and restart['fault'] == 0.0
     code, _, err = node.stop(signal.SIGINT)
