@@ -18,7 +18,7 @@ time, that its stamp is new, or that the motion follows the plan:
 do with each measurement, and reports its faults on ``/diagnostics`` and in ``controller_state``.
 """
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from robust_control_ros.errors import ConfigError
 
@@ -129,8 +129,7 @@ class FollowingErrorWindow:
         return False
 
 
-@dataclass(frozen=True)
-class Decision:
+class Decision(NamedTuple):
     """What to do with one measurement.
 
     Attributes

@@ -6,7 +6,8 @@ and the speed x̂2 = z1 + θ̇_ref; w1 = −α1 sgn(i_d − i_dref) (47), w2 = t
 time-scaled (§3.3); the voltages u = B0⁻¹(−A0 + w) (43) are held over the coming period. The object never
 touches the plant, so the same instance drives the batch simulation and a ROS node.
 """
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError, ConfigError
@@ -19,8 +20,7 @@ from robust_control_ros.pmsm.torque_estimator import CHAPTER_LAMBDAS, TorqueEsti
 DISCRETIZATIONS = ('euler', 'taylor')
 
 
-@dataclass(frozen=True)
-class SchemeASignals:
+class SchemeASignals(NamedTuple):
     """Internal signals of the last scheme-A sample, for logging (spec §9).
 
     Attributes
@@ -70,16 +70,19 @@ def preset_for(gains, scheme):
 def _finite_inputs(theta_meas, i_meas, ref):
     try:
         theta = float(theta_meas)
-        i_d, i_q = (float(v) for v in i_meas)
-        r = tuple(float(v) for v in ref)
+        i_d, i_q = i_meas
+        i_d, i_q = float(i_d), float(i_q)
+        r = tuple(map(float, ref))
     except (TypeError, ValueError) as exc:
         raise CommandError(f'unusable measurement or reference: {exc}') from None
     if len(r) < 4:
         raise CommandError(f'reference must hold θ_ref and its first 3 derivatives, got {len(r)} values')
-    if not lin.all_finite(theta, i_d, i_q):
+    isfinite = math.isfinite
+    if not (isfinite(theta) and isfinite(i_d) and isfinite(i_q)):
         raise CommandError(f'measurement must be finite, got theta={theta}, i_d={i_d}, i_q={i_q}')
-    if not lin.all_finite(*r):
-        raise CommandError(f'reference must be finite, got {r}')
+    for v in r:
+        if not isfinite(v):
+            raise CommandError(f'reference must be finite, got {r}')
     return theta, i_d, i_q, r
 
 
@@ -130,6 +133,8 @@ class SchemeAController:
         self.torque_estimator = torque_estimator
         self.differentiator = LevantDifferentiator(2, self.gains.diff_s2_lambdas,
                                                    discretization=self.discretization)
+        self._w1 = hosm.ScaledNestedLaw(1, self.gains.alpha1_total, self.gains.lam_c1)
+        self._w2 = hosm.ScaledNestedLaw(3, self.gains.alpha2_total, self.gains.lam_c2)
         self._started = False
         self.signals = None
 
@@ -168,7 +173,6 @@ class SchemeAController:
         """
         theta, i_d, i_q, r = _finite_inputs(theta_meas, i_meas, ref)
         k = self.k
-        g = self.gains
         s2 = theta - r[0]
         s1 = i_d - self.i_dref
         if self._started:
@@ -177,8 +181,8 @@ class SchemeAController:
         else:
             z0, z1, z2 = s2, 0.0, 0.0
         x2_hat = z1 + r[1]
-        w1 = hosm.nested_scaled(1, (s1,), g.alpha1_total, g.lam_c1)
-        w2 = hosm.nested_scaled(3, (z0, z1, z2), g.alpha2_total, g.lam_c2)
+        w1 = self._w1((s1,))
+        w2 = self._w2((z0, z1, z2))
         a1 = lin.A1(k, x2_hat, i_d, i_q)            # − ẋ3ref, = 0 for a constant i_dref
         a2 = lin.A2(k, x2_hat, i_d, i_q) - r[3]
         tl_hat = float('nan')
@@ -188,7 +192,7 @@ class SchemeAController:
             if self.tl_comp:
                 a2 -= k[2] * tl_hat / self._J
         u_d, u_q = lin.decoupled_control(k, w1, w2, a1, a2, i_d, i_q)
-        if not lin.all_finite(u_d, u_q):
+        if not (math.isfinite(u_d) and math.isfinite(u_q)):
             raise CommandError(f'control is not finite (u_d={u_d}, u_q={u_q})')
         # commit: only now that the output exists do the differentiators move on
         if not self._started:

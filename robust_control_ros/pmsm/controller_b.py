@@ -10,7 +10,8 @@ differentiator (56) on s1 and a third-order one (58) on s2 supply the derivative
 Limits (spec §10, review C1): a model inversion of a stiff sixth-order chain — no robustness to R or L
 errors, and no load above ≈ 0.04 N·m with the recommended gains. The chapter's gains (α2 = 50) diverge at 8 kHz.
 """
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError
@@ -21,8 +22,7 @@ from robust_control_ros.pmsm.differentiator import LevantDifferentiator
 from robust_control_ros.pmsm.observer import CurrentObserver
 
 
-@dataclass(frozen=True)
-class SchemeBSignals:
+class SchemeBSignals(NamedTuple):
     """Internal signals of the last scheme-B sample, for logging (spec §9).
 
     Attributes
@@ -64,13 +64,14 @@ class SchemeBSignals:
 
 def _floats(values, what, count):
     try:
-        out = tuple(float(v) for v in values)
+        out = tuple(map(float, values))
     except (TypeError, ValueError) as exc:
         raise CommandError(f'unusable {what}: {exc}') from None
     if len(out) < count:
         raise CommandError(f'{what} must hold {count} values, got {len(out)}')
-    if not lin.all_finite(*out):
-        raise CommandError(f'{what} must be finite, got {out}')
+    for v in out:
+        if not math.isfinite(v):
+            raise CommandError(f'{what} must be finite, got {out}')
     return out
 
 
@@ -114,6 +115,8 @@ class SchemeBController:
         self.diff_s1 = LevantDifferentiator(1, self.gains.diff_s1_lambdas, discretization=self.discretization)
         self.diff_s2 = LevantDifferentiator(3, self.gains.diff_s2_lambdas, discretization=self.discretization)
         self.observer = CurrentObserver(params_nom)
+        self._w1 = hosm.ScaledNestedLaw(2, self.gains.alpha1_total, self.gains.lam_c1)
+        self._w2 = hosm.ScaledNestedLaw(4, self.gains.alpha2_total, self.gains.lam_c2)
         self.u_d = 0.0
         self.u_q = 0.0
         self._started = False
@@ -160,7 +163,6 @@ class SchemeBController:
         else:
             i_d, i_q = _floats(i_meas, 'current measurement', 2)
         k = self.k
-        g = self.gains
         s2 = theta - r[0]
         s1 = (self.observer.x3 if self.observer_in_loop else i_d) - self.i_dref
         if self._started:
@@ -176,10 +178,10 @@ class SchemeBController:
         x3, x4 = (x3_hat, x4_hat) if self.observer_in_loop else (i_d, i_q)
         a1 = lin.A1p(k, x2, x3, x4, u_d, u_q)                  # − ẍ3ref, = 0 for a constant i_dref
         a2 = lin.A2p(k, x2, x3, x4, u_d, u_q) - r[4]
-        w1 = hosm.nested_scaled(2, (z01, z11), g.alpha1_total, g.lam_c1)
-        w2 = hosm.nested_scaled(4, (z02, z12, z22, z32), g.alpha2_total, g.lam_c2)
+        w1 = self._w1((z01, z11))
+        w2 = self._w2((z02, z12, z22, z32))
         ud_dot, uq_dot = lin.decoupled_control(k, w1, w2, a1, a2, x3, x4)
-        if not lin.all_finite(ud_dot, uq_dot):
+        if not (math.isfinite(ud_dot) and math.isfinite(uq_dot)):
             raise CommandError(f'voltage rate is not finite (ud_dot={ud_dot}, uq_dot={uq_dot})')
         # commit
         if not self._started:

@@ -182,14 +182,64 @@ def nested_scaled(r, s_derivs, alpha_total, lam_c, betas=None):
     convergence λc times faster, a λc^r times larger tolerated disturbance, and the sampled behaviour at step
     τ equals the base law's at step λc τ (Levant & Michael, IJRNC 19(15), 2009).
     """
-    if not (lam_c > 0.0 and math.isfinite(lam_c)):
-        raise ConfigError('lam_c', f'time-scaling factor must be > 0 and finite, got {lam_c!r}')
-    _check_order(r)
-    if len(s_derivs) < r:
-        raise CommandError(f'a {r}-sliding law needs s, ..., s^({r - 1}) ({r} values), got {len(s_derivs)}')
-    scaled = [float(s_derivs[0])]
-    f = 1.0
-    for i in range(1, r):
-        f /= lam_c
-        scaled.append(float(s_derivs[i]) * f)
-    return nested(r, scaled, alpha_total, betas)
+    return ScaledNestedLaw(r, alpha_total, lam_c, betas)(s_derivs)
+
+
+class ScaledNestedLaw:
+    """:func:`nested_scaled` with its order, gains and time scaling checked once: ``law(s_derivs)`` per sample.
+
+    Parameters
+    ----------
+    r, alpha_total, lam_c, betas
+        As :func:`nested_scaled`.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`nested_scaled`, at construction.
+
+    Notes
+    -----
+    A controller calls its laws at every sample (8000 times a second in the chapter's loops), so the checks of
+    the configuration are made here once; each call does the arithmetic of :func:`nested_scaled` in the same
+    order (the scale factors 1/λc, 1/λc², … are the same floats), so both give the same result to the bit.
+    """
+
+    __slots__ = ('r', 'alpha', 'betas', 'factors', '_explicit')
+
+    def __init__(self, r, alpha_total, lam_c, betas=None):
+        if not (lam_c > 0.0 and math.isfinite(lam_c)):
+            raise ConfigError('lam_c', f'time-scaling factor must be > 0 and finite, got {lam_c!r}')
+        _check_order(r)
+        if not alpha_total > 0.0:
+            raise ConfigError('alpha', f'relay gain must be > 0, got {alpha_total!r}')
+        if betas is None and r not in NESTED_BETAS:
+            raise ConfigError('betas', f'no default beta values for r = {r} (defaults exist for r = 1..4); '
+                                       f'give {r - 1} positive betas')
+        if betas is not None and len(betas) != r - 1:
+            raise ConfigError('betas', f'must hold r - 1 = {r - 1} values, got {len(betas)}')
+        self.r = r
+        self.alpha = alpha_total
+        self.betas = betas
+        factors = [1.0]
+        f = 1.0
+        for _ in range(1, r):
+            f /= lam_c
+            factors.append(f)
+        self.factors = tuple(factors)
+        self._explicit = betas is None
+
+    def __call__(self, s_derivs):
+        """u ∈ {−α, 0, α} for s, ṡ, …, s⁽ʳ⁻¹⁾ (CommandError for fewer than r values or a non-finite one)."""
+        r = self.r
+        if len(s_derivs) < r:
+            raise CommandError(f'a {r}-sliding law needs s, ..., s^({r - 1}) ({r} values), got {len(s_derivs)}')
+        factors = self.factors
+        scaled = [float(s_derivs[0])]
+        for i in range(1, r):
+            scaled.append(float(s_derivs[i]) * factors[i])
+        for v in scaled:
+            if not math.isfinite(v):
+                raise CommandError(f'sliding variable and its derivatives must be finite, got {scaled}')
+        psi = _psi_explicit(r, scaled) if self._explicit else nested_surface(scaled, self.betas)
+        return -self.alpha * _sgn(psi)

@@ -73,8 +73,8 @@ class TrapezoidLoad:
 
     def __call__(self, t):
         """T_l(t), N·m (scalar or array ``t``)."""
-        if np.ndim(t) == 0:
-            return _load_torque(float(t), self.profile())
+        if isinstance(t, (float, int)) or np.ndim(t) == 0:
+            return _load_torque(float(t), (self.T_L, self.t_on, self.t_off, self.t_r))
         return np.array([_load_torque(float(ti), self.profile()) for ti in np.ravel(t)]).reshape(np.shape(t))
 
     def __repr__(self):

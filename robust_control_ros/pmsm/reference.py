@@ -49,7 +49,7 @@ def cos_squared_reference(A=0.5 * math.pi, omega=math.pi):
     c4 = c3 * omega
 
     def ref(t):
-        if np.ndim(t) == 0:
+        if isinstance(t, (float, int)) or np.ndim(t) == 0:
             wt = omega * float(t)
             c, s = math.cos(wt), math.sin(wt)
             c2wt, s2wt = math.cos(2.0 * wt), math.sin(2.0 * wt)

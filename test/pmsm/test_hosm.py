@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 from robust_control_ros.errors import CommandError, ConfigError
-from robust_control_ros.pmsm.hosm import NESTED_BETAS, nested, nested_scaled, nested_surface
+from robust_control_ros.pmsm.hosm import NESTED_BETAS, ScaledNestedLaw, nested, nested_scaled, nested_surface
 from robust_control_ros.pmsm.unit_scenarios import chain_response, evaluate, load_unit_scenario
 from robust_control_ros.pmsm.unit_scenarios import main as unit_main
 from robust_control_ros.resources import config_path
@@ -115,6 +115,31 @@ def test_nested_scaled_with_unit_factor_is_nested():
         for _ in range(200):
             s = list(rng.normal(size=r))
             assert nested_scaled(r, s, 7.0, 1.0) == nested(r, s, 7.0)
+
+
+def test_a_law_checked_once_is_the_nested_law_of_the_scaled_derivatives():
+    """ScaledNestedLaw(r, α, λc)(s) = −α sgn ψ(s, ṡ/λc, …), with the configuration refused at construction."""
+    rng = np.random.default_rng(5)
+    for r in (1, 2, 3, 4):
+        lam = 6.7168
+        law = ScaledNestedLaw(r, 1e6, lam)
+        for _ in range(300):
+            s = list(rng.normal(size=r) * 10.0 ** rng.integers(-6, 3, size=r))
+            scaled = [s[0]] + [s[i] / lam ** i for i in range(1, r)]
+            if abs(nested_surface(scaled, NESTED_BETAS[r])) > 1e-9:     # a sign that rounding cannot flip
+                assert law(s) == nested(r, scaled, 1e6)
+            assert law(s) == nested_scaled(r, s, 1e6, lam)
+    general = ScaledNestedLaw(5, 2.0, 1.0, betas=(1.0, 2.0, 3.0, 4.0))
+    assert general([1.0, 0.0, 0.0, 0.0, 0.0]) == nested(5, [1.0, 0.0, 0.0, 0.0, 0.0], 2.0, betas=(1.0, 2.0, 3.0, 4.0))
+    for args, field in (((2, 1.0, 0.0), 'lam_c'), ((2, -1.0, 1.0), 'alpha'), ((0, 1.0, 1.0), 'r'),
+                        ((5, 1.0, 1.0), 'betas')):
+        with pytest.raises(ConfigError) as info:
+            ScaledNestedLaw(*args)
+        assert info.value.field == field
+    with pytest.raises(CommandError):
+        ScaledNestedLaw(3, 1.0, 1.0)([0.0, 0.0])
+    with pytest.raises(CommandError):
+        ScaledNestedLaw(2, 1.0, 2.0)([math.inf, 0.0])
 
 
 def test_sign_of_zero_is_zero_and_errors():
