@@ -10,6 +10,7 @@ fails (a node dies, the start is refused, the experiment never begins) the nodes
 ``summary.json`` is written too, with ``passed: false`` and the ``error``, before :class:`RunError`
 is raised.
 """
+import contextlib
 import ctypes
 import json
 import math
@@ -34,6 +35,7 @@ from robust_control_ros.records import (labelled_rows, latched_faults, missing_p
                                         node_loop_statistics, realtime_block)
 from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bag import BagRecorder
+from robust_control_ros.ros.composed import OffTheLoopCpu
 from robust_control_ros.ros.executors import make_executor
 from robust_control_ros.ros.qos import ROWS_QOS
 from robust_control_ros.scenario import composed_parameters
@@ -272,6 +274,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
     links = _ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
     processes = []
+    cpu_guard = contextlib.ExitStack()
     interrupted = False
     failure = None
     t_start = elapsed = None
@@ -284,6 +287,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             for name in scenario.nodes:
                 processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
                                               log_dir, env))
+        if scenario.execution == 'composed':
+            cpu_guard.enter_context(OffTheLoopCpu())      # the recorder beside the loop, never on its CPU
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
         clients = [node.create_client(Trigger, f'{ns}/{name.replace("plant_simulator/", scenario.plant_node + "/")}')
                    for name in spec.START_SERVICES]
@@ -328,6 +333,7 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
             bar.done()
         for process in processes:
             process.stop()
+        cpu_guard.close()
         recorder.drain(executor)
         recorder.close()
         executor.shutdown()

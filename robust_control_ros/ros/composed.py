@@ -401,6 +401,44 @@ def request_plant_reset(composed, core):
     return None
 
 
+class OffTheLoopCpu:
+    """A context in which every thread of this process keeps off the CPU a composed loop pins itself to (the
+    last one), restored on exit: the runner that records a composed run, whose recording would otherwise be
+    scheduled beside the loop and preempt it for milliseconds.
+
+    Threads started inside the context inherit the narrower set; a process started inside it too, so a runner
+    starts the loop's host before it enters (that host's loop process then still finds every CPU).
+    """
+
+    def __enter__(self):
+        self._cpus = None
+        try:
+            cpus = os.sched_getaffinity(0)
+        except (AttributeError, OSError):
+            return self
+        if len(cpus) > 1:
+            self._cpus = cpus
+            self._apply(cpus - {max(cpus)})
+        return self
+
+    def __exit__(self, *exc):
+        if self._cpus is not None:
+            self._apply(self._cpus)
+        return False
+
+    @staticmethod
+    def _apply(cpus):
+        try:
+            threads = os.listdir('/proc/self/task')
+        except OSError:
+            threads = [0]
+        for thread in threads:
+            try:
+                os.sched_setaffinity(int(thread), cpus)
+            except OSError:         # a thread that ended meanwhile
+                pass
+
+
 def _leave_loop_cpu():
     """Keep the calling thread off the CPU that :class:`FixedRateLoop` pins the loop process to (the last one).
 

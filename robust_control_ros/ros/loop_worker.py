@@ -135,6 +135,52 @@ def samples_of(frame):
     return index, count, stamp_ns, values
 
 
+def topic_samples(frames, names):
+    """The samples of a loop's ``S`` frames, in order: ``(topic name, first stamp ns, [values of one sample])``
+    per sample; ``names`` is the loop's topic order (``[name for name, _ in worker.topics]``)."""
+    for frame in frames:
+        if frame[:1] != b'S':
+            continue
+        index, count, stamp_ns, values = samples_of(frame)
+        width = len(values) // count
+        for i in range(count):
+            yield names[index], stamp_ns, list(values[i * width:(i + 1) * width])
+
+
+class SteppedClock:
+    """Monotonic time, ns, that advances one period per tick (:func:`run_stepped`): a :class:`LoopWorker` run as
+    fast as it computes, offline, its controller seeing every measurement on time.
+
+    Parameters
+    ----------
+    period_s : float
+        The loop period, s.
+    start_ns : int, optional
+        The clock's first reading, ns.
+    """
+
+    def __init__(self, period_s, start_ns=10**12):
+        self.now = int(start_ns)
+        self.step = int(round(float(period_s) * 1e9))
+
+    def __call__(self):
+        return self.now
+
+
+def run_stepped(worker, clock, ticks, requests=None):
+    """Run ``ticks`` periods of ``worker`` on ``clock`` (the worker's :class:`SteppedClock`), no wall clock.
+
+    ``requests`` maps a tick index to the requests ``(id, node, method, args)`` served just before that tick, as
+    the loop process serves them between two ticks.
+    """
+    requests = requests or {}
+    for k in range(ticks):
+        for request in requests.get(k, ()):
+            worker.serve(request)
+        worker.tick(k, 0)
+        clock.now += clock.step
+
+
 class _ShippedStats(LoopStats):
     """The loop's statistics, also kept as raw (deadline, wake, done) triples for the parent."""
 

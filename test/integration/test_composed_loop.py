@@ -122,42 +122,24 @@ def test_ra_pkm_s1_composed_passes_and_a_mode_switch_reaches_the_loop(ros_env, t
     _no_traceback(out + err)
 
 
-class _PlantClock:
-    """Monotonic time, ns, that advances one period per tick: the loop process's worker stepped as fast as it
-    computes, its controller seeing every measurement on time."""
-
-    def __init__(self, period_s):
-        self.now, self.step = 10**12, int(round(period_s * 1e9))
-
-    def __call__(self):
-        return self.now
-
-
 def _discrete_opening(scenario):
     """The opening metrics of the composed loop's two cores stepped in this process, no DDS and no wall clock."""
     values = scenario.node_parameters()
     period = 0.5 / values['plant_simulator']['params.f_mains']
-    clock = _PlantClock(period)
+    clock = loop_worker.SteppedClock(period)
     frames = []
     worker = loop_worker.LoopWorker({'system': 'barrier', 'plant': values['plant_simulator'],
                                      'controller': values['barrier_controller'], 'clock_offset_ns': 0,
                                      'period_s': period, 'batch_size': 1}, frames.append, clock)
-    ticks = int(round(scenario.duration / period)) + 20
-    for k in range(ticks):
-        if k == 5:
-            worker.serve((1, 'controller', 'open', ()))
-        worker.tick(k, 0)
-        clock.now += clock.step
+    loop_worker.run_stepped(worker, clock, int(round(scenario.duration / period)) + 20,
+                            {5: [(1, 'controller', 'open', ())]})
     worker.flush()
-    names = [name for name, _ in worker.topics]
     labels = {'plant_state': barrier_topics.PLANT_STATE_LABELS,
               'controller_state': barrier_topics.CONTROLLER_STATE_LABELS}
     rows = {name: [] for name in labels}
-    for frame in frames:
-        if frame[:1] == b'S' and names[frame[1]] in labels:
-            index, count, _, values = loop_worker.samples_of(frame)
-            these = labels[names[index]]
-            rows[names[index]] += [dict(zip(these, values[i * len(these):(i + 1) * len(these)])) for i in range(count)]
+    for name, _, sample in loop_worker.topic_samples(frames, [name for name, _ in worker.topics]):
+        if name in labels:
+            rows[name].append(dict(zip(labels[name], sample)))
     params = BarrierParams.from_mapping(scenario.sections['params'])
     return opening_summary(opening_record_from_rows(rows['plant_state'], rows['controller_state'], scenario.duration,
                                                     params.T), params)

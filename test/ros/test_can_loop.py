@@ -11,18 +11,8 @@ import numpy as np
 import pytest
 
 from robust_control_ros.ra_pkm import topics
-from robust_control_ros.ros.loop_worker import LoopWorker, samples_of
+from robust_control_ros.ros.loop_worker import LoopWorker, SteppedClock, run_stepped, topic_samples
 from robust_control_ros.scenario import load_scenario
-
-
-class _Clock:
-    """Monotonic time, ns, stepped by the test one period per tick."""
-
-    def __init__(self, period_s):
-        self.now, self.step = 10**12, int(round(period_s * 1e9))
-
-    def __call__(self):
-        return self.now
 
 
 @pytest.fixture
@@ -31,15 +21,13 @@ def can_loop():
     values = scenario.node_parameters()
     plant = dict(values['can_bridge'], **{'sim.feedback_timeout': 0.1, 'sim.watchdog_min': 0.5})
     period = plant['plant.Ts']
-    clock = _Clock(period)
+    clock = SteppedClock(period)
     frames = []
     worker = LoopWorker({'system': 'ra_pkm', 'plant': plant, 'controller': values['ra_pkm_controller'],
                          'clock_offset_ns': 0, 'period_s': period, 'batch_size': 1}, frames.append, clock)
 
     def run(ticks):
-        for k in range(ticks):
-            worker.tick(k, 0)
-            clock.now += clock.step
+        run_stepped(worker, clock, ticks)
 
     yield worker, frames, run
     worker.plant.close()
@@ -48,16 +36,10 @@ def can_loop():
 def _rows(worker, frames):
     labels = {'joint_states': None, 'plant_state': topics.PLANT_STATE_LABELS, 'commands': topics.COMMAND_LABELS,
               'controller_state': topics.CONTROLLER_STATE_LABELS}
-    names = [name for name, _ in worker.topics]
     out = {name: [] for name in labels}
-    for frame in frames:
-        if frame[:1] == b'S':
-            index, count, stamp_ns, values = samples_of(frame)
-            width = len(values) // count
-            for i in range(count):
-                sample = list(values[i * width:(i + 1) * width])
-                these = labels[names[index]]
-                out[names[index]].append(dict(zip(these, sample)) if these else (stamp_ns, sample))
+    for name, stamp_ns, sample in topic_samples(frames, [name for name, _ in worker.topics]):
+        these = labels[name]
+        out[name].append(dict(zip(these, sample)) if these else (stamp_ns, sample))
     return out
 
 
