@@ -65,12 +65,13 @@ def _parser():
                         help='parameter YAML (default: config/barrier/params.yaml)')
     design.add_argument('--out', type=Path, required=True, help='artifact directory to write')
     design.add_argument('--paper-variant', action='store_true',
-                        help='OCP without the end-stop bound (the paper as printed, spec §4.3 item 6)')
+                        help='OCP without the end-stop bound (the paper as printed: no bound on θ in (26))')
     design.add_argument('--no-tradeoff', action='store_true', help='skip the gamma*(alpha) trade-off plot')
     design.add_argument('--current-floor', type=float, default=None, metavar='FRACTION',
                         help='soft current floor of the plan as a fraction of i_aM (default: design.yaml, 0.05 as '
                              'in the paper); 0.075 leaves the braking margin the robustness sweep needs')
-    evaluate = sub.add_parser('evaluate', help="the paper's evaluation (spec §6.3-6.5) in batch mode")
+    evaluate = sub.add_parser('evaluate', help="the paper's evaluation (NRMSE (39) on scenarios S0-S10, see "
+                                               'docs/evaluation.md) in batch mode')
     evaluate.add_argument('system', choices=['barrier'])
     evaluate.add_argument('--out', type=Path, required=True)
     sweep = sub.add_parser('sweep', help='robustness sweep over random plants (proposed vs baseline)')

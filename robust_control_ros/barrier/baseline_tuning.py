@@ -1,9 +1,10 @@
-"""Manual-tuning protocol of the production PD baseline on scenario S0 (spec §6.2, review Q8).
+"""Manual-tuning protocol of the production PD baseline on scenario S0 (docs/evaluation.md).
 
-It emulates a technician who tunes the model-free PD δ = clip(k_pb e_θ + k_db e_ω, 0, 1) by trying a
-7 × 6 grid of gains on the nominal plant, keeps the pairs that look acceptable (criteria i–iv) and
-takes the one that tracks best. The protocol is generous to the baseline: it is tuned on exactly
-the plant and reference it is then judged on.
+The paper (Sec. VII) says only that its production controller is a model-free PD, given the same reference
+and tuned by hand; this protocol stands in for that hand tuning. It emulates a technician who tunes the
+model-free PD δ = clip(k_pb e_θ + k_db e_ω, 0, 1) by trying a 7 × 6 grid of gains on the nominal plant,
+keeps the pairs that look acceptable (criteria i–iv) and takes the one that tracks best. The protocol is
+generous to the baseline: it is tuned on exactly the plant and reference it is then judged on.
 """
 import math
 from dataclasses import dataclass
@@ -34,7 +35,7 @@ class BaselineTrial:
     k_pb, k_db : float
         Gains, 1/rad and s/rad.
     metrics : dict
-        Spec §6.4 metrics of the S0 run.
+        Metrics of the S0 run (:func:`robust_control_ros.barrier.metrics.opening_metrics`).
     rejections : tuple of str
         The criteria (i)–(iv) the run fails, each with the offending figure; empty if accepted.
     """
@@ -75,7 +76,7 @@ class BaselineTuning:
 
     @property
     def winner(self):
-        """The accepted pair with the lowest window NRMSE (review Q8), or None if none is accepted."""
+        """The accepted pair with the lowest window NRMSE, or None if none is accepted."""
         accepted = self.accepted
         return accepted[0] if accepted else None
 
@@ -102,7 +103,7 @@ class BaselineTuning:
         kds = sorted({t.k_db for t in self.trials})
         kps = sorted({t.k_pb for t in self.trials})
         by_pair = {(t.k_pb, t.k_db): t for t in self.trials}
-        lines = ['# Baseline tuning protocol (spec §6.2) on S0', '', self.summary(), '',
+        lines = ['# Baseline tuning protocol on S0', '', self.summary(), '',
                  f'Limits: (i) one speed peak; (ii) t99 ≤ {self.t99_limit:.3f} s '
                  f'({T99_FACTOR} × reference t99 {self.reference_t99:.2f} s); (iii) impact ≤ {IMPACT_LIMIT} rad/s '
                  f'if the stop is hit; (iv) max period-mean current ≤ {self.current_limit:.2f} A.', '',
@@ -127,12 +128,12 @@ def reference_t99(reference, params):
 
 
 def rejections(metrics, t99_limit, current_limit):
-    """Criteria (i)–(iv) of spec §6.2 that a run fails, each as ``'(n): reason'``.
+    """Criteria (i)–(iv) of the protocol (module constants) that a run fails, each as ``'(n): reason'``.
 
     Parameters
     ----------
     metrics : dict
-        Spec §6.4 metrics of the run.
+        Metrics of the run (:func:`robust_control_ros.barrier.metrics.opening_metrics`).
     t99_limit : float
         Criterion (ii) bound on t99, s.
     current_limit : float
@@ -151,23 +152,24 @@ def rejections(metrics, t99_limit, current_limit):
 
 
 def tune_baseline(scenario=NOMINAL_SCENARIO, *, kp_grid=KP_GRID, kd_grid=KD_GRID, design_dir=None):
-    """Run the spec §6.2 protocol.
+    """Run the protocol: every pair of the grid on ``scenario``, judged by criteria (i)–(iv).
 
     Parameters
     ----------
     scenario : str
         Scenario to tune on; S0 (nominal switched plant, ideal sensing, OCP reference).
     kp_grid, kd_grid : sequence of float
-        Gains tried, 1/rad and s/rad; default the spec's 7 × 6 grid.
+        Gains tried, 1/rad and s/rad; default the 7 × 6 grid :data:`KP_GRID` × :data:`KD_GRID`.
     design_dir : str or Path, optional
         Design directory (reference) to use instead of the scenario's.
 
     Returns
     -------
     BaselineTuning
-        The spec expects 3 of 42 pairs accepted and (0.16, 0.02) or (0.08, 0.04) to win, with
-        window NRMSE ≈ 0.0439 (review Check 6); the margin is thin (review Q8), which is why the
-        evaluation freezes (0.16, 0.02) whatever this returns (review correction 7).
+        With the nominal design 3 of 42 pairs are accepted: (0.16, 0.02) wins with window NRMSE 0.04385,
+        just ahead of (0.08, 0.04) with 0.04387 (docs/evaluation.md). The margin is thin: the grid's best
+        tracker (0.16, 0.04) fails criterion (iv) alone, at 11.28 A against 11.0 A. This is why the
+        evaluation freezes (0.16, 0.02) whatever this returns.
     """
     case = load_case(scenario, design_dir=design_dir)
     params = case.design.params

@@ -15,7 +15,7 @@ from robust_control_ros.barrier.metrics import IMPACT_SPEED_LIMIT
 
 
 def run_evaluation_command(out_dir, scenarios=None, progress=True):
-    """``robust-control evaluate barrier``: the table of spec §6.5, its comparison, the S0 checks, plots.
+    """``robust-control evaluate barrier``: the NRMSE table, its comparison with the check values, S0 checks, plots.
 
     Parameters
     ----------
@@ -42,7 +42,7 @@ def run_evaluation_command(out_dir, scenarios=None, progress=True):
     table = evaluate_scenarios(scenarios, paper_controllers(), progress=say)
     s0_checks = evaluate_scenarios([NOMINAL_SCENARIO], s0_check_controllers(), keep_logs=False)
     if say:
-        say('[evaluate] baseline tuning protocol (spec §6.2): 42 gain pairs on S0')
+        say('[evaluate] baseline tuning protocol: 42 gain pairs on S0')
     tuning = tune_baseline()
     results = (compare_with_check_values(table, check_values['table'], rel_tol)
                + compare_with_check_values(s0_checks, check_values['s0_checks'], rel_tol))
@@ -78,7 +78,7 @@ def run_evaluation_command(out_dir, scenarios=None, progress=True):
 def _report_markdown(table, s0_checks, results, rel_tol, unsafe, tuning, plots):
     failed = [r for r in results if not r.passed]
     parts = [
-        '# Boom barrier: evaluation of spec §6.5',
+        "# Boom barrier: the paper's evaluation (NRMSE (39), Sec. VII) over scenarios S0-S10",
         '',
         'NRMSE (39) over the motion window {k: r_k > 0.01 max r} (/ literal set r_k ≠ 0 on S0, S0avg); '
         'FF-only cells add the first open-stop contact (bar speed, time).',
@@ -91,7 +91,7 @@ def _report_markdown(table, s0_checks, results, rel_tol, unsafe, tuning, plots):
         f'Impact target ≤ {IMPACT_SPEED_LIMIT} rad/s at the bar for the proposed (LMI) controllers: '
         + ('met in every scenario.' if not unsafe else f'VIOLATED: {unsafe}.'),
         '',
-        '## S0 checks: bias-corrected inverse (spec §6.1) and wrong-sign feedback (spec §5.1)',
+        '## S0 checks: inverse (19) corrected for the bias of (14), and wrong-sign feedback (K of (35) negated)',
         '',
         s0_checks.details(),
         '',
@@ -101,7 +101,7 @@ def _report_markdown(table, s0_checks, results, rel_tol, unsafe, tuning, plots):
     for c in s0_checks.controllers:
         m = s0_checks.metrics[(s0_checks.scenarios[0], c.key)]
         parts.append(f'| {c.title} | {format_cell(m["nrmse_window"], "{:.4f}")} | {format_cell(m["nrmse_literal"], "{:.4f}")} |')
-    parts += ['', '## Baseline tuning protocol (spec §6.2)', '', tuning.summary(), '',
+    parts += ['', '## Baseline tuning protocol', '', tuning.summary(), '',
               '## All cells', '', table.details(), '', '## Figures', '']
     parts += [f'![{p.stem}]({p.name})' for p in plots]
     return '\n'.join(parts) + '\n'

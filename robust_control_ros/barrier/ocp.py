@@ -1,15 +1,16 @@
-"""Reference and feed-forward of the opening manoeuvre: the optimal control problem (27)-(30), spec §4.
+"""Reference and feed-forward of the opening manoeuvre: the optimal control problem (27)-(30), paper Sec. VI-A.
 
 The paper plans the opening offline with MATMPC: a speed reference r = x3*, the motor angle x2* and
 the feed-forward u_ff = u* come out of one OCP on the averaged model (9) with the driver assumed
-exactly linearised (u_a := u). Here the same problem is transcribed by multiple shooting (§4.2)
-with CasADi and solved by IPOPT (§4.5):
+exactly linearised (u_a := u). Here the same problem is transcribed by multiple shooting (as in the paper:
+N = 500 intervals of T_s = 0.01 s, RK4) with CasADi and solved by IPOPT:
 
 * state z = [i_a, θ_m, ω_m, u] (A, rad, rad/s, V), control v = du/dt (V/s), slack ε (A) of the
   soft current floor (26);
-* cost (28)-(29) without the T_s factor, as MATMPC sums it (§7 C4);
+* cost (28)-(29) without the T_s factor: (27a) is an integral, but MATMPC sums the stage costs;
 * constraints (30): the voltage band of (16) shrunk by 5 % on each side, the current window, the
-  speed range that keeps arcsin(e/V̂) real, and (default) the end stop θ ≤ θ_f (§7 C5).
+  speed range that keeps arcsin(e/V̂) real, and (default) the end stop θ ≤ θ_f. The last two are not in
+  the paper; without the end stop the optimum runs 10.8 mrad past θ_f = π/2.
 
 The NLP is built once per transcription (N, M, solver options) in :class:`ReferenceOcp`; the model
 parameters, weights, T_s and margins enter as NLP parameters and the bounds are solve-time inputs, so
@@ -80,7 +81,7 @@ class OcpError(RuntimeError):
 
 @dataclass(frozen=True)
 class OcpSettings:
-    """Transcription, cost, constraint and solver settings of the reference OCP (spec §4).
+    """Transcription, cost, constraint and solver settings of the reference OCP (paper Sec. VI-A).
 
     The values live in the ``ocp:`` section of ``config/barrier/design.yaml``; there are no defaults
     in code. Direct construction (and :func:`dataclasses.replace`) checks every range too.
@@ -88,32 +89,33 @@ class OcpSettings:
     Attributes
     ----------
     N : int
-        Number of shooting intervals (§4.2).
+        Number of shooting intervals (500 in the paper).
     Ts : float
         Shooting interval, s; the reference comes out on the grid t_k = k Ts.
     M : int
-        RK4 sub-steps per interval (§4.2, §7 C3).
+        RK4 sub-steps per interval. One RK4 step of 10 ms is unstable for the electrical pole −R_a/L_a
+        (h R_a/L_a = 10 > 2.785, the real-axis limit of RK4), hence several.
     W : tuple of 4 float
-        Stage weights on i_a (1/A²), θ − θ_f (1/rad², bar angle), v (s²/V²) and ε (1/A²) (§4.4, (28)).
+        Stage weights on i_a (1/A²), θ − θ_f (1/rad², bar angle), v (s²/V²) and ε (1/A²) ((28)-(29)).
     Wf : tuple of 2 float
         Terminal weights on i_a and θ − θ_f (29).
     stage_cost_times_Ts : bool
-        Multiply the stage sum by Ts (an integral) instead of the MATMPC sum (§7 C4).
+        Multiply the stage sum by Ts (the integral of (27a)) instead of the MATMPC sum.
     voltage_margin : float
-        μ/(ū_a,M − ū_a,m): fraction of the voltage band (16) kept free on each side (§4.3 item 3).
+        μ/(ū_a,M − ū_a,m): fraction of the voltage band (16) kept free on each side (μ of (26)).
     current_max_fraction, current_floor_fraction, slack_max_fraction : float
-        i_a ≤ f_max i_aM; i_a ≥ f_floor i_aM − ε from k = 1; 0 ≤ ε ≤ f_slack i_aM (§4.3 item 4, (26)).
+        i_a ≤ f_max i_aM; i_a ≥ f_floor i_aM − ε from k = 1 (i_a(0) = 0); 0 ≤ ε ≤ f_slack i_aM ((26)).
     speed_max_fraction : float
-        0 ≤ ω_m ≤ f V̂/k_t (§4.3 item 5).
+        0 ≤ ω_m ≤ f V̂/k_t (not in the paper; keeps arcsin(e/V̂) real).
     theta_ub : bool
-        Impose the end stop N_g θ_m ≤ θ_f (default, §4.3 item 6); False is the paper variant.
+        Impose the end stop N_g θ_m ≤ θ_f (default; not in the paper); False is the paper variant.
     scale_state : tuple of 4 float
         Nominal magnitudes of i_a (A), θ_m (rad), ω_m (rad/s) and u (V): IPOPT works on z/scale and
         on dynamics defects divided by the same scales. Conditioning only; the optimum is the same.
     scale_v : float
         Nominal magnitude of v, V/s.
     guess_ramp_time, guess_current, guess_voltage_offset : float
-        Initial guess of §4.5: smoothstep θ over ``guess_ramp_time`` s, i_a = ``guess_current`` A,
+        Initial guess: smoothstep θ over ``guess_ramp_time`` s, i_a = ``guess_current`` A,
         u = k_t ω + R_a i_guess + ``guess_voltage_offset`` V.
     ipopt_tol, ipopt_mu_strategy, ipopt_max_iter, ipopt_print_level
         IPOPT options ``tol``, ``mu_strategy``, ``max_iter``, ``print_level``.
@@ -306,7 +308,7 @@ def load_ocp_settings(path, where='ocp'):
 
 
 def default_ocp_settings():
-    """The settings of spec §4 from ``config/barrier/design.yaml``."""
+    """The OCP settings from ``config/barrier/design.yaml``."""
     return load_ocp_settings(config_path('barrier', 'design.yaml'))
 
 
@@ -324,7 +326,7 @@ def symbolic_load_torque_and_damping(p, theta_bar):
 
     Notes
     -----
-    The equations of :mod:`~robust_control_ros.barrier.mechanism` (spec §1.3), written with CasADi
+    The equations of :mod:`~robust_control_ros.barrier.mechanism` (paper Sec. III-B), written with CasADi
     operations because those functions convert their argument to a float array: γ = β − φ + π − θ,
     l_s = √(d² + l_ℓ² − 2 d l_ℓ cos γ), h = l_ℓ d sin γ / l_s, s = l_s0 − l_s + s0,
     τ_r = k_s s h + G cos θ, b_tot = b_mg + b_s h² N_g²/η. Tests check them against that module.
@@ -351,11 +353,12 @@ def symbolic_voltage_limits(e, V_hat):
 
 
 def symbolic_state_derivative(p, z, v):
-    """Right-hand side of the OCP model dz/dt, z = [i_a, θ_m, ω_m, u], v = du/dt (spec §4.1).
+    """Right-hand side of the OCP model dz/dt, z = [i_a, θ_m, ω_m, u], v = du/dt ((9) and (27b)).
 
     Eq. (9) with u_a := u (the feedback linearisation taken as exact), τ_w = 0 and the Coulomb term
-    τ_c tanh(ω_m/ω_ε) (§7 A6); no projection i_a ≥ 0, the current floor keeps i_a positive. The
-    input integrator du/dt = v is the paper's dynamic augmentation that keeps u continuous.
+    τ_c tanh(ω_m/ω_ε) in place of τ_c sign(ω_m) of (6), which has no value at ω_m = 0; no projection
+    i_a ≥ 0, the current floor keeps i_a positive. The input integrator du/dt = v is the paper's dynamic
+    augmentation that keeps u continuous.
     """
     i_a, theta_m, omega_m, u = z[0], z[1], z[2], z[3]
     tau_r, b_tot = symbolic_load_torque_and_damping(p, p.N_g * theta_m)
@@ -390,7 +393,7 @@ def _parameter_values(params, settings):
 
 
 def _interval_map(N, M, unrolled):
-    """Φ mapped over the N intervals: z_{k+1} = Φ(z_k, v_k; P), M RK4 steps of Ts/M (spec §4.2).
+    """Φ mapped over the N intervals: z_{k+1} = Φ(z_k, v_k; P), M RK4 steps of Ts/M.
 
     ``unrolled``: Φ is one SX function with the M steps inlined (fastest in the virtual machine).
     Otherwise Φ is an MX function calling one SX RK4 step M times: the generated C code then holds
@@ -417,14 +420,14 @@ def _interval_map(N, M, unrolled):
 
 
 def _band_residuals(q, z):
-    """[u − ū_a,m − μ, ū_a,M − μ − u] ≥ 0 with μ = margin (ū_a,M − ū_a,m) (§4.3 item 3, (26))."""
+    """[u − ū_a,m − μ, ū_a,M − μ − u] ≥ 0 with μ = margin (ū_a,M − ū_a,m) ((26))."""
     u_m, u_M = symbolic_voltage_limits(q.k_t * z[2], q.V_hat)
     mu = q.voltage_margin * (u_M - u_m)
     return ca.vertcat(z[3] - u_m - mu, u_M - mu - z[3])
 
 
 def _transcription(N, M, unrolled):
-    """The multiple-shooting NLP (spec §4.2-§4.4) as a CasADi dict {x, p, f, g}.
+    """The multiple-shooting NLP of (27)-(30) as a CasADi dict {x, p, f, g}.
 
     Decision vector w = [vec(Z) (4(N+1)), V (N), E (N+1)] in scaled units (Z column k = z_k / scale);
     g = [dynamics defects / scale (4N), voltage band (2(N+1)), current floor x1_k + ε_k (N, k = 1…N)].
@@ -456,15 +459,16 @@ def _scales(settings):
 
 
 def _bounds(params, settings):
-    """Bounds on w and g (spec §4.3); numeric, so a variant or a parameter change needs no rebuild."""
+    """Bounds on w and g ((26), (30), speed range, end stop); numeric, so a variant or a parameter change needs
+    no rebuild."""
     N = settings.N
     Zl = np.full((4, N + 1), -np.inf)
     Zu = np.full((4, N + 1), np.inf)
-    Zu[0] = settings.current_max_fraction * params.i_aM                    # item 4
-    Zl[2], Zu[2] = 0.0, settings.speed_max_fraction * params.V_hat / params.k_t   # item 5
+    Zu[0] = settings.current_max_fraction * params.i_aM                    # current bound of (26)
+    Zl[2], Zu[2] = 0.0, settings.speed_max_fraction * params.V_hat / params.k_t   # speed range
     if settings.theta_ub:
-        Zu[1] = params.theta_f / params.N_g                                 # item 6
-    Zl[:3, 0] = Zu[:3, 0] = 0.0                                             # item 1, u_0 free
+        Zu[1] = params.theta_f / params.N_g                                 # end stop
+    Zl[:3, 0] = Zu[:3, 0] = 0.0                                             # x(0) = 0, u_0 free
     eps_max = settings.slack_max_fraction * params.i_aM
     lbx = np.concatenate([Zl.T.ravel(), np.full(N, -np.inf), np.zeros(N + 1)])
     ubx = np.concatenate([Zu.T.ravel(), np.full(N, np.inf), np.full(N + 1, eps_max)])
@@ -475,7 +479,7 @@ def _bounds(params, settings):
 
 
 def initial_guess(params, settings):
-    """Initial guess of spec §4.5 as arrays (t, z (4 × (N+1)), v (N), ε (N+1)).
+    """Initial guess as arrays (t, z (4 × (N+1)), v (N), ε (N+1)).
 
     θ(t) = θ_f (3τ² − 2τ³), τ = min(t/t_ramp, 1); ω_m = dθ/dt / N_g; i_a constant; u from the
     steady electrical balance u = k_t ω + R_a i_a plus an offset; v = ε = 0.
@@ -494,7 +498,7 @@ def initial_guess(params, settings):
 
 @dataclass(frozen=True, eq=False)
 class OcpResult:
-    """Solution of the reference OCP on the grid t_k = k Ts, k = 0…N (spec §4.5 outputs).
+    """Solution of the reference OCP on the grid t_k = k Ts, k = 0…N.
 
     Attributes
     ----------
@@ -514,7 +518,7 @@ class OcpResult:
     success : bool
         ``status`` in :data:`SUCCESS_STATUSES`.
     iterations : int
-        IPOPT iterations (informative only: they vary between builds, review correction 15).
+        IPOPT iterations (informative only: they vary between builds).
     solve_time_s : float
         IPOPT wall time of this solve, s.
     build_time_s : float
@@ -569,7 +573,7 @@ class OcpResult:
         return float(self.t[hits[0]]) if hits.size else None
 
     def max_violation(self):
-        """Largest violation of every constraint of spec §4.3 over all nodes (0.0 = satisfied).
+        """Largest violation of every constraint of the OCP over all nodes (0.0 = satisfied).
 
         Recomputed in numpy from the solution with the functions of
         :mod:`~robust_control_ros.barrier.mechanism` and :mod:`~robust_control_ros.barrier.driver`,
@@ -615,7 +619,7 @@ class OcpResult:
 
 
 def _numpy_state_derivative(p, z, v):
-    """dz/dt of spec §4.1 in numpy, from :func:`mechanism.motor_side_load_torque` (check of the CasADi model)."""
+    """dz/dt of the OCP model in numpy, from :func:`mechanism.motor_side_load_torque` (check of the CasADi model)."""
     i_a, theta_m, omega_m, u = z
     load = mechanism.motor_side_load_torque(p, theta_m, omega_m) + p.tau_c * np.tanh(omega_m / p.omega_eps)
     return np.vstack([(-p.R_a * i_a - p.k_t * omega_m + u) / p.L_a, omega_m,
@@ -625,7 +629,7 @@ def _numpy_state_derivative(p, z, v):
 # --------------------------------------------------------------------------------------------- solver
 
 class ReferenceOcp:
-    """The reference OCP built once, solved for any parameter set (spec §4).
+    """The reference OCP (27)-(30) built once, solved for any parameter set.
 
     Parameters
     ----------
@@ -687,7 +691,7 @@ class ReferenceOcp:
         Parameters
         ----------
         params : BarrierParams
-            Nominal model (spec §4.1).
+            Nominal model.
         warm_start : OcpResult, optional
             A previous solution (same N) to start from: primal and dual variables, with IPOPT's
             warm-start options of the settings. Converges in a few iterations for the same or a
@@ -834,7 +838,7 @@ def reference_ocp(settings=None):
 
 
 def solve_reference_ocp(params, settings=None, *, warm_start=None):
-    """Reference r = ω_m*, θ_m* and feed-forward u_ff = u* of the opening (spec §4, eq. 27-30).
+    """Reference r = ω_m*, θ_m* and feed-forward u_ff = u* of the opening (paper Sec. VI-A, eq. 27-30).
 
     Parameters
     ----------
@@ -866,7 +870,7 @@ def _main(argv=None):
 
     from robust_control_ros.barrier.params import default_barrier_params
 
-    parser = argparse.ArgumentParser(description='Solve the boom-barrier reference OCP (spec §4) and time it.')
+    parser = argparse.ArgumentParser(description='Solve the boom-barrier reference OCP (27)-(30) and time it.')
     parser.add_argument('--no-codegen', action='store_true', help="use CasADi's virtual machine")
     parser.add_argument('--cache-dir', help='directory of the compiled library (default: the settings)')
     args = parser.parse_args(argv)

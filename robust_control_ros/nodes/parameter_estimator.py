@@ -1,4 +1,4 @@
-"""parameter_estimator: online identification of a plant's parameters from its topics (spec estimators.md §4).
+"""parameter_estimator: online identification of a plant's parameters from its topics (docs/interfaces.md).
 
 The node feeds every sample of ``estimator.input_topic`` (default ``plant_state``: the labelled period record of
 the barrier or PMSM simulator; on a rig, any labelled array with the same labels, see
@@ -16,8 +16,9 @@ Outputs, at ``estimator.publish_period``:
 
 Services: ``~/reset`` (std_srvs/Trigger: back to the initial guesses), ``~/freeze`` (std_srvs/SetBool: stop /
 resume updating; the estimate keeps being published).  Bad samples (NaN, saturated, clipped, dropped,
-out-of-order, misaligned, no excitation) are rejected and counted by the estimator (spec §4.7); the published
-estimate is held and flagged, never corrupted.
+out-of-order, misaligned, no excitation) are rejected and counted by the estimator (rules in
+:mod:`robust_control_ros.estimation.samples`, reasons in :data:`robust_control_ros.estimation.codes.REJECTIONS`);
+the published estimate is held and flagged, never corrupted.
 """
 import array
 import math
@@ -40,8 +41,9 @@ from robust_control_ros.ros.qos import INPUT_QOS, PUBLISH_QOS
 PLANT_MODELS = ('dc_locked_rotor', 'dc_mechanical', 'dc_motor_inservice', 'pmsm_dq')
 
 SPECS = (
-    ParameterSpec('estimator.plant_model', 'dc_locked_rotor', 'which identification problem (spec §3)',
-                  choices=PLANT_MODELS, read_only=True),
+    ParameterSpec('estimator.plant_model', 'dc_locked_rotor',
+                  "which identification problem (dc_*: boom-barrier paper Sec. IV-B; pmsm_dq: Mercorelli's "
+                  'decoupling estimator)', choices=PLANT_MODELS, read_only=True),
     ParameterSpec('estimator.sample_time', 1e-2, 'sample period of the input records (barrier plant_state: 0.01)',
                   unit='s', min=1e-6, max=10.0, read_only=True),
     ParameterSpec('estimator.config', '', 'YAML file of estimator overrides (keys of config/estimation/estimator.yaml)',
