@@ -133,17 +133,19 @@ class CanBridgeNode(LifecycleNode):
         self.create_service(Trigger, '~/recover', self.on_recover)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
         self.stats = LoopStats(self.period) if composed is None else composed.stats
         self.diagnostics = DiagnosticsReporter(self, 'bus')
         self.diagnostics.add_loop('loop', self.stats)
-        self.diagnostics.add_watchdog(self.watchdog)
+        if composed is None:        # in a composed loop the command is handed over in the loop, never late
+            self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
+            self.diagnostics.add_watchdog(self.watchdog)
+            self.latency = LatencyWindow()      # the loop process measures SYNC -> feedback itself
         self.device_diagnostics = {}
         for i, name in enumerate(self.bus_config.device_names):
             hw = (f'CANopen node {self.bus_config.drives[i].node_id}' if i < len(self.bus_config.drives)
                   else 'DBC board')
             self.device_diagnostics[name] = DeviceDiagnostics(self, name, hardware_id=hw)
-        self.latency = LatencyWindow()
+        self._loop_activated = False    # composed: the loop process activates the bus before its first tick
         if composed is not None:
             composed.attach('plant', self.diagnostics, on_status=self._on_loop_status)
 
@@ -236,7 +238,7 @@ class CanBridgeNode(LifecycleNode):
     def _loop_transition(self, method, state, base):
         """A lifecycle transition of the composed loop's bridge, between two ticks.  The first activation is the
         loop's own start (it activates the bus before its first tick)."""
-        if method == 'activate' and not getattr(self, '_loop_activated', False):
+        if method == 'activate' and not self._loop_activated:
             self._loop_activated = True
             return base(state)
         try:

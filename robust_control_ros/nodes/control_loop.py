@@ -76,7 +76,8 @@ class ControlLoop(Node):
         import time
         spec = {'system': self.system, 'plant': dict(self.plant.parameter_values),
                 'controller': dict(self.controller.parameter_values),
-                'clock_offset_ns': self.get_clock().now().nanoseconds - time.monotonic_ns()}
+                'clock_offset_ns': self.get_clock().now().nanoseconds - time.monotonic_ns(),
+                'bus_config': getattr(self.plant, 'bus_config', None)}    # the CAN bridge's, as it checked it
         try:
             self.composed.run(spec, executor, stop)
         finally:

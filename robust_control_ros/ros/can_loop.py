@@ -58,6 +58,10 @@ class CanLoopPlant:
         ``report(key, text)``: a warning for the ``can_bridge`` node's /diagnostics.
     clock_offset_ns : int
         ROS time minus monotonic time, ns (the stamp of a measurement with ``can.stamps: sync``).
+    bus_config : BusConfig, optional
+        The configuration the ``can_bridge`` node built and checked from its parameters (:func:`bus_config_for`),
+        so that the loop process runs the bus the node describes without reading ``can.config`` again; default:
+        built here from ``values``.
 
     Notes
     -----
@@ -69,13 +73,15 @@ class CanLoopPlant:
 
     many_rows = True        # step() returns the plant_state rows that are complete, none or several per tick
 
-    def __init__(self, values, report, clock_offset_ns):
+    def __init__(self, values, report, clock_offset_ns, bus_config=None):
         self.model = can_model(None, values)
         self.period = self.model.period
         self.simulate = bool(values.get('can.simulate', True))
         self.plant_clock = values['can.stamps'] == 'plant'
-        self.bus_config = bus_config_for(values, self.period)
-        self.model.check_bus(self.bus_config)
+        if bus_config is None:
+            bus_config = bus_config_for(values, self.period)
+            self.model.check_bus(bus_config)
+        self.bus_config = bus_config
         self.safe = np.asarray(self.model.safe_command, dtype=float)
         self._report = report
         self._clock_offset_ns = int(clock_offset_ns)

@@ -221,7 +221,7 @@ def _can_plant(spec, plant_report):
     """The CAN bridge and its devices as the plant (:class:`robust_control_ros.ros.can_loop.CanLoopPlant`): the
     plant, its safe command and the ``read`` of :func:`build_cores`."""
     from robust_control_ros.ros.can_loop import CanLoopPlant
-    plant = CanLoopPlant(spec['plant'], plant_report, spec['clock_offset_ns'])
+    plant = CanLoopPlant(spec['plant'], plant_report, spec['clock_offset_ns'], spec.get('bus_config'))
 
     def read(stamp_ns):
         feedback, stamp_ns, reset = plant.measure(stamp_ns)
@@ -308,7 +308,8 @@ class LoopWorker:
     ----------
     spec : dict
         ``system``, ``period_s``, ``batch_size``, ``clock_offset_ns`` (ROS time minus monotonic time, ns),
-        ``plant`` and ``controller`` (the nodes' flat parameters).
+        ``plant`` and ``controller`` (the nodes' flat parameters); ``bus_config`` (optional), the CAN bridge
+        node's checked bus configuration.
     send : callable
         ``send(frame_bytes)``: a frame to the parent; its ``drain()``, where it has one, is called after each tick
         (:class:`FrameWriter`).

@@ -76,8 +76,11 @@ def barrier_runs(tmp_path_factory):
     import os
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='53', PYTHONUNBUFFERED='1')
     base = tmp_path_factory.mktemp('barrier_can')
-    return {name: run_cases(load_scenario(name), base / name, progress=False, env=env)
+    runs = {name: run_cases(load_scenario(name), base / name, progress=False, env=env)
             for name in ('barrier_open', 'barrier_open_can')}
+    runs['composed'] = run_cases(load_scenario('barrier_open_can').with_execution('composed'), base / 'composed',
+                                 progress=False, env=env)
+    return runs
 
 
 @pytest.mark.slow
@@ -99,6 +102,29 @@ def test_barrier_opens_through_the_dbc_board_as_on_the_plant_simulator(barrier_r
     board = can['loop_statistics']['can_bridge: motor']
     assert board['fault'] == 'none' and board['missed_cycles'] == 0
     assert can['loop_statistics']['can_bridge: bus']['loop.rate_hz'] == pytest.approx(100.0, rel=0.05)
+
+
+@pytest.mark.slow
+def test_the_barrier_opens_through_the_dbc_board_in_a_composed_loop(barrier_runs):
+    """Bridge, board and controller in one 100 Hz loop: the duty computed from the feedback of SYNC k acts from
+    SYNC k+1, as in separate execution, so the opening is the separate CAN run's (which answered in time: its
+    figures are checked against plant_simulator above) within the board's quantisation."""
+    composed, separate = barrier_runs['composed'], barrier_runs['barrier_open_can']
+    assert 'error' not in composed, composed.get('error')
+    assert composed['execution'] == 'composed' and composed['node_exit_status'] == {'control_loop': 0}
+    assert composed['passed'], composed.get('criteria')
+    realtime = composed['realtime']
+    assert realtime['source'] == 'control_loop: loop' and realtime['rate_hz'] == 100.0
+    m, r = composed['metrics'], separate['metrics']
+    assert m['periods'] == 500 and m['periods_without_controller_record'] == 0
+    assert m['impact_ok'] is True and m['speed_peaks'] == 1 and m['final_angle_deg'] > 89.0
+    assert m['t99'] == pytest.approx(r['t99'], abs=0.02)
+    assert m['nrmse_window'] == pytest.approx(r['nrmse_window'], rel=0.05)
+    assert m['max_current_mean'] == pytest.approx(r['max_current_mean'], rel=0.05)
+    board = composed['loop_statistics']['can_bridge: motor']
+    assert board['fault'] == 'none' and board['missed_cycles'] == 0
+    bus = composed['loop_statistics']['can_bridge: bus']
+    assert bus['missed_cycles'] == 0 and bus['incomplete_cycles'] == 0 and bus['bus_state'] == 'ok'
 
 
 def _slow_barrier_run(env, slow_call, tmp_path, target, every, seconds, stamps):
@@ -176,6 +202,7 @@ def test_ra_pkm_s1_through_the_drives_at_1_khz_in_a_composed_loop(ros_env, tmp_p
     bus = summary['loop_statistics']['can_bridge: bus']
     assert bus['missed_cycles'] == 0 and bus['incomplete_cycles'] == 0 and bus['bus_state'] == 'ok'
     assert bus['sync_feedback_latency_run_p99_us'] > 0.0
+    assert not any(key.startswith('commands.') for key in bus), 'no commands watchdog: the loop hands them over'
     for name in DRIVES:
         status = summary['loop_statistics'][f'can_bridge: {name}']
         assert status['fault'] == 'none' and status['state'] == 'OPERATION ENABLED' and status['level'] == 0
