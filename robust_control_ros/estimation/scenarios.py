@@ -35,6 +35,7 @@ from pathlib import Path
 
 from robust_control_ros import config_values as cv
 from robust_control_ros.cases import NamedCases
+from robust_control_ros.criteria import Criterion, Style
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.estimation.config import estimator_config
 from robust_control_ros.resources import config_path
@@ -108,40 +109,13 @@ class EstimationCase:
         raise ConfigError('run', f'case {self.name} has no run {name!r} (runs: {", ".join(r.name for r in self.runs)})')
 
 
-@dataclass(frozen=True)
-class Criterion:
-    """A pass criterion on a metric of one run (see the module docstring)."""
+def _subject(criterion):
+    a = criterion.arg
+    return f'{a("run")}: {criterion.metric}({a("param") or a("code") or a("status") or ""})'
 
-    metric: str
-    op: str
-    limit: float
-    run: str
-    param: str = None
-    window: tuple = None
-    cases: tuple = None
-    code: str = None
-    status: str = None
-    t_from: float = None
-    tol: float = None
-    ref: str = None
-    k_app: float = None
-    bounds: tuple = None
-    note: str = ''
 
-    def applies(self, case):
-        return self.cases is None or case in self.cases
-
-    def check(self, value):
-        if value != value:   # NaN
-            return False
-        return {'le': value <= self.limit, 'ge': value >= self.limit, 'gt': value > self.limit,
-                'eq': value == self.limit}[self.op]
-
-    def __str__(self):
-        what = self.param or self.code or self.status or ''
-        win = f' on [{self.window[0]:g}, {self.window[1]:g}) s' if self.window else ''
-        sym = {'le': '<=', 'ge': '>=', 'gt': '>', 'eq': '=='}[self.op]
-        return f'{self.run}: {self.metric}({what}){win} {sym} {self.limit:g}'
+#: How estimation criteria and results read in reports: ``PASS nominal: iv: rel_error(R_a) <= 0.003 -> 0.0001``.
+STYLE = Style(result='{verdict} {case}: {criterion} -> {value}', subject=_subject)
 
 
 @dataclass(frozen=True)
@@ -310,13 +284,16 @@ def _criteria(items, where, case_names, run_names):
                 raise ConfigError(f'{field}.bounds', f'must be [min, max], got {b!r}')
             bounds = (cv.number(b[0], f'{field}.bounds[0]'), cv.number(b[1], f'{field}.bounds[1]'))
         op = ops[0]
-        out.append(Criterion(
-            metric, op, cv.number(m[op], f'{field}.{op}'), run, m.get('param'), window, cases, m.get('code'),
-            m.get('status'), None if 't_from' not in m else cv.number(m['t_from'], f'{field}.t_from', lo=0.0),
-            None if 'tol' not in m else cv.number(m['tol'], f'{field}.tol', lo=0.0),
-            m.get('ref'), None if 'k_app' not in m else cv.number(m['k_app'], f'{field}.k_app', lo=0.0,
-                                                                   lo_open=True),
-            bounds, str(m.get('note', ''))))
+        limit = cv.number(m[op], f'{field}.{op}')
+        args = {'run': run, 'param': m.get('param'), 'code': m.get('code'), 'status': m.get('status'),
+                't_from': None if 't_from' not in m else cv.number(m['t_from'], f'{field}.t_from', lo=0.0),
+                'tol': None if 'tol' not in m else cv.number(m['tol'], f'{field}.tol', lo=0.0),
+                'ref': m.get('ref'),
+                'k_app': None if 'k_app' not in m else cv.number(m['k_app'], f'{field}.k_app', lo=0.0, lo_open=True),
+                'bounds': bounds}
+        # a time to an event that never came is inf and compares as a number ("later than 4 s" holds)
+        out.append(Criterion(metric, op, limit, window=window, cases=cases,
+                             note=str(m.get('note', '')), args=args, allow_inf=True, style=STYLE))
     return tuple(out)
 
 

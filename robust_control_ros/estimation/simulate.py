@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from robust_control_ros.criteria import CriterionResult
 from robust_control_ros.estimation import codes
 from robust_control_ros.estimation.config import estimator_config
 from robust_control_ros.estimation.offline import fit_record
@@ -217,11 +218,12 @@ def _first_time(times, flags):
 def metric_value(criterion, runs, truth, injected, record):
     """Value of one criterion's metric on the runs of one record (NaN when it cannot be formed)."""
     c = criterion
-    r = runs[c.run]
+    param, code, status, window = c.arg('param'), c.arg('code'), c.arg('status'), c.window
+    r = runs[c.arg('run')]
     m = c.metric
     if m in ('rel_error', 'signed_rel_error', 'abs_error', 'coverage'):
-        v = r.value(c.param, c.window)
-        true = truth[c.param]
+        v = r.value(param, window)
+        true = truth[param]
         if m == 'abs_error':
             return abs(v - true)
         err = v / true - 1.0
@@ -229,45 +231,45 @@ def metric_value(criterion, runs, truth, injected, record):
             return abs(err)
         if m == 'signed_rel_error':
             return err
-        return abs(v - true) / max(c.tol * abs(true), 3.0 * r.std(c.param))
+        return abs(v - true) / max(c.arg('tol') * abs(true), 3.0 * r.std(param))
     if m == 'std':
-        return r.std(c.param)
+        return r.std(param)
     if m == 'max_rel_error_after':
         t = r.times()
-        v = r.series(c.param)
-        sel = t >= c.t_from
-        return float(np.max(np.abs(v[sel] / truth[c.param] - 1.0))) if np.any(sel) else math.nan
+        v = r.series(param)
+        sel = t >= c.arg('t_from')
+        return float(np.max(np.abs(v[sel] / truth[param] - 1.0))) if np.any(sel) else math.nan
     if m == 'time_to_status':
-        return _first_time(r.times(), [h.status == c.status for h in r.history])
+        return _first_time(r.times(), [h.status == status for h in r.history])
     if m == 'status_count':
-        return float(sum(h.status == c.status for h in r.history))
+        return float(sum(h.status == status for h in r.history))
     if m == 'time_to_warning':
-        return _first_time(r.times(), [c.code in h.warnings for h in r.history])
+        return _first_time(r.times(), [code in h.warnings for h in r.history])
     if m == 'has_warning':
-        return 1.0 if c.code in r.warnings() else 0.0
+        return 1.0 if code in r.warnings() else 0.0
     if m == 'selected_delay':
         return float(r.offline.selected_delay)
     if m == 'counter':
-        return float(r.rejected().get(c.code, 0))
+        return float(r.rejected().get(code, 0))
     if m == 'counter_mismatch':
-        return float(abs(r.rejected().get(c.code, 0) - injected.get(c.code, 0)))
+        return float(abs(r.rejected().get(code, 0) - injected.get(code, 0)))
     if m == 'segments_mismatch':
         return float(abs(len(r.offline.record.segments) - _expected_segments(record, r.offline.selected_delay)))
     if m == 'ripple':
-        v = r.series(c.param, c.window)
-        return float(np.std(v) / abs(truth[c.param])) if v.size else math.nan
+        v = r.series(param, window)
+        return float(np.std(v) / abs(truth[param])) if v.size else math.nan
     if m in ('extra_flux_rel_error', 'extra_flux_ripple'):
         t = r.times()
-        sel = (t >= c.window[0]) & (t < c.window[1]) if c.window else np.ones(t.size, bool)
+        sel = (t >= window[0]) & (t < window[1]) if window else np.ones(t.size, bool)
         if m == 'extra_flux_rel_error':
             # the mean of the per-sample estimates: the window means the estimator keeps (every sample)
-            means = np.array([h.extra['Phi_extra_mean'][c.k_app] for h in r.history])
+            means = np.array([h.extra['Phi_extra_mean'][c.arg('k_app')] for h in r.history])
             step = max(1, int(round(_window_of(r) / _refresh(r))))
             return abs(float(np.mean(means[sel][::step])) / truth['Phi'] - 1.0)
-        v = np.array([h.extra['Phi_extra'][c.k_app] for h in r.history])
+        v = np.array([h.extra['Phi_extra'][c.arg('k_app')] for h in r.history])
         return float(np.std(v[sel]) / truth['Phi'])
     if m == 'online_vs_batch':
-        return abs(r.value(c.param) / runs[c.ref].value(c.param) - 1.0)
+        return abs(r.value(param) / runs[c.arg('ref')].value(param) - 1.0)
     if m == 'nonfinite_outputs':
         if r.kind == 'online':
             return float(sum(int(np.count_nonzero(~np.isfinite(h.values))) for h in r.history))
@@ -277,8 +279,8 @@ def metric_value(criterion, runs, truth, injected, record):
     if m == 'corrupted_rows_used':
         return _corrupted_rows_used(r, record)
     if m == 'published_out_of_bounds':
-        lo, hi = c.bounds
-        j = r.history[0].names.index(c.param)
+        lo, hi = c.arg('bounds')
+        j = r.history[0].names.index(param)
         return float(sum(1 for h in r.history if h.status != 'INVALID' and not (lo <= h.values[j] <= hi)))
     raise ValueError(f'unknown metric {m!r}')
 
@@ -326,18 +328,6 @@ def _corrupted_rows_used(run, record):
 
 
 # ------------------------------------------------------------------------------------------- check
-@dataclass
-class CriterionResult:
-    criterion: object
-    case: str
-    value: float
-    passed: bool
-    values: list
-
-    def __str__(self):
-        return f'{"PASS" if self.passed else "FAIL"} {self.case}: {self.criterion} -> {self.value:.4g}'
-
-
 def run_case(scenario, case_name, seeds=None):
     """Run one case for its seeds; returns ``[(seed, runs, truth, injected, record), …]``."""
     case = scenario.case(case_name)
@@ -374,15 +364,15 @@ def check(scenario, cases=None, seeds=None):
     results = []
     for crit in scenario.criteria:
         for name in names:
-            if not crit.applies(name):
+            if not crit.applies_to(name):
                 continue
-            if crit.run not in [r.name for r in scenario.case(name).runs]:
+            if crit.arg('run') not in [r.name for r in scenario.case(name).runs]:
                 continue
             values = [metric_value(crit, runs, truth, injected, record)
                       for _, runs, truth, injected, record in outcomes[name]]
             passed = all(crit.check(v) for v in values)
             worst = _worst(crit, values)
-            results.append(CriterionResult(crit, name, worst, passed, values))
+            results.append(CriterionResult(crit, worst, passed, case=name, values=values))
     return outcomes, results
 
 

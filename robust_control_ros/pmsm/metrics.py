@@ -4,9 +4,10 @@ Tracking error e_k = θ(t_k) − θ_ref(t_k) at the controller samples; emax ove
 t ≥ 0.5 s; observer errors over t ≥ 0.5 s; torque-estimate error on the load plateau t ∈ (1.75, 3.0) s.
 """
 import math
-from dataclasses import dataclass
 
 import numpy as np
+
+from robust_control_ros.criteria import CriterionResult
 
 #: Start of the window of erms and of the observer errors (§7.1), s.
 T_STEADY = 0.5
@@ -86,38 +87,25 @@ def metric_value(log, metric, window=None):
     raise KeyError(metric)
 
 
-@dataclass(frozen=True)
-class CriterionResult:
-    """Outcome of one pass criterion on one run."""
-
-    criterion: object
-    value: float
-    passed: bool
-
-    def __str__(self):
-        return f'{"PASS" if self.passed else "FAIL"} {self.criterion}: {self.value:.4g}'
-
-
 def evaluate(log, criteria):
     """Check every criterion on a log.
 
     Parameters
     ----------
     log : PmsmLog
-    criteria : sequence of Criterion
-        From the scenario file (``robust_control_ros.pmsm.scenarios.Criterion``).
+    criteria : sequence of robust_control_ros.criteria.Criterion
+        From the scenario file (:func:`robust_control_ros.pmsm.scenarios.load_pmsm_scenario`).
 
     Returns
     -------
-    list of CriterionResult
+    list of robust_control_ros.criteria.CriterionResult
         A diverged run fails each criterion not marked ``or_diverged`` (spec §7.1, §7.2 "expected failure").
         A metric that is NaN on a finished run fails.
     """
     results = []
     for c in criteria:
         value = metric_value(log, c.metric, c.window)
-        passed = c.check(value, log.diverged) if (log.diverged or math.isfinite(value)) else False
-        results.append(CriterionResult(c, value, bool(passed)))
+        results.append(CriterionResult(c, value, c.check(value, log.diverged)))
     return results
 
 

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from robust_control_ros.cases import NamedCases, load_named_scenario, time_window
+from robust_control_ros.criteria import Criterion, Style
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.pmsm.metrics import METRICS, WINDOWED_METRICS
@@ -67,27 +68,8 @@ class PmsmCase:
     observer_in_loop: object = None
 
 
-@dataclass(frozen=True)
-class Criterion:
-    """A pass criterion: ``metric`` compared with ``limit`` (``op`` 'le' or 'gt'), optionally on ``window``."""
-
-    metric: str
-    op: str
-    limit: float
-    window: tuple = None
-    or_diverged: bool = False
-
-    def check(self, value, diverged):
-        """True if a run with metric ``value`` (and divergence flag) meets the criterion."""
-        if diverged:
-            return self.or_diverged
-        return value <= self.limit if self.op == 'le' else value > self.limit
-
-    def __str__(self):
-        cmp = '<=' if self.op == 'le' else '>'
-        win = f' on [{self.window[0]:g}, {self.window[1]:g}] s' if self.window else ''
-        tail = ' (or divergence)' if self.or_diverged else ''
-        return f'{self.metric}{win} {cmp} {self.limit:g}{tail}'
+#: How PMSM criteria read in reports: ``emax on [1.75, 3] s <= 0.01 (or divergence)``.
+STYLE = Style(window=' on [{:g}, {:g}] s', on_failure=' (or divergence)')
 
 
 @dataclass(frozen=True)
@@ -201,7 +183,8 @@ def _criteria(items, where):
                 raise ConfigError(f'{field}.window', f'metric {metric!r} takes no window '
                                                      f'(only {", ".join(WINDOWED_METRICS)})')
             window = time_window(m['window'], f'{field}.window')
-        out.append(Criterion(metric, op, limit, window, cv.flag(m.get('or_diverged', False), f'{field}.or_diverged')))
+        out.append(Criterion(metric, op, limit, window=window, style=STYLE,
+                             passes_on_failure=cv.flag(m.get('or_diverged', False), f'{field}.or_diverged')))
     return tuple(out)
 
 

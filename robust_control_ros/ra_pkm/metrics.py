@@ -9,9 +9,10 @@ Conventions (review, ambiguities 1 and 2):
   mechanical work sums c_i,k · (q^i_{k+1} − q^i_k), also exact for ZOH.
 """
 import math
-from dataclasses import dataclass
 
 import numpy as np
+
+from robust_control_ros.criteria import CriterionResult
 
 #: Default windows [t0, t1) in s.
 MOTION = (1.0, 6.0)
@@ -187,20 +188,6 @@ def comparison_value(log_a, log_b, metric):
     raise KeyError(metric)
 
 
-@dataclass(frozen=True)
-class CriterionResult:
-    """Outcome of one criterion on one case."""
-
-    criterion: object
-    case: str
-    value: object
-    passed: bool
-
-    def __str__(self):
-        v = np.array2string(np.asarray(self.value), precision=4) if np.ndim(self.value) else f'{self.value:.4g}'
-        return f'{"PASS" if self.passed else "FAIL"} [{self.case}] {self.criterion}: {v}'
-
-
 def evaluate(logs, criteria):
     """Check every criterion of a scenario on its runs.
 
@@ -208,27 +195,29 @@ def evaluate(logs, criteria):
     ----------
     logs : dict
         Case name -> RaPkmLog.
-    criteria : sequence of Criterion
-        From the scenario file (``robust_control_ros.ra_pkm.scenarios.Criterion``); a criterion without
-        ``case`` is checked on every case.
+    criteria : sequence of robust_control_ros.criteria.Criterion
+        From the scenario file (:func:`robust_control_ros.ra_pkm.scenarios.load_ra_pkm_scenario`); a
+        criterion without ``cases`` is checked on every case, a comparison (argument ``against``) with the
+        run of that other case.
 
     Returns
     -------
-    list of CriterionResult
-        A run that stopped early (controller refused, plant left its workspace) fails every criterion not
-        marked ``or_failed``; a NaN metric fails.
+    list of robust_control_ros.criteria.CriterionResult
+        One per criterion and case. A run that stopped early (controller refused, plant left its workspace)
+        fails every criterion not marked ``or_failed`` in the file; a NaN metric fails.
     """
     results = []
     for cr in criteria:
-        for case in ([cr.case] if cr.case else list(logs)):
+        against = cr.arg('against')
+        for case in (cr.cases or list(logs)):
             log = logs[case]
-            if cr.against:
-                value = comparison_value(log, logs[cr.against], cr.metric)
-                failed = log.failed or logs[cr.against].failed
+            if against:
+                value = comparison_value(log, logs[against], cr.metric)
+                failed = log.failed or logs[against].failed
             else:
                 value = metric_value(log, cr.metric, cr.window)
                 failed = log.failed
-            results.append(CriterionResult(cr, case, value, bool(cr.check(value, failed))))
+            results.append(CriterionResult(cr, value, cr.check(value, failed), case=case))
     return results
 
 

@@ -72,7 +72,8 @@ def verdict(logs, scenario, cases=None):
     A criterion comparing with a case that did not run is left out.
     """
     chosen = [cr for cr in scenario.criteria
-              if (cr.case is None or cr.case in logs) and (cr.against is None or cr.against in logs)]
+              if all(case in logs for case in (cr.cases or ()))
+              and (cr.arg('against') is None or cr.arg('against') in logs)]
     results = metrics.evaluate(logs, chosen)
     return {'criteria': [{'case': r.case, 'criterion': str(r.criterion), 'value': _jsonable(r.value),
                           'passed': r.passed} for r in results],

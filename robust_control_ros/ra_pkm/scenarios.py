@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from robust_control_ros.cases import NamedCases, load_named_scenario
+from robust_control_ros.criteria import Criterion, Style
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ra_pkm.controller_config import load_controller_config
@@ -65,45 +66,18 @@ class RaPkmCase:
     description: str = ''
 
 
-@dataclass(frozen=True, eq=False)
-class Criterion:
-    """A pass criterion (see the module docstring)."""
+def _subject(criterion):
+    against = criterion.arg('against')
+    return criterion.metric + (f' vs {against}' if against else '')
 
-    metric: str
-    op: str
-    limit: object
-    rtol: float = 0.0
-    atol: float = 0.0
-    window: tuple = None
-    case: str = None
-    against: str = None
-    or_failed: bool = False
 
-    def check(self, value, failed):
-        """True if a run with metric ``value`` (and early-stop flag ``failed``) meets the criterion."""
-        if failed:
-            return self.or_failed
-        v = np.asarray(value, dtype=float)
-        if not np.all(np.isfinite(v)):
-            return False
-        if self.op == 'approx':
-            target = np.asarray(self.limit, dtype=float)
-            if v.shape != target.shape:
-                return False
-            return bool(np.all(np.abs(v - target) <= self.atol + self.rtol * np.abs(target)))
-        v = float(v)
-        return {'le': v <= self.limit, 'lt': v < self.limit, 'ge': v >= self.limit, 'gt': v > self.limit}[self.op]
+def _value_text(value):
+    return np.array2string(np.asarray(value), precision=4) if np.ndim(value) else f'{value:.4g}'
 
-    def __str__(self):
-        what = self.metric + (f' vs {self.against}' if self.against else '')
-        win = f' on [{self.window[0]:g}, {self.window[1]:g}) s' if self.window else ''
-        if self.op == 'approx':
-            lim = np.array2string(np.asarray(self.limit), precision=5)
-            tol = f' (rtol {self.rtol:g}, atol {self.atol:g})'
-            cmp = f'≈ {lim}{tol}'
-        else:
-            cmp = {'le': '<=', 'lt': '<', 'ge': '>=', 'gt': '>'}[self.op] + f' {self.limit:g}'
-        return f'{what}{win} {cmp}' + (' (or early stop)' if self.or_failed else '')
+
+#: How RA-PKM criteria and results read in reports: ``PASS [pd] max_torque vs pd_clean <= 0.5: 0.1``.
+STYLE = Style(on_failure=' (or early stop)', value=_value_text, result='{verdict} [{case}] {criterion}: {value}',
+              subject=_subject)
 
 
 @dataclass(frozen=True)
@@ -256,8 +230,8 @@ def _criteria(items, where, case_names):
             metric=metric, op=op, limit=limit,
             rtol=cv.number(m.get('rtol', 0.0), f'{field}.rtol', lo=0.0, hi=10.0),
             atol=cv.number(m.get('atol', 0.0), f'{field}.atol', lo=0.0),
-            window=window, case=case, against=against,
-            or_failed=cv.flag(m.get('or_failed', False), f'{field}.or_failed')))
+            window=window, cases=None if case is None else (case,), args={'against': against}, style=STYLE,
+            passes_on_failure=cv.flag(m.get('or_failed', False), f'{field}.or_failed')))
     return tuple(out)
 
 

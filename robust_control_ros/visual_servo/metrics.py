@@ -10,9 +10,10 @@ Conventions:
   (review C3.1); inf if even the window's last frame violates (not settled).
 """
 import math
-from dataclasses import dataclass
 
 import numpy as np
+
+from robust_control_ros.criteria import CriterionResult
 
 _DEG = 180.0 / math.pi
 
@@ -158,114 +159,30 @@ def metric_value(log, metric, window=None, threshold_deg=None, at=None):
     raise KeyError(metric)
 
 
-def _fmt(value):
-    v = np.atleast_1d(np.asarray(value, dtype=float))
-    text = ', '.join(f'{x:.4g}' for x in v)
-    return f'[{text}]' if v.size > 1 else text
-
-
-@dataclass(frozen=True)
-class Criterion:
-    """One pass criterion of a scenario file.
-
-    Attributes
-    ----------
-    metric : str
-        A key of :data:`METRICS`.
-    op : {'le', 'gt', 'near'}
-        le: value ≤ limit; gt: value > limit; near: |value − limit| ≤ tol. For per-joint metrics every joint
-        must pass (limit and tol: one number or one per joint).
-    limit : float or tuple of 3 floats
-    tol : float or tuple, optional
-        Tolerance of ``near``.
-    window : (float, float), optional
-        s.
-    threshold_deg, at : float, optional
-        Metric parameters (``settle``, ``tau_at``).
-    reduce : {None, 'max'}
-        ``'max'`` compares the largest of the three joint values only (e.g. "some joint still oscillates").
-    or_diverged : bool
-        A diverged run passes (expected failures).
-    cases : tuple of str, optional
-        Cases it applies to (default: all).
-    note : str
-        Where the limit comes from.
-    """
-
-    metric: str
-    op: str
-    limit: object
-    tol: object = None
-    window: tuple = None
-    threshold_deg: float = None
-    at: float = None
-    reduce: str = None
-    or_diverged: bool = False
-    cases: tuple = None
-    note: str = ''
-
-    def applies_to(self, case_name):
-        """True if the criterion is checked on the case ``case_name``."""
-        return self.cases is None or case_name in self.cases
-
-    def value(self, log):
-        """The metric on ``log``, reduced if requested."""
-        v = metric_value(log, self.metric, self.window, self.threshold_deg, self.at)
-        if self.reduce == 'max':
-            v = float(np.max(v))
-        return v
-
-    def check(self, value, diverged):
-        """True if a run with metric ``value`` meets the criterion (NaN fails)."""
-        if diverged:
-            return self.or_diverged
-        v = np.atleast_1d(np.asarray(value, dtype=float))
-        if np.any(np.isnan(v)):
-            return False
-        lim = np.asarray(self.limit, dtype=float)
-        if self.op == 'le':
-            return bool(np.all(v <= lim))
-        if self.op == 'gt':
-            return bool(np.all(v > lim))
-        return bool(np.all(np.abs(v - lim) <= np.asarray(self.tol, dtype=float)))
-
-    def __str__(self):
-        parts = [self.metric]
-        if self.threshold_deg is not None:
-            parts.append(f'({self.threshold_deg:g} deg)')
-        if self.at is not None:
-            parts.append(f'at {self.at:g} s')
-        if self.window is not None:
-            parts.append(f'on [{self.window[0]:g}, {self.window[1]:g}) s')
-        if self.reduce:
-            parts.append(f'{self.reduce} over joints')
-        lim = _fmt(self.limit)
-        if self.op == 'near':
-            parts.append(f'= {lim} ± {_fmt(self.tol)}')
-        else:
-            parts.append(f'{"<=" if self.op == "le" else ">"} {lim}')
-        if self.or_diverged:
-            parts.append('(or divergence)')
-        return ' '.join(parts)
-
-
-@dataclass(frozen=True)
-class CriterionResult:
-    """Outcome of one criterion on one run."""
-
-    criterion: Criterion
-    value: object
-    passed: bool
-
-    def __str__(self):
-        return f'{"PASS" if self.passed else "FAIL"} {self.criterion}: {_fmt(self.value)}'
+def criterion_value(log, criterion):
+    """The metric of ``criterion`` on ``log``, reduced over the joints if its ``reduce`` argument asks."""
+    v = metric_value(log, criterion.metric, criterion.window, criterion.arg('threshold_deg'), criterion.arg('at'))
+    if criterion.arg('reduce') == 'max':
+        v = float(np.max(v))
+    return v
 
 
 def evaluate(log, criteria):
-    """Check every criterion on a log; a diverged run fails each criterion not marked ``or_diverged``."""
+    """Check every criterion on a log; a diverged run fails each criterion not marked ``or_diverged``.
+
+    Parameters
+    ----------
+    log : VisualServoLog
+    criteria : sequence of robust_control_ros.criteria.Criterion
+        From the scenario file (:func:`robust_control_ros.visual_servo.scenarios.load_visual_servo_scenario`).
+
+    Returns
+    -------
+    list of robust_control_ros.criteria.CriterionResult
+    """
     out = []
     for c in criteria:
-        value = c.value(log) if log.t.size else math.nan
+        value = criterion_value(log, c) if log.t.size else math.nan
         out.append(CriterionResult(c, value, c.check(value, log.diverged)))
     return out
 

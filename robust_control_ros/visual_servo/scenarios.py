@@ -40,7 +40,7 @@ File schema (every key is checked; an unknown key is an error; numbers may be ar
       - name: x0.5
         plant: {inertia_scale: 0.5}    # overrides of duration, frame_rate, n_sub, plant, measurement,
                                        # controller, reference (merged key by key)
-    criteria:                          # pass criteria, see metrics.Criterion
+    criteria:                          # pass criteria (robust_control_ros.criteria.Criterion)
       - metric: settle                 # a name of metrics.METRICS
         threshold_deg: 1.0             # settle only
         window: [0, 5]                 # s, optional
@@ -58,9 +58,10 @@ from pathlib import Path
 import numpy as np
 
 from robust_control_ros.cases import NamedCases, load_named_scenario
+from robust_control_ros.criteria import Criterion, Style, numbers
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
-from robust_control_ros.visual_servo.metrics import METRICS, OPS, Criterion
+from robust_control_ros.visual_servo.metrics import METRICS, OPS
 from robust_control_ros.visual_servo.params import default_system_params, gain_preset_names, load_gains
 from robust_control_ros.visual_servo.reconstruction import MODES
 from robust_control_ros.visual_servo.reference import HarmonicReference, StepReference
@@ -80,6 +81,24 @@ _TOP_OPTIONAL = ('description', 'spec', 'frame_rate', 'n_sub', 'time', 'plant', 
 _PLANT_KEYS = ('payload', 'inertia_scale', 'friction', 'gravity_scale', 'camera_roll_deg')
 _MEAS_KEYS = ('mode', 'quant', 'noise', 'seed', 'delay', 'image', 'on_lost', 'use_elbow')
 _CRITERION_KEYS = ('metric', 'window', 'threshold_deg', 'at', 'reduce', 'or_diverged', 'cases', 'note', 'tol') + OPS
+
+
+def _subject(criterion):
+    text = criterion.metric
+    if criterion.arg('threshold_deg') is not None:
+        text += f' ({criterion.arg("threshold_deg"):g} deg)'
+    if criterion.arg('at') is not None:
+        text += f' at {criterion.arg("at"):g} s'
+    return text
+
+
+def _reduction(criterion):
+    reduce = criterion.arg('reduce')
+    return f' {reduce} over joints' if reduce else ''
+
+
+#: How visual-servo criteria read in reports: ``settle (1 deg) on [0, 5) s <= [2.7, 3.75, 3.26]``.
+STYLE = Style(on_failure=' (or divergence)', number=numbers, subject=_subject, qualifier=_reduction)
 
 
 @dataclass(frozen=True)
@@ -285,9 +304,11 @@ def _criteria(items, where, case_names):
             for c in cases:
                 cv.choice(c, f'{f}.cases', case_names)
             cases = tuple(cases)
-        out.append(Criterion(metric=metric, op=op, limit=limit, tol=tol, window=window, reduce=reduce,
-                             or_diverged=cv.flag(m.get('or_diverged', False), f'{f}.or_diverged'), cases=cases,
-                             note=str(m.get('note', '')), **params))
+        # settle is inf where a joint never settles: compared like a number (it fails <=)
+        out.append(Criterion(metric=metric, op=op, limit=limit, tol=tol, window=window, cases=cases,
+                             passes_on_failure=cv.flag(m.get('or_diverged', False), f'{f}.or_diverged'),
+                             note=str(m.get('note', '')), args=dict(params, reduce=reduce), allow_inf=True,
+                             style=STYLE))
     return tuple(out)
 
 

@@ -31,7 +31,7 @@ def test_scenario_file_carries_the_spec_criteria(name):
     assert {(c.metric, c.op): c.limit for c in sc.criteria} == pytest.approx(SPEC_CRITERIA[name])
     assert sc.tau == pytest.approx(1.25e-4) and sc.n_sub == 4 and sc.duration == pytest.approx(4.0)
     assert (sc.expect == 'failure') == (name in ('pmsm_s5', 'pmsm_s6c'))
-    assert all(c.or_diverged == (sc.expect == 'failure') for c in sc.criteria)
+    assert all(c.passes_on_failure == (sc.expect == 'failure') for c in sc.criteria)
 
 
 def test_s1b_window_and_s3_plateau_are_those_of_section_7_2():

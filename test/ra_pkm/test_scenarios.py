@@ -41,9 +41,9 @@ SPEC_BOUNDS = {
 def _bounds(sc):
     out = {}
     for c in sc.criteria:
-        cases = [c.case] if c.case else [k.name for k in sc.cases]
+        cases = c.cases or [k.name for k in sc.cases]
         for case in cases:
-            out[(sc.name, case, c.metric, c.against, c.op)] = c.limit
+            out[(sc.name, case, c.metric, c.arg('against'), c.op)] = c.limit
     return out
 
 
@@ -106,14 +106,14 @@ def test_loader_is_strict_and_names_the_field(mutate, field):
 
 
 def test_criterion_semantics():
-    from robust_control_ros.ra_pkm.scenarios import Criterion
+    from robust_control_ros.criteria import Criterion
     c = Criterion('rest_torque', 'approx', (1.0, -2.0, 0.1), rtol=0.03, atol=1e-3)
     assert c.check(np.array([1.02, -2.05, 0.1005]), False)
     assert not c.check(np.array([1.04, -2.0, 0.1]), False)
     assert not c.check(np.array([np.nan, -2.0, 0.1]), False)
     assert not c.check(np.array([1.0, -2.0]), False)
     assert not c.check(np.array([1.0, -2.0, 0.1]), True)
-    assert Criterion('max_torque', 'gt', 100.0, or_failed=True).check(np.nan, True)
+    assert Criterion('max_torque', 'gt', 100.0, passes_on_failure=True).check(np.nan, True)
     below = Criterion('max_torque', 'lt', 1.0)
     assert below.check(0.99, False) and not below.check(1.0, False)
 

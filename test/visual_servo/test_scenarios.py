@@ -71,7 +71,7 @@ def test_every_visual_servo_file_is_listed_and_loads():
 def test_files_carry_the_spec_criteria(name):
     got = {}
     for c in _scenario(name).criteria:
-        key = (c.metric, c.window, c.at if c.metric == 'tau_at' else c.threshold_deg)
+        key = (c.metric, c.window, c.arg('at') if c.metric == 'tau_at' else c.arg('threshold_deg'))
         got.setdefault(key, []).append((c.op, np.asarray(c.limit, dtype=float)))
     for key, (op, limit) in SPEC_CRITERIA[name].items():
         assert key in got, key
