@@ -105,6 +105,22 @@ def plant_diagnostics(summary):
     return next((v for k, v in summary.get('loop_statistics', {}).items() if k.startswith('plant_simulator')), {})
 
 
+def lockstep_figures(summary):
+    """The loop figures every run summary carries, from the plant's last /diagnostics values.
+
+    Returns
+    -------
+    dict
+        ``late_commands``: periods whose reply came after the plant's wait (each held the previous command for
+        one more period; always 0 in composed execution); ``realtime_factor``: plant time over wall time, as the
+        plant measured it (the plant simulator, or the CAN bridge with plant-time stamps), else the figure of the
+        loop that paced the run (the ``realtime`` block), else None.
+    """
+    plant = plant_diagnostics(summary) or summary.get('loop_statistics', {}).get('can_bridge: bus', {})
+    return {'late_commands': int(plant.get('late_commands', 0)),
+            'realtime_factor': plant.get('realtime_factor', summary.get('realtime', {}).get('realtime_factor'))}
+
+
 def missing_periods(messages, t_from=None):
     """Periods missing from a recorded ``plant_state`` stream: ``{'rows', 'period', 'missing'}``.
 

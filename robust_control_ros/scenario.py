@@ -15,7 +15,7 @@ from robust_control_ros.resources import config_path
 
 SYSTEMS = ('barrier', 'pmsm')
 #: Systems whose plant and controller run in a composed loop (``robust_control_ros.nodes.control_loop``).
-COMPOSED_SYSTEMS = ('barrier', 'pmsm', 'ra_pkm')
+COMPOSED_SYSTEMS = ('barrier', 'pmsm', 'ra_pkm', 'visual_servo')
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
 OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo', 'identification')
 #: Systems whose scenarios run in batch only so far, with the call that runs them.

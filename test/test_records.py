@@ -7,8 +7,8 @@ import pytest
 from robust_control_ros.barrier import topics as barrier_topics
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.report import opening_criteria
-from robust_control_ros.records import (controller_faults, labelled_rows, latched_faults, missing_periods,
-                                        multiarray_rows, realtime_block)
+from robust_control_ros.records import (controller_faults, labelled_rows, latched_faults, lockstep_figures,
+                                        missing_periods, multiarray_rows, realtime_block)
 from robust_control_ros.resources import config_path
 from robust_control_ros.scenario import load_scenario
 from robust_control_ros.verdict import cases_verdict, runner_verdict, verdict_table
@@ -234,3 +234,15 @@ def test_a_hard_stop_impact_or_a_current_above_the_rating_fails():
     assert _failed(hard) == ['stop impact speed <= 0.05 rad/s (bar)'] and hard[2]['value'] == 0.2
     hot = opening_criteria(dict(GOOD_OPENING, max_current_mean=20.5), rows, _barrier_params(), 5.0)
     assert _failed(hot) == ['max period-mean current <= i_aM = 20 A']
+
+
+def test_the_loop_figures_come_from_the_plant_that_paced_the_run():
+    separate = {'loop_statistics': {'plant_simulator: plant': {'late_commands': 3.0, 'realtime_factor': 0.71}},
+                'realtime': {'realtime_factor': 0.5}}
+    assert lockstep_figures(separate) == {'late_commands': 3, 'realtime_factor': 0.71}
+    can = {'loop_statistics': {'can_bridge: bus': {'late_commands': 1.0, 'realtime_factor': 0.99},
+                               'can_bridge: actuator_1': {'late_commands': 7.0}}}
+    assert lockstep_figures(can) == {'late_commands': 1, 'realtime_factor': 0.99}
+    composed = {'loop_statistics': {'plant_simulator: plant': {}}, 'realtime': {'realtime_factor': 0.9993}}
+    assert lockstep_figures(composed) == {'late_commands': 0, 'realtime_factor': 0.9993}
+    assert lockstep_figures({}) == {'late_commands': 0, 'realtime_factor': None}

@@ -1,5 +1,5 @@
 """How a boom-barrier scenario runs over ROS 2 (read by the runner, robust_control_ros.ros.bringup)."""
-from robust_control_ros.records import labelled_rows
+from robust_control_ros.records import labelled_rows, lockstep_figures
 
 #: Trigger services under the namespace that start the experiment, called in order.
 START_SERVICES = ('barrier_controller/open',)
@@ -35,6 +35,7 @@ def summarise(scenario, out_dir, bag, summary):
                                                    plot_opening)
 
     ns = scenario.namespace
+    summary.update(lockstep_figures(summary))
     params = BarrierParams.from_mapping(scenario.sections['params'])
     controller_rows = labelled_rows(bag.get(f'{ns}/controller_state', []))
     record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])), controller_rows,

@@ -11,7 +11,7 @@ values and the offline fit of the bag (``robust-control identify``'s path), each
 """
 import math
 
-from robust_control_ros.records import labelled_rows, plant_diagnostics
+from robust_control_ros.records import labelled_rows, lockstep_figures
 
 START_SERVICES = ('parameter_estimator/reset', 'excitation_source/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'plant_state', 'excitation_state', 'estimates')
@@ -61,8 +61,7 @@ def summarise(scenario, out_dir, bag, summary):
     detail = scenario.detail
     ns = scenario.namespace
     truth = _truth(detail)
-    plant = plant_diagnostics(summary)
-    summary['late_commands'] = int(plant.get('late_commands', 0))
+    summary.update(lockstep_figures(summary))
     summary['experiment'] = detail.experiment
     summary['truth'] = truth
     online, status = online_final(bag, ns)

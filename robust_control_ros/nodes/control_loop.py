@@ -27,6 +27,7 @@ COMPOSED_CONTROLLERS = {
     'barrier': 'robust_control_ros.nodes.barrier_controller:BarrierController',
     'pmsm': 'robust_control_ros.nodes.pmsm_hosm_controller:PmsmHosmController',
     'ra_pkm': 'robust_control_ros.nodes.ra_pkm_controller:RaPkmController',
+    'visual_servo': 'robust_control_ros.nodes.visual_servo_controller:VisualServoController',
 }
 
 
@@ -51,7 +52,9 @@ class ControlLoop(Node):
         controller_class = _controller_class(scenario.system)
         plant_values = scenario.node_parameters()[scenario.plant_node]
         period = next((plant_values[key] for key in ('plant.tau', 'plant.Ts') if key in plant_values), None)
-        if period is None:          # the barrier: the driver's half-wave of the mains, T = 1/(2 f_mains)
+        if 'plant.frame_rate' in plant_values:      # the visual servo: one camera frame per period
+            period = 1.0 / plant_values['plant.frame_rate']
+        elif period is None:        # the barrier: the driver's half-wave of the mains, T = 1/(2 f_mains)
             period = 0.5 / plant_values['params.f_mains']
         self.composed = ComposedLoop(period)
         if scenario.plant_node == 'can_bridge':     # the loop process owns the bus (robust_control_ros.ros.can_loop)
@@ -60,12 +63,16 @@ class ControlLoop(Node):
         else:
             from robust_control_ros.nodes.plant_simulator import PlantSimulator
             self.plant = PlantSimulator(composed=self.composed)
+        self.tracker = None
+        if scenario.system == 'visual_servo':       # the tracker between camera and controller, in the loop
+            from robust_control_ros.nodes.feature_tracker import FeatureTracker
+            self.tracker = FeatureTracker(composed=self.composed)
         self.controller = controller_class(composed=self.composed)
         for node, value in ((scenario.plant_node, self.plant.period), (controller_class.__name__, self.controller.tau)):
             if abs(value - period) > 1e-12:
                 raise ConfigError(f'{node}.tau', f'is {value:g} s, the loop period is {period:g} s: both nodes of '
                                                  'a composed loop run at the scenario period')
-        self.hosted_nodes = (self.plant, self.controller)
+        self.hosted_nodes = tuple(n for n in (self.plant, self.tracker, self.controller) if n is not None)
         self.diagnostics = DiagnosticsReporter(self, 'loop')
         self.diagnostics.add_loop('loop', self.composed.stats)
         self.diagnostics.set_value('execution', 'composed')
@@ -77,13 +84,14 @@ class ControlLoop(Node):
         spec = {'system': self.system, 'plant': dict(self.plant.parameter_values),
                 'controller': dict(self.controller.parameter_values),
                 'clock_offset_ns': self.get_clock().now().nanoseconds - time.monotonic_ns(),
-                'bus_config': getattr(self.plant, 'bus_config', None)}    # the CAN bridge's, as it checked it
+                'bus_config': getattr(self.plant, 'bus_config', None),    # the CAN bridge's, as it checked it
+                'tracker': dict(self.tracker.parameter_values) if self.tracker is not None else None}
         try:
             self.composed.run(spec, executor, stop)
         finally:
             # the figures of the whole run, for the recorder that is still listening
             devices = getattr(self.plant, 'device_diagnostics', {})      # the CAN bridge's, one per device
-            for reporter in (self.diagnostics, self.plant.diagnostics, self.controller.diagnostics, *devices.values()):
+            for reporter in (self.diagnostics, *(node.diagnostics for node in self.hosted_nodes), *devices.values()):
                 reporter.publish_final()
 
 

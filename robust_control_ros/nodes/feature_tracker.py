@@ -59,32 +59,49 @@ def image_array(msg, width, height):
 
 
 class FeatureTracker(Node):
-    """ROS adapter of :class:`robust_control_ros.visual_servo.configure.FrameTracker`."""
+    """ROS adapter of :class:`robust_control_ros.visual_servo.configure.FrameTracker`.
 
-    def __init__(self):
+    Parameters
+    ----------
+    composed : robust_control_ros.ros.composed.ComposedLoop, optional
+        The tracker of a composed loop: the loop process tracks each frame between the camera and the controller
+        (:class:`robust_control_ros.visual_servo.supervised.TrackedController`); this node keeps ``~/reset``,
+        its parameters and diagnostics, and publishes ``phi`` and ``features`` as the loop sends them; no
+        subscription.  None (default): a node of its own on topics.
+    """
+
+    def __init__(self, composed=None):
         super().__init__('feature_tracker')
         scenario, values = declare_scenario_parameters(
             self, 'feature_tracker', read_only_prefixes=('geometry.', 'camera.', 'markers.', 'calibration.',
                                                          'tracker.'))
+        self.parameter_values = values
+        self.composed = composed
         self.config = resolve_tracker(unflatten(values, 'tracker'))
         self.core = build_tracker(values)
         self.camera = camera_of(values)
-        self.phi_pub = self.create_publisher(JointState, 'phi', PUBLISH_QOS)
-        self.feature_pub = self.create_publisher(Float64MultiArray, 'features', PUBLISH_QOS)
         source = self.config['input']
-        if source == 'image':
-            self.create_subscription(Image, 'image', self.on_image, CONTROL_QOS)
-        elif source == 'features':
-            self.create_subscription(Float64MultiArray, 'camera_features', self.on_features, CONTROL_QOS)
+        self.diagnostics = DiagnosticsReporter(self, 'tracker')
+        if composed is None:
+            self.phi_pub = self.create_publisher(JointState, 'phi', PUBLISH_QOS)
+            self.feature_pub = self.create_publisher(Float64MultiArray, 'features', PUBLISH_QOS)
+            if source == 'image':
+                self.create_subscription(Image, 'image', self.on_image, CONTROL_QOS)
+            elif source == 'features':
+                self.create_subscription(Float64MultiArray, 'camera_features', self.on_features, CONTROL_QOS)
+            else:
+                self.create_subscription(JointState, 'joint_states', self.on_joints, CONTROL_QOS)
         else:
-            self.create_subscription(JointState, 'joint_states', self.on_joints, CONTROL_QOS)
+            composed.joint_batch(self, 'phi', list(topics.PHI_NAMES) + [topics.STATUS_NAME])
+            composed.batch(self, 'features', topics.FEATURE_LABELS)
+            composed.attach('tracker', self.diagnostics)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.watchdog = InputWatchdog(source if source != 'features' else 'camera_features',
                                       self.config['input_timeout'], armed=False)
-        self.stats = LoopStats(1.0 / self.camera.frame_rate)
-        self.diagnostics = DiagnosticsReporter(self, 'tracker')
+        self.stats = LoopStats(1.0 / self.camera.frame_rate) if composed is None else composed.stats
         self.diagnostics.add_loop('frame', self.stats)
-        self.diagnostics.add_watchdog(self.watchdog)
+        if composed is None:
+            self.diagnostics.add_watchdog(self.watchdog)
         self._reset_requested = False
         self._counts = {'frames': 0, 'frames_lost': 0, 'frames_elbow_only': 0}
         # one message object per topic, refilled each frame
@@ -109,6 +126,12 @@ class FeatureTracker(Node):
             spare.camera.features(q0, spare.geometry)))
 
     def on_reset(self, request, response):
+        if self.composed is not None:
+            try:
+                self.composed.call('controller', 'reset_tracker')
+            except (TimeoutError, RuntimeError) as exc:
+                response.success, response.message = False, str(exc)
+                return response
         self._reset_requested = True
         response.success = True
         response.message = 'the next frame is frame 0 again (seeded with q(0))'

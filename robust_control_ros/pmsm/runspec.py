@@ -4,7 +4,7 @@ The plant goes back to its initial state with its load clock at 0, then the traj
 next measurement (docs/interfaces.md).
 """
 from robust_control_ros.lockstep import reset_start_time, ros_period
-from robust_control_ros.records import labelled_rows, plant_diagnostics
+from robust_control_ros.records import labelled_rows, lockstep_figures
 
 START_SERVICES = ('plant_simulator/reset', 'pmsm_hosm_controller/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
@@ -32,10 +32,7 @@ def summarise(scenario, out_dir, bag, summary):
     summary['execution'] = scenario.execution
     summary['gains'] = scenario.ros['gains']
     summary['samples'] = info
-    plant = plant_diagnostics(summary)
-    summary['late_commands'] = int(plant.get('late_commands', 0))
-    # separate: plant time over wall time, as the lock-step plant measured it; composed: the loop's own figure
-    summary['realtime_factor'] = plant.get('realtime_factor', summary.get('realtime', {}).get('realtime_factor'))
+    summary.update(lockstep_figures(summary))
     if log is None:
         summary['error'] = 'no trajectory sample was recorded'
         return summary

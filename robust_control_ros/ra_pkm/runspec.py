@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from robust_control_ros.lockstep import reset_start_time, ros_period
-from robust_control_ros.records import labelled_rows, plant_diagnostics
+from robust_control_ros.records import labelled_rows, lockstep_figures
 
 START_SERVICES = ('plant_simulator/reset', 'ra_pkm_controller/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
@@ -39,9 +39,7 @@ def summarise(scenario, out_dir, bag, summary):
     summary['case'] = case
     summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
     summary['samples'] = info
-    plant = plant_diagnostics(summary)
-    summary['late_commands'] = int(plant.get('late_commands', 0))
-    summary['realtime_factor'] = plant.get('realtime_factor')
+    summary.update(lockstep_figures(summary))
     if not len(a):
         summary['error'] = 'no controlled sample was recorded'
         return summary

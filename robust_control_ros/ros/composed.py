@@ -114,6 +114,8 @@ class JointStateBatch:
     (all positions, then all velocities, ...).
     """
 
+    stamped = True      # send() takes the first sample's stamp too
+
     def __init__(self, publisher, names, fields=('position',)):
         self.publisher = publisher
         self.names = list(names)
@@ -197,8 +199,15 @@ class ComposedLoop:
         self._outputs[topic] = batch
         return batch
 
+    def add_output(self, topic, batch):
+        """Publish what the loop sends on ``topic`` with ``batch`` (an object with ``send``; ``stamped`` True if it
+        takes ``(count, first stamp ns, values)`` rather than ``(count, values)``)."""
+        self._outputs[topic] = batch
+        return batch
+
     def attach(self, role, diagnostics, on_reset=None, on_status=None):
-        """Report the loop's faults of ``role`` (``'plant'`` or ``'controller'``) on that node's ``diagnostics``.
+        """Report the loop's faults of ``role`` (``'plant'``, ``'controller'``, ``'tracker'``) on that node's
+        ``diagnostics``.
 
         ``on_reset()`` is called when a plant reset took effect; ``on_status(values)`` with what the core
         reports besides faults (a dict, a few times a second).
@@ -313,7 +322,7 @@ class ComposedLoop:
             index, count, stamp_ns, values = samples_of(frame)
             batch = self._outputs.get(self._topics[index])
             started = time.perf_counter_ns()
-            if isinstance(batch, JointStateBatch):
+            if getattr(batch, 'stamped', False):
                 batch.send((count, stamp_ns, values))
             elif batch is not None:
                 batch.send((count, values))

@@ -293,6 +293,24 @@ def build_cores(spec, report):
             def read(stamp_ns):
                 position, velocity, effort = plant.measure()
                 return (*position, *velocity, *effort), (position[0], velocity[0]), False, stamp_ns
+    elif system == 'visual_servo':
+        from robust_control_ros.visual_servo import topics
+        from robust_control_ros.visual_servo.simulated_plant import (SAFE, SimulatedArmCamera, measurement_topic,
+                                                                     measurement_words)
+        from robust_control_ros.visual_servo.supervised import TrackedController
+        plant = SimulatedArmCamera(plant_values, plant_report)
+        controller = TrackedController(spec['tracker'], controller_values, controller_report,
+                                       lambda key, text: report('tracker', key, text, False))
+        sensor = plant.sensor
+        table = [measurement_topic(sensor, plant.camera), ('plant_state', len(topics.PLANT_STATE_LABELS)),
+                 ('commands', len(topics.COMMAND_LABELS)),
+                 ('controller_state', len(topics.CONTROLLER_STATE_LABELS)),
+                 ('phi', len(topics.PHI_NAMES) + 1), ('features', len(topics.FEATURE_LABELS))]
+
+        def read(stamp_ns):
+            measurement, reset = plant.measure()
+            return measurement_words(measurement, sensor, stamp_ns), measurement, reset, stamp_ns
+        return _Cores(plant, controller, table, SAFE, read)
     else:
         raise ValueError(f'no composed loop for {system!r}')
     table = [('joint_states', len(topics.JOINT_NAMES) * (1 if system == 'pmsm' else 3)),
@@ -331,6 +349,7 @@ class LoopWorker:
         self.safe = self._last_command = cores.safe
         self._many_rows = getattr(self.plant, 'many_rows', False)    # a CAN plant: its rows as they complete
         self.nodes = {'plant': self.plant, 'controller': self.controller}
+        self._index = {name: i for i, (name, _) in enumerate(self.topics)}
         self._buffers = [array.array('d') for _ in self.topics]
         self._counts = [0] * len(self.topics)
         self._first = [0] * len(self.topics)
@@ -347,7 +366,10 @@ class LoopWorker:
         buffer = self._buffers[index]
         if not self._counts[index]:
             self._first[index] = stamp_ns
-        buffer.extend(values)
+        if hasattr(values, 'tobytes'):      # a numpy array (an image's words): as it is in memory
+            buffer.frombytes(values.tobytes())
+        else:
+            buffer.extend(values)
         self._counts[index] += 1
 
     def _send_batch(self, index):
@@ -404,6 +426,8 @@ class LoopWorker:
             self.send(b'P' + pickle.dumps(('reset', 'plant')))
         self._add(0, stamp, joints)
         answer = self.controller.sample(stamp, measurement, now * 1e-9, now + self.clock_offset_ns)
+        for topic, values in getattr(self.controller, 'extra', ()):     # the visual servo's tracker outputs
+            self._add(self._index[topic], stamp, values)
         if answer is None:
             command = self._last_command
         else:

@@ -22,11 +22,11 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.errors import CommandError
+from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state, to_multiarray
+from robust_control_ros.ros.qos import PUBLISH_QOS
 from robust_control_ros.visual_servo import topics
-from robust_control_ros.visual_servo.configure import build_plant, camera_of, resolve_plant
-from robust_control_ros.config_values import unflatten
+from robust_control_ros.visual_servo.simulated_plant import SAFE, SimulatedArmCamera
 
 
 def camera_info(params, stamp):
@@ -49,38 +49,35 @@ def camera_info(params, stamp):
 class VisualServoPlantModel:
     """Arm (spec §3) and camera (§4.2); command (τ1, τ2, τ3 in V, brake), safe command: brakes on, no torque."""
 
-    safe_command = (0.0, 0.0, 0.0, 1.0)
+    safe_command = SAFE
     #: stamps in plant time: frame times stay exact when a round trip takes longer than a frame
     plant_clock = True
 
-    def __init__(self, node, values, publish_qos):
+    def __init__(self, node, values, publish_qos, composed=None):
         self.node = node
-        self.config = resolve_plant(unflatten(values, 'plant'))
-        self.arm = build_plant(values)
-        self.camera = camera_of(values)
-        build_plant(values).step((0.0, 0.0, 0.0))  # compile the integrator (numba) now
-        self.period = 1.0 / self.config['frame_rate']
+        self.core = SimulatedArmCamera(values, lambda key, text: node.diagnostics.fault(key, text))
+        self.config = self.core.config
+        self.arm = self.core.arm
+        self.camera = self.core.camera
+        self.period = self.core.period
         self.command_wait = self.config['command_wait']
         self.command_timeout = self.config['command_timeout']
         self.limit = self.config['torque_limit']
-        self._reset_requested = False
-        self._reported_divergence = False
+        self.composed = composed
         self._loop_closed = False      # a command has come: plant -> tracker -> controller -> plant all connected
         sensor = self.config['sensor']
-        if sensor == 'image':
+        if composed is not None:        # the loop process runs the arm; observers get its frames as they come
+            composed_outputs(node, composed, sensor, self.camera)
+        elif sensor == 'image':
             self.image_pub = node.create_publisher(Image, 'image', publish_qos)
             self.info_pub = node.create_publisher(CameraInfo, 'camera_info', publish_qos)
-            self._image = Image()
-            self._image.header.frame_id = topics.CAMERA_FRAME
-            self._image.height, self._image.width = self.camera.height, self.camera.width
-            self._image.encoding = topics.IMAGE_ENCODING
-            self._image.is_bigendian = 0
-            self._image.step = self.camera.width
+            self._image = image_message(self.camera)
         elif sensor == 'features':
             self.feature_pub = node.create_publisher(Float64MultiArray, 'camera_features', publish_qos)
         else:
             self.joint_pub = node.create_publisher(JointState, 'joint_states', publish_qos)
-        self.state_pub = node.create_publisher(Float64MultiArray, 'plant_state', publish_qos)
+        if composed is None:
+            self.state_pub = node.create_publisher(Float64MultiArray, 'plant_state', publish_qos)
         node.create_service(Trigger, '~/reset', self.on_reset)
 
     def describe(self):
@@ -88,30 +85,28 @@ class VisualServoPlantModel:
                 f'{self.config["sensor"]}, braked at q(0) until the first frame with torques')
 
     def on_reset(self, request, response):
-        self._reset_requested = True
+        error = request_plant_reset(self.composed, self.core)
+        if error is not None:
+            response.success, response.message = False, error
+            return response
         response.success = True
         response.message = 'arm back to q(0), braked until the next torque, t = 0, from the next frame'
         return response
 
     def decode_command(self, msg):
         self._loop_closed = True
-        c = from_multiarray(msg, len(topics.COMMAND_LABELS), field='commands', labels=topics.COMMAND_LABELS)
-        worst = int(np.argmax(np.abs(c[:3])))
-        if abs(c[worst]) > self.limit:
-            raise CommandError(f'commands.{topics.COMMAND_LABELS[worst]} = {c[worst]:g} V is beyond '
-                               f'plant.torque_limit {self.limit:g} V')
-        if c[3] not in (0.0, 1.0):
-            raise CommandError(f'commands.brake = {c[3]:g} must be 0 (apply the torques) or 1 (hold the arm)')
-        return (float(c[0]), float(c[1]), float(c[2]), float(c[3]))
+        return self.core.check_command(from_multiarray(msg, len(topics.COMMAND_LABELS), field='commands',
+                                                       labels=topics.COMMAND_LABELS))
+
+    def check_command(self, command):
+        """The command as floats; CommandError for one the plant refuses."""
+        return self.core.check_command(command)
 
     def publish_measurement(self, stamp_ns):
-        if self._reset_requested:
-            self._reset_requested = False
-            self._reported_divergence = False
-            self.arm.reset()
+        m, reset = self.core.measure()
+        if reset:
             self.node.restart_counts()
         stamp = ns_to_stamp(stamp_ns)
-        m = self.arm.measurement()
         sensor = self.config['sensor']
         if sensor == 'image':
             self._image.header.stamp = stamp
@@ -124,9 +119,55 @@ class VisualServoPlantModel:
             self.joint_pub.publish(to_joint_state(stamp, topics.JOINT_NAMES, position=m))
 
     def step(self, command, stamp_ns):
-        row = self.arm.step(command[:3], brake=command[3] != 0.0)
-        if self.arm.diverged and not self._reported_divergence:
-            self._reported_divergence = True
-            self.node.diagnostics.fault('plant_diverged', f'{self.arm.divergence}; parked at q(0), call ~/reset')
+        row = self.core.step(command, stamp_ns)
         if self._loop_closed:
-            self.state_pub.publish(to_multiarray([stamp_ns * 1e-9, *row], topics.PLANT_STATE_LABELS))
+            self.state_pub.publish(to_multiarray(row, topics.PLANT_STATE_LABELS))
+
+
+def image_message(camera):
+    """An empty mono8 ``sensor_msgs/Image`` of the camera (the data and stamp are filled per frame)."""
+    msg = Image()
+    msg.header.frame_id = topics.CAMERA_FRAME
+    msg.height, msg.width = camera.height, camera.width
+    msg.encoding = topics.IMAGE_ENCODING
+    msg.is_bigendian = 0
+    msg.step = camera.width
+    return msg
+
+
+def composed_outputs(node, composed, sensor, camera):
+    """The plant simulator's publishers in a composed loop: the camera's measurement and ``plant_state``."""
+    if sensor == 'image':
+        composed.add_output('image', ImageBatch(node, camera))
+    elif sensor == 'features':
+        composed.batch(node, 'camera_features', topics.CAMERA_FEATURE_LABELS)
+    else:
+        composed.joint_batch(node, 'joint_states', topics.JOINT_NAMES)
+    composed.batch(node, 'plant_state', topics.PLANT_STATE_LABELS)
+
+
+class ImageBatch:
+    """The camera frames of a composed loop: each sample is a mono8 image as 8-byte words, published as a
+    ``sensor_msgs/Image`` with its ``sensor_msgs/CameraInfo``, one message per frame, stamped with the frame."""
+
+    stamped = True
+
+    def __init__(self, node, camera):
+        self.image_pub = node.create_publisher(Image, 'image', PUBLISH_QOS)
+        self.info_pub = node.create_publisher(CameraInfo, 'camera_info', PUBLISH_QOS)
+        self.camera = camera
+        self.msg = image_message(camera)
+        self.width = camera.width * camera.height // 8
+        self.period_ns = int(round(1e9 / camera.frame_rate))
+
+    def send(self, taken):
+        """Publish ``(count, first stamp ns, values)``: ``count`` frames of :attr:`width` words each."""
+        count, stamp_ns, values = taken
+        raw = np.frombuffer(values, dtype=np.float64).view(np.uint8)
+        size = self.camera.width * self.camera.height
+        for i in range(count):
+            stamp = ns_to_stamp(stamp_ns + i * self.period_ns)
+            self.msg.header.stamp = stamp
+            self.msg.data = raw[i * size:(i + 1) * size].tobytes()
+            self.image_pub.publish(self.msg)
+            self.info_pub.publish(camera_info(self.camera, stamp))

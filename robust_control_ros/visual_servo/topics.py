@@ -54,11 +54,13 @@ REFERENCE_NAMES = PHI_NAMES
 #: (rad, NaN when the law did not run); the command sent (torques in V; ``brake``, 1 while idle); ``V_pot``, the part
 #: of the Lyapunov function (§7.2) the controller can evaluate — P1(φ) − P1(φ_d) + Σ Ψ2(z) with its own gravity
 #: model (no kinetic energy: it measures no velocity); the ``feature_status`` received; ``fault``
-#: (:data:`FAULT_CODES`: why the torque was the safe one).
+#: (:data:`FAULT_CODES`: why the torque was the safe one; ``stale_phi`` and ``measurement_gap`` are latched: brakes on
+#: until a new start).
 CONTROLLER_STATE_LABELS = ('stamp', 't_ref', 'active', 'phi1', 'phi2', 'phi3', 'phi_d1', 'phi_d2', 'phi_d3',
                            'e1', 'e2', 'e3', 'z1', 'z2', 'z3', 'tau1', 'tau2', 'tau3', 'brake', 'V_pot',
                            'feature_status', 'fault')
-FAULT_CODES = {'ok': 0.0, 'lost_feature': 1.0, 'rejected_phi': 2.0, 'stale_phi': 3.0, 'controller_refused': 4.0}
+FAULT_CODES = {'ok': 0.0, 'lost_feature': 1.0, 'rejected_phi': 2.0, 'stale_phi': 3.0, 'controller_refused': 4.0,
+               'measurement_gap': 5.0}
 
 #: ``plant_state`` (simulator ground truth, one per frame, after it was integrated): the stamp of the frame t_k;
 #: plant time t_k (s; 0 from a reset until the first torque); ``braked`` (1 while the brakes held the arm over the

@@ -1,9 +1,11 @@
-"""Composed execution over real DDS: the plant and the controller in one process, one loop, observed from outside.
+"""Composed execution over real DDS: the plant and the controller (and the visual servo's tracker) in one process,
+one loop, observed from outside.
 
 A run of pmsm_s1 in composed execution is the batch loop, with every sample in the bag (batched) and the loop's
 figures in the summary; the control_loop executable serves its nodes' services and parameters from another
 process, and a parameter change takes effect only where the controller allows it (idle).
 """
+import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -19,6 +21,9 @@ from robust_control_ros.records import labelled_rows, plant_diagnostics
 from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
+from robust_control_ros.visual_servo.configure import ros_run_config, run_in_process
+from robust_control_ros.visual_servo.report import log_from_rows as vs_log_from_rows
+from robust_control_ros.visual_servo.simulate import run as vs_run
 from .test_barrier_nodes import _Diagnostics, _no_traceback
 
 DOMAIN_ID = '58'
@@ -171,3 +176,48 @@ def test_barrier_s0_composed_gives_the_figures_of_separate_execution(ros_env, tm
     bag = read_bag(tmp_path / 'composed' / 'bag')
     assert len(bag['/barrier/controller_state']) == len(labelled_rows(bag['/barrier/controller_state'])), \
         'at 100 Hz every sample is a message of its own, as in separate execution'
+
+
+@pytest.mark.slow
+def test_visual_servo_s3_composed_is_the_batch_loop_with_the_tracker_in_the_loop(ros_env, tmp_path):
+    """Plant, feature tracker and controller in one 50 Hz loop (φ = q with one frame of latency): the run passes, is
+    the batch run to the bit, and the tracker's ``phi`` and ``features`` reach the bag for every frame."""
+    scenario = load_scenario('visual_servo_s3').with_execution('composed')
+    summary = run_cases(scenario, tmp_path / 's3', progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['passed'], summary['criteria']
+    assert summary['execution'] == 'composed' and summary['node_exit_status'] == {'control_loop': 0}
+    assert summary['realtime']['source'] == 'control_loop: loop' and summary['realtime']['rate_hz'] == 50.0
+    assert summary['frames']['late_or_refused_torques'] == 0 and summary['late_commands'] == 0
+    ns = '/visual_servo'
+    bag = read_bag(tmp_path / 's3' / 'bag')
+    log, _ = vs_log_from_rows(labelled_rows(bag[f'{ns}/plant_state']), labelled_rows(bag[f'{ns}/controller_state']),
+                              labelled_rows(bag[f'{ns}/features']), ros_run_config(scenario.detail, scenario.ros))
+    batch = vs_run('visual_servo_s3')
+    np.testing.assert_array_equal(log.q, batch.q)
+    np.testing.assert_array_equal(log.tau, batch.tau)
+    assert len(bag[f'{ns}/phi']) == len(bag[f'{ns}/features']) == len(bag[f'{ns}/controller_state'])
+
+
+@pytest.mark.slow
+def test_visual_servo_image_path_composed_is_the_in_process_loop(ros_env, tmp_path):
+    """S1 through rendered images for 3 s: the camera's frames are in the bag as ``sensor_msgs/Image`` with their
+    ``camera_info``, and the run is the three nodes' loop in one process (to the ~1e-13 rad of re-solving the
+    braked frames before the start)."""
+    scenario = load_scenario('visual_servo_s1', overrides={'duration': 3.0}).with_execution('composed')
+    summary = run_cases(scenario, tmp_path / 's1', progress=False, env=ros_env)
+    assert 'error' not in summary, summary.get('error')
+    assert summary['measurement']['sensor'] == 'image' and summary['frames']['frames'] == 150
+    ns = '/visual_servo'
+    bag = read_bag(tmp_path / 's1' / 'bag')
+    log, _ = vs_log_from_rows(labelled_rows(bag[f'{ns}/plant_state']), labelled_rows(bag[f'{ns}/controller_state']),
+                              labelled_rows(bag[f'{ns}/features']), ros_run_config(scenario.detail, scenario.ros))
+    reference, _ = run_in_process(scenario)
+    np.testing.assert_allclose(log.q, reference.q, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(log.lost, reference.lost)
+    images, infos = bag[f'{ns}/image'], bag[f'{ns}/camera_info']
+    assert len(images) == len(infos) >= 150
+    first = images[0][1]
+    assert (first.encoding, first.width, first.height, first.step) == ('mono8', 320, 240, 320)
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in images]
+    assert all(b - a == 20_000_000 for a, b in zip(stamps, stamps[1:])), 'one image per frame, plant-time stamps'

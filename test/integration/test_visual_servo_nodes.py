@@ -36,6 +36,9 @@ PLANT = 'robust_control_ros.nodes.plant_simulator'
 TRACKER = 'robust_control_ros.nodes.feature_tracker'
 CONTROLLER = 'robust_control_ros.nodes.visual_servo_controller'
 FAULT = {code: name for name, code in topics.FAULT_CODES.items()}
+#: The probe-driven controller's measurement timeout, s: a gap longer than this between two frames latches a fault,
+#: so it is long enough for the probe's pauses between tests on a loaded machine.
+TIMEOUT = 2.0
 STATUS = {code: name for name, code in topics.FEATURE_STATUS.items()}
 Q0 = np.radians([10.0, -100.0, -110.0])
 SP = default_system_params()
@@ -173,7 +176,7 @@ class _Loop:
         return state, self._sent(state)[:3]
 
     def warm_up(self, image, timeout=60.0):
-        """Send ``image`` every 0.2 s (inside the controller's 0.3 s measurement timeout) until a frame is
+        """Send ``image`` every 0.2 s (inside the controller's measurement timeout) until a frame is
         answered: DDS matches each writer–reader pair on its own, and a frame sent before every link of
         image → tracker → φ → controller → this probe has matched is lost."""
         deadline = time.monotonic() + timeout
@@ -209,6 +212,11 @@ class _Loop:
     def count(self, node, key):
         return int(self.diagnostics.value(node, f'fault.{key}') or 0)
 
+    def start(self):
+        """Call the controller's ``~/start``; True if it accepted."""
+        future = self.start_client.call_async(Trigger.Request())
+        return self.spin_until(future.done) and future.result().success
+
 
 @pytest.fixture(scope='module')
 def loop():
@@ -222,7 +230,7 @@ def loop():
         env = dict(os.environ)
         args = ['-r', f'__ns:={_Loop.NS}', '-p', 'scenario:=visual_servo_s1']
         nodes = [NodeProcess(TRACKER, args, env),
-                 NodeProcess(CONTROLLER, args + ['-p', 'controller.measurement_timeout:=0.3'], env)]
+                 NodeProcess(CONTROLLER, args + ['-p', f'controller.measurement_timeout:={TIMEOUT}'], env)]
         context = rclpy.Context()
         rclpy.init(context=context, domain_id=int(DOMAIN_ID))
         node = rclpy.create_node('test_vs_probe', context=context)
@@ -232,8 +240,8 @@ def loop():
         start = node.create_client(Trigger, f'{_Loop.NS}/visual_servo_controller/start')
         assert probe.spin_until(lambda: start.service_is_ready() and probe.image_pub.get_subscription_count() > 0,
                                 timeout=60.0), 'tracker/controller did not come up'
-        future = start.call_async(Trigger.Request())
-        assert probe.spin_until(future.done) and future.result().success
+        probe.start_client = start
+        assert probe.start(), 'the controller refused to start'
         assert probe.warm_up(GOOD), 'no frame came back answered: a link of the image path did not match'
         probe.nodes = nodes
         yield probe
@@ -307,16 +315,26 @@ def test_non_finite_phi_is_refused_and_the_law_recovers(loop):
     assert state['fault'] == 0.0 and not np.allclose(command, G_HAT_W1)
 
 
-def test_stale_phi_gives_the_safe_output_until_phi_returns(loop):
+def test_stale_phi_holds_the_brakes_until_a_new_start(loop):
+    """No φ for the watchdog time stops the regulation with the brakes on; a φ that comes back is answered with
+    the brakes (the set-point schedule does not jump ahead over the missing frames) until ``~/start``, after which
+    the law runs again from a restarted filter."""
     _assert_law(*loop.frame(GOOD))
     n = len(loop.commands)
-    assert loop.spin_until(lambda: len(loop.commands) > n, timeout=3.0), 'no command after phi stopped'
-    np.testing.assert_allclose(loop.commands[-1], [*G_HAT_W1, 0.0], atol=1e-15)
+    assert loop.spin_until(lambda: len(loop.commands) > n, timeout=3 * TIMEOUT), 'no command after phi stopped'
+    assert loop.commands[-1] == [0.0, 0.0, 0.0, 1.0], 'brakes on, no torque'
     assert loop.spin_until(lambda: FAULT[loop.last_state['fault']] == 'stale_phi', timeout=2.0)
     assert loop.spin_until(lambda: loop.count('visual_servo_controller', 'stale_phi') >= 1, timeout=5.0)
+    stamp = loop._next_stamp()
+    n = len(loop.commands)
+    loop.image_pub.publish(_image_msg(GOOD, stamp))
+    assert loop.spin_until(lambda: loop._answered(stamp // 1000, n), timeout=5.0)
+    state = loop.states[stamp // 1000]
+    assert state['brake'] == 1.0 and state['active'] == 0.0 and FAULT[state['fault']] == 'stale_phi', 'latched'
+    assert loop.start()
     phi, state, command = loop.frame(GOOD)
     _assert_law(phi, state, command)
-    assert [state['z1'], state['z2'], state['z3']] == [0.0, 0.0, 0.0], 'the filter restarts after a gap'
+    assert state['t_ref'] == 0.0 and [state['z1'], state['z2'], state['z3']] == [0.0, 0.0, 0.0], 'a fresh start'
 
 
 def test_set_point_changes_at_run_time(loop):
