@@ -9,7 +9,7 @@ and the controller (their /diagnostics).
 import numpy as np
 
 from robust_control_ros.lockstep import reset_start_time
-from robust_control_ros.records import labelled_rows, plant_diagnostics
+from robust_control_ros.records import labelled_rows, lockstep_figures
 
 START_SERVICES = ('plant_simulator/reset', 'feature_tracker/reset', 'visual_servo_controller/start')
 #: Topics of every measurement mode (``image`` and ``camera_info`` only with the image path: the recorder records
@@ -79,8 +79,7 @@ def summarise(scenario, out_dir, bag, summary):
     summary['measurement'] = {'mode': cfg.mode, 'sensor': sensor_of(cfg), 'delay': cfg.delay,
                               'use_elbow': bool(cfg.use_elbow)}
     summary['frames'] = info
-    plant = plant_diagnostics(summary)
-    summary['late_commands'] = int(plant.get('late_commands', 0))
+    summary.update(lockstep_figures(summary))
     summary['realtime_factor'] = _realtime_factor(bag.get(f'{ns}/plant_state', []), cfg.duration)
     compute = {}
     for node, part in (('feature_tracker', 'frame'), ('visual_servo_controller', 'loop')):
