@@ -16,18 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from robust_control_ros import config_values as cv
+from robust_control_ros import jit
 from robust_control_ros.barrier.driver import rectified_voltage
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.errors import CommandError, ConfigError
 
-try:
-    import numba
-except ImportError:  # the python backend still works
-    numba = None
 
 MODES = ('switched', 'paper_avg', 'ideal_avg')
 SPEED_SENSORS = ('ideal', 'enc')
-BACKENDS = ('numba', 'python')
 DEFAULT_N_SUB = {'switched': 1000, 'paper_avg': 100, 'ideal_avg': 100}
 CONTACTS = (None, 'closed', 'open')
 
@@ -275,8 +271,7 @@ def _integrate_period(x, P, vplus, delta, mode, t0, out):
 
 
 _integrate_period_py = _integrate_period
-_integrate_period_nb = (numba.njit(cache=True, fastmath=False)(_integrate_period)
-                        if numba is not None else None)
+_integrate_period_nb = jit.kernel(_integrate_period, fastmath=False) if jit.numba is not None else None
 
 
 class BarrierPlant:
@@ -336,9 +331,7 @@ class BarrierPlant:
         self.speed_meas = cv.choice(speed_meas, 'speed_meas', SPEED_SENSORS)
         self.cpr = None if cpr is None else cv.integer(cpr, 'cpr', lo=1, hi=10 ** 7)
         self.delay = cv.integer(delay, 'delay', lo=0, hi=10)
-        self.backend = cv.choice(backend, 'backend', BACKENDS)
-        if self.backend == 'numba' and _integrate_period_nb is None:
-            raise ConfigError('backend', 'numba is not installed; use backend="python"')
+        self.backend = jit.checked_backend(backend, _integrate_period_nb)
         self.T = params.T
         self._mode_code = _MODE_CODE[self.mode]
         self._const = self._constants()

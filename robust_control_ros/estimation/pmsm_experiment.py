@@ -21,14 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from robust_control_ros import config_values as cv
+from robust_control_ros import jit
 from robust_control_ros.errors import ConfigError
 
-try:
-    import numba
-except ImportError:  # the python backend still works
-    numba = None
 
-BACKENDS = ('numba', 'python')
 
 
 @dataclass(frozen=True)
@@ -149,17 +145,9 @@ def _closed_loop(R, Ld, Lq, psi, Ts, n_sub, w_final, t_ramp, kp_d, kp_q, ki_d, k
 
 
 _closed_loop_py = _closed_loop
-if numba is not None:
-    _expm_step_nb = numba.njit(cache=True)(_expm_step)
-
-    def _make_nb():
-        ns = {'_expm_step': _expm_step_nb, 'min': min, 'range': range}
-        fn = type(_closed_loop)(_closed_loop.__code__, ns, '_closed_loop_nb')
-        return numba.njit(cache=False)(fn)
-
-    _closed_loop_nb = _make_nb()
-else:
-    _closed_loop_nb = None
+# the same source as _closed_loop, with _expm_step bound to its compiled version
+_closed_loop_nb = jit.bound_kernel(_closed_loop, '_closed_loop_nb',
+                                   {'_expm_step': jit.kernel(_expm_step), 'min': min, 'range': range})
 
 
 def simulate_imposed_speed(motor, loop, sample_time, duration, *, omega_final, ramp_time, id_ref, iq_ref,
@@ -191,7 +179,7 @@ def simulate_imposed_speed(motor, loop, sample_time, duration, *, omega_final, r
     """
     if not isinstance(motor, DqMotor) or not isinstance(loop, CurrentLoop):
         raise ConfigError('motor', 'must be a DqMotor and the loop a CurrentLoop')
-    backend = cv.choice(backend, 'backend', BACKENDS)
+    backend = cv.choice(backend, 'backend', jit.BACKENDS)
     Ts = cv.number(sample_time, 'sample_time', lo=0.0, lo_open=True)
     n = int(round(duration / Ts))
     id_ref = np.broadcast_to(np.asarray(id_ref, dtype=float), (n,)).copy()

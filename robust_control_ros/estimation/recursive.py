@@ -22,14 +22,10 @@ import math
 import numpy as np
 
 from robust_control_ros import config_values as cv
+from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
 
-try:
-    import numba
-except ImportError:  # the python backend still works
-    numba = None
 
-BACKENDS = ('numba', 'python')
 #: Result codes of :meth:`RecursiveEstimator.update`.
 UPDATED, OUTLIER, DEGENERATE = 0, 1, 2
 
@@ -104,7 +100,7 @@ def _update_kernel(theta, P, Szz, phi, z, y, lam, active, symmetric, s, work):
 
 
 _update_py = _update_kernel
-_update_nb = numba.njit(cache=True)(_update_kernel) if numba is not None else None
+_update_nb = jit.kernel(_update_kernel) if jit.numba is not None else None
 
 
 class RecursiveEstimator:
@@ -146,9 +142,7 @@ class RecursiveEstimator:
         self.outlier_sigma = None if outlier_sigma is None else cv.number(outlier_sigma, 'outlier_sigma', lo=0.0,
                                                                          lo_open=True)
         self.instrumental = cv.flag(instrumental, 'instrumental')
-        self.backend = cv.choice(backend, 'backend', BACKENDS)
-        if self.backend == 'numba' and _update_nb is None:
-            raise ConfigError('backend', 'numba is not installed; use backend="python"')
+        self.backend = jit.checked_backend(backend, _update_nb)
         self._kernel = _update_nb if self.backend == 'numba' else _update_py
         self._all = np.ones(self.n)
         self._work = np.zeros(2 * self.n)

@@ -10,15 +10,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from robust_control_ros import config_values as cv
+from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm.params import MotorParams, k_coeffs
 
-try:
-    import numba
-except ImportError:  # the python backend still works
-    numba = None
 
-BACKENDS = ('numba', 'python')
 
 #: Divergence thresholds of spec §7.1: the run is stopped when |Ω| or |i_d|, |i_q| exceed these.
 OMEGA_DIVERGED = 1.0e5
@@ -181,20 +177,10 @@ def _integrate_step(x, u1, u2, t0, tau, n_sub, k, J, lp):
     x[3] = x4
 
 
-if numba is not None:
-    _load_torque_nb = numba.njit(cache=True)(_load_torque)
-    _derivs_nb = numba.njit(cache=True)(_derivs)
-
-    def _make_nb_step():
-        # Same source as _integrate_step, with its helpers bound to their compiled versions. Not cached on
-        # disk: numba cannot reload a function rebuilt this way (it has no module); compiling takes ~0.6 s.
-        ns = {'_load_torque': _load_torque_nb, '_derivs': _derivs_nb, 'range': range}
-        fn = type(_integrate_step)(_integrate_step.__code__, ns, '_integrate_step_nb')
-        return numba.njit(cache=False)(fn)
-
-    _integrate_step_nb = _make_nb_step()
-else:
-    _integrate_step_nb = None
+# the same source as _integrate_step, with its helpers bound to their compiled versions
+_integrate_step_nb = jit.bound_kernel(_integrate_step, '_integrate_step_nb',
+                                      {'_load_torque': jit.kernel(_load_torque), '_derivs': jit.kernel(_derivs),
+                                       'range': range})
 
 
 @dataclass(frozen=True)
@@ -248,9 +234,7 @@ class PmsmPlant:
             raise ConfigError('params', f'must be a MotorParams, got {type(params).__name__}')
         self.params = params
         self.n_sub = cv.integer(n_sub, 'n_sub', lo=1, hi=1000)
-        self.backend = cv.choice(backend, 'backend', BACKENDS)
-        if self.backend == 'numba' and _integrate_step_nb is None:
-            raise ConfigError('backend', 'numba is not installed; use backend="python"')
+        self.backend = jit.checked_backend(backend, _integrate_step_nb)
         self.load = NoLoad() if load is None else load
         if not isinstance(self.load, TrapezoidLoad):
             raise ConfigError('load', 'must be NoLoad, TrapezoidLoad or StepLoad (the integrator evaluates the '

@@ -10,15 +10,11 @@ import math
 import numpy as np
 
 from robust_control_ros import config_values as cv
+from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.visual_servo.params import ArmParams
 
-try:
-    import numba
-except ImportError:  # the python backend still works
-    numba = None
 
-BACKENDS = ('numba', 'python')
 #: A speed above this (rad/s) or a non-finite state stops the run: no arm of §3 gets there under |τ| < 16 V.
 SPEED_DIVERGED = 1.0e3
 
@@ -111,20 +107,9 @@ def accel(q, qd, tau, arm):
     return np.array(a)
 
 
-if numba is not None:
-    _accel_nb = numba.njit(cache=True)(_accel)
-
-    def _make_nb_frame():
-        # Same source as _integrate_frame with _accel bound to its compiled version. Not cached on disk: numba
-        # cannot reload a function rebuilt this way (it has no module).
-        fn = type(_integrate_frame)(_integrate_frame.__code__, {'_accel': _accel_nb, 'range': range},
-                                    '_integrate_frame_nb')
-        return numba.njit(cache=False)(fn)
-
-    _integrate_frame_nb = _make_nb_frame()
-else:
-    _accel_nb = None
-    _integrate_frame_nb = None
+_accel_nb = jit.kernel(_accel) if jit.numba is not None else None
+# the same source as _integrate_frame, with _accel bound to its compiled version
+_integrate_frame_nb = jit.bound_kernel(_integrate_frame, '_integrate_frame_nb', {'_accel': _accel_nb, 'range': range})
 
 
 def compiled_accel():
@@ -161,9 +146,7 @@ class ArmPlant:
         self.n_sub = cv.integer(n_sub, 'n_sub', lo=1, hi=100000)
         if backend is None:
             backend = 'numba' if _integrate_frame_nb is not None else 'python'
-        self.backend = cv.choice(backend, 'backend', BACKENDS)
-        if self.backend == 'numba' and _integrate_frame_nb is None:
-            raise ConfigError('backend', 'numba is not installed; use backend="python"')
+        self.backend = jit.checked_backend(backend, _integrate_frame_nb)
         self._step_fn = _integrate_frame_nb if self.backend == 'numba' else _integrate_frame
         self._p = arm.vector()
         self._x = np.zeros(6)
