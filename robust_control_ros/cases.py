@@ -23,7 +23,8 @@ def load_named_scenario(name, from_mapping):
     Raises
     ------
     ConfigError
-        For a missing file, invalid YAML, a name that does not match the file, or any schema error.
+        For a missing file, one that is not YAML text or whose top level is not a mapping, a name that does
+        not match the file, or any schema error.
     """
     from pathlib import Path
 
@@ -32,7 +33,7 @@ def load_named_scenario(name, from_mapping):
     path = Path(name)
     if path.suffix not in ('.yaml', '.yml'):
         path = config_path('scenarios', f'{name}.yaml')
-    raw = cv.read_yaml_file(path, 'scenario')
+    raw = cv.read_yaml_mapping(path, 'scenario')
     scenario = from_mapping(raw, where=path.stem, path=path)
     if scenario.name != path.stem:
         raise ConfigError(f'{path.stem}.name', f'must equal the file name {path.stem!r}, got {scenario.name!r}')

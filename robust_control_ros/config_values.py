@@ -176,13 +176,22 @@ def read_yaml_file(path, field, section=None):
     Raises
     ------
     ConfigError
-        Naming ``field`` for a missing file, invalid YAML (with line and column), or a missing section.
+        Naming ``field`` for a missing or unreadable file, one that is not UTF-8 text (a binary file), invalid
+        YAML (with line and column), or a missing section.
     """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(field, f'file not found: {path}')
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.safe_load(path.read_text(encoding='utf-8'))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(field, f'{path} is not a YAML text file: byte {exc.start} is not UTF-8 '
+                                 '(a binary file?)') from None
+    except OSError as exc:
+        raise ConfigError(field, f'cannot read {path}: {exc.strerror or exc}') from None
+    except yaml.reader.ReaderError as exc:
+        raise ConfigError(field, f'{path} is not a YAML text file: character {exc.position} is a control '
+                                 f'character (#x{exc.character:04x}; a binary file?)') from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
@@ -192,6 +201,29 @@ def read_yaml_file(path, field, section=None):
     if not isinstance(raw, dict) or section not in raw:
         raise ConfigError(field, f'{path.name} has no "{section}:" section')
     return raw[section]
+
+
+def read_yaml_mapping(path, field):
+    """Parse a YAML file whose top level must be a mapping of keys (a scenario); return that mapping.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``field`` and the file for an empty file or a top level that is a list or a scalar, and for
+        everything :func:`read_yaml_file` refuses.
+    """
+    raw = read_yaml_file(path, field)
+    if raw is None:
+        raise ConfigError(field, f'{path} is empty (expected a mapping of keys)')
+    if not isinstance(raw, dict):
+        kind = 'a list' if isinstance(raw, list) else f'the single value {_short(raw)}'
+        raise ConfigError(field, f'{path} holds {kind} at its top level (expected a mapping of keys)')
+    return raw
+
+
+def _short(value, width=40):
+    text = repr(value)
+    return text if len(text) <= width else text[:width - 3] + '...'
 
 
 def merged(base, override, keep=None):

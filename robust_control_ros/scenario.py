@@ -232,8 +232,8 @@ def _can_section(raw):
 
 
 def _read_with_bases(path, depth=0):
-    raw = cv.read_yaml_file(path, 'scenario')
-    if not isinstance(raw, dict) or 'extends' not in raw:
+    raw = cv.read_yaml_mapping(path, 'scenario')
+    if 'extends' not in raw:
         return raw
     if depth >= _MAX_EXTENDS:
         raise ConfigError('extends', f'more than {_MAX_EXTENDS} levels of extends from {path.name} (a cycle?)')

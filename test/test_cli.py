@@ -131,3 +131,43 @@ def test_run_help_lists_the_exit_codes():
     assert result.returncode == 0
     codes = {line.split()[0] for line in result.stdout.split('exit status:')[1].splitlines() if line[:3].strip()}
     assert codes == {'0', '1', '2', '3', '130'}
+
+
+# ------------------------------------------------------------------ files that are not what the command reads
+def _not_yaml_mappings():
+    """Scenario-file contents that are not a YAML mapping: binary data, a PNG, nothing, a list, a scalar."""
+    import random
+    png = (b'\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x00\x00\x01\x00\x00\x00\x01\x08\x00\x00\x00\x00:~\x9bU'
+           b'\x00\x00\x00\nIDATx\x9cc`\x00\x00\x00\x02\x00\x01H\xaf\xa4q\x00\x00\x00\x00IEND\xaeB`\x82')
+    return {'random_bytes': random.Random(14).randbytes(4096), 'png': png, 'nul_bytes': bytes(4096), 'empty': b'',
+            'list': b'- name: barrier_open\n- system: barrier\n', 'scalar': b'barrier_open\n'}
+
+
+@pytest.mark.parametrize('kind', sorted(_not_yaml_mappings()))
+def test_run_of_a_file_that_is_not_a_yaml_mapping_exits_2_with_one_line_naming_it(kind, tmp_path):
+    path = tmp_path / f'{kind}.yaml'
+    path.write_bytes(_not_yaml_mappings()[kind])
+    result = _cli('run', str(path), '--out', str(tmp_path / 'out'))
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.splitlines()) == 1 and str(path.resolve()) in result.stderr
+    assert 'Traceback' not in result.stderr
+    assert not (tmp_path / 'out').exists()
+
+
+def test_design_with_a_binary_parameter_file_exits_2_naming_it(tmp_path):
+    path = tmp_path / 'params.yaml'
+    path.write_bytes(_not_yaml_mappings()['png'])
+    result = _cli('design', 'barrier', '--params', str(path), '--out', str(tmp_path / 'out'))
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.splitlines()) == 1 and str(path) in result.stderr and 'Traceback' not in result.stderr
+    assert not (tmp_path / 'out').exists()
+
+
+def test_sweep_with_a_missing_design_directory_names_it_and_the_command_that_makes_it(tmp_path):
+    missing = tmp_path / 'designs' / 'mine'
+    result = _cli('sweep', 'barrier', '--n', '1', '--design', str(missing), '--out', str(tmp_path / 'out'))
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f'robust-control: configuration error: --design: no design directory {missing} (make one there with '
+        f'`robust-control design barrier --out {missing}`)']
+    assert not (tmp_path / 'out').exists()

@@ -1,6 +1,7 @@
 """Scenario files: the demo loads, every number resolves, and malformed files give errors naming the field."""
 import copy
 import math
+import random
 
 import pytest
 import yaml
@@ -137,3 +138,57 @@ def test_extends_cycle_is_refused(tmp_path):
     with pytest.raises(ConfigError) as info:
         load_scenario(tmp_path / 'a.yaml')
     assert info.value.field == 'extends'
+
+
+def _png():
+    """A 1x1 grey PNG."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack('>I', len(data)) + kind + data + struct.pack('>I', zlib.crc32(kind + data))
+    return (b'\x89PNG\r\n\x1a\n' + chunk(b'IHDR', struct.pack('>IIBBBBB', 1, 1, 8, 0, 0, 0, 0))
+            + chunk(b'IDAT', zlib.compress(b'\x00\x80')) + chunk(b'IEND', b''))
+
+
+#: Files a user may pass by mistake for a scenario: none is a YAML mapping.
+NOT_A_SCENARIO = {
+    'random_bytes': random.Random(14).randbytes(4096),
+    'png': _png(),
+    'nul_bytes': bytes(4096),
+    'empty': b'',
+    'list': b'- name: barrier_open\n- system: barrier\n',
+    'scalar': b'barrier_open\n',
+}
+#: Those of them that are not text at all.
+BINARY = ('random_bytes', 'png', 'nul_bytes')
+
+
+@pytest.mark.parametrize('kind', sorted(NOT_A_SCENARIO))
+def test_a_scenario_file_that_is_not_a_yaml_mapping_is_refused_naming_the_file(kind, tmp_path):
+    path = tmp_path / f'{kind}.yaml'
+    path.write_bytes(NOT_A_SCENARIO[kind])
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    assert info.value.field == 'scenario'
+    assert str(path.resolve()) in str(info.value) and '\n' not in str(info.value)
+
+
+@pytest.mark.parametrize('kind', sorted(NOT_A_SCENARIO))
+def test_a_system_scenario_file_that_is_not_a_yaml_mapping_is_refused_naming_the_file(kind, tmp_path):
+    from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
+    path = tmp_path / f'{kind}.yaml'
+    path.write_bytes(NOT_A_SCENARIO[kind])
+    with pytest.raises(ConfigError) as info:
+        load_pmsm_scenario(path)
+    assert str(path) in str(info.value) and '\n' not in str(info.value)
+
+
+@pytest.mark.parametrize('kind', BINARY)
+def test_a_parameter_file_that_is_not_text_is_refused_naming_the_file(kind, tmp_path):
+    from robust_control_ros.barrier.params import load_barrier_params
+    path = tmp_path / f'{kind}.yaml'
+    path.write_bytes(NOT_A_SCENARIO[kind])
+    with pytest.raises(ConfigError) as info:
+        load_barrier_params(path)
+    assert str(path) in str(info.value) and '\n' not in str(info.value)

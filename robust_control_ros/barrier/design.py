@@ -188,12 +188,15 @@ def load_design(path, where='reference.design'):
         Naming ``where`` for a missing or malformed artifact.
     """
     path = Path(path)
-    directory = path if path.is_dir() else path.parent
+    directory = path.parent if path.name == 'design.json' else path
     json_path = directory / 'design.json'
+    if not directory.is_dir():
+        raise ConfigError(where, f'no design directory {directory} (make one there with '
+                                 f'`robust-control design barrier --out {directory}`)')
     try:
         document = json.loads(json_path.read_text())
     except FileNotFoundError:
-        raise ConfigError(where, f'no design artifact at {directory} (expected design.json; make one with '
+        raise ConfigError(where, f'no design artifact in {directory} (expected design.json; make one with '
                                  f'`robust-control design barrier --out {directory}`)') from None
     except json.JSONDecodeError as exc:
         raise ConfigError(where, f'{json_path} is not valid JSON: {exc}') from None

@@ -201,6 +201,8 @@ def run_sweep(n=200, seed=0, *, controllers=None, design_dir=None, progress=None
     ConfigError
         For a bad ``n`` or a missing design artifact.
     """
+    if design_dir is not None:
+        checked_design_dir(design_dir)
     plants = draw_plants(n, seed)
     controllers = tuple(controllers or (c for c in paper_controllers() if c.key != 'ff'))
     say = progress or (lambda text: None)
@@ -216,6 +218,15 @@ def run_sweep(n=200, seed=0, *, controllers=None, design_dir=None, progress=None
         if index % step == 0 or index == n:
             say(f'[sweep] {index}/{n} plants, {time.perf_counter() - start:.1f} s')
     return SweepResult(plants, controllers, metrics, seed, time.perf_counter() - start)
+
+
+def checked_design_dir(design_dir, field='--design'):
+    """``design_dir`` as a Path if it exists; ConfigError naming it and the command that makes it otherwise."""
+    path = Path(design_dir)
+    if not path.exists():
+        raise ConfigError(field, f'no design directory {path} (make one there with '
+                                 f'`robust-control design barrier --out {path}`)')
+    return path
 
 
 def _violations_markdown(result, violations):
@@ -252,6 +263,8 @@ def run_sweep_command(n, out_dir, seed=0, design_dir=None):
     """
     from robust_control_ros.barrier.evaluation_plots import plot_sweep
 
+    if design_dir is not None:
+        checked_design_dir(design_dir)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     result = run_sweep(n, seed, design_dir=design_dir, progress=lambda text: print(text, flush=True))

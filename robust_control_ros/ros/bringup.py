@@ -15,8 +15,8 @@ import ctypes
 import json
 import math
 import os
-import shutil
 import signal
+import stat
 import subprocess
 import sys
 import threading
@@ -34,6 +34,7 @@ from std_srvs.srv import Trigger
 from robust_control_ros.records import (labelled_rows, latched_faults, missing_periods, multiarray_rows,
                                         node_loop_statistics, realtime_block)
 from robust_control_ros.bags import read_bag
+from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.bag import BagRecorder
 from robust_control_ros.ros.composed import OffTheLoopCpu
 from robust_control_ros.ros.executors import make_executor
@@ -54,6 +55,10 @@ RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', '
                'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png', 'torques.png', 'ee_error.png',
                'prestress.png', 'ee_path.png', 'prestress_cases.png', 'records.npz', 'image_trajectories.png',
                'phi_error.png', 'lyapunov.png')
+#: The file in an output directory that lists what a run wrote there: the next run replaces that and nothing else.
+OUTPUT_MANIFEST = '.robust_control_outputs.json'
+#: The tool a manifest must name for its entries to be replaced.
+OUTPUT_TOOL = 'robust-control run'
 
 
 class RunError(RuntimeError):
@@ -130,19 +135,164 @@ def write_params_files(scenario, params_dir):
     return files
 
 
-def prepare_output(out_dir):
-    """Create ``out_dir``; outputs of an earlier run there are replaced (and said so)."""
+def prepare_output(out_dir, case_dirs=()):
+    """Create ``out_dir`` and clear it of an earlier run's outputs; refuse anything else in the way.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The run's output directory (``--out``).
+    case_dirs : sequence of str
+        The case directories a run of several cases writes into (``out_dir/<case>/``): one that an earlier
+        run wrote whole is removed with its outputs, any other is left for its case's own check.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ConfigError
+        Naming ``--out`` and the path, when ``out_dir`` is not a directory or when one of :data:`RUN_OUTPUTS`
+        (in it, or in an existing case directory) is there but not as an earlier run left it: not listed in
+        the :data:`OUTPUT_MANIFEST` of that directory, changed since, or a directory holding anything the
+        manifest does not list.  Nothing is removed then.
+
+    Notes
+    -----
+    Only entries the manifest lists, each still as the run wrote it (size and modification time), are removed;
+    a user's ``logs/`` or ``summary.json`` is never taken for an earlier run's.
+    """
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise RunError(f'--out {out_dir} exists and is not a directory')
+    removed, files, dirs = _outputs_to_replace(out_dir)
+    for case in case_dirs:
+        if case not in removed and (out_dir / case).exists():
+            _outputs_to_replace(out_dir / case)
     out_dir.mkdir(parents=True, exist_ok=True)
-    old = [name for name in RUN_OUTPUTS if (out_dir / name).exists()]
-    if old:
+    if removed:
         print(f'[run] replacing the previous run in {out_dir}', file=sys.stderr)
-        for name in old:
-            target = out_dir / name
-            shutil.rmtree(target) if target.is_dir() else target.unlink()
+        for name in removed:
+            _remove_listed(out_dir, name, files, dirs)
+        (out_dir / OUTPUT_MANIFEST).unlink(missing_ok=True)
     return out_dir
+
+
+def write_output_manifest(out_dir, names):
+    """Write :data:`OUTPUT_MANIFEST` into ``out_dir``: every file and directory under ``names`` there, as it is now.
+
+    ``names`` are entries of ``out_dir`` this run created (:func:`prepare_output` left none of
+    :data:`RUN_OUTPUTS` behind); a failure to write is reported on stderr, not raised (the next run into
+    ``out_dir`` then refuses these outputs as unknown).
+    """
+    out_dir = Path(out_dir)
+    files, dirs = {}, []
+    for name in names:
+        _list_entry(out_dir, name, files, dirs)
+    document = {'tool': OUTPUT_TOOL, 'directories': dirs, 'files': files}
+    try:
+        (out_dir / OUTPUT_MANIFEST).write_text(json.dumps(document, indent=1) + '\n')
+    except OSError as exc:
+        print(f'[run] could not write {out_dir / OUTPUT_MANIFEST} ({exc}): a later run into {out_dir} will '
+              f'not replace these outputs', file=sys.stderr)
+
+
+def _outputs_to_replace(out_dir):
+    """``(entries, files, directories)``: the entries of ``out_dir`` an earlier run wrote and a new one replaces,
+    with that run's manifest (:func:`_read_manifest`); ConfigError for anything else in the way."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError('--out', f'{out_dir} exists and is not a directory')
+    if not out_dir.exists():
+        return [], {}, set()
+    files, dirs = _read_manifest(out_dir)
+    listed = {name.split('/')[0] for name in (*files, *dirs)}
+    removed = []
+    for name in sorted(listed | {name for name in RUN_OUTPUTS if os.path.lexists(out_dir / name)}):
+        foreign = _first_foreign(out_dir, name, files, dirs)
+        if foreign is None:
+            removed.append(name)
+        elif name in RUN_OUTPUTS:
+            if name not in listed:
+                reason = f'no earlier `{OUTPUT_TOOL}` wrote it (no {OUTPUT_MANIFEST} there lists it)'
+            elif foreign == out_dir / name:
+                reason = f'it changed since the earlier `{OUTPUT_TOOL}` there wrote it'
+            else:
+                reason = f'it holds {foreign}, which the earlier `{OUTPUT_TOOL}` there did not write'
+            raise ConfigError('--out', f'{out_dir / name} is in the way: {reason}; nothing was removed '
+                                       f'(move it, or choose another --out)')
+        # a changed entry of an earlier run that this one does not write (an old case directory) stays as it is
+    return [name for name in removed if os.path.lexists(out_dir / name)], files, dirs
+
+
+def _read_manifest(out_dir):
+    """``(files, directories)`` of ``out_dir``'s :data:`OUTPUT_MANIFEST`: ``{path: [size, mtime_ns]}`` and a set of paths.
+
+    A missing, unreadable or foreign manifest lists nothing; so does one naming a path outside ``out_dir``.
+    """
+    try:
+        document = json.loads((out_dir / OUTPUT_MANIFEST).read_text())
+        if not isinstance(document, dict) or document.get('tool') != OUTPUT_TOOL:
+            return {}, set()
+        files = {str(k): [int(v[0]), int(v[1])] for k, v in document['files'].items()}
+        dirs = {str(d) for d in document['directories']}
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError):
+        return {}, set()
+    for name in (*files, *dirs):
+        parts = name.split('/')
+        if not name or name.startswith('/') or any(part in ('', '.', '..') for part in parts):
+            return {}, set()
+    return files, dirs
+
+
+def _stamp(stat_result):
+    return [stat_result.st_size, stat_result.st_mtime_ns]
+
+
+def _first_foreign(out_dir, name, files, dirs):
+    """The first path at or below ``out_dir/name`` that the manifest does not list as it is now (None: none)."""
+    path = out_dir / name
+    try:
+        status = os.lstat(path)
+        if not stat.S_ISDIR(status.st_mode):
+            return None if files.get(name) == _stamp(status) else path
+        if name not in dirs:
+            return path
+        for child in sorted(os.listdir(path)):
+            foreign = _first_foreign(out_dir, f'{name}/{child}', files, dirs)
+            if foreign is not None:
+                return foreign
+    except FileNotFoundError:
+        return None
+    except OSError:
+        return path
+    return None
+
+
+def _remove_listed(out_dir, name, files, dirs):
+    """Remove ``out_dir/name`` and what it holds, as far as the manifest lists it."""
+    path = out_dir / name
+    if name in dirs and path.is_dir() and not path.is_symlink():
+        for child in os.listdir(path):
+            _remove_listed(out_dir, f'{name}/{child}', files, dirs)
+        try:
+            path.rmdir()
+        except OSError:
+            pass   # something appeared in it since the check: it stays, with the directory
+    elif name in files:
+        path.unlink(missing_ok=True)
+
+
+def _list_entry(out_dir, name, files, dirs):
+    path = out_dir / name
+    try:
+        status = os.lstat(path)
+    except FileNotFoundError:
+        return
+    if not stat.S_ISDIR(status.st_mode):
+        files[name] = _stamp(status)
+        return
+    dirs.append(name)
+    for child in sorted(os.listdir(path)):
+        _list_entry(out_dir, f'{name}/{child}', files, dirs)
 
 
 def _terminate_with_parent():
@@ -226,7 +376,8 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     scenario : robust_control_ros.scenario.Scenario
     out_dir : str or pathlib.Path
         Receives ``bag/`` (rosbag2, MCAP), ``summary.json``, the PNG plots, ``params/`` (the
-        params file of each node) and ``logs/`` (each node's output).
+        params file of each node), ``logs/`` (each node's output) and :data:`OUTPUT_MANIFEST` (what the
+        run wrote there: the next run into ``out_dir`` replaces that, see :func:`prepare_output`).
     progress : bool
         Show a progress line on stderr.
     env : dict, optional
@@ -246,8 +397,19 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
         A node exited, the nodes were not ready in time, a start request was refused or the experiment
         did not begin; the message carries the end of that node's log.  ``summary.json`` is written
         first (``passed: false``, ``error``, what the bag holds) and is the exception's ``summary``.
+    ConfigError
+        ``out_dir`` holds something in the way that no earlier run wrote (:func:`prepare_output`); nothing
+        was started.
     """
     out_dir = prepare_output(out_dir)
+    try:
+        return _run_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt)
+    finally:
+        write_output_manifest(out_dir, RUN_OUTPUTS)
+
+
+def _run_prepared(scenario, out_dir, *, progress, env, interrupt):
+    """:func:`run_scenario` once ``out_dir`` is ready."""
     interrupt = interrupt or threading.Event()
     scenario = with_fresh_design(scenario, out_dir / 'design', log=lambda text: _say(progress, text))
     params_files = write_params_files(scenario, out_dir / 'params')
@@ -544,12 +706,24 @@ def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     With several cases each goes into ``out_dir/<case>/`` and ``out_dir/summary.json`` lists them with
     the scenario's overall verdict (every case must pass, and every case must have run).  A case that
     raises :class:`RunError` ends the run: the overall summary is written with that case's, then the
-    error is raised again with the overall summary as its ``summary``.
+    error is raised again with the overall summary as its ``summary``.  Every output directory is checked
+    before the first case starts (:func:`prepare_output`: ConfigError for anything in the way).
     """
     cases = scenario.cases
     if len(cases) == 1:
         return run_scenario(scenario, out_dir, progress=progress, env=env, interrupt=interrupt)
-    out_dir = prepare_output(out_dir)
+    case_dirs = [_case_dir(name) for name in cases]
+    out_dir = prepare_output(out_dir, case_dirs)
+    created = [case for case in case_dirs if not (out_dir / case).exists()]
+    try:
+        return _run_cases_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt)
+    finally:
+        write_output_manifest(out_dir, RUN_OUTPUTS + tuple(created))
+
+
+def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt):
+    """:func:`run_cases` of several cases once ``out_dir`` is ready."""
+    cases = scenario.cases
     interrupt = interrupt or threading.Event()
     results = {}
     failure = None

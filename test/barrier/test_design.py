@@ -72,3 +72,17 @@ def test_missing_artifact_says_how_to_make_one(tmp_path):
     with pytest.raises(ConfigError) as info:
         load_design(tmp_path / 'nothing')
     assert 'robust-control design barrier' in str(info.value)
+
+
+def test_a_missing_design_directory_is_named_itself_not_its_parent(tmp_path):
+    """A missing directory used to be reported as "no design artifact at <parent>", with a command that wrote the
+    design into the parent."""
+    missing = tmp_path / 'designs' / 'mine'
+    with pytest.raises(ConfigError) as info:
+        load_design(missing)
+    assert f'no design directory {missing} ' in str(info.value)
+    assert f'--out {missing}`' in str(info.value)
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(ConfigError) as info:
+        load_design(tmp_path / 'empty' / 'design.json')
+    assert f'no design artifact in {tmp_path / "empty"} ' in str(info.value)

@@ -131,3 +131,11 @@ def test_braking_margin_design_meets_the_impact_target_in_s0_to_s10():
     for scenario in table.scenarios:
         for key in ('lmi_10_pi6', 'lmi_20_pi6', 'lmi_30_pi18'):
             assert table.metrics[(scenario, key)]['t99'] == pytest.approx(2.42, abs=0.03)   # the price: +0.18 s
+
+
+def test_a_missing_design_directory_is_named_with_the_command_that_makes_it(tmp_path):
+    missing = tmp_path / 'designs' / 'mine'
+    with pytest.raises(ConfigError) as info:
+        run_sweep(n=1, design_dir=missing)
+    assert f'no design directory {missing} ' in str(info.value)
+    assert f'`robust-control design barrier --out {missing}`' in str(info.value)
