@@ -105,7 +105,7 @@ def ra_pkm_compute_times(modes=('pd', 'pd_af', 'apd', 'ctc', 'ctc_minimal'), rep
 
 def visual_servo_frame_cost():
     """Per-frame cost of blob tracking + exact reconstruction + law (15) on the 750 frames of S1 (image path)."""
-    from robust_control_ros.visual_servo.configure import frame_cost
+    from robust_control_ros.visual_servo.frame_loop import frame_cost
     return frame_cost('visual_servo_s1')
 
 

@@ -12,7 +12,7 @@ braked at q(0) and there is nothing to record).
 
 A command is three torques and a brake flag (:data:`robust_control_ros.visual_servo.topics.COMMAND_LABELS`): with
 the brake on the arm is held at rest where it is.  The arm waits braked at q(0) with its time at 0 until the first
-frame with torques (:class:`robust_control_ros.visual_servo.configure.ArmCamera`), so the controller's first frame
+frame with torques (:class:`robust_control_ros.visual_servo.frames.ArmCamera`), so the controller's first frame
 is frame 0 of the batch loop; ``~/reset`` (std_srvs/Trigger) puts it back there from the next frame.  A command
 that is not four finite numbers, has a torque beyond ``plant.torque_limit`` or a brake flag other than 0 or 1 is
 refused, and so is silence for ``plant.command_timeout``: the brakes hold the arm (the safe command).

@@ -56,7 +56,7 @@ def checked_command(command, limit):
 
 
 class SimulatedArmCamera:
-    """:class:`~robust_control_ros.visual_servo.configure.ArmCamera` behind the plant simulator's rules.
+    """:class:`~robust_control_ros.visual_servo.frames.ArmCamera` behind the plant simulator's rules.
 
     Parameters
     ----------

@@ -23,8 +23,8 @@ from robust_control_ros.config_values import unflatten
 from robust_control_ros.supervision import ControlSupervisor
 from robust_control_ros.visual_servo import topics
 from robust_control_ros import config_values as cv
-from robust_control_ros.visual_servo.configure import (REFERENCE_SOURCES, build_controller, build_tracker,
-                                                        checked_phi_d, resolve_controller)
+from robust_control_ros.visual_servo.configure import build_controller, build_tracker, resolve_controller
+from robust_control_ros.visual_servo.frames import REFERENCE_SOURCES, checked_phi_d
 
 _NAN = float('nan')
 #: The command of an idle or faulted controller: no torque, brakes on.
@@ -34,7 +34,7 @@ FAULT_KEYS = {'measurement_gap': 'measurement_gap', 'stale_measurement': 'stale_
 
 
 class SupervisedVisualServoController:
-    """:class:`~robust_control_ros.visual_servo.configure.FrameController` behind the start gate and the supervisor.
+    """:class:`~robust_control_ros.visual_servo.frames.FrameController` behind the start gate and the supervisor.
 
     Parameters
     ----------

@@ -21,7 +21,8 @@ from robust_control_ros.records import labelled_rows, plant_diagnostics
 from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.scenario import load_scenario
-from robust_control_ros.visual_servo.configure import ros_run_config, run_in_process
+from robust_control_ros.visual_servo.configure import ros_run_config
+from robust_control_ros.visual_servo.frame_loop import run_in_process
 from robust_control_ros.visual_servo.report import log_from_rows as vs_log_from_rows
 from robust_control_ros.visual_servo.simulate import run as vs_run
 from .test_barrier_nodes import _Diagnostics, _no_traceback

@@ -23,7 +23,8 @@ from robust_control_ros.ros.conversions import ns_to_stamp
 from robust_control_ros.scenario import load_scenario
 from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.camera import PinholeCamera
-from robust_control_ros.visual_servo.configure import ros_run_config, run_in_process
+from robust_control_ros.visual_servo.configure import ros_run_config
+from robust_control_ros.visual_servo.frame_loop import run_in_process
 from robust_control_ros.visual_servo.controller import gravity_compensation
 from robust_control_ros.visual_servo.image import MarkerRenderer, render_discs
 from robust_control_ros.visual_servo.params import default_system_params, load_gains

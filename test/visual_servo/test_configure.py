@@ -10,7 +10,7 @@ import yaml
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 from robust_control_ros.scenario import load_scenario
-from robust_control_ros.visual_servo import configure, topics
+from robust_control_ros.visual_servo import configure, frame_loop, frames, topics
 from robust_control_ros.visual_servo.camera import PinholeCamera
 from robust_control_ros.visual_servo.controller import gravity_compensation
 from robust_control_ros.visual_servo.image import MarkerRenderer, render_discs
@@ -35,7 +35,7 @@ def _ideal(name, **ros):
 def s1_over_nodes():
     """S1 through the image path, as the three nodes run it (shared by several tests)."""
     scenario = load_scenario('visual_servo_s1')
-    log, rows = configure.run_in_process(scenario)
+    log, rows = frame_loop.run_in_process(scenario)
     return scenario, log, rows
 
 
@@ -110,7 +110,7 @@ def test_in_process_ideal_loop_is_the_batch_loop(name):
     latency, S4a at 30 Hz as they are) the three objects give the batch run exactly."""
     scenario = _ideal(name) if name == 'visual_servo_s1' else load_scenario(name)
     assert scenario.node_parameters()['feature_tracker']['tracker.input'] == 'joints'
-    log, _ = configure.run_in_process(scenario, duration=6.0)
+    log, _ = frame_loop.run_in_process(scenario, duration=6.0)
     batch = run(name, duration=6.0)
     assert len(log.t) == len(batch.t)
     np.testing.assert_array_equal(log.q, batch.q)
@@ -121,7 +121,7 @@ def test_in_process_feature_path_meets_s8():
     """S8 (1 px quantisation) through the features sensor passes its criteria as in batch."""
     scenario = load_scenario('visual_servo_s8')
     assert scenario.node_parameters()['plant_simulator']['plant.sensor'] == 'features'
-    log, _ = configure.run_in_process(scenario)
+    log, _ = frame_loop.run_in_process(scenario)
     result = verdict(log, scenario.detail, scenario.case)
     assert result['passed'], result['criteria']
 
@@ -268,13 +268,13 @@ def test_controller_set_point_sources():
     ctrl.start()
     assert ctrl.phi_desired(5.0) == pytest.approx(np.radians([30, 40, 40]))
     ctrl.source = 'parameter'
-    ctrl.phi_d_parameter = configure.checked_phi_d([0.1, 0.2, 0.3])
+    ctrl.phi_d_parameter = frames.checked_phi_d([0.1, 0.2, 0.3])
     assert ctrl.answer(1.0, Q0, 'ok').phi_d.tolist() == [0.1, 0.2, 0.3]
     ctrl.source = 'topic'
     assert ctrl.phi_desired(1.0).tolist() == pytest.approx(np.radians([-30, -30, -30]).tolist())
     for bad in ([0.1, 0.2], [0.1, math.nan, 0.3], 'abc'):
         with pytest.raises(ConfigError, match='reference.phi_d'):
-            configure.checked_phi_d(bad)
+            frames.checked_phi_d(bad)
 
 
 def test_controller_potential_is_v_without_the_kinetic_energy():
@@ -283,8 +283,8 @@ def test_controller_potential_is_v_without_the_kinetic_energy():
     for _ in range(20):
         q, z, phi_d = rng.uniform(-2, 2, 3), rng.uniform(-0.5, 0.5, 3), rng.uniform(-1, 1, 3)
         v = lyapunov(q, np.zeros(3), z, phi_d, SP.arm, gains)
-        assert configure.controller_potential(q, phi_d, z, gains) == pytest.approx(v, rel=1e-12, abs=1e-15)
-    assert math.isnan(configure.controller_potential(np.full(3, np.nan), phi_d, z, gains))
+        assert frames.controller_potential(q, phi_d, z, gains) == pytest.approx(v, rel=1e-12, abs=1e-15)
+    assert math.isnan(frames.controller_potential(np.full(3, np.nan), phi_d, z, gains))
 
 
 def _plant_row(plant, tau, brake):
@@ -320,5 +320,5 @@ def test_jsonable_turns_non_finite_numbers_into_null():
 
 
 def test_frame_cost_is_measured_on_the_scenario_frames():
-    cost = configure.frame_cost(duration=1.0)
+    cost = frame_loop.frame_cost(duration=1.0)
     assert cost['frames'] == 50 and 0.0 < cost['p50_us'] <= cost['p99_us'] <= cost['max_us']
