@@ -7,6 +7,7 @@
     robust-control sweep barrier --n 200 --out DIR random plants: proposed vs baseline
     robust-control bench [--json]                  measure loop timing, latency and compute time
     robust-control scenarios                       list the scenarios shipped in config/scenarios
+    robust-control bag info|record|play|repair     ros2 bag for pip-only installs (robust-control bag --help)
 
 Exit status of ``run``: 0 verdict PASS, 1 the run failed, 2 configuration error, 3 verdict FAIL, 130
 interrupted (``robust-control run --help``, docs/scenarios.md).
@@ -93,6 +94,8 @@ def _parser():
                           help='barrier: k_t from the staircase (default) or from the base file')
     identify.add_argument('--no-coulomb', action='store_true', help='barrier: keep the base tau_c, fit (12) without it')
     identify.add_argument('--method', choices=['ls', 'iv', 'oe'], default='iv', help='barrier: batch estimator')
+    from robust_control_ros.bag_command import add_bag_parser
+    add_bag_parser(sub)
     return parser
 
 
@@ -116,6 +119,9 @@ def main(argv=None):
         if args.command == 'identify':
             from robust_control_ros.estimation.identify_command import main as identify_main
             return identify_main(args)
+        if args.command == 'bag':
+            from robust_control_ros.bag_command import main as bag_main
+            return bag_main(args)
         if args.command == 'sweep':
             from robust_control_ros.barrier.sweep import run_sweep_command
             return run_sweep_command(args.n, args.out, args.seed, design_dir=args.design)

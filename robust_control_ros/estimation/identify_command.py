@@ -71,7 +71,7 @@ def experiment_record(bag, namespace=None):
         path = Path(bag)
         if not (path / 'metadata.yaml').is_file() and not any(path.glob('*.mcap')):
             raise ConfigError('bag', f'{path} is not a rosbag2 directory')
-        bag = read_bag(path)
+        bag = read_bag(path, recover=False)   # a damaged bag: one line naming it, the fault and `bag repair`
     topic = _plant_state_topic(bag, namespace)
     rows = labelled_rows(bag[topic])
     if len(rows) < 10:
@@ -189,12 +189,12 @@ def run_identify(bags, plant, out, *, base=None, namespace=None, k_t='identify',
     if not bags:
         raise ConfigError('bags', 'at least one bag is required')
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     recs, selection = [], {}
     for b in bags:
         r, info = experiment_record(b, namespace)
         recs.append(r)
         selection[str(b)] = info
+    out.mkdir(parents=True, exist_ok=True)   # only once every bag has been read
     source = ', '.join(str(b) for b in bags)
     if plant == 'barrier':
         from robust_control_ros.estimation.barrier_identification import identify_barrier, write_identification

@@ -11,16 +11,20 @@ exclude : string array
     Topics never recorded.
 chunk_flush_period_s : double, [0.05, 60] s, default 1.0
     How often received data is written through to the file, which bounds what a SIGKILL can
-    lose (``robust_control_ros.bags.salvage_bag`` recovers the rest).
+    lose (``robust-control bag repair`` recovers the rest).
+max_duration_s : double, [0, 1e9] s, default 0
+    Stop recording after this long and complete the bag; 0 records until stopped.
 
 On SIGINT/SIGTERM the node takes what is still queued, completes the bag, and logs its path
-and the message count per topic.
+and the message count per topic.  ``robust-control bag record`` runs this node.
 
 Example::
 
     ros2 run robust_control_ros bag_recorder --ros-args -p output:=results/run1/bag \\
         -p "topics:=['/barrier/joint_states', '/barrier/commands']"
 """
+import time
+
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
@@ -29,14 +33,17 @@ from rclpy.parameter import Parameter
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.bag import BagRecorder
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import main_for, run_node
 
 
 class BagRecorderNode(Node):
-    """Node that owns one ``BagRecorder`` for its whole life."""
+    """Node that owns one ``BagRecorder`` for its whole life.
 
-    def __init__(self):
-        super().__init__('bag_recorder')
+    Keyword arguments go to ``rclpy.node.Node`` (e.g. ``parameter_overrides``).
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__('bag_recorder', **kwargs)
         output = self._declare(
             'output', Parameter.Type.STRING, 'a path string',
             'Directory of the bag to create; must not exist.')
@@ -50,6 +57,10 @@ class BagRecorderNode(Node):
             'chunk_flush_period_s', 1.0, 'a double in [0.05, 60] s',
             'Period of writing received data through to the bag file, s.',
             FloatingPointRange(from_value=0.05, to_value=60.0))
+        self.max_duration_s = self._declare(
+            'max_duration_s', 0.0, 'a double in [0, 1e9] s',
+            'Stop recording after this long, s; 0 records until stopped.',
+            FloatingPointRange(from_value=0.0, to_value=1e9))
         if not output:
             raise ConfigError('output', 'is required: the directory of the bag to create, '
                               'e.g. -p output:=results/run1/bag')
@@ -75,9 +86,13 @@ class BagRecorderNode(Node):
         self.diagnostics.set_value('messages_total', sum(counts.values()))
 
     def run(self, executor, stop):
-        """Spin until a stop is requested, then take what is still queued."""
+        """Spin until a stop is requested or ``max_duration_s`` has passed, then take what is still queued."""
+        end = time.monotonic() + self.max_duration_s if self.max_duration_s > 0 else float('inf')
         while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
+            if time.monotonic() >= end:
+                self.get_logger().info(f'max_duration_s ({self.max_duration_s:g} s) reached')
+                break
+            executor.spin_once(timeout_sec=min(0.1, max(0.0, end - time.monotonic())))
         self.recorder.drain(executor)
 
     def close(self):
@@ -106,6 +121,38 @@ class BagRecorderNode(Node):
         if isinstance(value, (list, tuple)):
             return [str(v) for v in value]
         return value
+
+
+def record(output, *, topics=None, exclude=(), max_duration_s=0.0):
+    """Run the recorder in this process until Ctrl-C, SIGTERM or ``max_duration_s`` (``robust-control bag record``).
+
+    Parameters
+    ----------
+    output : str or pathlib.Path
+        Bag directory to create.
+    topics : list of str, optional
+        Topics to record; None records every topic that appears.
+    exclude : list of str
+        Topics never recorded.
+    max_duration_s : float
+        Stop after this long, s; 0 records until stopped.
+
+    Returns
+    -------
+    int
+        Exit status: 0 once the bag is complete, 2 for a configuration error.
+    """
+    overrides = [Parameter('output', Parameter.Type.STRING, str(output)),
+                 Parameter('max_duration_s', Parameter.Type.DOUBLE, float(max_duration_s))]
+    if topics:
+        overrides.append(Parameter('topics', Parameter.Type.STRING_ARRAY, [str(t) for t in topics]))
+    if exclude:
+        overrides.append(Parameter('exclude', Parameter.Type.STRING_ARRAY, [str(t) for t in exclude]))
+
+    def bag_record():
+        return BagRecorderNode(parameter_overrides=overrides)
+
+    return run_node(bag_record, args=['robust-control'])
 
 
 main = main_for(BagRecorderNode)

@@ -11,9 +11,12 @@ Closing is what makes a bag complete: ``BagRecorder.close`` writes the last chun
 summary and footer, and ``metadata.yaml``.  Nodes call it from their shutdown path, which
 ``robust_control_ros.ros.node_main.run_node`` reaches on SIGINT and SIGTERM alike.  Against a
 killed process (SIGKILL, the OOM killer) the recorder closes and flushes an MCAP chunk every
-``chunk_flush_period_s``; ``robust_control_ros.bags.salvage_bag`` turns what reached the file into a readable bag.  The
-file is flushed to the operating system, not fsynced: a crash of the machine itself can still
-lose what was in the page cache.
+``chunk_flush_period_s``; ``robust-control bag repair`` (``robust_control_ros.bags.repair_bag``) turns what
+reached the file into a readable bag.  The file is flushed to the operating system, not fsynced: a crash of the
+machine itself can still lose what was in the page cache.
+
+The bag's metadata names the ROS distribution (``robust_control_ros.bags.ros_distro``: ``ROS_DISTRO``, else the
+distribution of the installed rclpy), as ``ros2 bag record`` writes it.
 """
 import functools
 import importlib
@@ -28,10 +31,10 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import (
     Nodetype, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import WriterError
 from rosbags.typesys import TypesysError, get_types_from_msg, get_typestore
 
-from robust_control_ros.bags import TYPESTORE
+from robust_control_ros.bags import TYPESTORE, BagWriter
 from robust_control_ros.errors import ConfigError
 
 #: Topics every ROS 2 node publishes for its own plumbing; not recorded unless named explicitly.
@@ -217,7 +220,7 @@ class BagRecorder:
         self._counts = {}
         self._skipped = set()
         self._lock = threading.Lock()
-        self._writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer = BagWriter(path)
         try:
             self._writer.open()
         except WriterError as exc:  # created by someone else since the check above

@@ -22,13 +22,13 @@ from rosbags.interfaces import QosReliability
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from robust_control_ros.bags import bag_topics, read_bag, salvage_bag
+from robust_control_ros.bags import BagError, bag_topics, read_bag, salvage_bag
 from robust_control_ros.ros.bag import bag_qos, subscription_qos
 
 THIS = Path(__file__).resolve()
 K = 10           # messages per topic in the contents test
 N = 200          # numbered messages that must survive SIGINT / SIGKILL
-WAIT_S = 20.0    # upper bound for anything the tests wait for (never asserted)
+WAIT_S = 60.0    # upper bound for anything the tests wait for (never asserted)
 
 ARRAY, JOINTS, DIAG = '/t/array', '/t/joint_states', '/diagnostics'
 IGNORED, COUNT = '/t/ignored', '/count'
@@ -170,6 +170,42 @@ def test_read_bag_of_a_bag_written_without_ros(tmp_path):
         read_bag(bag, topics=['/missing'])
 
 
+def _offered(reliability, durability='VOLATILE', lifespan=(9223372036, 854775807)):
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosTime
+    infinite = QosTime(9223372036, 854775807)
+    return Qos(QosHistory.UNKNOWN, 0, getattr(QosReliability, reliability), getattr(QosDurability, durability),
+               infinite, QosTime(*lifespan), QosLiveliness.AUTOMATIC, infinite, False)
+
+
+def test_playback_qos_follows_the_recorded_offers():
+    from rclpy.duration import Duration
+    from robust_control_ros.ros.bag_player import playback_qos
+    assert playback_qos([_offered('BEST_EFFORT')] * 2).reliability == ReliabilityPolicy.BEST_EFFORT
+    mixed = playback_qos([_offered('BEST_EFFORT'), _offered('RELIABLE')])
+    assert mixed.reliability == ReliabilityPolicy.RELIABLE    # serves both kinds of subscriber
+    assert playback_qos([]).reliability == ReliabilityPolicy.RELIABLE
+    latched = playback_qos([_offered('RELIABLE', 'TRANSIENT_LOCAL')])
+    assert latched.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert playback_qos([_offered('RELIABLE', 'TRANSIENT_LOCAL'), _offered('RELIABLE')]).durability == \
+        DurabilityPolicy.VOLATILE
+    assert playback_qos([_offered('RELIABLE')], depth=500).depth == 500   # discovery reports no depth
+    assert playback_qos([_offered('RELIABLE', lifespan=(2, 0))]).lifespan == Duration(seconds=2)
+
+
+def test_header_stamp_reader_reads_the_stamp_of_stamped_types_only():
+    from robust_control_ros.ros.bag_player import header_stamp_reader
+    store = get_typestore(Stores.ROS2_KILTED)
+    Joint = store.types['sensor_msgs/msg/JointState']
+    Header = store.types['std_msgs/msg/Header']
+    Stamp = store.types['builtin_interfaces/msg/Time']
+    msg = Joint(header=Header(stamp=Stamp(sec=12, nanosec=345), frame_id='x'), name=[],
+                position=np.array([]), velocity=np.array([]), effort=np.array([]))
+    for serialize in (store.serialize_cdr, lambda m, t: store.serialize_cdr(m, t, little_endian=False)):
+        raw = bytes(serialize(msg, Joint.__msgtype__))
+        assert header_stamp_reader(store, Joint.__msgtype__)(raw) == 12 * 10**9 + 345
+    assert header_stamp_reader(store, 'std_msgs/msg/Float64MultiArray') is None
+
+
 # -- tests over DDS -------------------------------------------------------------------------
 
 def test_counts_follow_received_messages_and_close_is_idempotent(tmp_path, monkeypatch):
@@ -213,6 +249,8 @@ def test_counts_follow_received_messages_and_close_is_idempotent(tmp_path, monke
     finally:
         rclpy.try_shutdown(context=context)
     assert bag_topics(tmp_path / 'bag') == {COUNT: ('std_msgs/msg/Float64MultiArray', K)}
+    with Reader(tmp_path / 'bag') as reader:
+        assert reader.ros_distro == os.environ.get('ROS_DISTRO', 'kilted')   # not rosbags'
 
 
 def test_recorded_contents_equal_published_for_three_message_types(tmp_path):
@@ -298,7 +336,10 @@ def test_data_flushed_before_sigkill_is_salvaged(tmp_path):
 
     def flushed_to_disk():
         shutil.rmtree(probe, ignore_errors=True)
-        return bag_topics(salvage_bag(bag, probe)).get(COUNT, (None, 0))[1] >= N
+        try:
+            return bag_topics(salvage_bag(bag, probe)).get(COUNT, (None, 0))[1] >= N
+        except BagError:   # no complete chunk on disk yet
+            return False
 
     try:
         _wait_for(marker.exists, f'{N} messages acknowledged', [recorder, publisher])
