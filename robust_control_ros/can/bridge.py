@@ -67,6 +67,8 @@ class DeviceStatus:
         Stopped because another device faulted (``on_fault: stop_all``).
     missed_cycles, bad_frames : int
         Cycles without complete feedback, frames of the wrong length (totals since configure).
+    dropped_sdo_responses : int
+        Frames on the drive's SDO response COB-ID that answered no request of the bridge (since configure).
     """
 
     name: str
@@ -79,6 +81,7 @@ class DeviceStatus:
     held: bool
     missed_cycles: int
     bad_frames: int
+    dropped_sdo_responses: int = 0
 
 
 @dataclass(frozen=True)
@@ -90,7 +93,8 @@ class BusStatus:
     state : str
         ``'ok'``, ``'error_passive'`` or ``'bus_off'``.
     error_frames, send_failures, foreign_frames : int
-        Error frames received, frames that could not be sent, frames nobody on this bus config sends.
+        Error frames received, frames that could not be sent, frames nobody on this bus config sends
+        (including every 29-bit, remote and CAN FD frame: the devices here send 11-bit data frames only).
     tx_errors, rx_errors : int
         The controller's error counters from the last error frame that carried them.
     cycles : int
@@ -517,12 +521,14 @@ class CanBridge:
             if not targets:
                 raise ConfigError('name', f'unknown device {name!r} (devices: {", ".join(self.names)})')
         now = time.perf_counter()
+        if self._bus_state != 'ok':
+            # whatever fault the devices kept (the first one), a bus-off that came after it must not outlast
+            # the request: the bridge sends nothing while bus-off, so no device could come back
+            self._bus_state = 'ok'
         for device in targets:
             if device.fault is None:
                 continue
             kind = device.fault.kind
-            if kind in ('bus_off', 'bus_error'):
-                self._bus_state = 'ok'
             device.clear_fault(self._cycle)
             if device.kind == 'cia402':
                 device.last_heartbeat = now
@@ -541,7 +547,8 @@ class CanBridge:
         out = []
         for i, d in enumerate(self.devices):
             nmt, state, emcy = d.status_fields()
-            key = (nmt, state, d.commanding, emcy, d.fault, d.held, d.missed_cycles, d.bad_frames)
+            key = (nmt, state, d.commanding, emcy, d.fault, d.held, d.missed_cycles, d.bad_frames,
+                   d.dropped_sdo_responses)
             cached = self._status_cache.get(i)
             if cached is None or cached[0] != key:
                 cached = (key, DeviceStatus(d.name, d.kind, *key))
@@ -566,7 +573,8 @@ class CanBridge:
         if msg.is_error_frame:
             self._on_error_frame(msg)
             return
-        if msg.is_remote_frame:
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_fd:
+            self._foreign_frames += 1          # no device of this bus sends one: never a PDO, EMCY, ...
             return
         entry = self._handlers.get(msg.arbitration_id)
         if entry is None:

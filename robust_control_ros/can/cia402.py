@@ -21,6 +21,7 @@ from canopen.sdo import SdoAbortedError, SdoCommunicationError
 from robust_control_ros.can import objects as od
 from robust_control_ros.can.device import Device
 from robust_control_ros.can.faults import DeviceError
+from robust_control_ros.can.sdo_gate import SdoResponseGate
 from robust_control_ros.errors import ConfigError
 
 #: CiA 402 states (statusword decoding of canopen's ``State402.SW_MASK``).
@@ -155,6 +156,7 @@ class Cia402Drive(Device):
             self.node = BaseNode402(config.node_id, str(config.eds))
         except Exception as exc:  # configparser / canopen raise several types
             raise ConfigError(f'{where}.eds', f'cannot read {config.eds.name}: {exc}') from None
+        self.sdo_gate = SdoResponseGate(self.node.sdo)     # before the node joins the network
         missing = [i for i in required_objects(config.mode) if i not in self.node.object_dictionary]
         if missing:
             raise ConfigError(f'{where}.eds', f'{config.eds.name} lacks the objects '
@@ -213,6 +215,11 @@ class Cia402Drive(Device):
     def complete(self):
         """Both TPDOs of this cycle arrived."""
         return self._got1 and self._got2
+
+    @property
+    def dropped_sdo_responses(self):
+        """Frames on the SDO response COB-ID that answered no outstanding request (see :mod:`.sdo_gate`)."""
+        return self.sdo_gate.dropped
 
     # ------------------------------------------------------------------ configuration (SDO)
     def configure(self, period_us):

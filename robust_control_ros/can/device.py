@@ -37,6 +37,11 @@ class Device:
         raise NotImplementedError
 
     @property
+    def dropped_sdo_responses(self):
+        """SDO responses dropped because they answered no request (0 for a device without SDO)."""
+        return 0
+
+    @property
     def alive(self):
         """True while the device can be expected to answer (subclasses refine it)."""
         return not (self.fault is not None and self.fault.kind in SILENT_KINDS)

@@ -160,13 +160,17 @@ class SimulatedBoard:
 
     def _on_message(self, msg):
         import can
-        if msg.is_error_frame or msg.arbitration_id != self.profile.command_id:
+        if (msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id or msg.is_fd
+                or msg.arbitration_id != self.profile.command_id):
             return
         with self._lock:
             try:
                 command = self.profile.decode_command(msg.data)
             except ValueError:
                 self.fault = True                       # a command it cannot read: off, latched
+                return
+            if not 0.0 <= command.duty <= 1.0:
+                self.fault = True                       # a duty it cannot drive (the signal reaches 6.55): off
                 return
             if command.fault_reset and not self._last_reset and self.fault:
                 self.fault = False

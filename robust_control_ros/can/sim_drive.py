@@ -25,6 +25,7 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
+from canopen.network import MessageListener
 from canopen.objectdictionary import datatypes
 
 from robust_control_ros import config_values as cv
@@ -488,6 +489,16 @@ class SimulatedDrive:
         return tau
 
 
+class StandardFrameListener(MessageListener):
+    """canopen's bus listener for a node that uses 11-bit identifiers: 29-bit and CAN FD frames are not for it
+    (canopen's own listener already ignores error and remote frames)."""
+
+    def on_message_received(self, msg):
+        if msg.is_extended_id or msg.is_fd:
+            return
+        super().on_message_received(msg)
+
+
 class SimulatedDrives:
     """The simulated drives of a bus configuration and the plant behind them, on their own bus object.
 
@@ -556,7 +567,7 @@ class SimulatedDrives:
             network.subscribe(co.NMT_COB_ID, drive.on_nmt)
         network.subscribe(co.SYNC_COB_ID, self._on_sync)
         self._network = network
-        self._notifier = can.Notifier(bus, [canopen.network.MessageListener(network)], timeout=0.02)
+        self._notifier = can.Notifier(bus, [StandardFrameListener(network)], timeout=0.02)
         for drive in self.drives:
             drive.node.nmt.send_command(0x81)       # reset: boot-up message
             drive.node.nmt.send_command(0x80)       # to PRE-OPERATIONAL, heartbeat per 0x1017
