@@ -456,6 +456,7 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt):
                    for name in spec.START_SERVICES]
         expected = [f'{ns}/{name}' for name in spec.RECORDED_TOPICS] + ['/diagnostics']
         _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, links, interrupt)
+        _refuse_a_shared_namespace(node, scenario)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
         n_before = len(plant_rows)
         for client in clients:
@@ -610,6 +611,22 @@ def _check_alive(processes):
         code = process.poll()
         if code is not None:
             raise RunError(f'node {process.name} exited with status {code}:\n{process.log_tail()}')
+
+
+def _refuse_a_shared_namespace(node, scenario):
+    """RunError if a node of this run is up twice in its namespace: another run (or a hand-started node) holds it,
+    and the start requests and the recording would reach both.  Called once this run's nodes are discovered, so
+    any older namesake already is."""
+    ns = scenario.namespace.rstrip('/') or '/'
+    ours = set(scenario.nodes) | {COMPOSED_NODE, scenario.plant_node}
+    seen = {}
+    for name, namespace in node.get_node_names_and_namespaces():
+        if (namespace.rstrip('/') or '/') == ns and name in ours:
+            seen[name] = seen.get(name, 0) + 1
+    twice = sorted(name for name, count in seen.items() if count > 1)
+    if twice:
+        raise RunError(f'another run holds {ns}: {", ".join(twice)} {"is" if len(twice) == 1 else "are"} up twice '
+                       'there; stop it, or run in another ROS_DOMAIN_ID')
 
 
 def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected_topics, links, interrupt):

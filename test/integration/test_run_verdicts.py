@@ -11,6 +11,8 @@ import yaml
 from robust_control_ros.ros import bringup
 from robust_control_ros.scenario import load_scenario
 
+from .conftest import NodeProcess
+
 #: This file's own domain (the 50-59 range of test/integration), away from the node tests running beside it.
 DOMAIN_ID = '56'
 
@@ -141,3 +143,20 @@ def test_an_interrupted_multi_case_pmsm_run_is_not_passed(own_domain, tmp_path, 
     on_disk = json.loads((out / 'summary.json').read_text())
     assert on_disk['passed'] is False and on_disk['cases']['+++']['passed'] is False
     assert json.loads((out / 'ppp' / 'summary.json').read_text())['verdict_reason'] == case['verdict_reason']
+
+
+@pytest.mark.slow
+def test_a_run_refuses_a_namespace_another_run_holds(own_domain, tmp_path):
+    """A plant simulator already up in /barrier (another user's run on the same domain): the second run used to
+    take it for its own and call its services; now it stops before any start request, names the node, and fails."""
+    other = NodeProcess('robust_control_ros.nodes.plant_simulator',
+                        ['-r', '__ns:=/barrier', '-p', 'scenario:=barrier_open'], own_domain)
+    try:
+        out = tmp_path / 'run'
+        with pytest.raises(bringup.RunError, match='another run holds /barrier: plant_simulator is up twice'):
+            bringup.run_scenario(load_scenario('barrier_open'), out, progress=False, env=own_domain)
+        summary = json.loads((out / 'summary.json').read_text())
+        assert summary['passed'] is False and summary['error'].startswith('another run holds /barrier')
+        assert other.process.poll() is None, 'the other run is left alone'
+    finally:
+        other.stop()
