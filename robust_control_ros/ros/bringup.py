@@ -626,7 +626,8 @@ def _refuse_a_shared_namespace(node, scenario):
     twice = sorted(name for name, count in seen.items() if count > 1)
     if twice:
         raise RunError(f'another run holds {ns}: {", ".join(twice)} {"is" if len(twice) == 1 else "are"} up twice '
-                       'there; stop it, or run in another ROS_DOMAIN_ID')
+                       'there; stop it, or run in another ROS_DOMAIN_ID (a node killed in the last 20 s still counts '
+                       'until DDS sees it gone)')
 
 
 def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected_topics, links, interrupt):

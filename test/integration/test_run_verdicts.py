@@ -153,7 +153,8 @@ def test_a_run_refuses_a_namespace_another_run_holds(own_domain, tmp_path):
                         ['-r', '__ns:=/barrier', '-p', 'scenario:=barrier_open'], own_domain)
     try:
         out = tmp_path / 'run'
-        with pytest.raises(bringup.RunError, match='another run holds /barrier: plant_simulator is up twice'):
+        # (a node SIGKILLed by an earlier test stays in the DDS graph for its 20 s lease: it may be named too)
+        with pytest.raises(bringup.RunError, match='another run holds /barrier: .*plant_simulator'):
             bringup.run_scenario(load_scenario('barrier_open'), out, progress=False, env=own_domain)
         summary = json.loads((out / 'summary.json').read_text())
         assert summary['passed'] is False and summary['error'].startswith('another run holds /barrier')
