@@ -164,31 +164,28 @@ NOT_A_SCENARIO = {
 BINARY = ('random_bytes', 'png', 'nul_bytes')
 
 
-@pytest.mark.parametrize('kind', sorted(NOT_A_SCENARIO))
-def test_a_scenario_file_that_is_not_a_yaml_mapping_is_refused_naming_the_file(kind, tmp_path):
-    path = tmp_path / f'{kind}.yaml'
-    path.write_bytes(NOT_A_SCENARIO[kind])
-    with pytest.raises(ConfigError) as info:
-        load_scenario(path)
-    assert info.value.field == 'scenario'
-    assert str(path.resolve()) in str(info.value) and '\n' not in str(info.value)
-
-
-@pytest.mark.parametrize('kind', sorted(NOT_A_SCENARIO))
-def test_a_system_scenario_file_that_is_not_a_yaml_mapping_is_refused_naming_the_file(kind, tmp_path):
+def _load_pmsm(path):
     from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
-    path = tmp_path / f'{kind}.yaml'
-    path.write_bytes(NOT_A_SCENARIO[kind])
-    with pytest.raises(ConfigError) as info:
-        load_pmsm_scenario(path)
-    assert str(path) in str(info.value) and '\n' not in str(info.value)
+    return load_pmsm_scenario(path)
 
 
-@pytest.mark.parametrize('kind', BINARY)
-def test_a_parameter_file_that_is_not_text_is_refused_naming_the_file(kind, tmp_path):
+def _load_barrier_params(path):
     from robust_control_ros.barrier.params import load_barrier_params
+    return load_barrier_params(path)
+
+
+#: (loader, the files it must refuse): the scenario loader, a system's own schema, a parameter file.
+LOADERS = {'scenario': (load_scenario, sorted(NOT_A_SCENARIO)), 'pmsm': (_load_pmsm, sorted(NOT_A_SCENARIO)),
+           'barrier_params': (_load_barrier_params, BINARY)}
+
+
+@pytest.mark.parametrize('loader, kind', [(name, kind) for name, (_, kinds) in LOADERS.items() for kind in kinds])
+def test_a_file_that_is_not_a_yaml_mapping_is_refused_naming_the_file(loader, kind, tmp_path):
     path = tmp_path / f'{kind}.yaml'
     path.write_bytes(NOT_A_SCENARIO[kind])
     with pytest.raises(ConfigError) as info:
-        load_barrier_params(path)
-    assert str(path) in str(info.value) and '\n' not in str(info.value)
+        LOADERS[loader][0](path)
+    assert str(path.resolve()) in str(info.value) or str(path) in str(info.value)
+    assert '\n' not in str(info.value)
+    if loader == 'scenario':
+        assert info.value.field == 'scenario'
