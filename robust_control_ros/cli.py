@@ -34,7 +34,8 @@ RUN_EPILOG = f"""exit status:
   0    the run completed and its verdict is PASS (an expected failure: its failure criteria held)
   {EXIT_RUN_FAILED}    the run failed: a node died, the start was refused, the experiment never began, or the
        bag could not be summarised (summary.json says what happened, with passed: false)
-  {EXIT_CONFIG_ERROR}    configuration error: the scenario is invalid; nothing was started
+  {EXIT_CONFIG_ERROR}    configuration error: the scenario is invalid, or --out holds files no earlier run wrote;
+       nothing was started and nothing removed
   {EXIT_VERDICT_FAILED}    the run completed and its verdict is FAIL (summary.json: criteria, verdict_reason)
   {EXIT_INTERRUPTED}  interrupted by Ctrl-C or SIGTERM (passed: false; the bag is complete up to then)
 """
