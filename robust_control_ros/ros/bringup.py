@@ -442,6 +442,7 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt):
     t_start = elapsed = None
     bar = _Progress(scenario.duration) if progress else None
     try:
+        _refuse_a_held_namespace(node, executor, scenario)
         if scenario.execution == 'composed':
             processes.append(_NodeProcess(COMPOSED_NODE, f'robust_control_ros.nodes.{COMPOSED_NODE}', ns,
                                           params_files[COMPOSED_NODE], log_dir, env, rename=False))
@@ -613,21 +614,43 @@ def _check_alive(processes):
             raise RunError(f'node {process.name} exited with status {code}:\n{process.log_tail()}')
 
 
-def _refuse_a_shared_namespace(node, scenario):
-    """RunError if a node of this run is up twice in its namespace: another run (or a hand-started node) holds it,
-    and the start requests and the recording would reach both.  Called once this run's nodes are discovered, so
-    any older namesake already is."""
+#: How long a runner looks for nodes of its namespace before it starts its own, s (a node already up on this host
+#: is discovered within a few tens of ms).
+NAMESPACE_LOOK_S = 0.3
+_GHOST_HINT = 'a node killed in the last 20 s still counts until DDS sees it gone'
+
+
+def _namesakes(node, scenario):
+    """``{name: count}`` of the nodes in the scenario's namespace named as one of this run's."""
     ns = scenario.namespace.rstrip('/') or '/'
     ours = set(scenario.nodes) | {COMPOSED_NODE, scenario.plant_node}
     seen = {}
     for name, namespace in node.get_node_names_and_namespaces():
         if (namespace.rstrip('/') or '/') == ns and name in ours:
             seen[name] = seen.get(name, 0) + 1
-    twice = sorted(name for name, count in seen.items() if count > 1)
+    return seen
+
+
+def _refuse_a_held_namespace(node, executor, scenario):
+    """RunError, before anything starts, if nodes named as this run's are already up in its namespace: another run
+    (or a hand-started node) holds it, and the start requests and the recording would reach both."""
+    deadline = time.monotonic() + NAMESPACE_LOOK_S
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    held = sorted(_namesakes(node, scenario))
+    if held:
+        raise RunError(f'another run holds {scenario.namespace}: {", ".join(held)} {"is" if len(held) == 1 else "are"} '
+                       f'up there already; stop it, or run in another ROS_DOMAIN_ID ({_GHOST_HINT})')
+
+
+def _refuse_a_shared_namespace(node, scenario):
+    """RunError if a node of this run is up twice in its namespace once this run's nodes are discovered: a run that
+    started at the same moment as this one (:func:`_refuse_a_held_namespace` catches one that was up before)."""
+    twice = sorted(name for name, count in _namesakes(node, scenario).items() if count > 1)
     if twice:
-        raise RunError(f'another run holds {ns}: {", ".join(twice)} {"is" if len(twice) == 1 else "are"} up twice '
-                       'there; stop it, or run in another ROS_DOMAIN_ID (a node killed in the last 20 s still counts '
-                       'until DDS sees it gone)')
+        raise RunError(f'another run holds {scenario.namespace}: {", ".join(twice)} '
+                       f'{"is" if len(twice) == 1 else "are"} up twice there; stop it, or run in another '
+                       f'ROS_DOMAIN_ID ({_GHOST_HINT})')
 
 
 def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected_topics, links, interrupt):

@@ -152,6 +152,7 @@ def test_a_run_refuses_a_namespace_another_run_holds(own_domain, tmp_path):
     other = NodeProcess('robust_control_ros.nodes.plant_simulator',
                         ['-r', '__ns:=/barrier', '-p', 'scenario:=barrier_open'], own_domain)
     try:
+        _wait_until_up(('plant_simulator', '/barrier'), int(DOMAIN_ID))      # the other run is already up
         out = tmp_path / 'run'
         # (a node SIGKILLed by an earlier test stays in the DDS graph for its 20 s lease: it may be named too)
         with pytest.raises(bringup.RunError, match='another run holds /barrier: .*plant_simulator'):
@@ -161,3 +162,20 @@ def test_a_run_refuses_a_namespace_another_run_holds(own_domain, tmp_path):
         assert other.process.poll() is None, 'the other run is left alone'
     finally:
         other.stop()
+
+
+def _wait_until_up(node, domain_id, timeout_s=60.0):
+    """Wait until ``(name, namespace)`` is in the DOMAIN_ID's ROS graph."""
+    import time
+    import rclpy
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        probe = rclpy.create_node('namespace_probe', context=context)
+        deadline = time.monotonic() + timeout_s
+        while node not in probe.get_node_names_and_namespaces():
+            assert time.monotonic() < deadline, f'{node} did not come up'
+            time.sleep(0.1)
+        probe.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
