@@ -614,9 +614,9 @@ def _check_alive(processes):
             raise RunError(f'node {process.name} exited with status {code}:\n{process.log_tail()}')
 
 
-#: How long a runner looks for nodes of its namespace before it starts its own, s (a node already up on this host
-#: is discovered within a few tens of ms).
-NAMESPACE_LOOK_S = 0.3
+#: How long a runner looks for nodes of its namespace before it starts its own, s (a new participant saw a node
+#: already up on this host after 0.75 s; a node that died is never seen by a participant created after it).
+NAMESPACE_LOOK_S = 1.0
 _GHOST_HINT = 'a node killed in the last 20 s still counts until DDS sees it gone'
 
 
@@ -635,9 +635,10 @@ def _refuse_a_held_namespace(node, executor, scenario):
     """RunError, before anything starts, if nodes named as this run's are already up in its namespace: another run
     (or a hand-started node) holds it, and the start requests and the recording would reach both."""
     deadline = time.monotonic() + NAMESPACE_LOOK_S
-    while time.monotonic() < deadline:
+    held = []
+    while not held and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-    held = sorted(_namesakes(node, scenario))
+        held = sorted(_namesakes(node, scenario))
     if held:
         raise RunError(f'another run holds {scenario.namespace}: {", ".join(held)} {"is" if len(held) == 1 else "are"} '
                        f'up there already; stop it, or run in another ROS_DOMAIN_ID ({_GHOST_HINT})')
