@@ -37,6 +37,8 @@ $(STAMP): requirements.txt constraints.txt setup.py setup.cfg
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@# setup.cfg sends scripts to lib/robust_control_ros (where `ros2 run` looks); put them on the venv's PATH too
 	@for exe in $(VENV)/lib/robust_control_ros/*; do ln -sf "../lib/robust_control_ros/$$(basename $$exe)" $(VENV)/bin/; done
+	@# fill numba's disk cache now, so the first run or test does not compile the kernels (never fails the install)
+	@$(PY) -m robust_control_ros.ros.startup_bench --warm 2>/dev/null || echo "numba kernels not cached now; they compile on first use"
 	@touch $(STAMP)
 
 clean:

@@ -11,7 +11,9 @@ Measured here, on this machine:
 * the scenario runner's recorder at 10,000 messages/s on the events and the plain executor;
 * a command flood on the barrier plant;
 * PMSM S1, S2, S3-a, S4, S6 at the chapter's 8 kHz and S1 at 1 kHz in composed execution, with the share of the
-  period that publishing takes (docs/performance.md, "Composed").
+  period that publishing takes (docs/performance.md, "Composed");
+* each node's start-up: its start to its service listed and to the first answered call
+  (:mod:`robust_control_ros.ros.startup_bench`).
 """
 import json
 import sys
@@ -226,6 +228,12 @@ COMPOSED_RUNS = (('pmsm_s1_8khz', 'nominal', True), ('pmsm_s2_8khz', '+++', True
                  ('ra_pkm_s1', 'pd', False), ('ra_pkm_s1_can_1khz', 'pd', False), ('barrier_S0', '', False))
 
 
+def startup_times():
+    """Each node executable's start -> its ``~/get_parameters`` listed -> the first answered call, s."""
+    from robust_control_ros.ros.startup_bench import startup_times as measure
+    return measure()
+
+
 def composed_runs(duration_s, runs=COMPOSED_RUNS):
     """Scenarios in composed execution: verdict, loop figures and the samples in the bag.
 
@@ -280,6 +288,7 @@ GROUPS = {
     'can_cycle': ('CAN cycle with simulated drives (ra_pkm_s1_can_1khz, in process)', lambda d: can_cycle_costs()),
     'composed': ('composed execution (PMSM at 8 kHz, {d:g} s each; RA-PKM S1, also over CAN; barrier S0)',
                  lambda d: composed_runs(d)),
+    'startup': ('node start-up (start -> first answered service call)', lambda d: startup_times()),
 }
 
 
@@ -362,6 +371,9 @@ def format_results(results):
             if 'lost_feedback' in r:
                 lines.append(f'    CAN: lost feedback {_fmt(r["lost_feedback"])}, SYNC -> feedback p99 '
                              f'{_fmt(r["sync_feedback_p99_us"])} us')
+    if 'startup' in results:
+        from robust_control_ros.ros.startup_bench import format_startup
+        lines.append(format_startup(results['startup']))
     return '\n'.join(lines)
 
 

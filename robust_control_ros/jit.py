@@ -4,15 +4,70 @@ The plants' integrators, the estimators' updates and the RA-PKM's kinematics, dy
 subset of Python and numpy that numba compiles, so the very same source runs uncompiled when numba is missing or
 ``NUMBA_DISABLE_JIT=1`` is set (the ``'python'`` backend of a plant or an estimator: the reference the compiled
 kernel is tested against).  Compiled kernels are cached on disk beside their module, so a process that finds
-them there does not compile again.
+them there does not compile again; when the package directory is not writable (an installed package),
+``NUMBA_CACHE_DIR`` is pointed at a user cache directory before numba is imported (:func:`configure_cache`).
 """
+import os
+from pathlib import Path
+
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
+
+#: The package directory, beside whose modules numba caches the kernels when it may write there.
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def _writable(path):
+    """True if this process may create files in ``path`` (its ``__pycache__`` where numba writes, if it
+    exists)."""
+    pycache = Path(path) / '__pycache__'
+    return os.access(pycache if pycache.is_dir() else path, os.W_OK | os.X_OK)
+
+
+def user_cache_dir(environ=None):
+    """``$XDG_CACHE_HOME/robust_control_ros/numba`` (``~/.cache/...`` without ``XDG_CACHE_HOME``)."""
+    environ = os.environ if environ is None else environ
+    base = environ.get('XDG_CACHE_HOME') or str(Path(environ.get('HOME') or Path.home()) / '.cache')
+    return str(Path(base) / 'robust_control_ros' / 'numba')
+
+
+def cache_dir(package_dir=PACKAGE_DIR, environ=None, writable=_writable):
+    """Where numba caches the kernels: the user's ``NUMBA_CACHE_DIR`` if set, None (beside the modules) if the
+    package directory is writable, else :func:`user_cache_dir`."""
+    environ = os.environ if environ is None else environ
+    if environ.get('NUMBA_CACHE_DIR'):
+        return environ['NUMBA_CACHE_DIR']
+    if writable(package_dir):
+        return None
+    return user_cache_dir(environ)
+
+
+def configure_cache(package_dir=PACKAGE_DIR, environ=None, writable=_writable):
+    """Set ``NUMBA_CACHE_DIR`` in ``environ`` (``os.environ``) to a user cache directory, created, when the
+    package directory is not writable and the user has not chosen one; return the directory set, or None.
+
+    Must run before numba is imported: numba reads the variable once, at import.
+    """
+    environ = os.environ if environ is None else environ
+    if environ.get('NUMBA_CACHE_DIR') or writable(package_dir):
+        return None
+    directory = user_cache_dir(environ)
+    try:
+        Path(directory).mkdir(parents=True, exist_ok=True)
+    except OSError:     # nowhere to cache: numba then compiles in every process, which still works
+        return None
+    environ['NUMBA_CACHE_DIR'] = directory
+    return directory
+
+
+_CACHE_DIR_SET = configure_cache()
 
 try:
     import numba
 except ImportError:  # the plain-Python fallback still works, only slower
     numba = None
+if numba is not None and _CACHE_DIR_SET and numba.config.CACHE_DIR != _CACHE_DIR_SET:
+    numba.core.config.reload_config()      # numba was imported before this module: let it read the directory
 
 #: The backends of a compiled kernel: numba, or the same source run by the interpreter.
 BACKENDS = ('numba', 'python')

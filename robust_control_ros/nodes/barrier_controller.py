@@ -40,7 +40,7 @@ from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
@@ -58,7 +58,7 @@ class BarrierController(Node):
     """
 
     def __init__(self, composed=None):
-        super().__init__('barrier_controller')
+        super().__init__('barrier_controller', **DEFERRED_SERVICES)
         scenario, values = declare_scenario_parameters(self, 'barrier_controller',
                                                        read_only_prefixes=('params.', 'reference.'))
         self.parameter_values = values
@@ -77,8 +77,6 @@ class BarrierController(Node):
             composed.batch(self, 'commands', topics.COMMAND_LABELS)
             composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
             composed.attach('controller', self.diagnostics)
-        self.create_service(Trigger, '~/open', self.on_open)
-        self.create_service(Trigger, '~/close', self.on_close)
 
         self.watchdog = InputWatchdog('joint_states', self.core.config['measurement_timeout'], armed=False)
         self.stats = LoopStats(self.period) if composed is None else composed.stats
@@ -88,6 +86,8 @@ class BarrierController(Node):
             self.diagnostics.add_watchdog(self.watchdog)
         self._finished = 0
         self.latency = LatencyWindow()  # joint_states stamp -> received here, one DDS hop
+        open_services(self, ((Trigger, '~/open', self.on_open),
+                             (Trigger, '~/close', self.on_close)), hold=composed is not None)
         self.get_logger().info(f'{self.core.config["kind"]} controller ready (scenario {scenario.name})'
                                + (', in a composed loop' if composed is not None else '')
                                + '; call ~/open to start an opening')

@@ -50,7 +50,7 @@ from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, OK, WARN, DiagnosticsReporter, LEVEL_BYTES
 from robust_control_ros.ros.latency import LatencyWindow
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.parameters import ParameterSpec
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
@@ -103,7 +103,7 @@ class CanBridgeNode(LifecycleNode):
     """
 
     def __init__(self, composed=None):
-        super().__init__('can_bridge')
+        super().__init__('can_bridge', **DEFERRED_SERVICES)
         self.composed = composed
         scenario, values = declare_scenario_parameters(self, 'can_bridge', extra_specs=EXTRA_SPECS,
                                                        read_only_prefixes=('params.', 'plant.', 'model.', 'can.'))
@@ -124,13 +124,10 @@ class CanBridgeNode(LifecycleNode):
         if composed is None:
             self.joint_pub = self.create_publisher(JointState, 'joint_states', PUBLISH_QOS)
             self.state_pub = self.create_publisher(Float64MultiArray, 'plant_state', PUBLISH_QOS)
-            self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS)
         else:       # the loop process runs the bus cycle; observers get its samples in batches
             composed.joint_batch(self, 'joint_states', self.model.topics.JOINT_NAMES,
                                  fields=('position', 'velocity', 'effort'))
             composed.batch(self, 'plant_state', self.model.topics.PLANT_STATE_LABELS)
-        self.create_service(Trigger, '~/reset', self.on_reset)
-        self.create_service(Trigger, '~/recover', self.on_recover)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.stats = LoopStats(self.period) if composed is None else composed.stats
@@ -169,6 +166,13 @@ class CanBridgeNode(LifecycleNode):
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise ConfigError('can.config', f'configure failed: {self._configure_error}')
             self.trigger_activate()
+        # built, and with can.autostart configured (the simulated drives' integrators compiled): the services now,
+        # and the commands subscription after them, as in the plant simulator (with the events executor, services
+        # created after it slowed a lock-step loop's replies)
+        open_services(self, ((Trigger, '~/reset', self.on_reset),
+                             (Trigger, '~/recover', self.on_recover)), hold=composed is not None)
+        if composed is None:
+            self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS)
 
     # -- lifecycle ---------------------------------------------------------------------------------------------
     def on_configure(self, state):

@@ -19,7 +19,7 @@ from rclpy.node import Node
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.composed import ComposedLoop
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.scenario import load_scenario
 
 #: Systems whose plant and controller run in a composed loop: the controller node's class ("module:Class").
@@ -43,7 +43,7 @@ class ControlLoop(Node):
     """The host of a composed loop: builds the loop and its nodes, runs the loop, reports it."""
 
     def __init__(self):
-        super().__init__('control_loop')
+        super().__init__('control_loop', **DEFERRED_SERVICES)
         name = self.declare_parameter(
             'scenario', 'pmsm_s1_8khz',
             ParameterDescriptor(description='scenario name (config/scenarios/) or YAML path', read_only=True)).value
@@ -76,6 +76,8 @@ class ControlLoop(Node):
         self.diagnostics = DiagnosticsReporter(self, 'loop')
         self.diagnostics.add_loop('loop', self.composed.stats)
         self.diagnostics.set_value('execution', 'composed')
+        for node in (*self.hosted_nodes, self):     # each built: their services answer from here on
+            open_services(node)
         self.get_logger().info(f'{scenario.name}: {self.plant.get_name()} and {self.controller.get_name()} in one '
                                f'loop at {1.0 / period:.0f} Hz, {self.composed.batch_size} samples per message')
 

@@ -31,7 +31,7 @@ from robust_control_ros.identification.scenarios import voltage_schedule
 from robust_control_ros.pmsm import topics as pmsm_topics
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 
@@ -40,7 +40,7 @@ class ExcitationSource(Node):
     """ROS adapter of the excitation objects (see the module docstring)."""
 
     def __init__(self):
-        super().__init__('excitation_source')
+        super().__init__('excitation_source', **DEFERRED_SERVICES)
         scenario, values = declare_scenario_parameters(self, 'excitation_source',
                                                        read_only_prefixes=('excitation.', 'motor.'))
         self.config = excitation_settings(unflatten(values, 'excitation'))
@@ -60,13 +60,12 @@ class ExcitationSource(Node):
         self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
         self.state_pub = self.create_publisher(Float64MultiArray, 'excitation_state', PUBLISH_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
-        self.create_service(Trigger, '~/start', self.on_start)
-        self.create_service(Trigger, '~/stop', self.on_stop)
         self.diagnostics = DiagnosticsReporter(self, 'excitation')
         self._command_msg = to_multiarray(self.rest, self.command_labels)
         self._state_msg = to_multiarray([math.nan] * len(topics.EXCITATION_STATE_LABELS),
                                         topics.EXCITATION_STATE_LABELS)
         self._start_requested = False
+        open_services(self, ((Trigger, '~/start', self.on_start), (Trigger, '~/stop', self.on_stop)))
         self.get_logger().info(f'{kind} excitation of {self.source.length} samples at '
                                f'{1.0 / self.config["sample_time"]:.0f} Hz, scenario {scenario.name}; '
                                'call ~/start to run it')

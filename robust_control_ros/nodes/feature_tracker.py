@@ -30,7 +30,7 @@ from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import CommandError
 from robust_control_ros.ros.conversions import from_joint_state, from_multiarray, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
@@ -71,7 +71,7 @@ class FeatureTracker(Node):
     """
 
     def __init__(self, composed=None):
-        super().__init__('feature_tracker')
+        super().__init__('feature_tracker', **DEFERRED_SERVICES)
         scenario, values = declare_scenario_parameters(
             self, 'feature_tracker', read_only_prefixes=('geometry.', 'camera.', 'markers.', 'calibration.',
                                                          'tracker.'))
@@ -95,7 +95,6 @@ class FeatureTracker(Node):
             composed.joint_batch(self, 'phi', list(topics.PHI_NAMES) + [topics.STATUS_NAME])
             composed.batch(self, 'features', topics.FEATURE_LABELS)
             composed.attach('tracker', self.diagnostics)
-        self.create_service(Trigger, '~/reset', self.on_reset)
         self.watchdog = InputWatchdog(source if source != 'features' else 'camera_features',
                                       self.config['input_timeout'], armed=False)
         self.stats = LoopStats(1.0 / self.camera.frame_rate) if composed is None else composed.stats
@@ -109,6 +108,7 @@ class FeatureTracker(Node):
         self._phi_msg.name = list(topics.PHI_NAMES) + [topics.STATUS_NAME]
         self._feature_msg = to_multiarray([math.nan] * len(topics.FEATURE_LABELS), topics.FEATURE_LABELS)
         self._warm_up(values)
+        open_services(self, ((Trigger, '~/reset', self.on_reset),), hold=composed is not None)
         self.get_logger().info(f'{self.config["mode"]} reconstruction from {source}, delay {self.config["delay"]} '
                                f'frames, scenario {scenario.name}')
 

@@ -34,7 +34,7 @@ from robust_control_ros.estimation.config import estimator_config
 from robust_control_ros.estimation.online import make_online_estimator
 from robust_control_ros.ros.conversions import labels_of, to_multiarray
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters
 from robust_control_ros.ros.qos import INPUT_QOS, PUBLISH_QOS
 
@@ -60,7 +60,7 @@ class ParameterEstimator(Node):
     """ROS adapter of :func:`robust_control_ros.estimation.online.make_online_estimator`."""
 
     def __init__(self):
-        super().__init__('parameter_estimator')
+        super().__init__('parameter_estimator', **DEFERRED_SERVICES)
         values = declare_parameters(self, SPECS)
         self.plant_model = values['estimator.plant_model']
         overrides = {}
@@ -77,11 +77,10 @@ class ParameterEstimator(Node):
         self._msg = to_multiarray([math.nan] * len(self.labels), self.labels)
         self.estimate_pub = self.create_publisher(Float64MultiArray, 'estimates', PUBLISH_QOS)
         self.create_subscription(Float64MultiArray, values['estimator.input_topic'], self.on_sample, INPUT_QOS)
-        self.create_service(Trigger, '~/reset', self.on_reset)
-        self.create_service(SetBool, '~/freeze', self.on_freeze)
         self.diagnostics = DiagnosticsReporter(self, 'estimator')
         self.create_timer(values['estimator.publish_period'], self.publish)
         self.samples = 0
+        open_services(self, ((Trigger, '~/reset', self.on_reset), (SetBool, '~/freeze', self.on_freeze)))
         self.get_logger().info(f'{self.plant_model} estimator ({self.estimator.method}) on '
                                f'{values["estimator.input_topic"]}, T_s = {self.estimator.Ts:g} s; estimating '
                                f'{", ".join(names)}')

@@ -31,7 +31,7 @@ from std_msgs.msg import Float64MultiArray
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
@@ -70,7 +70,7 @@ class PlantSimulator(Node):
     """
 
     def __init__(self, composed=None):
-        super().__init__('plant_simulator')
+        super().__init__('plant_simulator', **DEFERRED_SERVICES)
         scenario, values = declare_scenario_parameters(self, 'plant_simulator')
         self.parameter_values = values
         self.diagnostics = DiagnosticsReporter(self, 'plant')
@@ -85,6 +85,9 @@ class PlantSimulator(Node):
         self.period = self.model.period
         self.command_wait = self.model.command_wait
         self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)
+        # the model is built (its integrator compiled); the services go before the commands subscription: with
+        # the events executor, parameter services created after it slowed the lock-step loop's replies
+        open_services(self, hold=composed is not None)
         if composed is None:
             self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS, raw=True)
         else:

@@ -52,7 +52,7 @@ from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, from_multiarray, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
@@ -74,7 +74,7 @@ class PmsmHosmController(Node):
     """
 
     def __init__(self, composed=None):
-        super().__init__('pmsm_hosm_controller')
+        super().__init__('pmsm_hosm_controller', **DEFERRED_SERVICES)
         scenario, values = declare_scenario_parameters(self, 'pmsm_hosm_controller',
                                                        read_only_prefixes=('params.', 'reference.'))
         self.parameter_values = values
@@ -96,8 +96,6 @@ class PmsmHosmController(Node):
             composed.attach('controller', self.diagnostics)
         if not self.core.internal:
             self.create_subscription(Float64MultiArray, 'reference', self.on_reference, CONTROL_QOS)
-        self.create_service(Trigger, '~/start', self.on_start)
-        self.create_service(Trigger, '~/stop', self.on_stop)
 
         timeout = self.core.config['measurement_timeout']
         self.watchdog = InputWatchdog('joint_states', timeout, armed=False)
@@ -112,6 +110,8 @@ class PmsmHosmController(Node):
             self._state_msg = to_multiarray([_NAN] * len(topics.CONTROLLER_STATE_LABELS),
                                             topics.CONTROLLER_STATE_LABELS)
         config = self.core.config
+        open_services(self, ((Trigger, '~/start', self.on_start),
+                             (Trigger, '~/stop', self.on_stop)), hold=composed is not None)
         self.get_logger().info(
             f'scheme {config["scheme"]} ({config["gains"]}) at {1.0 / self.tau:.0f} Hz, reference '
             f'{self.core.reference_config["source"]}, scenario {scenario.name}'

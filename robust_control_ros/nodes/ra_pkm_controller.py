@@ -48,7 +48,7 @@ from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
 from robust_control_ros.ros.latency import LatencyWindow
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
@@ -69,7 +69,7 @@ class RaPkmController(Node):
     """
 
     def __init__(self, composed=None):
-        super().__init__('ra_pkm_controller')
+        super().__init__('ra_pkm_controller', **DEFERRED_SERVICES)
         scenario, values = declare_scenario_parameters(self, 'ra_pkm_controller',
                                                        read_only_prefixes=('model.', 'reference.'))
         self.parameter_values = values
@@ -92,8 +92,6 @@ class RaPkmController(Node):
             composed.batch(self, 'commands', topics.COMMAND_LABELS)
             composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
             composed.attach('controller', self.diagnostics, on_status=self._set_status)
-        self.create_service(Trigger, '~/start', self.on_start)
-        self.create_service(Trigger, '~/stop', self.on_stop)
 
         timeout = watchdog['measurement_timeout']
         self.watchdog = InputWatchdog('joint_states', timeout, armed=False)
@@ -108,6 +106,8 @@ class RaPkmController(Node):
                                             topics.CONTROLLER_STATE_LABELS)
         self._samples = 0
         law = self.core.law
+        open_services(self, ((Trigger, '~/start', self.on_start),
+                             (Trigger, '~/stop', self.on_stop)), hold=composed is not None)
         self.get_logger().info(f'mode {law.mode} at {1.0 / self.period:.0f} Hz, torque limit '
                                f'{law.torque_limit:g} N m, scenario {scenario.name}'
                                + (', in a composed loop' if composed is not None else '') + '; call ~/start')

@@ -37,7 +37,7 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
 from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
-from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import LoopStats
@@ -83,7 +83,7 @@ class VisualServoController(Node):
     """
 
     def __init__(self, composed=None):
-        super().__init__('visual_servo_controller')
+        super().__init__('visual_servo_controller', **DEFERRED_SERVICES)
         prefixes = ('controller.', 'reference.kind', 'reference.step', 'reference.center', 'reference.sin',
                     'reference.cos', 'reference.period')
         scenario, values = declare_scenario_parameters(self, 'visual_servo_controller', read_only_prefixes=prefixes)
@@ -105,8 +105,6 @@ class VisualServoController(Node):
             composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
             composed.attach('controller', self.diagnostics)
         self.create_subscription(JointState, 'reference', self.on_reference, CONTROL_QOS)
-        self.create_service(Trigger, '~/start', self.on_start)
-        self.create_service(Trigger, '~/stop', self.on_stop)
 
         timeout = self.config['measurement_timeout']
         self.watchdog = InputWatchdog('phi', timeout, armed=False)
@@ -118,6 +116,8 @@ class VisualServoController(Node):
         self._command_msg = to_multiarray([0.0] * len(topics.COMMAND_LABELS), topics.COMMAND_LABELS)
         self._state_msg = to_multiarray([_NAN] * len(topics.CONTROLLER_STATE_LABELS),
                                         topics.CONTROLLER_STATE_LABELS)
+        open_services(self, ((Trigger, '~/start', self.on_start),
+                             (Trigger, '~/stop', self.on_stop)), hold=composed is not None)
         self.get_logger().info(f'law (15) at {1.0 / self.Ts:.4g} Hz, set-point from {self.core.source}, '
                                f'scenario {scenario.name}; call ~/start to run')
 

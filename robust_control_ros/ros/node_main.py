@@ -5,6 +5,11 @@ same way: the node's loop is asked to stop, the node is destroyed, the context s
 the process exits with status 0 and no traceback.  A configuration error found while the node
 is constructed (a parameter out of range, a malformed file) ends the process with status 2 and
 a one-line message naming the offending field.
+
+A node offers its services only once it can answer them: it is created with ``start_parameter_services=False``
+and calls :func:`open_services` as the last step of its ``__init__``, after every warm-up (a compiled kernel
+loaded or compiled, a spare copy of the controller run once).  A service that is listed is then answered as soon
+as the executor spins, instead of a call timing out while the node is still being built.
 """
 import signal
 import sys
@@ -12,6 +17,7 @@ import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.parameter_service import ParameterService
 from rclpy.signals import SignalHandlerOptions
 
 from robust_control_ros.errors import ConfigError
@@ -41,6 +47,35 @@ class StopToken:
 
     def wait(self, timeout):
         return self._event.wait(timeout)
+
+
+#: Keyword arguments of ``rclpy.node.Node`` for a node that opens its services with :func:`open_services`.
+DEFERRED_SERVICES = {'start_parameter_services': False}
+
+
+def open_services(node, services=(), hold=False):
+    """Create ``node``'s services and its parameter services (``get_parameters``, ...) now.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Created with :data:`DEFERRED_SERVICES`, with its warm-ups done: a service must not be listed while the node
+        still compiles or loads a kernel.
+    services : sequence of (type, name, callback)
+        The node's own services.
+    hold : bool
+        Keep them for a later ``open_services(node)`` instead: a node hosted by another one (a composed loop)
+        that is built further after this node is.
+    """
+    pending = [*getattr(node, '_pending_services', ()), *services]
+    node._pending_services = pending if hold else []
+    if hold:
+        return
+    for srv_type, name, callback in pending:
+        node.create_service(srv_type, name, callback)
+    started = getattr(node, 'parameter_service', None) or getattr(node, '_parameter_service', None)
+    if started is None:         # rclpy keeps its own as ``_parameter_service`` when the node started them
+        node.parameter_service = ParameterService(node)
 
 
 def run_node(node_factory, args=None):
