@@ -44,7 +44,7 @@ from std_srvs.srv import Trigger
 from robust_control_ros.can.bridge import CanBridge
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.can_bridge_models import can_model, remember_stamp
-from robust_control_ros.ros.can_injection import FAULT_INJECTIONS, inject_fault
+from robust_control_ros.can.fault_injection import FAULT_INJECTIONS, inject_fault
 from robust_control_ros.ros.can_loop import bus_config_for
 from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import to_multiarray
@@ -349,7 +349,8 @@ class CanBridgeNode(LifecycleNode):
                                ('last_emcy', 'none' if status.last_emcy is None else f'0x{status.last_emcy:04X}'),
                                ('fault', fault.kind if fault else 'none'),
                                ('fault_detail', fault.detail if fault else ''),
-                               ('missed_cycles', status.missed_cycles), ('bad_frames', status.bad_frames)):
+                               ('missed_cycles', status.missed_cycles), ('bad_frames', status.bad_frames),
+                               ('dropped_sdo_responses', status.dropped_sdo_responses)):
                 reporter.set_value(key, value)
             if fault is not None:
                 if self._fault_seen.get(status.name) != fault:
@@ -453,7 +454,7 @@ class CanBridgeNode(LifecycleNode):
         return SetParametersResult(successful=True)
 
     def inject(self, text):
-        """Apply one ``sim.fault`` (:data:`~robust_control_ros.ros.can_injection.FAULT_INJECTIONS`) to the
+        """Apply one ``sim.fault`` (:data:`~robust_control_ros.can.fault_injection.FAULT_INJECTIONS`) to the
         simulated devices; ConfigError naming ``sim.fault`` for anything else."""
         if self.composed is not None:
             self.composed.call('plant', 'inject', text)

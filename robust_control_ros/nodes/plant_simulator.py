@@ -71,7 +71,9 @@ class PlantSimulator(Node):
 
     def __init__(self, composed=None):
         super().__init__('plant_simulator', **DEFERRED_SERVICES)
-        scenario, values = declare_scenario_parameters(self, 'plant_simulator')
+        # every parameter is the model of the running plant: read-only, so `ros2 param set` is refused with the
+        # reason instead of answered "successful" and ignored (the plant has no use for a change at run time)
+        scenario, values = declare_scenario_parameters(self, 'plant_simulator', read_only_prefixes=('',))
         self.parameter_values = values
         self.diagnostics = DiagnosticsReporter(self, 'plant')
         model = values['plant.model']

@@ -23,7 +23,7 @@ from robust_control_ros.can.bridge import CanBridge
 from robust_control_ros.can.config import load_bus_config
 from robust_control_ros.errors import CommandError
 from robust_control_ros.ros.can_bridge_models import can_model, remember_stamp
-from robust_control_ros.ros.can_injection import inject_fault
+from robust_control_ros.can.fault_injection import inject_fault
 from robust_control_ros.ros.timing import RunHistogram
 
 
@@ -164,7 +164,7 @@ class CanLoopPlant:
         return [status.name for status in self.bridge.recover(name)]
 
     def inject(self, text):
-        """One ``sim.fault`` into the simulated devices (:func:`robust_control_ros.ros.can_injection.inject_fault`)."""
+        """One ``sim.fault`` into the simulated devices (:func:`robust_control_ros.can.fault_injection.inject_fault`)."""
         inject_fault(text, self.sim, self.bus_config, self.bridge)
 
     def activate(self):

@@ -195,6 +195,23 @@ def test_bad_parameter_is_refused_with_a_message_naming_it(ros_env, override, fi
     _no_traceback(result.stderr)
 
 
+def test_the_plant_refuses_a_parameter_change_it_cannot_apply(start_node, probe):
+    """``ros2 param set /barrier/plant_simulator plant.mode bogus`` was answered "successful" and ignored."""
+    start_node(PLANT, '-r', '__ns:=/t_plant_param')
+    setter = probe.create_client(SetParameters, '/t_plant_param/plant_simulator/set_parameters')
+    assert probe.spin_until(setter.service_is_ready, timeout=60.0)
+    request = SetParameters.Request()
+    request.parameters = [Parameter(name='plant.mode', value=ParameterValue(
+        type=ParameterType.PARAMETER_STRING, string_value='bogus'))]
+    for _ in range(12):         # a ready service can lose its first replies while its writers match this probe
+        future = setter.call_async(request)
+        if probe.spin_until(future.done, timeout=5.0):
+            break
+    assert future.done(), 'set_parameters never answered'
+    result = future.result().results[0]
+    assert not result.successful and 'read-only' in result.reason, result.reason
+
+
 def test_runtime_gain_change_is_validated(start_node, probe):
     start_node(CONTROLLER, '-r', '__ns:=/t_gain')
     setter = probe.create_client(SetParameters, '/t_gain/barrier_controller/set_parameters')
