@@ -23,8 +23,11 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-cryptography</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
   <!-- No rosdep key for the rest of requirements.txt: casadi (IPOPT), cvxpy and clarabel (the LMI designs),
-       control, mpmath, numba, canopen, cantools and rosbags.  The package runs with the versions requirements.txt
+       control, mpmath, numba, canopen, cantools, rosbags, dask/distributed and pyarrow (campaigns),
+       foxglove-sdk and websockets (the live view).  The package runs with the versions requirements.txt
        pins (numba 0.68, cvxpy 1.9, canopen 2.4, rosbags 0.11, ...), which are not what the distributions' keys
        install, and casadi, clarabel and rosbags have no Debian package at all.  On a ROS install run
        `grep -v '^ros-' requirements.txt | python3 -m pip install -r /dev/stdin` after rosdep (the ros-* lines are
