@@ -13,6 +13,7 @@ Exit status of ``run``: 0 verdict PASS, 1 the run failed, 2 configuration error,
 interrupted (``robust-control run --help``, docs/scenarios.md).
 """
 import argparse
+import os
 import signal
 import sys
 import threading
@@ -139,22 +140,31 @@ def _run(args):
         scenario = scenario.with_execution(args.execution)
     from robust_control_ros.ros.bringup import RunError, run_cases
     out = args.out or Path('results') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
-    interrupt = threading.Event()
+    interrupt, abort = threading.Event(), threading.Event()
 
     def on_signal(signum, frame):
-        if interrupt.is_set():
-            raise KeyboardInterrupt
-        print('\n[run] stopping: closing the bag (Ctrl-C again to abort)', file=sys.stderr, flush=True)
-        interrupt.set()
+        # never an exception from here: it could land in the middle of a bag write and leave the bag unreadable
+        if abort.is_set():
+            print(f'[run] still closing the bag (kill -9 {os.getpid()} abandons it)', file=sys.stderr, flush=True)
+        elif interrupt.is_set():
+            print('[run] aborting: killing the nodes, closing the bag without a summary', file=sys.stderr,
+                  flush=True)
+            abort.set()
+        else:
+            print('\n[run] stopping: closing the bag (Ctrl-C again to abort)', file=sys.stderr, flush=True)
+            interrupt.set()
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        summary = run_cases(scenario, out, progress=not args.quiet, interrupt=interrupt)
+        summary = run_cases(scenario, out, progress=not args.quiet, interrupt=interrupt, abort=abort)
     except RunError as exc:
         written = f'; details in {Path(out) / "summary.json"} and {Path(out) / "logs"}' if exc.summary else ''
         print(f'robust-control run: {str(exc).splitlines()[0].rstrip(":")}{written}', file=sys.stderr)
         return EXIT_RUN_FAILED
+    if summary.get('aborted'):
+        print(f'\nrobust-control run: {summary.get("verdict_reason", "aborted")}', file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(f'\nscenario {scenario.name}: results in {Path(out).resolve()}')
     print(f'  bag:      {summary["bag"]}')
     print(f'  summary:  {Path(out) / "summary.json"}')

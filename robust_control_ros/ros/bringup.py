@@ -324,14 +324,18 @@ class _NodeProcess:
     def poll(self):
         return self.process.poll()
 
-    def stop(self):
-        if self.process.poll() is None:
+    def stop(self, abort=None):
+        """SIGINT, then SIGKILL after :data:`STOP_TIMEOUT_S` or as soon as ``abort`` (an Event) is set."""
+        if self.process.poll() is None and not (abort is not None and abort.is_set()):
             self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
+            deadline = time.monotonic() + STOP_TIMEOUT_S
+            while self.process.poll() is None and time.monotonic() < deadline:
+                if abort is not None and abort.is_set():
+                    break
+                time.sleep(0.02)
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
         self._log.close()
         return self.process.returncode
 
@@ -368,7 +372,7 @@ class _Progress:
             self.stream.flush()
 
 
-def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
+def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None):
     """Run a scenario over ROS 2 and write its results into ``out_dir``.
 
     Parameters
@@ -384,6 +388,9 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
         Environment for the node processes (default: this process's, DDS limited to localhost).
     interrupt : threading.Event, optional
         Set by the caller (e.g. on SIGINT) to end the run early; the bag is still closed.
+    abort : threading.Event, optional
+        Set by the caller (a second Ctrl-C) to end an interrupted run at once: the nodes are killed instead
+        of waited for, the bag is closed, and the summary says ``aborted`` without reading the bag back.
 
     Returns
     -------
@@ -403,12 +410,12 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     """
     out_dir = prepare_output(out_dir)
     try:
-        return _run_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt)
+        return _run_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort)
     finally:
         write_output_manifest(out_dir, RUN_OUTPUTS)
 
 
-def _run_prepared(scenario, out_dir, *, progress, env, interrupt):
+def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
     """:func:`run_scenario` once ``out_dir`` is ready."""
     interrupt = interrupt or threading.Event()
     scenario = with_fresh_design(scenario, out_dir / 'design', log=lambda text: _say(progress, text))
@@ -496,14 +503,19 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt):
         if bar:
             bar.done()
         for process in processes:
-            process.stop()
+            process.stop(abort)
         cpu_guard.close()
-        recorder.drain(executor)
+        if abort is None or not abort.is_set():
+            recorder.drain(executor)
         recorder.close()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    summary = summarise_run(scenario, out_dir, processes, interrupted, t_start, failure=failure, elapsed=elapsed)
+    if abort is not None and abort.is_set():
+        summary = aborted_summary(scenario, out_dir)
+    else:
+        summary = summarise_run(scenario, out_dir, processes, interrupted, t_start, failure=failure,
+                                elapsed=elapsed)
     summary['wall_time_s'] = round(time.monotonic() - started, 2)
     (out_dir / 'summary.json').write_text(json.dumps(summary, indent=2, sort_keys=False) + '\n')
     if failure is not None:
@@ -731,6 +743,15 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
     return runner_verdict(summary, scenario.duration, interrupted=interrupted, elapsed=elapsed)
 
 
+def aborted_summary(scenario, out_dir):
+    """The summary of a run aborted by a second Ctrl-C: what happened, where the bag is, no figures."""
+    bag = Path(out_dir) / 'bag'
+    return {'scenario': scenario.name, 'scenario_file': str(scenario.path), 'bag': str(bag),
+            'interrupted': True, 'aborted': True, 'passed': False,
+            'verdict_reason': 'aborted by a second Ctrl-C: the nodes were killed and the bag closed without being '
+                              f'read back (robust-control bag info {bag})'}
+
+
 def _system_summary(scenario, out_dir, bag, summary):
     """The system's summariser (``runspec(system).summarise``) on the bag; its failure is the summary's ``error``."""
     try:
@@ -742,7 +763,7 @@ def _system_summary(scenario, out_dir, bag, summary):
         return summary
 
 
-def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
+def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None):
     """Run every case of a scenario (:func:`run_scenario` each); one case writes into ``out_dir`` itself.
 
     With several cases each goes into ``out_dir/<case>/`` and ``out_dir/summary.json`` lists them with
@@ -753,17 +774,17 @@ def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None):
     """
     cases = scenario.cases
     if len(cases) == 1:
-        return run_scenario(scenario, out_dir, progress=progress, env=env, interrupt=interrupt)
+        return run_scenario(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort)
     case_dirs = [_case_dir(name) for name in cases]
     out_dir = prepare_output(out_dir, case_dirs)
     created = [case for case in case_dirs if not (out_dir / case).exists()]
     try:
-        return _run_cases_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt)
+        return _run_cases_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort)
     finally:
         write_output_manifest(out_dir, RUN_OUTPUTS + tuple(created))
 
 
-def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt):
+def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
     """:func:`run_cases` of several cases once ``out_dir`` is ready."""
     cases = scenario.cases
     interrupt = interrupt or threading.Event()
@@ -775,12 +796,13 @@ def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt):
         _say(progress, f'case {name} ({len(results) + 1} of {len(cases)})')
         try:
             results[name] = run_scenario(scenario.with_case(name), out_dir / _case_dir(name), progress=progress,
-                                         env=env, interrupt=interrupt)
+                                         env=env, interrupt=interrupt, abort=abort)
         except RunError as exc:
             results[name], failure = exc.summary, exc
             break
     summary = {'scenario': scenario.name, 'scenario_file': str(scenario.path), 'cases': results,
                'interrupted': interrupt.is_set(),
+               **({'aborted': True} if abort is not None and abort.is_set() else {}),
                'passed': bool(results) and all(r.get('passed', False) for r in results.values())
                and len(results) == len(cases),
                'bag': ', '.join(r['bag'] for r in results.values())}

@@ -179,3 +179,43 @@ def _wait_until_up(node, domain_id, timeout_s=60.0):
         probe.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_two_quick_ctrl_c_close_the_bag_without_a_traceback(own_domain, tmp_path):
+    """A second Ctrl-C used to raise KeyboardInterrupt wherever the runner was, often in the middle of closing
+    the bag, which was left without its MCAP footer and metadata; now the second one kills the nodes, the bag is
+    closed and reads back, summary.json says the run was aborted, exit 130 and no traceback."""
+    import signal
+    import time
+
+    from robust_control_ros.bags import read_bag
+    out = tmp_path / 'run'
+    process = subprocess.Popen([sys.executable, '-m', 'robust_control_ros.cli', 'run', 'barrier_open',
+                                '--out', str(out)], env=own_domain, stderr=subprocess.PIPE,
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        seen = ''
+        while time.monotonic() < deadline:
+            line = process.stderr.readline()
+            seen += line
+            if 'recording to' in line or not line:
+                break
+        assert 'recording to' in seen, seen
+        time.sleep(1.0)
+        process.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        _, err_text = process.communicate(timeout=90)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, err_text
+    assert 'Traceback' not in err_text, err_text
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['aborted'] is True and summary['passed'] is False, summary
+    assert (out / 'bag' / 'metadata.yaml').is_file()
+    bag = read_bag(out / 'bag')
+    assert len(bag['/barrier/plant_state']) > 20, {topic: len(rows) for topic, rows in bag.items()}
