@@ -436,10 +436,8 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
     executor = make_executor(context)
     executor.add_node(node)
     recorder = BagRecorder(node, out_dir / 'bag')
-    plant_rows = []
-    node.create_subscription(Float64MultiArray, f'{ns}/plant_state',
-                             lambda msg: plant_rows.extend(list(row[:3]) for row in multiarray_rows(msg)[1]),
-                             ROWS_QOS)
+    plant_rows = _PlantRows()
+    node.create_subscription(Float64MultiArray, f'{ns}/plant_state', plant_rows.on_message, ROWS_QOS)
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
     links = _ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
     processes = []
@@ -466,7 +464,7 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
         _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, links, interrupt)
         _refuse_a_shared_namespace(node, scenario)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
-        n_before = len(plant_rows)
+        plant_rows.mark()
         for client in clients:
             future = client.call_async(Trigger.Request())
             answer_by = time.monotonic() + 10.0
@@ -479,15 +477,17 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
         while not interrupt.is_set():
             executor.spin_once(timeout_sec=0.05)
             _check_alive(processes)
-            if t_start is None and len(plant_rows) > n_before:
-                t_start = spec.start_time(started_at.rows(plant_rows[n_before:]))
+            if t_start is None and plant_rows.since_mark():
+                t_start = spec.start_time(started_at.rows(plant_rows.since_mark()))
+                if t_start is not None:
+                    plant_rows.release()
             if t_start is None and time.monotonic() > start_deadline:
                 raise RunError(f'the experiment did not begin within {START_TIMEOUT_S:.0f} s of the start requests '
-                               f'({started_at.describe()}; plant messages since: {len(plant_rows) - n_before})')
-            if t_start is not None and plant_rows:
-                elapsed = plant_rows[-1][1] - t_start
+                               f'({started_at.describe()}; plant messages since: {len(plant_rows.since_mark())})')
+            if t_start is not None and plant_rows.last is not None:
+                elapsed = plant_rows.last[1] - t_start
                 if bar:
-                    bar.show(elapsed, spec.progress_text(scenario, plant_rows[-1]))
+                    bar.show(elapsed, spec.progress_text(scenario, plant_rows.last))
                 if elapsed >= scenario.duration + 2 * period:
                     break
         interrupted = interrupt.is_set()
@@ -522,6 +522,37 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
         failure.summary = summary
         raise failure
     return summary
+
+
+class _PlantRows:
+    """What the runner keeps of the plant's rows (stamp, t, ...): how many came, the newest, and, from
+    :meth:`mark` (the start requests) to :meth:`release` (the experiment's start found), every row since.
+
+    Nothing else is held, so the runner's memory does not grow with the length of a run (an hour at 8 kHz
+    is 29 million rows; all of them are in the bag).
+    """
+
+    def __init__(self):
+        self.count = 0
+        self.last = None
+        self._since = None
+
+    def on_message(self, msg):
+        rows = [list(row[:3]) for row in multiarray_rows(msg)[1] if len(row) >= 2]   # (stamp, t, ...)
+        if rows:
+            self.count += len(rows)
+            self.last = rows[-1]
+            if self._since is not None:
+                self._since.extend(rows)
+
+    def mark(self):
+        self._since = []
+
+    def since_mark(self):
+        return self._since or []
+
+    def release(self):
+        self._since = None
 
 
 class _StartSignal:
@@ -676,13 +707,13 @@ def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected
         _check_alive(processes)
         recording = recorder.counts
         missing = [topic for topic in expected_topics if recording.get(topic, 0) == 0]
-        if (all(c.service_is_ready() for c in clients) and len(plant_rows) >= 3 and not missing
+        if (all(c.service_is_ready() for c in clients) and plant_rows.count >= 3 and not missing
                 and not links.pending()):
             return
         executor.spin_once(timeout_sec=0.05)
     not_ready = [c.srv_name for c in clients if not c.service_is_ready()]
     raise RunError(f'nodes not ready within {STARTUP_TIMEOUT_S:.0f} s (services not ready: '
-                   f'{", ".join(not_ready) or "none"}, plant messages: {len(plant_rows)}, '
+                   f'{", ".join(not_ready) or "none"}, plant messages: {plant_rows.count}, '
                    f'topics not yet recorded: {", ".join(missing) or "none"}, '
                    f'links without data: {", ".join(links.pending()) or "none"})')
 
