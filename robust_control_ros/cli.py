@@ -196,53 +196,19 @@ def _summary_text(scenario, summary):
     return verdict_table(summary)
 
 
-def _load_pmsm(path):
-    from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
-    return load_pmsm_scenario(path)
-
-
-def _load_ra_pkm(path):
-    from robust_control_ros.ra_pkm.scenarios import load_ra_pkm_scenario
-    return load_ra_pkm_scenario(path)
-
-
-def _load_visual_servo(path):
-    from robust_control_ros.visual_servo.scenarios import load_visual_servo_scenario
-    return load_visual_servo_scenario(path)
-
-
-def _load_estimation(path):
-    from robust_control_ros.estimation.scenarios import load_estimation_scenario
-    return load_estimation_scenario(path)
-
-
-def _load_pmsm_unit(path):
-    from robust_control_ros.pmsm.unit_scenarios import load_unit_scenario
-    return load_unit_scenario(path)
-
-
-def _load_identification(path):
-    from robust_control_ros.identification.scenarios import load_identification_scenario
-    return load_identification_scenario(path)
-
-
-#: The systems' own strict loaders (they also check the name against the file).
-STRICT_LOADERS = {'pmsm': _load_pmsm, 'ra_pkm': _load_ra_pkm, 'visual_servo': _load_visual_servo,
-                  'estimation': _load_estimation, 'identification': _load_identification,
-                  'pmsm_unit': _load_pmsm_unit}
-
-
 def _list_scenarios():
-    from robust_control_ros.scenario import BATCH_ONLY
     from robust_control_ros import config_values as cv
+    from robust_control_ros import systems
     from robust_control_ros.resources import config_path
-    from robust_control_ros.scenario import load_scenario
+    from robust_control_ros.scenario import BATCH_ONLY, load_scenario
+    # the systems' own strict loaders (they also check the name against the file)
+    loaders = {s.name: s.loader for s in systems.SYSTEMS if s.loader}
     for path in sorted(config_path('scenarios').glob('*.yaml')):
         try:
             raw = cv.read_yaml_file(path, 'scenario')
             system = raw.get('system') if isinstance(raw, dict) else None
-            if system in STRICT_LOADERS:
-                detail = STRICT_LOADERS[system](path)
+            if system in loaders:
+                detail = systems.resolve(loaders[system])(path)
             if system in BATCH_ONLY:
                 description = f'{detail.description}  (batch)'
             else:

@@ -10,17 +10,18 @@ from pathlib import Path
 
 
 from robust_control_ros import config_values as cv
+from robust_control_ros import systems
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
-SYSTEMS = ('barrier', 'pmsm')
+#: Systems whose scenarios run over ROS 2 (from the registry, :mod:`robust_control_ros.systems`).
+SYSTEMS = systems.ros_systems()
 #: Systems whose plant and controller run in a composed loop (``robust_control_ros.nodes.control_loop``).
-COMPOSED_SYSTEMS = ('barrier', 'pmsm', 'ra_pkm', 'visual_servo')
+COMPOSED_SYSTEMS = systems.composed_systems()
 #: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
-OWN_SCHEMA = ('pmsm', 'ra_pkm', 'visual_servo', 'identification')
+OWN_SCHEMA = systems.own_schema_systems()
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
-BATCH_ONLY = {'estimation': "robust_control_ros.estimation.simulate.check('estimation_s1')",
-              'pmsm_unit': 'python -m robust_control_ros.pmsm.unit_scenarios pmsm_s7 pmsm_s8'}
+BATCH_ONLY = systems.batch_only_systems()
 _TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
 _TOP_OPTIONAL = ('description', 'extends', 'ros')
 #: longest chain of ``extends`` followed before a file is taken to extend itself

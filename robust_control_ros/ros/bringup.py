@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger
 
 from robust_control_ros.records import (labelled_rows, latched_faults, missing_periods, multiarray_rows,
                                         node_loop_statistics, realtime_block)
+from robust_control_ros import systems
 from robust_control_ros.bags import read_bag
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.bag import BagRecorder
@@ -51,10 +52,8 @@ END_GRACE_S = 0.25
 #: Seconds a node gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT_S = 10.0
 
-RUN_OUTPUTS = ('bag', 'summary.json', 'params', 'logs', 'design', 'angle.png', 'speed.png', 'current.png', 'duty.png',
-               'tracking.png', 'voltages.png', 'currents.png', 'load_torque.png', 'torques.png', 'ee_error.png',
-               'prestress.png', 'ee_path.png', 'prestress_cases.png', 'records.npz', 'image_trajectories.png',
-               'phi_error.png', 'lyapunov.png')
+#: What a run may write into ``--out`` (the common files and every system's plots, from the registry).
+RUN_OUTPUTS = systems.run_outputs()
 #: The file in an output directory that lists what a run wrote there: the next run replaces that and nothing else.
 OUTPUT_MANIFEST = '.robust_control_outputs.json'
 #: The tool a manifest must name for its entries to be replaced.

@@ -22,6 +22,7 @@ import threading
 
 import numpy as np
 
+from robust_control_ros import systems
 from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state
@@ -280,13 +281,13 @@ class BarrierCanModel:
         return out, self.topics.PLANT_STATE_LABELS
 
 
-#: ``plant.model`` -> the bridge model of that system.
-MODELS = {'ra_pkm': RaPkmCanModel, 'barrier': BarrierCanModel}
-
-
 def can_model(node, values):
-    """The bridge model of the scenario's ``plant.model`` (ConfigError naming it if the bridge has none)."""
+    """The bridge model of the scenario's ``plant.model`` (ConfigError naming it if the bridge has none).
+
+    Which system has which bridge model is the registry's (:func:`robust_control_ros.systems.can_models`).
+    """
     name = values.get('plant.model')
-    if name not in MODELS:
-        raise ConfigError('plant.model', f'the CAN bridge has no model for {name!r} (available: {", ".join(MODELS)})')
-    return MODELS[name](node, values)
+    models = systems.can_models()
+    if name not in models:
+        raise ConfigError('plant.model', f'the CAN bridge has no model for {name!r} (available: {", ".join(models)})')
+    return systems.resolve(models[name])(node, values)

@@ -7,16 +7,14 @@ override that names no parameter of the node (a typo) is refused rather than ign
 """
 from rcl_interfaces.msg import ParameterDescriptor
 
+from robust_control_ros import systems
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters, parameter_overrides
 from robust_control_ros.scenario import load_scenario
 
-DEFAULT_SCENARIO = 'barrier_open'
+DEFAULT_SCENARIO = systems.DEFAULT_SCENARIO
 #: The scenario a node takes its defaults from when started without ``-p scenario:=...``.
-NODE_DEFAULT_SCENARIOS = {'barrier_controller': 'barrier_open', 'pmsm_hosm_controller': 'pmsm_s1',
-                          'ra_pkm_controller': 'ra_pkm_s1', 'feature_tracker': 'visual_servo_s1',
-                          'visual_servo_controller': 'visual_servo_s1', 'can_bridge': 'ra_pkm_s1_can',
-                          'excitation_source': 'identification_locked'}
+NODE_DEFAULT_SCENARIOS = systems.node_default_scenarios()
 
 
 def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefixes=('params.',)):
