@@ -8,6 +8,7 @@
     robust-control bench [--json]                  measure loop timing, latency and compute time
     robust-control scenarios                       list the scenarios shipped in config/scenarios
     robust-control bag info|record|play|repair     ros2 bag for pip-only installs (robust-control bag --help)
+    robust-control keystore create|enclave DIR     DDS Security keystores, SROS2 layout (docs/security.md)
 
 Exit status of ``run``: 0 verdict PASS, 1 the run failed, 2 configuration error, 3 verdict FAIL, 130
 interrupted (``robust-control run --help``, docs/scenarios.md).
@@ -55,6 +56,9 @@ def _parser():
                      help='separate: a process per node, topics in the loop; composed: plant and controller in one '
                           'process and one fixed-rate loop (for 500 Hz and above); default: the scenario\'s')
     run.add_argument('--quiet', action='store_true', help='no progress display')
+    run.add_argument('--keystore', type=Path, default=None, metavar='DIR',
+                     help='run every process enrolled in this DDS Security keystore (SROS2 layout; created with '
+                          'the enclaves it lacks), enforced; needs a Fast DDS with security (docs/security.md)')
     bench = sub.add_parser('bench', help='benchmark: loop timing, plant->controller latency, compute time')
     bench.add_argument('--json', action='store_true', help='print the results as one JSON object')
     bench.add_argument('--duration', type=float, default=10.0, help='seconds per loop measurement (default 10)')
@@ -98,6 +102,8 @@ def _parser():
     identify.add_argument('--method', choices=['ls', 'iv', 'oe'], default='iv', help='barrier: batch estimator')
     from robust_control_ros.bag_command import add_bag_parser
     add_bag_parser(sub)
+    from robust_control_ros.keystore_command import add_keystore_parser
+    add_keystore_parser(sub)
     return parser
 
 
@@ -124,6 +130,9 @@ def main(argv=None):
         if args.command == 'bag':
             from robust_control_ros.bag_command import main as bag_main
             return bag_main(args)
+        if args.command == 'keystore':
+            from robust_control_ros.keystore_command import main as keystore_main
+            return keystore_main(args)
         if args.command == 'sweep':
             from robust_control_ros.barrier.sweep import run_sweep_command
             return run_sweep_command(args.n, args.out, args.seed, design_dir=args.design)
@@ -138,7 +147,13 @@ def _run(args):
     scenario = load_scenario(args.scenario)
     if args.execution is not None:
         scenario = scenario.with_execution(args.execution)
-    from robust_control_ros.ros.bringup import RunError, run_cases
+    from robust_control_ros.ros.bringup import COMPOSED_NODE, RunError, run_cases
+    security = None
+    if args.keystore is not None:      # refused here (one line, exit 2) before anything starts
+        from robust_control_ros.security.launch import security_launch
+        processes = [COMPOSED_NODE] if scenario.execution == 'composed' else list(scenario.nodes)
+        security = security_launch(args.keystore, scenario.namespace, processes + ['scenario_runner'],
+                                   system=scenario.system, plant=scenario.plant_node)
     out = args.out or Path('results') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
     interrupt, abort = threading.Event(), threading.Event()
 
@@ -157,7 +172,8 @@ def _run(args):
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        summary = run_cases(scenario, out, progress=not args.quiet, interrupt=interrupt, abort=abort)
+        summary = run_cases(scenario, out, progress=not args.quiet, interrupt=interrupt, abort=abort,
+                            security=security)
     except RunError as exc:
         written = f'; details in {Path(out) / "summary.json"} and {Path(out) / "logs"}' if exc.summary else ''
         print(f'robust-control run: {str(exc).splitlines()[0].rstrip(":")}{written}', file=sys.stderr)

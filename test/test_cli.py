@@ -171,3 +171,51 @@ def test_sweep_with_a_missing_design_directory_names_it_and_the_command_that_mak
         f'robust-control: configuration error: --design: no design directory {missing} (make one there with '
         f'`robust-control design barrier --out {missing}`)']
     assert not (tmp_path / 'out').exists()
+
+
+# ------------------------------------------------------------------ run --keystore
+def test_run_with_a_keystore_is_refused_where_fast_dds_has_no_security(tmp_path):
+    """The pinned Fast DDS wheel has no DDS Security: every enrolled node would fail at start, so the run is
+    refused first, in one line, and nothing is written (neither the keystore nor the output)."""
+    from robust_control_ros.security.fastdds import fastdds_security
+    if fastdds_security().available:
+        pytest.skip('this Fast DDS has DDS Security: the run would start enrolled')
+    result = _cli('run', 'barrier_open', '--keystore', str(tmp_path / 'keys'), '--out', str(tmp_path / 'out'))
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert result.stderr.startswith('robust-control: configuration error: --keystore:') and 'DDS Security' in result.stderr
+    assert not (tmp_path / 'keys').exists() and not (tmp_path / 'out').exists()
+
+
+def test_run_with_a_keystore_enrols_every_process_of_the_run(monkeypatch, capsys, tmp_path):
+    """Where Fast DDS has security (simulated here): the keystore and one enclave per process are created, and
+    the runner gets the standard variables and each process's --enclave."""
+    from types import SimpleNamespace
+
+    from robust_control_ros import cli
+    from robust_control_ros.ros import bringup
+    from robust_control_ros.security import launch
+    monkeypatch.setattr(signal, 'signal', lambda *args: None)
+    monkeypatch.setattr(launch, 'fastdds_security', lambda: SimpleNamespace(available=True, reason=''))
+    monkeypatch.setenv('ROS_DOMAIN_ID', '42')
+    seen = {}
+
+    def run_cases(scenario, out_dir, **kwargs):
+        seen.update(kwargs)
+        return _summary(True)
+    monkeypatch.setattr(bringup, 'run_cases', run_cases)
+    keys = tmp_path / 'keys'
+    assert cli.main(['run', 'barrier_open', '--keystore', str(keys), '--out', str(tmp_path / 'out'), '--quiet']) == 0
+    security = seen['security']
+    assert security.env == {'ROS_SECURITY_ENABLE': 'true', 'ROS_SECURITY_STRATEGY': 'Enforce',
+                            'ROS_SECURITY_KEYSTORE': str(keys.resolve())}
+    for node in ('plant_simulator', 'barrier_controller', 'scenario_runner'):
+        assert security.arguments[node] == ('--ros-args', '--enclave', f'/barrier/{node}')
+        assert (keys / 'enclaves' / 'barrier' / node / 'permissions.p7s').is_file()
+
+
+def test_a_node_process_carries_its_enclave_arguments(tmp_path):
+    from robust_control_ros.ros.bringup import _NodeProcess
+    process = _NodeProcess('probe', 'robust_control_ros.no_such_module', '/barrier', tmp_path / 'p.yaml', tmp_path,
+                           env=None, extra_args=('--ros-args', '--enclave', '/barrier/probe'))
+    process.stop()
+    assert process.process.args[-3:] == ['--ros-args', '--enclave', '/barrier/probe']

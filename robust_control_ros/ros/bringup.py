@@ -294,6 +294,21 @@ def _list_entry(out_dir, name, files, dirs):
         _list_entry(out_dir, f'{name}/{child}', files, dirs)
 
 
+@contextlib.contextmanager
+def _environment(variables):
+    """This process's environment with ``variables`` set for the block, restored after."""
+    saved = {name: os.environ.get(name) for name in variables}
+    os.environ.update(variables)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def _terminate_with_parent():
     """In the child before exec: ask Linux for SIGTERM when the parent process dies."""
     try:
@@ -308,13 +323,13 @@ _PR_SET_PDEATHSIG = 1
 class _NodeProcess:
     """One node in its own process, its output in ``logs/<name>.log``."""
 
-    def __init__(self, name, module, namespace, params_file, log_dir, env, rename=True):
+    def __init__(self, name, module, namespace, params_file, log_dir, env, rename=True, extra_args=()):
         self.name = name
         self.log_path = log_dir / f'{name}.log'
         self._log = open(self.log_path, 'wb')
         # a process that hosts several nodes (composed) keeps their own names: __node would rename them all
         command = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
-                   *(('-r', f'__node:={name}') if rename else ()), '--params-file', str(params_file)]
+                   *(('-r', f'__node:={name}') if rename else ()), '--params-file', str(params_file), *extra_args]
         # A new session keeps the terminal's Ctrl-C away from the node: the runner stops it in order.
         # If the runner dies without stopping it (SIGKILL), the kernel sends the node SIGTERM.
         self.process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT, env=env,
@@ -371,7 +386,7 @@ class _Progress:
             self.stream.flush()
 
 
-def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None):
+def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None, security=None):
     """Run a scenario over ROS 2 and write its results into ``out_dir``.
 
     Parameters
@@ -390,6 +405,9 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, 
     abort : threading.Event, optional
         Set by the caller (a second Ctrl-C) to end an interrupted run at once: the nodes are killed instead
         of waited for, the bag is closed, and the summary says ``aborted`` without reading the bag back.
+    security : robust_control_ros.security.launch.SecurityLaunch, optional
+        Run enrolled in a DDS Security keystore (``robust-control run --keystore DIR``): its environment for
+        every process, the runner's included, and each process's ``--enclave``.
 
     Returns
     -------
@@ -409,12 +427,13 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, 
     """
     out_dir = prepare_output(out_dir)
     try:
-        return _run_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort)
+        return _run_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort,
+                             security=security)
     finally:
         write_output_manifest(out_dir, RUN_OUTPUTS)
 
 
-def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
+def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, security=None):
     """:func:`run_scenario` once ``out_dir`` is ready."""
     interrupt = interrupt or threading.Event()
     scenario = with_fresh_design(scenario, out_dir / 'design', log=lambda text: _say(progress, text))
@@ -422,14 +441,19 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
     log_dir = out_dir / 'logs'
     log_dir.mkdir(exist_ok=True)
     env = ros_environment(env)
+    enclave = {} if security is None else security.arguments
+    if security is not None:
+        env = dict(env, **security.env)
     ns = scenario.namespace
     spec = runspec(scenario.system)
     period = spec.period(scenario)
     started = time.monotonic()
 
     context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO,
-               domain_id=int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None)
+    with _environment(security.env if security is not None else {}):   # rcl reads security from the environment
+        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO,
+                   args=['robust-control', *enclave.get('scenario_runner', ())],
+                   domain_id=int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None)
     node = rclpy.create_node('scenario_runner', context=context)
     node.get_logger().set_level(LoggingSeverity.WARN)  # the runner reports progress itself
     executor = make_executor(context)
@@ -449,11 +473,12 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
         _refuse_a_held_namespace(node, executor, scenario)
         if scenario.execution == 'composed':
             processes.append(_NodeProcess(COMPOSED_NODE, f'robust_control_ros.nodes.{COMPOSED_NODE}', ns,
-                                          params_files[COMPOSED_NODE], log_dir, env, rename=False))
+                                          params_files[COMPOSED_NODE], log_dir, env, rename=False,
+                                          extra_args=enclave.get(COMPOSED_NODE, ())))
         else:
             for name in scenario.nodes:
                 processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
-                                              log_dir, env))
+                                              log_dir, env, extra_args=enclave.get(name, ())))
         if scenario.execution == 'composed':
             cpu_guard.enter_context(OffTheLoopCpu())      # the recorder beside the loop, never on its CPU
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
@@ -793,7 +818,7 @@ def _system_summary(scenario, out_dir, bag, summary):
         return summary
 
 
-def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None):
+def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None, security=None):
     """Run every case of a scenario (:func:`run_scenario` each); one case writes into ``out_dir`` itself.
 
     With several cases each goes into ``out_dir/<case>/`` and ``out_dir/summary.json`` lists them with
@@ -804,17 +829,19 @@ def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None, abo
     """
     cases = scenario.cases
     if len(cases) == 1:
-        return run_scenario(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort)
+        return run_scenario(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort,
+                            security=security)
     case_dirs = [_case_dir(name) for name in cases]
     out_dir = prepare_output(out_dir, case_dirs)
     created = [case for case in case_dirs if not (out_dir / case).exists()]
     try:
-        return _run_cases_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort)
+        return _run_cases_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort,
+                                   security=security)
     finally:
         write_output_manifest(out_dir, RUN_OUTPUTS + tuple(created))
 
 
-def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None):
+def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, security=None):
     """:func:`run_cases` of several cases once ``out_dir`` is ready."""
     cases = scenario.cases
     interrupt = interrupt or threading.Event()
@@ -826,7 +853,7 @@ def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt, abort=No
         _say(progress, f'case {name} ({len(results) + 1} of {len(cases)})')
         try:
             results[name] = run_scenario(scenario.with_case(name), out_dir / _case_dir(name), progress=progress,
-                                         env=env, interrupt=interrupt, abort=abort)
+                                         env=env, interrupt=interrupt, abort=abort, security=security)
         except RunError as exc:
             results[name], failure = exc.summary, exc
             break
