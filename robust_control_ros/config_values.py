@@ -5,6 +5,7 @@ state many values that way ("1/300", "pi/2", "4*pi/3", "sqrt(2)*24").  Only numb
 ``sqrt`` and the operators ``+ - * / **`` are accepted; nothing is ever passed to ``eval``.
 """
 import ast
+import contextlib
 import math
 import operator
 from pathlib import Path
@@ -18,6 +19,47 @@ _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
 _UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
 _NAMES = {'pi': math.pi, 'e': math.e}
 _FUNCTIONS = {'sqrt': math.sqrt}
+
+
+#: The open :func:`recorded_constraints` blocks (each a dict field -> constraint); empty almost always.
+_RECORDERS = []
+
+
+@contextlib.contextmanager
+def recorded_constraints():
+    """Collect what the checks inside the block accept, by field: ``{field: constraint}``.
+
+    The checks (:func:`number`, :func:`integer`, :func:`choice`) are the one place where a field's range,
+    unit and choices are written; a node reads them here for its ROS parameter descriptors, so that
+    ``ros2 param describe`` shows what the scenario reader and the builders accept.  A constraint is a dict
+    with ``kind`` (``'float'``, ``'int'`` or ``'choice'``) and ``lo``, ``hi``, ``lo_open``, ``hi_open``,
+    ``unit`` or ``choices``.  A field checked several times keeps every bound and unit any check gave.
+
+    Yields
+    ------
+    dict
+        Filled while the block runs.
+    """
+    found = {}
+    _RECORDERS.append(found)
+    try:
+        yield found
+    finally:
+        _RECORDERS.remove(found)
+
+
+def _record(field, constraint):
+    for found in _RECORDERS:
+        known = found.get(field)
+        if known is None or known['kind'] != constraint['kind']:
+            found.setdefault(field, constraint)
+            continue
+        # the same field checked again (a plain read, then the builder's range check): keep every bound given
+        for bound, is_open in (('lo', 'lo_open'), ('hi', 'hi_open')):
+            if known.get(bound) is None and constraint.get(bound) is not None:
+                known[bound], known[is_open] = constraint[bound], constraint[is_open]
+        if not known.get('unit') and constraint.get('unit'):
+            known['unit'] = constraint['unit']
 
 
 def _evaluate(node):
@@ -58,6 +100,9 @@ def number(value, field, *, lo=None, hi=None, unit='', lo_open=False, hi_open=Fa
     """
     if isinstance(value, bool):
         raise ConfigError(field, f'must be a number, got {value!r}')
+    if _RECORDERS:
+        _record(field, {'kind': 'float', 'lo': lo, 'hi': hi, 'lo_open': lo_open, 'hi_open': hi_open,
+                        'unit': unit})
     if isinstance(value, (int, float)):
         result = float(value)
     elif isinstance(value, str):
@@ -83,6 +128,8 @@ def number(value, field, *, lo=None, hi=None, unit='', lo_open=False, hi_open=Fa
 
 def integer(value, field, *, lo=None, hi=None):
     """Return ``value`` as an int in ``[lo, hi]``; a float with an integral value is accepted."""
+    if _RECORDERS:
+        _record(field, {'kind': 'int', 'lo': lo, 'hi': hi, 'lo_open': False, 'hi_open': False, 'unit': ''})
     if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
         raise ConfigError(field, f'must be an integer, got {value!r}')
     result = int(value)
@@ -93,6 +140,8 @@ def integer(value, field, *, lo=None, hi=None):
 
 def choice(value, field, choices):
     """Return ``value`` if it is one of ``choices`` (strings)."""
+    if _RECORDERS:
+        _record(field, {'kind': 'choice', 'choices': tuple(choices)})
     if value not in choices:
         raise ConfigError(field, f'must be one of {", ".join(map(str, choices))}; got {value!r}')
     return value

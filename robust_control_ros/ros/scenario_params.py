@@ -7,6 +7,7 @@ override that names no parameter of the node (a typo) is refused rather than ign
 """
 from rcl_interfaces.msg import ParameterDescriptor
 
+from robust_control_ros import config_values as cv
 from robust_control_ros import systems
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters, parameter_overrides
@@ -39,14 +40,14 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
         'scenario', NODE_DEFAULT_SCENARIOS.get(node_name, DEFAULT_SCENARIO),
         ParameterDescriptor(description='scenario name (config/scenarios/) or YAML path giving the defaults',
                             read_only=True)).value
-    scenario = load_scenario(name)
-    parameters = scenario.node_parameters()
+    with cv.recorded_constraints() as checked:     # what the scenario reader and the builders accept
+        scenario = load_scenario(name)
+        parameters = scenario.node_parameters()
     if node_name not in parameters:
         raise ConfigError('scenario', f'{scenario.name} is a {scenario.system} scenario and has no {node_name} '
                                       f'(its nodes: {", ".join(parameters)}); pass -p scenario:=<one of yours>')
     defaults = parameters[node_name]
-    specs = [ParameterSpec(key, value, description=f'scenario entry {key}',
-                           read_only=key.startswith(read_only_prefixes))
+    specs = [scenario_spec(key, value, checked_constraint(checked, key), read_only=key.startswith(read_only_prefixes))
              for key, value in defaults.items()]
     specs.extend(extra_specs)
     declared = {spec.name for spec in specs} | {'scenario', 'use_sim_time'}
@@ -57,3 +58,52 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
                                       f'(scenario {scenario.name}); check the spelling')
     values = declare_parameters(node, specs)
     return scenario, values
+
+
+def checked_constraint(checked, key):
+    """The constraint the scenario's checks recorded for the parameter ``key``, or None.
+
+    A check names its field as the scenario file does (``controller.k_p``), sometimes under the file's or a
+    section's name (``pmsm_s1.controller.scheme``, ``params.motor.R`` for ``params.R``): an exact name wins,
+    then the one field ending in ``.<key>``, then the one with the same first and last parts.
+    """
+    if key in checked:
+        return checked[key]
+    ending = [field for field in checked if field.endswith('.' + key)]
+    if len(ending) == 1:
+        return checked[ending[0]]
+    head, last = key.split('.', 1)[0], key.rsplit('.', 1)[-1]
+    alike = [field for field in checked if field.split('.', 1)[0] == head and field.rsplit('.', 1)[-1] == last]
+    return checked[alike[0]] if len(alike) == 1 else None
+
+
+def scenario_spec(key, value, constraint, read_only=False):
+    """The :class:`ParameterSpec` of a scenario entry, with the range, unit or choices its check accepts.
+
+    ``ros2 param describe`` then shows them, and :class:`~robust_control_ros.ros.parameters.ParameterSet`
+    refuses a value outside them at run time with the same words as the scenario reader.  An open bound
+    (``> 0``) is said in the description (ROS ranges are closed) and left to the node's own rebuild to refuse.
+    A constraint the default does not meet (a field matched by name only) is dropped.
+    """
+    description = f'scenario entry {key}'
+    plain = ParameterSpec(key, value, description=description, read_only=read_only)
+    if not constraint:
+        return plain
+    kind = constraint['kind']
+    extra = {}
+    if kind == 'choice' and isinstance(value, str):
+        extra = {'choices': constraint['choices']}
+    elif kind in ('float', 'int') and plain.kind in ('float', 'int'):
+        lo, hi = constraint['lo'], constraint['hi']
+        extra = {'unit': constraint['unit'], 'min': None if constraint['lo_open'] else lo,
+                 'max': None if constraint['hi_open'] else hi}
+        bounds = [f'> {lo:g}' if constraint['lo_open'] and lo is not None else '',
+                  f'< {hi:g}' if constraint['hi_open'] and hi is not None else '']
+        if any(bounds):
+            extra['description'] = f'{description}; must be {" and ".join(b for b in bounds if b)}'
+    if not extra:
+        return plain
+    try:
+        return ParameterSpec(key, value, **{'description': description, 'read_only': read_only, **extra})
+    except ConfigError:
+        return plain
