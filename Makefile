@@ -1,6 +1,7 @@
 # Two commands do everything on a fresh Debian 12 machine with Python 3.11:
 #   make run    set up .venv if needed, run the boom-barrier demo scenario, print where the results are
 #   make test   set up .venv if needed, run the test suite
+#   make fast   the in-process tests only (no DDS, no closed-loop runs): under 3 minutes, for the edit-test loop
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -14,13 +15,16 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 export MPLBACKEND ?= Agg
 
-.PHONY: run test bench venv clean
+.PHONY: run test fast bench venv clean
 
 run: $(STAMP)
 	$(VENV)/bin/robust-control run $(SCENARIO) --out $(OUT)
 
 test: $(STAMP)
 	$(PY) -m pytest $(PYTEST_ARGS)
+
+fast: $(STAMP)
+	$(PY) -m pytest -m "not slow" --ignore=test/integration $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	$(VENV)/bin/robust-control bench

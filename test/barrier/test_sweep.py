@@ -107,6 +107,7 @@ def test_sweep_command_writes_results(tmp_path, capsys):
     assert 'safety:' in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_braking_margin_design_meets_the_impact_target_on_the_full_sweep():
     """With the plan's current floor at 0.075 i_aM (config/barrier/designs/braking_margin) the controller keeps
     1.5 A of braking authority in the coasting phase: no LMI design reaches the stop faster than 0.05 rad/s on
