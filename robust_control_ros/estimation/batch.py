@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robust_control_ros.estimation import codes
-from robust_control_ros.estimation.excitation import correlation_pe, windowed_pe
+from robust_control_ros.estimation.persistency import correlation_pe, windowed_pe
 from robust_control_ros.estimation.regression import (SingularRegression, instrumental_variables,
                                                       least_squares, nrmse, output_error, psd_clip)
 

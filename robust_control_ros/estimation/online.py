@@ -18,7 +18,7 @@ from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.estimation import codes
 from robust_control_ros.estimation.config import EstimatorConfig, estimator_config, flux_gain
 from robust_control_ros.estimation.dc_motor import InServiceModel, LockedRotorModel, MechanicalModel
-from robust_control_ros.estimation.excitation import SlidingMoments, SlidingStats
+from robust_control_ros.estimation.persistency import SlidingMoments, SlidingStats
 from robust_control_ros.estimation.pmsm_dq import FluxObserver, ModeAModel, ModeBModel
 from robust_control_ros.estimation.recursive import OUTLIER, UPDATED, RecursiveEstimator
 from robust_control_ros.estimation.regression import psd_clip
