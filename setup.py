@@ -30,6 +30,7 @@ NODE_EXECUTABLES = {
     'can_bridge': 'robust_control_ros.nodes.can_bridge:main',
     'excitation_source': 'robust_control_ros.nodes.excitation_source:main',
     'control_loop': 'robust_control_ros.nodes.control_loop:main',
+    'live_view': 'robust_control_ros.nodes.live_view:main',
 }
 
 setup(

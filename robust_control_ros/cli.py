@@ -56,6 +56,9 @@ def _parser():
                      help='separate: a process per node, topics in the loop; composed: plant and controller in one '
                           'process and one fixed-rate loop (for 500 Hz and above); default: the scenario\'s')
     run.add_argument('--quiet', action='store_true', help='no progress display')
+    run.add_argument('--live', nargs='?', type=int, const=8765, default=None, metavar='PORT',
+                     help='watch the run in Foxglove: a WebSocket server on ws://127.0.0.1:PORT (default 8765) '
+                          'streams its topics; layouts in config/foxglove/ (docs/live_view.md)')
     run.add_argument('--keystore', type=Path, default=None, metavar='DIR',
                      help='run every process enrolled in this DDS Security keystore (SROS2 layout; created with '
                           'the enclaves it lacks), enforced; needs a Fast DDS with security (docs/security.md)')
@@ -148,10 +151,13 @@ def _run(args):
     if args.execution is not None:
         scenario = scenario.with_execution(args.execution)
     from robust_control_ros.ros.bringup import COMPOSED_NODE, RunError, run_cases
+    if args.live is not None:
+        _check_live_port(args.live)
     security = None
     if args.keystore is not None:      # refused here (one line, exit 2) before anything starts
         from robust_control_ros.security.launch import security_launch
         processes = [COMPOSED_NODE] if scenario.execution == 'composed' else list(scenario.nodes)
+        processes += ['live_view'] if args.live is not None else []
         security = security_launch(args.keystore, scenario.namespace, processes + ['scenario_runner'],
                                    system=scenario.system, plant=scenario.plant_node)
     out = args.out or Path('results') / f'{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
@@ -173,7 +179,7 @@ def _run(args):
     signal.signal(signal.SIGTERM, on_signal)
     try:
         summary = run_cases(scenario, out, progress=not args.quiet, interrupt=interrupt, abort=abort,
-                            security=security)
+                            security=security, live_port=args.live)
     except RunError as exc:
         written = f'; details in {Path(out) / "summary.json"} and {Path(out) / "logs"}' if exc.summary else ''
         print(f'robust-control run: {str(exc).splitlines()[0].rstrip(":")}{written}', file=sys.stderr)
@@ -201,6 +207,19 @@ def _run(args):
     if not summary.get('passed'):
         return EXIT_VERDICT_FAILED
     return 0
+
+
+def _check_live_port(port):
+    """Refuse a ``--live`` port out of range or in use on 127.0.0.1 (one line, before anything starts)."""
+    import socket
+    if not 1 <= port <= 65535:
+        raise ConfigError('--live', f'must be a TCP port in [1, 65535], got {port}')
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind(('127.0.0.1', port))
+        except OSError:
+            raise ConfigError('--live', f'127.0.0.1:{port} is in use (another live view?); give another port, '
+                                        f'e.g. --live {port + 1}') from None
 
 
 def _summary_text(scenario, summary):

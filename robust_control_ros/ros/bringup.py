@@ -323,13 +323,14 @@ _PR_SET_PDEATHSIG = 1
 class _NodeProcess:
     """One node in its own process, its output in ``logs/<name>.log``."""
 
-    def __init__(self, name, module, namespace, params_file, log_dir, env, rename=True, extra_args=()):
+    def __init__(self, name, module, namespace, params_file, log_dir, env, rename=True, extra_args=(), command=None):
         self.name = name
         self.log_path = log_dir / f'{name}.log'
         self._log = open(self.log_path, 'wb')
         # a process that hosts several nodes (composed) keeps their own names: __node would rename them all
-        command = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
-                   *(('-r', f'__node:={name}') if rename else ()), '--params-file', str(params_file), *extra_args]
+        if command is None:
+            command = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
+                       *(('-r', f'__node:={name}') if rename else ()), '--params-file', str(params_file), *extra_args]
         # A new session keeps the terminal's Ctrl-C away from the node: the runner stops it in order.
         # If the runner dies without stopping it (SIGKILL), the kernel sends the node SIGTERM.
         self.process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT, env=env,
@@ -386,7 +387,8 @@ class _Progress:
             self.stream.flush()
 
 
-def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None, security=None):
+def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None, security=None,
+                 live_port=None):
     """Run a scenario over ROS 2 and write its results into ``out_dir``.
 
     Parameters
@@ -408,6 +410,9 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, 
     security : robust_control_ros.security.launch.SecurityLaunch, optional
         Run enrolled in a DDS Security keystore (``robust-control run --keystore DIR``): its environment for
         every process, the runner's included, and each process's ``--enclave``.
+    live_port : int, optional
+        Start the ``live_view`` node beside the run (``robust-control run --live``): a Foxglove WebSocket server
+        on ``ws://127.0.0.1:<live_port>`` streaming the namespace's topics (docs/live_view.md).
 
     Returns
     -------
@@ -428,12 +433,12 @@ def run_scenario(scenario, out_dir, *, progress=True, env=None, interrupt=None, 
     out_dir = prepare_output(out_dir)
     try:
         return _run_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort,
-                             security=security)
+                             security=security, live_port=live_port)
     finally:
         write_output_manifest(out_dir, RUN_OUTPUTS)
 
 
-def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, security=None):
+def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, security=None, live_port=None):
     """:func:`run_scenario` once ``out_dir`` is ready."""
     interrupt = interrupt or threading.Event()
     scenario = with_fresh_design(scenario, out_dir / 'design', log=lambda text: _say(progress, text))
@@ -479,6 +484,11 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
             for name in scenario.nodes:
                 processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
                                               log_dir, env, extra_args=enclave.get(name, ())))
+        if live_port is not None:
+            from robust_control_ros.ros.live_view import live_view_command
+            processes.append(_NodeProcess('live_view', None, ns, None, log_dir, env,
+                                          command=live_view_command(ns, live_port) + list(enclave.get('live_view', ()))))
+            _say(True, f'live view: ws://127.0.0.1:{live_port} (Foxglove; layouts in config/foxglove/)')
         if scenario.execution == 'composed':
             cpu_guard.enter_context(OffTheLoopCpu())      # the recorder beside the loop, never on its CPU
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
@@ -818,7 +828,8 @@ def _system_summary(scenario, out_dir, bag, summary):
         return summary
 
 
-def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None, security=None):
+def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None, abort=None, security=None,
+              live_port=None):
     """Run every case of a scenario (:func:`run_scenario` each); one case writes into ``out_dir`` itself.
 
     With several cases each goes into ``out_dir/<case>/`` and ``out_dir/summary.json`` lists them with
@@ -830,18 +841,19 @@ def run_cases(scenario, out_dir, *, progress=True, env=None, interrupt=None, abo
     cases = scenario.cases
     if len(cases) == 1:
         return run_scenario(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort,
-                            security=security)
+                            security=security, live_port=live_port)
     case_dirs = [_case_dir(name) for name in cases]
     out_dir = prepare_output(out_dir, case_dirs)
     created = [case for case in case_dirs if not (out_dir / case).exists()]
     try:
         return _run_cases_prepared(scenario, out_dir, progress=progress, env=env, interrupt=interrupt, abort=abort,
-                                   security=security)
+                                   security=security, live_port=live_port)
     finally:
         write_output_manifest(out_dir, RUN_OUTPUTS + tuple(created))
 
 
-def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, security=None):
+def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, security=None,
+                        live_port=None):
     """:func:`run_cases` of several cases once ``out_dir`` is ready."""
     cases = scenario.cases
     interrupt = interrupt or threading.Event()
@@ -853,7 +865,8 @@ def _run_cases_prepared(scenario, out_dir, *, progress, env, interrupt, abort=No
         _say(progress, f'case {name} ({len(results) + 1} of {len(cases)})')
         try:
             results[name] = run_scenario(scenario.with_case(name), out_dir / _case_dir(name), progress=progress,
-                                         env=env, interrupt=interrupt, abort=abort, security=security)
+                                         env=env, interrupt=interrupt, abort=abort, security=security,
+                                         live_port=live_port)
         except RunError as exc:
             results[name], failure = exc.summary, exc
             break

@@ -106,6 +106,8 @@ NODE_GRANTS = {
         publish=('estimates', *_DIAG), subscribe=('plant_state',), serve=('~/reset', '~/freeze'))},
     # the recorder reads every topic of its namespace and /diagnostics, and writes none but its own diagnostics
     'bag_recorder': {'*': NodeGrants(publish=_DIAG, subscribe=(EVERY_TOPIC, *_DIAG))},
+    # the live view reads every topic of its namespace and /diagnostics, and writes none (Foxglove is its output)
+    'live_view': {'*': NodeGrants(subscribe=(EVERY_TOPIC, *_DIAG))},
     'control_loop': dict(
         barrier=NodeGrants(publish=_DIAG, hosts=('{plant}', 'barrier_controller')),
         pmsm=NodeGrants(publish=_DIAG, hosts=('{plant}', 'pmsm_hosm_controller')),
