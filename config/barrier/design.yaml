@@ -46,9 +46,10 @@ ocp:
     warm_start_bound_push: 1.0e-9
     warm_start_mu_init: 1.0e-9
 
-  # The NLP functions compiled to a shared library with the system C compiler (≈ 3 s once, then
-  # cached on disk): a solve takes ≈ 1.3 s instead of ≈ 5 s in CasADi's virtual machine, which is
-  # the fallback when no compiler is found or compilation fails.
+  # The NLP functions compiled to a shared library with the system C compiler (≈ 3 s CPU once per
+  # problem structure, cached on disk and reused for any parameter values): a solve takes ≈ 0.8 s CPU
+  # instead of ≈ 5 s in CasADi's virtual machine, which is the fallback when no compiler is found or
+  # compilation fails.
   codegen:
     enabled: true
     compiler: gcc

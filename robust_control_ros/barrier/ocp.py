@@ -17,8 +17,12 @@ parameters, weights, T_s and margins enter as NLP parameters and the bounds are 
 a parameter sweep, a weight change or the paper variant re-solve without rebuilding. IPOPT works on
 variables divided by nominal magnitudes (settings ``scaling``), which cuts its iterations by a
 quarter to a half without moving the optimum. With a C compiler the NLP functions are compiled once
-to a shared library (cached on disk by the hash of the generated code), which makes a cold solve
-≈ 4× faster than in CasADi's virtual machine.
+to a shared library, cached on disk under a key of the structure only (N, M, this module's source,
+compiler, flags, CasADi version; :func:`_compiled_library`), so a new parameter set loads it in
+milliseconds. The constraint Jacobian and the Lagrangian Hessian of the compiled NLP are written out
+per shooting interval (forward sensitivities and the second-order adjoint of the RK4 sub-steps,
+:func:`_nlp_functions`): the same numbers as CasADi's generic derivatives, for a quarter of the
+evaluation time.
 
 Run ``python -m robust_control_ros.barrier.ocp`` for the build and solve times of both variants.
 """
@@ -26,6 +30,7 @@ import dataclasses
 import hashlib
 import math
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -130,7 +135,8 @@ class OcpSettings:
     codegen_timeout : float
         Longest compilation waited for, s.
     codegen_cache_dir : str or None
-        Directory of the compiled libraries; None: ``$XDG_CACHE_HOME/robust_control_ros/ocp``.
+        Directory of the compiled libraries; None: ``$XDG_CACHE_HOME/robust_control_ros/ocp``
+        (``~/.cache/robust_control_ros/ocp`` without that variable).
     """
 
     N: int
@@ -383,6 +389,11 @@ def _parameter_symbols():
     return P, SimpleNamespace(**dict(zip(names, ca.vertsplit(P))))
 
 
+def _named_parameters(P):
+    """Namespace with one attribute per entry of the MX parameter vector P (order of :func:`_parameter_symbols`)."""
+    return SimpleNamespace(**dict(zip(MODEL_FIELDS + _SETTING_FIELDS, ca.vertsplit(P))))
+
+
 def _parameter_values(params, settings):
     """Numeric NLP parameter vector in the order of :func:`_parameter_symbols`."""
     model = [float(getattr(params, name)) for name in MODEL_FIELDS]
@@ -426,16 +437,12 @@ def _band_residuals(q, z):
     return ca.vertcat(z[3] - u_m - mu, u_M - mu - z[3])
 
 
-def _transcription(N, M, unrolled):
-    """The multiple-shooting NLP of (27)-(30) as a CasADi dict {x, p, f, g}.
-
-    Decision vector w = [vec(Z) (4(N+1)), V (N), E (N+1)] in scaled units (Z column k = z_k / scale);
-    g = [dynamics defects / scale (4N), voltage band (2(N+1)), current floor x1_k + ε_k (N, k = 1…N)].
-    """
+def _nlp_parts(N, M, unrolled):
+    """Symbols and expressions of the multiple-shooting NLP of (27)-(30) (see :func:`_transcription`)."""
     phi_map, band_map, n_p = _interval_map(N, M, unrolled)
     Zs, Vs, E = ca.MX.sym('Z', 4, N + 1), ca.MX.sym('V', 1, N), ca.MX.sym('E', 1, N + 1)
     P = ca.MX.sym('P', n_p)
-    q = SimpleNamespace(**dict(zip(MODEL_FIELDS + _SETTING_FIELDS, ca.vertsplit(P))))
+    q = _named_parameters(P)
     scale = ca.vertcat(q.scale_i_a, q.scale_theta_m, q.scale_omega_m, q.scale_u)
     Z, V = ca.repmat(scale, 1, N + 1) * Zs, q.scale_v * Vs
     defects = (Z[:, 1:] - phi_map(Z[:, :N], V, ca.repmat(P, 1, N))) / ca.repmat(scale, 1, N)
@@ -444,9 +451,149 @@ def _transcription(N, M, unrolled):
     theta_err = q.N_g * Z[1, :] - q.theta_f
     stage = ca.sum2(q.W1 * Z[0, :N] ** 2 + q.W2 * theta_err[:N] ** 2 + q.W3 * V ** 2 + q.W4 * E[:N] ** 2)
     terminal = q.Wf1 * Z[0, N] ** 2 + q.Wf2 * theta_err[N] ** 2 + q.W4 * E[N] ** 2
-    return {'x': ca.vertcat(ca.vec(Zs), ca.vec(Vs), ca.vec(E)), 'p': P,
-            'f': q.stage_factor * stage + terminal,
-            'g': ca.vertcat(ca.vec(defects), ca.vec(band), ca.vec(floor))}
+    return SimpleNamespace(x=ca.vertcat(ca.vec(Zs), ca.vec(Vs), ca.vec(E)), p=P, Z=Z, V=V, scale=scale,
+                           f=q.stage_factor * stage + terminal, defects=ca.vec(defects),
+                           others=ca.vertcat(ca.vec(band), ca.vec(floor)))
+
+
+def _transcription(N, M, unrolled):
+    """The multiple-shooting NLP of (27)-(30) as a CasADi dict {x, p, f, g}.
+
+    Decision vector w = [vec(Z) (4(N+1)), V (N), E (N+1)] in scaled units (Z column k = z_k / scale);
+    g = [dynamics defects / scale (4N), voltage band (2(N+1)), current floor x1_k + ε_k (N, k = 1…N)].
+    """
+    parts = _nlp_parts(N, M, unrolled)
+    return {'x': parts.x, 'p': parts.p, 'f': parts.f, 'g': ca.vertcat(parts.defects, parts.others)}
+
+
+def _step_sensitivity_functions(M):
+    """SX functions of one RK4 sub-step Ts/M on y = [z; v] (v constant over the interval).
+
+    ``rk4_forward(y, X, P) -> (y⁺, J X)`` carries the sensitivity X = ∂y_j/∂y_0 (5 × 5) along;
+    ``rk4_backward(y, X, a, H, P) -> (∂(aᵀS)/∂z, H + Xᵀ ∇²(aᵀS) X)`` takes the adjoint a (4) of the
+    step output S back and adds the step's second-order term to the accumulated Hessian H.
+    """
+    P, q = _parameter_symbols()
+    y = ca.SX.sym('y', 5)
+    z, v = y[:4], y[4]
+    step = _rk4_step(q, z, v, q.Ts / M)
+    step_y = ca.vertcat(step, v)
+    X, a, H = ca.SX.sym('X', 5, 5), ca.SX.sym('a', 4), ca.SX.sym('H', 5, 5)
+    forward = ca.Function('rk4_forward', [y, X, P], [step_y, ca.mtimes(ca.jacobian(step_y, y), X)], {'cse': True})
+    hess, grad = ca.hessian(ca.dot(a, step), y)
+    backward = ca.Function('rk4_backward', [y, X, a, H, P], [grad[:4], H + ca.mtimes([X.T, hess, X])],
+                           {'cse': True})
+    return forward, backward
+
+
+def _interval_hessian(M):
+    """MX function (y_k, λ_k, P) -> the 15 upper-triangle entries of ∇²_{(z,v)} of λ_kᵀ (dynamics defect k).
+
+    Exact second derivative of the defect (z_{k+1} − Φ(z_k, v_k)) / scale in the scaled variables, by
+    the second-order adjoint of the M RK4 sub-steps: H = Σ_j X_jᵀ ∇²(a_{j+1}ᵀ S)(y_j) X_j with the
+    forward sensitivities X_j and the adjoints a_j = (∂S/∂z)ᵀ a_{j+1}, a_M = −λ/scale. The same
+    numbers as CasADi's forward-over-reverse Hessian of the whole NLP (up to rounding) for a quarter
+    of the evaluation time: one sensitivity sweep and small symbolic step Hessians instead of one
+    forward-over-reverse sweep per Hessian colour.
+    """
+    forward, backward = _step_sensitivity_functions(M)
+    n_p = forward.size1_in(2)
+    y, lam, P = ca.MX.sym('y', 5), ca.MX.sym('lam', 4), ca.MX.sym('P', n_p)
+    q = _named_parameters(P)
+    scale = ca.vertcat(q.scale_i_a, q.scale_theta_m, q.scale_omega_m, q.scale_u, q.scale_v)
+    ys, Xs = [y], [ca.MX.eye(5)]
+    for _ in range(M):
+        y_next, X_next = forward(ys[-1], Xs[-1], P)
+        ys.append(y_next)
+        Xs.append(X_next)
+    a, H = -lam / scale[:4], ca.MX.zeros(5, 5)
+    for j in reversed(range(M)):
+        a, H = backward(ys[j], Xs[j], a, H, P)
+    H = H * ca.mtimes(scale, scale.T)                    # d²/d(y/scale)²
+    return ca.Function('interval_hessian', [y, lam, P], [ca.vertcat(*[H[r, c] for r, c in _TRIU5])])
+
+
+def _interval_jacobian(M):
+    """MX function (y_k, P) -> (Φ(z_k, v_k) (4), the non-zeros of ∂(Φ/scale)/∂(y_k/scale), column-major).
+
+    One forward sensitivity sweep X_{j+1} = (∂S/∂y) X_j over the M RK4 sub-steps.
+    """
+    forward, _ = _step_sensitivity_functions(M)
+    n_p = forward.size1_in(2)
+    y, P = ca.MX.sym('y', 5), ca.MX.sym('P', n_p)
+    q = _named_parameters(P)
+    scale = ca.vertcat(q.scale_i_a, q.scale_theta_m, q.scale_omega_m, q.scale_u, q.scale_v)
+    y_j, X = y, ca.MX.eye(5)
+    for _ in range(M):
+        y_j, X = forward(y_j, X, P)
+    block = X[:4, :] * ca.mtimes(1.0 / scale[:4], scale.T)
+    entries = _interval_jacobian_entries(M)
+    return ca.Function('interval_jacobian', [y, P], [y_j[:4], ca.vertcat(*[block[i, j] for i, j in entries])])
+
+
+def _interval_jacobian_entries(M):
+    """(row, column) of the structural non-zeros of ∂Φ/∂(z, v), column-major (u⁺ = u + T_s v has no z terms)."""
+    phi_map, _, n_p = _interval_map(1, M, unrolled=False)
+    y, P = ca.MX.sym('y', 5), ca.MX.sym('P', n_p)
+    pattern = ca.jacobian_sparsity(phi_map(y[:4], y[4], P), y)
+    return tuple((i, j) for j in range(5) for i in range(4) if pattern.has_nz(i, j))
+
+
+def _sparse(n_rows, n_cols, rows, cols, values):
+    """Sparse MX with the given (row, column) entries; ``values`` (MX vector) in the order of the lists."""
+    order = np.lexsort((rows, cols))                    # CasADi stores nonzeros column by column
+    pattern = ca.Sparsity.triplet(n_rows, n_cols, [int(rows[i]) for i in order], [int(cols[i]) for i in order])
+    return ca.MX(pattern, values[[int(i) for i in order]])
+
+
+#: (row, column) of the upper triangle of a 5 × 5 block, in the order of :func:`_interval_hessian`.
+_TRIU5 = tuple((r, c) for c in range(5) for r in range(c + 1))
+
+
+def _nlp_functions(N, M):
+    """The NLP with its exact constraint Jacobian and Lagrangian Hessian as separate functions.
+
+    Returns
+    -------
+    (dict, dict)
+        The NLP of :func:`_transcription` and the nlpsol options ``jac_g``
+        (``nlp_jac_g(x, p) -> (g, ∂g/∂x)``) and ``hess_lag`` (``nlp_hess_l(x, p, lam_f, lam_g) ->
+        triu(∇²L)``). The objective, band and floor terms are differentiated by CasADi (they are
+        cheap); the dynamics rows come from :func:`_interval_jacobian` and :func:`_interval_hessian`,
+        one 4 × 5 Jacobian and one 5 × 5 Hessian block per interval on (z_k, v_k), which no other
+        term shares off the diagonal. Same values as CasADi's own derivatives of the NLP, fewer
+        operations.
+    """
+    parts = _nlp_parts(N, M, unrolled=False)
+    nlp = {'x': parts.x, 'p': parts.p, 'f': parts.f, 'g': ca.vertcat(parts.defects, parts.others)}
+    n_x, n_other = parts.x.shape[0], parts.others.shape[0]
+    Y, Ps = ca.vertcat(parts.Z[:, :N], parts.V), ca.repmat(parts.p, 1, N)
+    variables = [(4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3, 4 * (N + 1) + k) for k in range(N)]
+
+    phi, jac_blocks = _interval_jacobian(M).map(N)(Y, Ps)
+    defects = ca.vec((parts.Z[:, 1:] - phi) / ca.repmat(parts.scale, 1, N))
+    rows = [4 * k + i for k in range(N) for i in range(4)]
+    cols = [4 * (k + 1) + i for k in range(N) for i in range(4)]          # ∂/∂z_{k+1}: identity
+    entries = _interval_jacobian_entries(M)
+    for k, index in enumerate(variables):
+        rows.extend(4 * k + i for i, _ in entries)
+        cols.extend(index[j] for _, j in entries)
+    values = ca.vertcat(ca.MX.ones(4 * N), -ca.vec(jac_blocks))
+    jac_dyn = _sparse(4 * N, n_x, rows, cols, values)
+    jac_g = ca.Function('nlp_jac_g', [parts.x, parts.p],
+                        [ca.vertcat(defects, parts.others), ca.vertcat(jac_dyn, ca.jacobian(parts.others, parts.x))],
+                        ['x', 'p'], ['g', 'jac_g_x'])
+
+    lam_f, lam_g = ca.MX.sym('lam_f'), ca.MX.sym('lam_g', 4 * N + n_other)
+    other = lam_f * parts.f + ca.dot(lam_g[4 * N:], parts.others)
+    hess_other = ca.triu(ca.hessian(other, parts.x)[0])
+    hess_blocks = _interval_hessian(M).map(N)(Y, ca.reshape(lam_g[:4 * N], 4, N), Ps)
+    rows = [index[r] for index in variables for r, _ in _TRIU5]
+    cols = [index[c] for index in variables for _, c in _TRIU5]
+    hess_dyn = _sparse(n_x, n_x, rows, cols, ca.vec(hess_blocks))
+    hess_lag = ca.Function('nlp_hess_l', [parts.x, parts.p, lam_f, lam_g], [hess_other + hess_dyn],
+                           ['x', 'p', 'lam_f', 'lam_g'], ['triu_hess_gamma_x_x'])
+    return nlp, {'jac_g': jac_g, 'hess_lag': hess_lag}
 
 
 def _scales(settings):
@@ -665,16 +812,16 @@ class ReferenceOcp:
         self.backend = 'casadi-vm'
         if s.codegen:
             try:
-                nlp = _transcription(s.N, s.M, unrolled=False)
-                library, from_cache = _compiled_library(nlp, s)
+                library, from_cache = _compiled_library(s)
                 try:
                     self._cold, self._warm = _solvers(str(library), s)
                 except RuntimeError:
                     if not from_cache:
                         raise
-                    # a cached library that does not load (truncated, other architecture): rebuild it once
-                    library.unlink(missing_ok=True)
-                    library, from_cache = _compiled_library(nlp, s)
+                    # a cached library that passed its checksum but does not load (other architecture,
+                    # missing symbols): rebuild it once
+                    _discard(library)
+                    library, from_cache = _compiled_library(s)
                     self._cold, self._warm = _solvers(str(library), s)
                 self.library, self.library_from_cache, self.backend = library, from_cache, 'compiled'
             except (OSError, RuntimeError, subprocess.SubprocessError) as exc:
@@ -783,8 +930,43 @@ def _cache_dir(s):
     return Path(base) / 'robust_control_ros' / 'ocp'
 
 
-def _compiled_library(nlp, s):
-    """Shared library of the NLP functions: from the cache if its code hash matches, else compiled now.
+def _structure_key(s, compiler):
+    """Cache key of the compiled NLP: everything the generated code depends on, and nothing else.
+
+    The code depends on N, M, the formulation (the source of this module, which holds the model,
+    the transcription and the Hessian), the compiler and its flags and the CasADi version; model
+    parameters, weights, T_s and bounds are run-time inputs, so a new parameter set reuses the library.
+    """
+    digest = hashlib.sha256(Path(__file__).read_bytes())
+    digest.update('\0'.join((str(s.N), str(s.M), Path(compiler).name, *s.codegen_flags,
+                             ca.__version__, platform.machine())).encode())
+    return digest.hexdigest()[:20]
+
+
+def _file_digest(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _checksum_path(library):
+    return library.with_name(library.name + '.sha256')
+
+
+def _discard(library):
+    """Remove a cache entry (library and checksum); another process may have removed it already."""
+    for path in (library, _checksum_path(library)):
+        path.unlink(missing_ok=True)
+
+
+def _cached_library(library):
+    """Whether ``library`` is a complete cache entry: present, with a checksum file that matches it."""
+    try:
+        return _checksum_path(library).read_text().strip() == _file_digest(library)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _compiled_library(s):
+    """Shared library of the NLP functions: from the cache when a valid entry exists, else compiled now.
 
     Returns
     -------
@@ -793,17 +975,24 @@ def _compiled_library(nlp, s):
 
     Notes
     -----
-    The cache key is the sha256 of the generated C code, the compiler, its flags and the CasADi
-    version, so a change of the model or of N, M can never load a stale library. A new library is
-    compiled in a private temporary directory and moved into place atomically, so concurrent
-    processes do not see half-written files.
+    The file name carries :func:`_structure_key`, so a new parameter set finds the library of its
+    structure without building the expression graph, and a change of N, M, the formulation, the
+    compiler or CasADi can never load a stale library. Each library has a ``.sha256`` file next to
+    it; an entry whose checksum is missing or wrong (truncated, overwritten) is rebuilt. A new
+    library is compiled in a private temporary directory and moved into place atomically (library
+    first, checksum last), so concurrent processes never load a half-written file.
     """
     compiler = shutil.which(s.codegen_compiler)
     if compiler is None:
         raise RuntimeError(f'C compiler {s.codegen_compiler!r} not found on PATH')
-    # IPOPT options do not enter the generated code; only the NLP functions do
-    generator = ca.nlpsol('reference_ocp_codegen', 'ipopt', nlp, {'print_time': False, 'ipopt': {'sb': 'yes'}})
     cache = _cache_dir(s)
+    library = cache / f'reference_ocp_N{s.N}_M{s.M}_{_structure_key(s, compiler)}.so'
+    if _cached_library(library):
+        return library, True
+    nlp, derivatives = _nlp_functions(s.N, s.M)
+    # IPOPT options do not enter the generated code; only the NLP functions do
+    generator = ca.nlpsol('reference_ocp_codegen', 'ipopt', nlp,
+                          {'print_time': False, 'ipopt': {'sb': 'yes'}, **derivatives})
     cache.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=cache, prefix='build-') as tmp:
         code = ca.CodeGenerator('reference_ocp.c')
@@ -811,17 +1000,15 @@ def _compiled_library(nlp, s):
         for name in generator.get_function():
             code.add(generator.get_function(name))
         source = Path(code.generate(tmp + os.sep))
-        digest = hashlib.sha256(source.read_bytes())
-        digest.update('\0'.join((Path(compiler).name, *s.codegen_flags, ca.__version__)).encode())
-        library = cache / f'reference_ocp_N{s.N}_M{s.M}_{digest.hexdigest()[:20]}.so'
-        if library.is_file():
-            return library, True
         built = Path(tmp) / library.name
         run = subprocess.run([compiler, *s.codegen_flags, '-fPIC', '-shared', str(source), '-o', str(built), '-lm'],
                              capture_output=True, text=True, timeout=s.codegen_timeout)
         if run.returncode != 0 or not built.is_file():
             raise RuntimeError(f'{Path(compiler).name} failed ({run.returncode}): {run.stderr.strip()[-500:]}')
+        checksum = Path(tmp) / _checksum_path(library).name
+        checksum.write_text(_file_digest(built) + '\n')
         os.replace(built, library)
+        os.replace(checksum, _checksum_path(library))
     return library, False
 
 
