@@ -2,24 +2,25 @@
 
 * :func:`locked_rotor_steps` — voltage steps with the rotor locked (electrical test, eq. 10–11);
 * :func:`gearmotor_staircase` — the staircase of voltage steps on the free gear-motor (Fig. 5 left, the
-  data of eq. 12; the staircase levels of spec S2, each held ≥ 4 τ_m);
+  data of eq. 12; the staircase levels of scenario S2, each held ≥ 4 τ_m);
 * :func:`duty_staircase` — the validation of Fig. 5 right: a staircase of duty cycles δ through the
   product's driver on the barrier plant itself, to compare the plant with a model built from identified
   parameters.
 
 The acquisition is that of [BB]: 2 kHz (20× the 100 Hz controller), delay Δ, white noise of the sizes of
-spec §5 (σ_i = 0.02 A, σ_u = 0.02 V, σ_ω = 0.5 rad/s).
+the scenarios (σ_i = 0.02 A, σ_u = 0.02 V, σ_ω = 0.5 rad/s).
 """
 import numpy as np
 
 from robust_control_ros.estimation.rig import RigMotor, random_steps, simulate_rig, staircase
 
-#: Acquisition of [BB] §IV-B as assumed in spec §3 / §5: sample time (s) and delay (s).
+#: Acquisition of [BB] §IV-B as the package assumes it (2 kHz inferred, delay its choice): sample time (s) and
+#: delay (s).
 SAMPLE_TIME = 0.5e-3
 DELAY = 0.15e-3
-#: Sensor noise of spec §5 S1/S2 (A, V, rad/s).
+#: Sensor noise of scenarios S1/S2 (A, V, rad/s).
 NOISE = {'current': 0.02, 'voltage': 0.02, 'speed': 0.5}
-#: Staircase of spec S2 (V), 0.25 s per level.
+#: Staircase of scenario S2 (V), 0.25 s per level.
 STAIRCASE_LEVELS = (4.0, 8.0, 12.0, 16.0, 20.0, 16.0, 12.0, 8.0, 4.0, 10.0, 18.0, 6.0)
 
 

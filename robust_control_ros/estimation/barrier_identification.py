@@ -1,12 +1,12 @@
 """Identify the barrier's gear-motor from its two [BB] §IV-B experiments and write a parameter file.
 
-Pipeline (spec §3, with the package's extensions marked):
+Pipeline ([BB] §IV-B, with the package's extensions marked):
 
 1. locked-rotor voltage steps → R_a, L_a (and Δ) by IV on (11) (``dc_locked_rotor``);
 2. staircase on the free gear-motor → k_t by the in-service electrical regression (extension
    ``dc_motor_inservice``; [BB] takes k_t from the data sheet — ``k_t='known'`` does the same here);
 3. the same staircase → b_mg, J_mg (and τ_c with the Coulomb extension) by IV on (12) with R_a and k_t
-   from steps 1–2, their uncertainty propagated (spec §3.2 step 4);
+   from steps 1–2, their uncertainty propagated;
 4. a parameter set in the form of ``config/barrier/params.yaml``: the identified entries replaced, every
    other entry copied from the base file, checked by ``BarrierParams.from_mapping``.
 
@@ -166,8 +166,8 @@ def write_params_yaml(identification, path, *, source=''):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    lines = ['# Boom barrier parameters identified by robust_control_ros.estimation (spec estimators.md §3,',
-             '# [BB] §IV-B); entries without a comment are copied from the base parameter set.']
+    lines = ['# Boom barrier parameters identified by robust_control_ros.estimation (the two experiments',
+             '# of [BB] §IV-B); entries without a comment are copied from the base parameter set.']
     if source:
         lines.append(f'# source: {source}')
     for key in identification.mapping:

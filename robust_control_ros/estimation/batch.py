@@ -1,10 +1,10 @@
-"""Batch (offline) fit of one plant model on an aligned record (spec §4.5 steps 2–6).
+"""Batch (offline) fit of one plant model on an aligned record.
 
-Rows are built per contiguous valid segment and stacked; LS is solved by QR, ``iv`` is the iterated IV of
-spec §3.2 (instruments from the noise-free output simulated with the current θ, 3 iterations) for the DC
-problems and the delayed-regressor IV of §1.6 step 6 for the PMSM, ``oe`` refines the IV result by
+Rows are built per contiguous valid segment and stacked; LS is solved by QR, ``iv`` is the iterated IV
+(instruments from the noise-free output simulated with the current θ, 3 iterations) for the DC
+problems and the delayed-regressor IV for the PMSM, ``oe`` refines the IV result by
 Gauss–Newton on the simulated output.  The physical covariance is the delta method on the regression
-covariance plus the contribution of known parameters (spec §3.2 step 4, §4.8).
+covariance plus the contribution of known parameters (k_t and R_a in [BB] eq. (12)).
 """
 import math
 from dataclasses import dataclass, field
@@ -37,7 +37,7 @@ class BatchEstimate:
     n_rows : int
     segments : int
     pe : dict
-        ``min_eig``, ``condition`` (record), ``window_min``, ``window_median`` (spec §4.6).
+        ``min_eig``, ``condition`` (record), ``window_min``, ``window_median``.
     nrmse : float
         Validation NRMSE of the simulated model output ([BB] eq. 39), NaN if not computed.
     warnings : tuple of str
@@ -144,7 +144,7 @@ def fit_batch(model, record, method='iv', *, iterations=3, pe_window=None, pe_mi
     pe_window : int, optional
         Rows per window of the per-window PE metric.
     pe_min_eig, pe_max_cond : float
-        Record-level thresholds of POOR_EXCITATION (spec §4.6: the estimate is still produced).
+        Record-level thresholds of POOR_EXCITATION (the estimate is still produced).
 
     Returns
     -------

@@ -1,13 +1,13 @@
-"""Status values and warning codes of the estimators (spec §4.2 ParameterEstimate, §4.7 table).
+"""Status values and warning codes of the estimators (docs/interfaces.md, "Parameter estimation").
 
-A node publishes the status as its index in :data:`STATUSES` (the spec's uint8) and the warnings as strings.
+A node publishes the status as its index in :data:`STATUSES` (a uint8) and the warnings as strings.
 """
 
-#: Estimator status, in the order of the spec's numeric codes (0 INIT … 5 INVALID).
+#: Estimator status, in the order of the numeric codes (0 INIT … 5 INVALID).
 STATUSES = ('INIT', 'CONVERGING', 'CONVERGED', 'POOR_EXCITATION', 'FROZEN', 'INVALID')
 STATUS_CODES = {name: i for i, name in enumerate(STATUSES)}
 
-# -- sample rejections (§4.7): counted per code; rejections never change θ or P
+# -- sample rejections: counted per code; rejections never change θ or P
 NONFINITE_INPUT = 'NONFINITE_INPUT'
 GAP = 'GAP'
 OUT_OF_ORDER = 'OUT_OF_ORDER'
@@ -38,7 +38,7 @@ COVARIANCE_CLIPPED = 'COVARIANCE_CLIPPED'
 FROZEN = 'FROZEN'
 NO_DATA = 'NO_DATA'
 
-#: flag bits of the sample messages (spec §4.2): bit0 VOLTAGE_SATURATED, bit1 CURRENT_CLIPPED, bit3 INVALID.
+#: flag bits of the sample messages: bit0 VOLTAGE_SATURATED, bit1 CURRENT_CLIPPED, bit3 INVALID.
 FLAG_VOLTAGE_SATURATED = 1
 FLAG_CURRENT_CLIPPED = 2
 FLAG_LOCKED_ROTOR = 4

@@ -1,7 +1,7 @@
 """Estimator settings: defaults from ``config/estimation/estimator.yaml``, checked overrides, derived values.
 
-The settings are those of spec §4.2 with the corrections of the review (per-plugin input delay, p0 of S1,
-PMSM excitation and coupling gate, zero-current rule, instrument lag).  Every key a plant model accepts is
+The settings are the package's own (per-plugin input delay, p0 of S1, PMSM excitation and coupling gate,
+zero-current rule, instrument lag).  Every key a plant model accepts is
 listed in the defaults file; an override with any other key is refused, naming the field, so a typo in a
 scenario or a node parameter cannot be silently ignored.
 """
@@ -13,7 +13,7 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
-#: The estimation problems (spec §4.1 plugins; ``dc_motor_inservice`` is the experimental extension).
+#: The estimation problems (``dc_motor_inservice`` is the experimental extension).
 PLANT_MODELS = ('dc_locked_rotor', 'dc_mechanical', 'dc_motor_inservice', 'pmsm_dq')
 ONLINE_ESTIMATORS = ('rls', 'riv')
 OFFLINE_ESTIMATORS = ('ls', 'iv', 'oe')
@@ -141,7 +141,7 @@ class EstimatorConfig:
     Notes
     -----
     ``config['pe.window']`` reads a setting.  The derived quantities below convert the time-based
-    settings into samples (spec §0: forgetting as a memory time, λ = 1 − T_s/T_mem).
+    settings into samples (forgetting as a memory time, λ = 1 − T_s/T_mem).
     """
 
     plant_model: str
@@ -163,7 +163,7 @@ class EstimatorConfig:
 
     @property
     def forgetting(self):
-        """λ = 1 − T_s/T_mem (spec §0), 1 for no forgetting."""
+        """λ = 1 − T_s/T_mem, 1 for no forgetting."""
         t_mem = self.values['memory_time']
         return 1.0 if t_mem is None else max(0.0, 1.0 - self.sample_time / t_mem)
 
@@ -236,7 +236,7 @@ def estimator_config(plant_model, overrides=None, where='estimator'):
 
 
 def _bounds(raw, where):
-    """``bounds: {name: [min, max]}`` (spec §4.2; null for an open side); names are checked by the estimator."""
+    """``bounds: {name: [min, max]}`` (null for an open side); names are checked by the estimator."""
     if not isinstance(raw, dict):
         raise ConfigError(where, f'must be a mapping name -> [min, max], got {raw!r}')
     out = {}
@@ -263,15 +263,16 @@ def _check_consistency(config, where):
         k_app, omega_n = config.values['flux.k_app'], config.values['flux.omega_n']
         if k_app is None and omega_n is None:
             raise ConfigError(f'{where}.flux.omega_n', 'is required when flux.k_app is not given '
-                                                       '(k_app = L q-axis omega_f / omega_n, spec §1.5)')
+                                                       '(k_app = L q-axis omega_f / omega_n)')
     if config.plant_model == 'dc_mechanical' and config.values['known.k_t'] is None:
         raise ConfigError(f'{where}.known.k_t', 'is required: [BB] §IV-B takes k_t from the data sheet')
     if config.plant_model == 'dc_mechanical' and config.values['known.R_a'] is None:
-        raise ConfigError(f'{where}.known.R_a', 'is required: R_a comes from the locked-rotor test (§3.1)')
+        raise ConfigError(f'{where}.known.R_a', 'is required: R_a comes from the locked-rotor test ([BB] eq. (11))')
 
 
 def flux_gain(config, L_q):
-    """k_app of the flux observer, H: the setting, or L_q ω_f/ω_n from the bandwidth at nominal speed (§1.5)."""
+    """k_app of the flux observer, H: the setting, or L_q ω_f/ω_n from the bandwidth at nominal speed
+    (observer (M-50c), the package's corrected [M] eq. (50))."""
     k_app = config['flux.k_app']
     if k_app is not None:
         return k_app

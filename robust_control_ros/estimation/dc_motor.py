@@ -1,24 +1,24 @@
-"""The DC gear-motor identification problems of [BB] §IV-B (spec §3) as regression models.
+"""The DC gear-motor identification problems of [BB] §IV-B as regression models.
 
 ``LockedRotorModel`` — eq. (10)-(11): locked rotor, ``y(k+1) = Φ y(k) + Γ0 u[k+1] + Γ1 u[k]`` with the
-acquisition delay Δ inside Γ0, Γ1.  Reparametrised (spec §3.1) as
+acquisition delay Δ inside Γ0, Γ1.  Reparametrised (better conditioned) as
 ``y(k) = Φ y(k−1) + Γ u[k−1] + Γ0 (u[k] − u[k−1])``, Γ = Γ0 + Γ1 = (1 − Φ)/R_a: the delay cancels in Γ, so
 ``R_a = (1 − Φ)/Γ`` and ``L_a = −R_a T_s/ln Φ`` do not depend on it; ``Δ = T_s + (L_a/R_a) ln(1 − R_a Γ0)``
 is recovered as a diagnostic.
 
 ``MechanicalModel`` — eq. (12): free gear-motor from voltage to speed with L_a → 0,
 ``ω(k) = Φ ω(k−1) + Γ u[k−1] + Γ0 Δu[k]``, ``b_mg = [k_t(1 − Φ)/Γ − k_t²]/R_a``,
-``J_mg = −k_t(1 − Φ) T_s/(R_a Γ ln Φ)`` with k_t and R_a known (spec §3.2).  Extension (``coulomb: true``):
+``J_mg = −k_t(1 − Φ) T_s/(R_a Γ ln Φ)`` with k_t and R_a known ([BB] eq. (12)).  Extension (``coulomb: true``):
 [BB] neglects Coulomb friction in (12) and calibrates τ_c afterwards by the response RMSE; a Coulomb torque
 −τ_c sign ω acts like the input offset −R_a τ_c/k_t sign ω, so the regressor ``sign ω(k−1)`` with
 coefficient θ_c gives ``τ_c = −θ_c k_t/(R_a Γ)`` in the same fit.  Samples near standstill (stiction) are
 then excluded (|ω| < ``limits.omega_stick``).
 
-``InServiceModel`` — the spec's experimental ``dc_motor_inservice`` extension: the electrical regression
+``InServiceModel`` — the package's experimental ``dc_motor_inservice`` extension: the electrical regression
 of (11) on a running motor with the back-EMF as a further input, ``… − Γ k_t ω(k−1) + θ_Δω Δω(k)``, which
 also yields ``k_t = −θ_ω/Γ``.  (The Δω column absorbs how the back-EMF is weighted inside the interval.)
 
-All regressions are normalised by the scales (spec §0); θ is in normalised units.
+All regressions are normalised by the scales (``scale.*`` settings); θ is in normalised units.
 """
 import math
 
@@ -38,7 +38,7 @@ def _zoh_inductance(R, pole, Ts):
 
 
 def _delay(pole, gamma_total, gamma0, Ts):
-    """Δ = T_s + τ ln(1 − Γ0/K) with τ = −T_s/ln Φ and K = Γ/(1 − Φ) the DC gain (spec §3.1 diagnostic)."""
+    """Δ = T_s + τ ln(1 − Γ0/K) with τ = −T_s/ln Φ and K = Γ/(1 − Φ) the DC gain (a diagnostic)."""
     if not (0.0 < pole < 1.0) or gamma_total == 0.0:
         return math.nan
     gain = gamma_total / (1.0 - pole)
@@ -49,7 +49,7 @@ def _delay(pole, gamma_total, gamma0, Ts):
 
 
 def numerical_jacobian(fun, x, rel_step=1e-7):
-    """Central-difference Jacobian of ``fun`` at ``x`` with a relative step (spec §4.8)."""
+    """Central-difference Jacobian of ``fun`` at ``x`` with a relative step."""
     x = np.asarray(x, dtype=float)
     f0 = np.asarray(fun(x), dtype=float)
     J = np.empty((f0.size, x.size))
@@ -134,7 +134,7 @@ class _DcModel:
         return out
 
     def instruments(self, theta, data, seg):
-        """Batch instruments: the simulated output in place of the measured one (spec §3.2 step 2, ``iv``)."""
+        """Batch instruments: the simulated output in place of the measured one (``iv``)."""
         a, b = seg
         _, X, k = self.rows(data, seg)
         sim = self.simulate(theta, data, seg)
@@ -156,7 +156,7 @@ class _DcModel:
         raise NotImplementedError
 
     def plausible(self, theta):
-        """Spec §3.1 step 4: 0 < Φ < 1 and Γ > 0 (and positive physical values)."""
+        """Plausible: 0 < Φ < 1 and Γ > 0 (and positive physical values)."""
         pole, gamma = theta[0], theta[1]
         if not (0.0 < pole < 1.0 and gamma > 0.0):
             return False
@@ -189,7 +189,8 @@ class _DcModel:
         return ()
 
     def zero_current_mask(self, data):
-        """ZERO_CURRENT (review check 4): only for a commanded voltage, ``s·i ≤ i_min`` with s = sign u."""
+        """ZERO_CURRENT: only for a commanded voltage (a measured one keeps the model valid), ``s·i ≤ i_min`` with s =
+        sign u."""
         cfg = self.config
         if cfg['voltage_source'] != 'commanded':
             return None
@@ -353,7 +354,7 @@ class MechanicalModel(_DcModel):
         return self.theta_from_physical((self.config['initial.b0'], self.config['initial.J0']))
 
     def extra_covariance(self, theta):
-        """Spec §3.2 step 4: J_k σ_k² J_kᵀ + J_R σ_R² J_Rᵀ for the known k_t and R_a."""
+        """Known-parameter covariance: J_k σ_k² J_kᵀ + J_R σ_R² J_Rᵀ for the known k_t and R_a."""
         cov = 0.0
         if self.k_t_std > 0.0:
             Jk = numerical_jacobian(lambda x: self._physical_with(theta, x[0], self.R_a), [self.k_t])
@@ -364,7 +365,7 @@ class MechanicalModel(_DcModel):
         return cov
 
     def b_share(self, b):
-        """b R_a/(b R_a + k_t²): the share of viscous friction in the speed pole (spec §3.2 warning)."""
+        """b R_a/(b R_a + k_t²): the share of viscous friction in the speed pole (warned about when small)."""
         return b * self.R_a / (b * self.R_a + self.k_t ** 2)
 
     def online_row(self, hist):
@@ -473,14 +474,14 @@ class InServiceModel(_DcModel):
 
 
 def transitions(voltage, threshold):
-    """Number of input steps |u[k] − u[k−1]| > threshold (spec §4.6, dc_locked_rotor check)."""
+    """Number of input steps |u[k] − u[k−1]| > threshold (dc_locked_rotor excitation check)."""
     u = np.asarray(voltage, dtype=float)
     d = np.abs(np.diff(u))
     return int(np.count_nonzero(np.nan_to_num(d) > threshold))
 
 
 def distinct_levels(voltage, tolerance, min_dwell):
-    """Number of distinct steady voltage levels held ≥ ``min_dwell`` samples (spec §4.6, dc_mechanical)."""
+    """Number of distinct steady voltage levels held ≥ ``min_dwell`` samples (dc_mechanical excitation check)."""
     u = np.asarray(voltage, dtype=float)
     u = u[np.isfinite(u)]
     if u.size == 0:

@@ -3,7 +3,7 @@
 Reads the ``plant_state`` rows of each bag (rosbag2, read without ROS by :func:`robust_control_ros.bags.read_bag`),
 keeps the experiment's samples — those the ``excitation_source`` marked active on ``excitation_state``, with a
 few rest samples before and the response after (a bag without that topic is used whole) — and fits them
-offline (spec §4.5: batch IV, the delay scan, PE metrics, validation NRMSE):
+offline (batch IV, the delay scan, PE metrics, validation NRMSE of [BB] eq. (39)):
 
 * ``barrier`` — the two experiments of [BB] §IV-B, told apart by the speed (a locked rotor's rms speed stays
   below :data:`LOCKED_SPEED_RMS`): R_a, L_a from the locked-rotor steps; k_t (extension, or the base set's
@@ -25,7 +25,7 @@ import yaml
 from robust_control_ros.errors import CommandError, ConfigError
 
 PLANTS = ('barrier', 'pmsm')
-#: rms speed below which a barrier record is the locked-rotor test, rad/s (sensor noise of spec §5: 0.5)
+#: rms speed below which a barrier record is the locked-rotor test, rad/s (speed noise of the rig: 0.5)
 LOCKED_SPEED_RMS = 2.0
 #: rest samples kept before the first active one (the regressions look one sample back)
 PRE_ROLL = 5
@@ -118,7 +118,7 @@ def write_pmsm_params(result, base, path, *, source=''):
     from robust_control_ros.estimation.offline import pmsm_params_mapping
     mapping = pmsm_params_mapping(result, base)
     ident = {'R': 'R_s', 'Ld': 'L_d', 'Lq': 'L_q', 'psi_f': 'Phi'}
-    lines = ['# PMSM parameters identified by robust_control_ros.estimation (spec estimators.md §1.6, Mode B);',
+    lines = ['# PMSM parameters identified by robust_control_ros.estimation (decoupling estimator of [M], Mode B);',
              '# P, B, J copied from the base parameter set.']
     if source:
         lines.append(f'# source: {source}')

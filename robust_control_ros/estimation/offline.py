@@ -1,7 +1,7 @@
-"""Offline identification from recorded arrays (spec §4.5): fits, delay scan, flux, reports.
+"""Offline identification from recorded arrays: fits, delay scan, flux, reports.
 
 :func:`fit_record` runs one plant model on a record (a mapping of labelled arrays as the plants publish
-them, see :mod:`~robust_control_ros.estimation.signals`): validation and alignment (§4.7), the batch fit
+them, see :mod:`~robust_control_ros.estimation.signals`): validation and alignment (the bad-sample rules), the batch fit
 (LS/IV/OE), the delay scan over ``offline.delay_scan`` (the residual-minimising d is used and
 DELAY_MISMATCH is raised when it differs from the configured one), PE metrics and the validation NRMSE.
 For ``pmsm_dq`` it also estimates the flux from the q-axis equation (M-32c) by least squares over the
@@ -35,7 +35,7 @@ class OfflineResult:
     estimate : BatchEstimate
         The fit at the selected input delay (names, values, std, status, PE, NRMSE, warnings …).
     delay_scan : dict
-        d -> residual rms (units of the output) of the same fit at that delay (spec §4.5 step 5).
+        d -> residual rms (units of the output) of the same fit at that delay.
     configured_delay, selected_delay : int
     config : EstimatorConfig
     record : AlignedRecord
@@ -70,7 +70,7 @@ class OfflineResult:
         return self.estimate.std(name)
 
     def report(self):
-        """Plain-data report of spec §4.5 step 7 (parameters, std, covariance, PE, delay scan, NRMSE, warnings)."""
+        """Plain-data report (parameters, std, covariance, PE, delay scan, NRMSE, warnings)."""
         out = self.estimate.as_dict()
         out['warnings'] = list(self.warnings)
         out['delay_scan'] = {int(d): float(r) for d, r in self.delay_scan.items()}
@@ -105,7 +105,7 @@ def _align(model, cfg, t, signals, flags, seq, delay):
 
 
 def _model_checks(model, cfg, record, estimate):
-    """Plant-model excitation checks of spec §4.6 and the b-share warning of §3.2."""
+    """Plant-model excitation checks and the b-share warning of ``dc_mechanical``."""
     out = []
     extra = {}
     if model.plant_model == 'dc_locked_rotor':
@@ -163,7 +163,7 @@ def _pmsm_flux(model, cfg, record, estimate):
     if den <= 0.0:
         return {'value': math.nan, 'std': math.nan, 'samples': 0}
     value = num / den
-    # spread of the per-sample estimates (weighted) and the propagated R, L_d uncertainty (spec §1.6 step 5)
+    # spread of the per-sample estimates (weighted) and the propagated R, L_d uncertainty (delta method)
     i_q_m = float(np.mean(d['i_q'][record.valid]))
     i_d_m = float(np.mean(d['i_d'][record.valid]))
     w_mean = float(np.mean(np.abs(d['omega_el'][record.valid])))
@@ -190,7 +190,7 @@ def fit_record(record, plant_model, config=None, *, fields=None, method=None, po
     pole_pairs : int, optional
         PMSM: overrides ``known.pole_pairs`` to form ω_el from the mechanical ``omega``.
     delay_scan : bool
-        Run the delay scan of spec §4.5 (and use its best d).
+        Run the delay scan (and use its best d).
 
     Returns
     -------

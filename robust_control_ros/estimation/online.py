@@ -1,11 +1,11 @@
-"""Online estimators: one sample in, the current estimate out (spec §4.3–§4.4, §4.6–§4.8; review checks 3–4).
+"""Online estimators: one sample in, the current estimate out (docs/interfaces.md, "Parameter estimation").
 
 A node feeds samples one at a time with :meth:`OnlineEstimator.update` ``(t, sample) -> Estimate`` and offers
 :meth:`reset` and :meth:`freeze` as services; a batch run feeds the recorded arrays through the same object
 (:func:`run_online`).  Per sample the estimator aligns the input delay, rejects bad samples (counting each
 reason), keeps the lag chain of contiguous valid entries, and updates RLS/RIV.  Every ``status_period`` it
-recovers the physical values with their covariance, checks excitation, and runs the status machine of
-§4.4: INIT during the warm-up, CONVERGING, CONVERGED, POOR_EXCITATION (published values held at the last
+recovers the physical values with their covariance, checks excitation, and runs the status machine:
+INIT during the warm-up, CONVERGING, CONVERGED, POOR_EXCITATION (published values held at the last
 well-excited ones, forgetting off), FROZEN (service), INVALID (implausible θ: last valid values held).
 """
 import math
@@ -31,7 +31,7 @@ DC_MODELS = {'dc_locked_rotor': LockedRotorModel, 'dc_mechanical': MechanicalMod
 
 @dataclass(frozen=True, eq=False)
 class Estimate:
-    """What an estimator publishes (the fields of the spec's ParameterEstimate, §4.2).
+    """What an estimator publishes (the fields of the ``estimates`` topic, docs/interfaces.md).
 
     Attributes
     ----------
@@ -42,13 +42,13 @@ class Estimate:
     values, std_dev : numpy.ndarray
         Physical values and standard deviations (NaN: not identified).
     covariance : numpy.ndarray
-        Physical covariance (symmetric PSD, spec §4.8).
+        Physical covariance (symmetric PSD).
     raw_theta, raw_covariance : numpy.ndarray
         Regression parameters and their covariance, normalised units.
     status : str
         One of :data:`~robust_control_ros.estimation.codes.STATUSES`.
     pe_min_eig, pe_condition, residual_rms : float
-        Excitation metrics of the last window (§4.6) and the equation-error rms in the units of y.
+        Excitation metrics of the last window and the equation-error rms in the units of y.
     samples_used, samples_rejected, gaps : int
     warnings : tuple of str
         Current warning codes.
@@ -304,7 +304,7 @@ class OnlineEstimator:
         warm = self.rec.n_updates < self.warmup
         self.rec.outlier_test = not warm
         if warm or not self.rec.instrumental:
-            z = None            # RLS (and RLS during the warm-up, spec §1.6 Mode B step 1; θ, P carried over)
+            z = None            # RLS (and RLS during the Mode B warm-up; θ, P carried over)
         code = self.rec.update(y, phi, z, forgetting=1.0 if self._poor else self.lam, active=self._active())
         if code == UPDATED:
             self.samples_used += 1
@@ -347,7 +347,7 @@ class OnlineEstimator:
         return ()
 
     def _converged(self, t, values, std):
-        """Spec §4.4: relative change over ``convergence.window`` and relative std below their limits."""
+        """Converged: relative change over ``convergence.window`` and relative std below their limits."""
         window = self.config['convergence.window']
         self._history.append((t, values.copy()))
         while self._history and self._history[0][0] < t - window - 1e-12:
@@ -418,7 +418,7 @@ class OnlineEstimator:
 
 
 class OnlineDcEstimator(OnlineEstimator):
-    """Online ``dc_locked_rotor`` / ``dc_mechanical`` / ``dc_motor_inservice`` (spec §3.1 step 8, §4.1)."""
+    """Online ``dc_locked_rotor`` / ``dc_mechanical`` / ``dc_motor_inservice`` ([BB] eqs. (11), (12) in RLS/RIV)."""
 
     def __init__(self, config, *, fields=None, backend='numba'):
         model = DC_MODELS[config.plant_model](config)
@@ -470,7 +470,7 @@ class OnlineDcEstimator(OnlineEstimator):
 
 
 class OnlinePmsmEstimator(OnlineEstimator):
-    """Online ``pmsm_dq``: Mode B (default) or Mode A, with the flux observer (spec §1.5–§1.6, review check 3).
+    """Online ``pmsm_dq``: Mode B (default) or Mode A, with the flux observer (M-50c).
 
     Parameters
     ----------
@@ -628,7 +628,8 @@ class OnlinePmsmEstimator(OnlineEstimator):
 
     # ------------------------------------------------------------------ status
     def _gate(self):
-        """Coupling gate (review check 3): rms_W(ω i_q) ≥ k_c(σ_ω rms(i_q) + rms(ω) σ_i), else |ω| ≥ ω_min."""
+        """Coupling gate (the package's rule: at standstill ω i_q is noise and L_q would echo its guess): rms_W(ω i_q) ≥
+        k_c(σ_ω rms(i_q) + rms(ω) σ_i), else |ω| ≥ ω_min."""
         if self.mode_a or self._gate_stats.count == 0:
             return False
         ms = self._gate_stats.mean_square()
@@ -639,7 +640,7 @@ class OnlinePmsmEstimator(OnlineEstimator):
         return rms_w >= self.omega_min if self.omega_min > 0.0 else True
 
     def _pe_state(self):
-        """Review check 4: NO_D_AXIS_EXCITATION from std_W(i_d), POOR from the predicted spread of R̂."""
+        """NO_D_AXIS_EXCITATION from std_W(i_d), POOR from the predicted spread of R̂ (not the correlation metric)."""
         min_eig, cond = self._moments.pe(self.model.mandatory)
         if not self._op_stats.full:
             return False, (), min_eig, cond
@@ -676,7 +677,7 @@ class OnlinePmsmEstimator(OnlineEstimator):
         lq_identified = self.mode_a or self._gate_updates >= self.warmup
         self._gate_open = self._gate()
         psi = self.flux.psi
-        # flux uncertainty: window ripple plus the propagated part (ī_q/ω̄)²σ_R² + ī_d²σ_Ld² (spec §1.6 step 5)
+        # flux uncertainty: window ripple plus the propagated part (ī_q/ω̄)²σ_R² + ī_d²σ_Ld² (delta method)
         ripple = float(self._flux_stats.std()[0]) if self._flux_stats.count > 1 else math.nan
         i_d_m, i_q_m, w_m = self._op_stats.mean() if self._op_stats.count else (0.0, 0.0, 0.0)
         sR2, sL2 = (cov[0, 0], cov[1, 1]) if ok else (math.nan, math.nan)

@@ -1,21 +1,22 @@
-"""Persistency-of-excitation metrics (spec §4.6, review check 4) and the sliding windows they are computed on.
+"""Persistency-of-excitation metrics and the sliding windows they are computed on.
 
 The window metric is scale-free: with ``M = (1/W) Σ φφᵀ``, ``D = diag(M)^½`` and ``C = D⁻¹MD⁻¹``,
 ``pe_min_eig = λ_min(C)`` and ``pe_condition = λ_max(C)/λ_min(C)``.  A mandatory regressor that is
 identically zero (``M_ii < 1e-12·max M_jj``, e.g. Δu ≡ 0 under a constant voltage) gives ``pe_min_eig = 0``.
-The review restricts that rule to the columns a plant model declares mandatory (not the PMSM coupling), and
-replaces the correlation metric for the PMSM by the d-current spread and the predicted spread of R̂.
+The package restricts that rule to the columns a plant model declares mandatory (not the PMSM coupling), and
+replaces the correlation metric for the PMSM (which depends on the operating point) by the d-current spread and the
+predicted spread of R̂.
 """
 import math
 
 import numpy as np
 
-#: Relative size below which a diagonal entry of M counts as a constant-zero regressor (spec §4.6).
+#: Relative size below which a diagonal entry of M counts as a constant-zero regressor.
 ZERO_COLUMN = 1e-12
 
 
 def correlation_pe(M, mandatory=None):
-    """``(pe_min_eig, pe_condition)`` of a second-moment matrix M (spec §4.6).
+    """``(pe_min_eig, pe_condition)`` of a second-moment matrix M.
 
     Parameters
     ----------

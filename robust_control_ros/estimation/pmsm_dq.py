@@ -1,7 +1,8 @@
-"""Mercorelli's decoupling estimator of R_s, L_d(q), Φ ([M], spec §1 with review check 3).
+"""Mercorelli's decoupling estimator of R_s, L_d(q), Φ ([M] Sec. 3, with the coupling gain identified).
 
 Mode B (``decoupling_iv``, default).  The decoupled d axis (M-12/13) is a first-order RL circuit driven by
-``u_d`` and by the coupling ``c = ω_el i_q``; exact ZOH sampling gives (spec §1.6, review check 3)::
+``u_d`` and by the coupling ``c = ω_el i_q``; exact ZOH sampling gives (the trapezoidal c mis-weights the
+interval ends by only ±R T_s/(12 L_d))::
 
     i_d(k) = α i_d(k−1) + β u_d[k] + γ c(k),   c(k) = ½[ω(k) i_q(k) + ω(k−1) i_q(k−1)]
     α = exp(−T_s R/L_d),  β = (1 − α)/R,  γ = β L_q
@@ -10,13 +11,13 @@ so ``R = (1 − α)/β``, ``L_d = −R T_s/ln α`` (ZOH; ``T_s α/β`` for the i
 ``L_q = γ/β`` — the decoupling gain −F12/ω of [M] eq. (11) identified instead of cancelled.  Instruments are
 the regressors delayed one more sample (``pmsm.iv_lag``), which removes the closed-loop noise bias of RLS.
 The Diophantine matching of [M] eqs. (16)–(31) is not implemented: it yields the same two numbers
-(spec §6 M5), recovered here through (α, β).
+(once the sign of [M] eq. (29) is corrected), recovered here through (α, β).
 
 Mode A (``mercorelli_faithful``): the literal scheme — the coupling is cancelled with the current L̂
 (virtual decoupling ``v_d = u_d + ω L̂ i_q``) and [α, β(, c1)] is identified by RLS; kept for reproduction.
 
 The flux follows from the q-axis equation (M-32c) through the observer (M-49c) in its implicit-Euler
-form (M-50c), which cancels the derivative of the measured current (spec §1.5).
+form (M-50c), which cancels the derivative of the measured current ([M] Sec. 3.2, corrected).
 """
 import math
 
@@ -28,7 +29,8 @@ ROLES = ('u_d', 'u_q', 'i_d', 'i_q', 'omega_el')
 
 
 class FluxObserver:
-    """Flux observer (M-50c) with the speed gate and re-anchoring of spec §1.5.
+    """Flux observer (M-50c) with the package's speed gate and re-anchoring (the
+    observer of [M] Sec. 3.2 needs ω_el ≠ 0).
 
     Parameters
     ----------
@@ -99,7 +101,7 @@ def algebraic_flux(u_q, i_d, i_q, omega, R, L_d, L_q, Ts):
 
 
 class ModeBModel:
-    """Regression model of Mode B, θ = [α, β U_n/I_n, γ C_n/I_n] (spec §1.6)."""
+    """Regression model of Mode B, θ = [α, β U_n/I_n, γ C_n/I_n] (the package's default method)."""
 
     plant_model = 'pmsm_dq'
     method = 'decoupling_iv'
@@ -108,7 +110,7 @@ class ModeBModel:
     column_names = ('i_d(k-1)', 'u_d[k]', 'c(k)')
     names = ('R_s', 'L_d', 'L_q')
     units = ('Ohm', 'H', 'H')
-    #: the coupling column is not a PE column (review check 4)
+    #: the coupling column is not a PE column (its correlation with u_d measures the load, not d-axis information)
     mandatory = (True, True, False)
     output_role = 'i_d'
 
@@ -170,7 +172,7 @@ class ModeBModel:
         return i_d[k], X, k
 
     def instruments(self, theta, data, seg):
-        """z(k) = [i_d(k−L), u_d[k−L+1], c(k−L)], L = iv_lag (spec §1.6; review check 3 for the lag)."""
+        """z(k) = [i_d(k−L), u_d[k−L+1], c(k−L)], L = iv_lag (instruments free of the noise at k and k−1)."""
         a, b = seg
         k = np.arange(a + self.batch_lag, b)
         L = self.lag
@@ -211,7 +213,8 @@ class ModeBModel:
         return bool(np.all(self.physical(theta) > 0.0))
 
     def jacobian(self, theta):
-        """∂[R, L_d, L_q]/∂θ_norm: the analytic derivatives of spec §1.6 step 5, chained with the scales."""
+        """∂[R, L_d, L_q]/∂θ_norm: the analytic derivatives of the recovery formulas, chained
+        with the scales."""
         alpha, beta, gamma = self.physical_theta(theta)
         R = (1.0 - alpha) / beta
         dR = np.array([-1.0 / beta, -(1.0 - alpha) / beta ** 2, 0.0])
@@ -232,7 +235,7 @@ class ModeBModel:
         return values, self.jacobian(theta), True
 
     def rel_std_R(self, sigma2, zp, zz, theta):
-        """Predicted relative std of R̂ from a window's Σzφᵀ, Σzzᵀ (2×2 [i_d, u_d] block; review check 4)."""
+        """Predicted relative std of R̂ from a window's Σzφᵀ, Σzzᵀ (2×2 [i_d, u_d] block)."""
         try:
             Ainv = np.linalg.inv(zp)
         except np.linalg.LinAlgError:
@@ -248,7 +251,7 @@ class ModeBModel:
 
 
 class ModeAModel:
-    """Mode A (``mercorelli_faithful``): θ = [α, β U_n/I_n(, c1)] with v_d = u_d + c·L̂ (spec §1.6)."""
+    """Mode A (``mercorelli_faithful``): θ = [α, β U_n/I_n(, c1)] with v_d = u_d + c·L̂ ([M] Sec. 3.1)."""
 
     plant_model = 'pmsm_dq'
     method = 'mercorelli_faithful'

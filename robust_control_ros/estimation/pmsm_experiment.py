@@ -1,9 +1,10 @@
-"""PMSM identification experiments: dq current control with d-axis current injection (spec §1.7, §5 S3/S4).
+"""PMSM identification experiments: dq current control with d-axis current injection (scenarios S3/S4; without
+d-axis excitation R is not identifiable).
 
 Two simulators:
 
-* :func:`simulate_imposed_speed` — the reference plant of spec §5: electrical dq model (M-3a/b) with the
-  speed imposed (a test stand), integrated exactly per sub-step (2×2 matrix exponential, ≥ 10 sub-steps,
+* :func:`simulate_imposed_speed` — the reference plant of the scenarios: electrical dq model ([M] (3), corrected)
+  with the speed imposed (a test stand), integrated exactly per sub-step (2×2 matrix exponential, ≥ 10 sub-steps,
   ω at the sub-step midpoint), PI current control computed at t_k and applied on (t_k, t_{k+1}] with
   decoupling and back-EMF feed-forward from deliberately wrong values.  Written in the subset of Python
   numba compiles, with the same source as the uncompiled fallback.
@@ -29,7 +30,7 @@ from robust_control_ros.errors import ConfigError
 
 @dataclass(frozen=True)
 class DqMotor:
-    """Electrical dq parameters: R (Ω), L_d, L_q (H), flux Φ (Wb), pole pairs p ([M] §1.8 data by default)."""
+    """Electrical dq parameters: R (Ω), L_d, L_q (H), flux Φ (Wb), pole pairs p (the motor of [M] Sec. 4 by default)."""
 
     R: float = 0.08723
     L_d: float = 0.8e-3
@@ -45,7 +46,7 @@ class DqMotor:
 
 @dataclass(frozen=True)
 class CurrentLoop:
-    """PI current control with decoupling (spec §5 S3): K_p = 2π f_bw L_c, K_i = 2π f_bw R_c per axis.
+    """PI current control with decoupling (scenario S3): K_p = 2π f_bw L_c, K_i = 2π f_bw R_c per axis.
 
     Attributes
     ----------
@@ -62,7 +63,8 @@ class CurrentLoop:
 
 
 def injection_schedule(rng, levels, dwells, duration, sample_time):
-    """i_d* per sample: alternating ``levels`` (A), each dwell drawn from ``dwells`` (s) (spec §1.7)."""
+    """i_d* per sample: alternating ``levels`` (A), each dwell drawn from ``dwells`` (s): a square wave of a few dwell
+    times of the electrical time constant."""
     n = int(round(duration / sample_time))
     out = np.empty(n)
     k = 0
@@ -152,7 +154,7 @@ _closed_loop_nb = jit.bound_kernel(_closed_loop, '_closed_loop_nb',
 
 def simulate_imposed_speed(motor, loop, sample_time, duration, *, omega_final, ramp_time, id_ref, iq_ref,
                            noise=None, n_sub=10, seed=None, backend='numba'):
-    """Closed-loop dq currents at an imposed speed ω_el(t) = min(t/ramp_time, 1)·omega_final (spec §5 S3/S4).
+    """Closed-loop dq currents at an imposed speed ω_el(t) = min(t/ramp_time, 1)·omega_final (scenarios S3/S4).
 
     Parameters
     ----------
@@ -167,7 +169,7 @@ def simulate_imposed_speed(motor, loop, sample_time, duration, *, omega_final, r
     noise : dict, optional
         ``{'current': σ_i (A), 'speed': σ_ω (rad/s)}``; the controller and the record see the noisy values.
     n_sub : int
-        Exact sub-steps per sample (spec §5: ≥ 10).
+        Exact sub-steps per sample (≥ 10).
     seed : int, optional
 
     Returns
@@ -209,7 +211,7 @@ def simulate_imposed_speed(motor, loop, sample_time, duration, *, omega_final, r
 def injection_run(params, *, duration=3.0, sample_time=1.25e-4, speed_final=150.0, ramp_time=1.0,
                   id_levels=(-2.0, 1.0), dwells=(5e-3, 10e-3, 20e-3), bandwidth_hz=150.0, speed_bandwidth_hz=5.0,
                   noise=None, seed=0, n_sub=4, model_error=0.0, load_torque=2.0):
-    """d-axis current injection on the package's PMSM plant with free mechanics (spec §1.7 experiment).
+    """d-axis current injection on the package's PMSM plant with free mechanics (the d-axis injection experiment).
 
     Parameters
     ----------

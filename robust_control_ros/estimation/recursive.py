@@ -1,9 +1,9 @@
-"""Recursive least squares and recursive instrumental variables with (conditional) forgetting (spec §4.4).
+"""Recursive least squares and recursive instrumental variables with (conditional) forgetting.
 
 One update per accepted regression row ``y = φᵀθ + e`` with instruments ``z`` (``z = φ`` is RLS)::
 
     ε  = y − φᵀθ                                    a-priori error
-    reject if |ε| > k·sqrt(σ̂²·max(1 + φᵀPz, 1))      OUTLIER (review check 4: the max keeps RIV defined)
+    reject if |ε| > k·sqrt(σ̂²·max(1 + φᵀPz, 1))      OUTLIER (the max keeps RIV defined)
     g  = P z / (λe + φᵀ P z)
     θ ← θ + g ε ;  P ← (P − g φᵀP)/λe ;  RLS: P ← (P + Pᵀ)/2
     trace(P) > trace_max  ⇒  P ← P·trace_max/trace(P)
@@ -11,7 +11,7 @@ One update per accepted regression row ``y = φᵀθ + e`` with instruments ``z`
 
 λe is the forgetting factor of the update: the caller passes 1 while the excitation is poor (conditional
 forgetting).  An ``active`` mask holds some coefficients: their rows and columns of P stay as they are and
-the caller subtracts their contribution from ``y`` (review check 3, the coupling gate of the PMSM estimator).
+the caller subtracts their contribution from ``y`` (the coupling gate of the PMSM estimator).
 Rejections never modify θ or P.
 
 The update kernel is written in the subset of Python that numba compiles; the ``'python'`` backend runs the
@@ -104,7 +104,7 @@ _update_nb = jit.kernel(_update_kernel) if jit.numba is not None else None
 
 
 class RecursiveEstimator:
-    """RLS / RIV estimator of θ in ``y = φᵀθ + e`` (spec §4.4), in the caller's normalised units.
+    """RLS / RIV estimator of θ in ``y = φᵀθ + e`` in the caller's normalised units.
 
     Parameters
     ----------
@@ -117,7 +117,7 @@ class RecursiveEstimator:
     trace_max : float
         Bound on trace(P).
     outlier_sigma : float or None
-        Outlier threshold k (spec §4.4); None disables the test.  The test also needs σ̂² > 0, so it is
+        Outlier threshold k; None disables the test.  The test also needs σ̂² > 0, so it is
         inactive until the first update; the caller enables it after the warm-up.
     instrumental : bool
         True for RIV: the covariance is σ̂²·P·S_zz·Pᵀ and P is not symmetrised.
@@ -206,7 +206,7 @@ class RecursiveEstimator:
                                 z is None, self._s, self._work))
 
     def covariance(self):
-        """Cov θ in normalised units: σ̂²P (RLS) or σ̂²·P·S_zz·Pᵀ (RIV), spec §4.4."""
+        """Cov θ in normalised units: σ̂²P (RLS) or σ̂²·P·S_zz·Pᵀ (RIV)."""
         if self.instrumental:
             return self.sigma2 * (self.P @ self.Szz @ self.P.T)
         return self.sigma2 * self.P

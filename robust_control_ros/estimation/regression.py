@@ -1,8 +1,8 @@
 """Batch solvers of a linear regression ``Y = Xθ + e``: least squares, instrumental variables, output error.
 
-Spec §4.5 step 3: QR for LS, ``(ZᵀX)⁻¹ZᵀY`` for IV, Gauss–Newton for OE; covariances of §3.1 step 3,
-§1.6 step 6 and §3.2 step 2.  The problem-specific parts (regressors, instruments from a simulated output,
-the model simulation of OE) live with the plant models; these functions only solve.
+QR for LS, ``(ZᵀX)⁻¹ZᵀY`` for IV, Gauss–Newton for OE, each with its covariance.  The problem-specific parts
+(regressors, instruments from a simulated output, the model simulation of OE) live with the plant models;
+these functions only solve.
 """
 from dataclasses import dataclass
 
@@ -59,7 +59,7 @@ def _check_rows(X, Y):
 
 
 def least_squares(X, Y):
-    """θ = argmin ‖Y − Xθ‖ by QR; Cov θ = σ̂²(XᵀX)⁻¹ (spec §3.1 step 3).
+    """θ = argmin ‖Y − Xθ‖ by QR; Cov θ = σ̂²(XᵀX)⁻¹.
 
     Raises
     ------
@@ -79,7 +79,7 @@ def least_squares(X, Y):
 
 
 def instrumental_variables(X, Z, Y, iterations=1):
-    """θ = (ZᵀX)⁻¹ZᵀY; Cov θ = σ̂²(ZᵀX)⁻¹ZᵀZ(XᵀZ)⁻¹ (spec §1.6 step 6).
+    """θ = (ZᵀX)⁻¹ZᵀY; Cov θ = σ̂²(ZᵀX)⁻¹ZᵀZ(XᵀZ)⁻¹.
 
     Raises
     ------
@@ -109,7 +109,7 @@ def instrumental_variables(X, Z, Y, iterations=1):
 
 
 def output_error(simulate, theta0, y, *, max_iterations=30, rel_step=1e-6, tol=1e-12):
-    """Gauss–Newton (Levenberg-damped) on Σ(y − y_sim(θ))² with a finite-difference Jacobian (spec §3.2).
+    """Gauss–Newton (Levenberg-damped) on Σ(y − y_sim(θ))² with a finite-difference Jacobian.
 
     Parameters
     ----------
@@ -123,7 +123,7 @@ def output_error(simulate, theta0, y, *, max_iterations=30, rel_step=1e-6, tol=1
     Returns
     -------
     LinearFit
-        ``covariance = σ̂²_OE (ΨᵀΨ)⁻¹``, Ψ = ∂y_sim/∂θ at the optimum (roughly calibrated, spec §4.4).
+        ``covariance = σ̂²_OE (ΨᵀΨ)⁻¹``, Ψ = ∂y_sim/∂θ at the optimum (roughly calibrated).
 
     Raises
     ------
@@ -181,7 +181,7 @@ def output_error(simulate, theta0, y, *, max_iterations=30, rel_step=1e-6, tol=1
 
 
 def nrmse(y, y_model):
-    """‖y − y_model‖/‖y − mean(y)‖, the fit measure of [BB] eq. (39) (spec §3.1 step 7); NaN if y is constant."""
+    """‖y − y_model‖/‖y − mean(y)‖, the fit measure of [BB] eq. (39); NaN if y is constant."""
     y = np.asarray(y, dtype=float)
     y_model = np.asarray(y_model, dtype=float)
     den = float(np.linalg.norm(y - y.mean()))
@@ -189,7 +189,7 @@ def nrmse(y, y_model):
 
 
 def psd_clip(cov):
-    """Symmetric PSD version of a covariance (negative eigenvalues set to 0, spec §4.8); ``(cov, clipped)``."""
+    """Symmetric PSD version of a covariance (negative eigenvalues set to 0); ``(cov, clipped)``."""
     cov = 0.5 * (np.asarray(cov, dtype=float) + np.asarray(cov, dtype=float).T)
     if not np.all(np.isfinite(cov)):
         return cov, False

@@ -1,15 +1,15 @@
 """The identification rig of [BB] §IV-B in simulation: the gear-motor on a lab supply with a lab acquisition.
 
 [BB] identifies R_a, L_a with the rotor locked and b_mg, J_mg on the free gear-motor, sampling voltage,
-current and speed at 20× the controller rate (2 kHz) with an acquisition delay Δ (spec §3, BB5).  The
-barrier plant of this package integrates one 10 ms PWM period per step through the product's driver,
-which chops a rectified sine (spec §6 BB6) — at 100 Hz the electrical pole e^{−T R/L} ≈ e^{−10} leaves L_a
-unidentifiable — so the experiments run on this rig, built from the same parameters
-(:meth:`RigMotor.from_barrier`).
+current and speed at 20× the controller rate (2 kHz) with an acquisition delay Δ (2 kHz inferred from "20×" and the
+100 Hz controller; configurable). The barrier plant of this package integrates one 10 ms PWM period per step
+through the product's driver, which chops a rectified sine ([BB] eq. (11) needs a voltage constant per sample) — at
+100 Hz the electrical pole e^{−T R/L} ≈ e^{−10} leaves L_a unidentifiable — so the experiments run on this rig, built
+from the same parameters (:meth:`RigMotor.from_barrier`).
 
-Timing (spec §0, review check 1): ``u[k]`` is held on (t_{k−1}, t_k] by the supply (u = 0 before t = 0,
-system at rest).  Sample k is taken at t_k − Δ (0 ≤ Δ < T_s): it reads the current, speed and angle at
-t_k − Δ and the voltage held on (t_{k−1}, t_k] (the per-sample mean of the terminal voltage over that
+Timing (the package's convention, under which [BB] eq. (11) is exact): ``u[k]`` is held on (t_{k−1}, t_k] by the supply
+(u = 0 before t = 0, system at rest). Sample k is taken at t_k − Δ (0 ≤ Δ < T_s): it reads the current, speed and angle
+at t_k − Δ and the voltage held on (t_{k−1}, t_k] (the per-sample mean of the terminal voltage over that
 interval, which for the lab supply is u[k]); so ``input_delay_samples = 0``.
 
 The motor is integrated exactly between events (matrix exponential of the affine model over each
@@ -70,7 +70,7 @@ def staircase(levels, dwell, sample_time):
     Parameters
     ----------
     levels : sequence of float
-        V, each held ``dwell`` seconds (spec S2: 4, 8, …, 6 V, 0.25 s).
+        V, each held ``dwell`` seconds (scenario S2: 4, 8, …, 6 V, 0.25 s).
     """
     per = int(round(dwell / sample_time))
     return np.concatenate(([0.0], np.repeat(np.asarray(levels, dtype=float), per)))
@@ -196,8 +196,9 @@ class RigPlant:
     noise : dict, optional
         ``{'current': σ_i (A), 'voltage': σ_u (V), 'speed': σ_ω (rad/s)}``, white Gaussian.
     encoder_cpr : int, optional
-        Speed from an encoder of this many counts per revolution, differenced over one sample (review
-        check 2, S2a-Q) instead of the exact speed plus noise.
+        Speed from an encoder of this many counts per revolution, differenced over one sample (the
+        realistic speed sensor of S2a-Q: about 1.25 rad/s of coloured noise for 12 bits at 2 kHz) instead of the exact
+        speed plus noise.
     n_sub : int, optional
         Steps per sub-interval with Coulomb friction (default 1 without friction, 8 with).
     driver : {'lab', 'unidirectional'}

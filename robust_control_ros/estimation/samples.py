@@ -1,16 +1,18 @@
-"""Sample assembly: input-delay alignment, gaps and bad samples (spec §4.3, §4.7 with review check 4).
+"""Sample assembly: input-delay alignment, gaps and bad samples (the package's rules; docs/interfaces.md, "Parameter
+estimation").
 
-Convention (spec §0): ``u[k]`` is the voltage held on ``(t_{k−1}, t_k]`` and ``u[k] = voltage_field(k − d)``
+Convention: ``u[k]`` is the voltage held on ``(t_{k−1}, t_k]`` and ``u[k] = voltage_field(k − d)``
 with ``d = input_delay_samples``.  Both the batch path (:func:`align_record`) and the online path
 (:class:`SampleGate`) produce *aligned entries*: entry k holds the measured currents/speed of sample k and
 the voltage of sample k − d, each with its own validity.  A flag on the voltage field travels with the
-voltage (review check 4: "flags on the voltage field are delayed by d together with the voltage"), so a
+voltage (flags on the voltage field are delayed by d together with the voltage), so a
 regression row is rejected exactly when one of the samples it uses is bad.
 
-Rules of §4.7 applied here: non-finite values (NONFINITE_INPUT), dropped samples (GAP, a new segment),
+Rules applied here: non-finite values (NONFINITE_INPUT), dropped samples (GAP, a new segment),
 duplicate or out-of-order samples (OUT_OF_ORDER, dropped), timing jitter (JITTER), voltage saturation and
 current clipping by flag or limit (SATURATION, CLIPPING), and the plant models' own rules (ZERO_CURRENT only
-for a commanded voltage, review check 4; ROTOR_NOT_LOCKED; STICTION for the Coulomb extension).
+for a commanded voltage: a measured terminal voltage keeps the model valid; ROTOR_NOT_LOCKED; STICTION for the Coulomb
+extension).
 """
 import math
 from collections import deque
@@ -37,7 +39,7 @@ class AlignedRecord:
     valid : numpy.ndarray of bool
         Entry usable (all roles valid, model rules passed).
     segments : list of (int, int)
-        ``[start, stop)`` index ranges of consecutive valid entries without a gap (spec §4.5 step 1).
+        ``[start, stop)`` index ranges of consecutive valid entries without a gap.
     rejected : dict
         Warning code -> number of samples rejected for it (GAP counts gap events).
     n_samples : int
@@ -71,7 +73,7 @@ def _flags_array(flags, n):
 
 def align_record(t, signals, *, sample_time, tolerance, delay, roles, limits=None, flags=None, seq=None,
                  model_rules=None):
-    """Validate and align a record (spec §4.5 step 1).
+    """Validate and align a record (first step of the offline fit).
 
     Parameters
     ----------
@@ -80,7 +82,7 @@ def align_record(t, signals, *, sample_time, tolerance, delay, roles, limits=Non
     signals : dict
         role -> array of the same length as ``t`` (roles such as ``'voltage'``, ``'current'``, ``'speed'``).
     sample_time, tolerance : float
-        T_s (s) and the relative tolerance of §4.3 item 4.
+        T_s (s) and the relative tolerance on a record's sample time.
     delay : int
         d, input delay in samples.
     roles : sequence of str
@@ -88,7 +90,7 @@ def align_record(t, signals, *, sample_time, tolerance, delay, roles, limits=Non
     limits : dict, optional
         ``u_sat`` and ``i_clip`` (None: no limit).
     flags, seq : array_like, optional
-        Per-sample flag bits (§4.2) and sequence numbers.
+        Per-sample flag bits (``FLAG_*`` of :mod:`~robust_control_ros.estimation.codes`) and sequence numbers.
     model_rules : callable, optional
         ``model_rules(data, valid_by_role) -> {code: bool mask}`` of entries the model rejects.
 

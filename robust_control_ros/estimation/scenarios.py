@@ -1,4 +1,4 @@
-"""Estimator reference scenarios S1–S5 of spec §5 (with the review's corrections) as data.
+"""Estimator reference scenarios S1–S5 as data.
 
 Files ``config/scenarios/estimation_s1.yaml`` … ``estimation_s5.yaml``; every key is checked, an unknown
 key is an error, numbers may be arithmetic strings.  Schema::
@@ -6,7 +6,7 @@ key is an error, numbers may be arithmetic strings.  Schema::
     system: estimation
     name: estimation_s1                  # = file stem
     description: text
-    spec: "§5 S1; review check 1"
+    spec: "S1"                         # optional free text: where the scenario comes from
     expect: pass
     seeds: [0, 1, 2]                     # one experiment per seed; every criterion must hold for each
     experiment:                          # what is simulated

@@ -22,7 +22,8 @@ from robust_control_ros.pmsm.topics import PLANT_STATE_LABELS as PMSM_LABELS
 BARRIER_FIELDS = {'t': 't', 'voltage': 'u_a_mean', 'current': 'i_mean', 'speed': 'omega_m'}
 #: role -> label of a PMSM plant_state row; ``omega`` is mechanical (times the pole pairs for ω_el).
 PMSM_FIELDS = {'t': 't', 'u_d': 'u_d', 'u_q': 'u_q', 'i_d': 'i_d', 'i_q': 'i_q', 'omega': 'omega'}
-#: optional per-sample entries of a record or sample: flag bits (spec §4.2) and sequence numbers.
+#: optional per-sample entries of a record or sample: flag bits (``FLAG_*`` of
+#: :mod:`~robust_control_ros.estimation.codes`) and sequence numbers.
 OPTIONAL_KEYS = ('flags', 'seq')
 
 assert set(BARRIER_FIELDS.values()) <= set(BARRIER_LABELS), 'barrier topic labels changed'

@@ -1,4 +1,4 @@
-"""Batch runs of the estimation scenarios S1–S5 (spec §5): experiment → bad-input injection → estimations →
+"""Batch runs of the estimation scenarios S1–S5: experiment → bad-input injection → estimations →
 criteria.
 
 ``check('estimation_s1')`` runs every case and seed of a scenario and evaluates its criteria; each criterion
@@ -24,7 +24,7 @@ from robust_control_ros.estimation.rig import RigMotor, random_steps, simulate_r
 from robust_control_ros.estimation.scenarios import _merge, load_estimation_scenario
 from robust_control_ros.estimation.signals import default_fields, roles_from_record
 
-#: Offset of the noise seed from the experiment seed (independent streams per run, spec §5).
+#: Offset of the noise seed from the experiment seed (independent streams per run).
 NOISE_SEED_OFFSET = 7919
 
 
@@ -100,7 +100,7 @@ def build_record(experiment, seed):
 
 # ------------------------------------------------------------------------------------------- bad input
 def corrupt_record(record, corrupt, plant_model, seed):
-    """Inject bad samples (spec §5 S5.3–S5.5): ``(record, injected counts by warning code)``.
+    """Inject bad samples (S5.3–S5.5: NaN, dropped, saturated): ``(record, injected counts by warning code)``.
 
     ``nan``: the field gets NaN on a fraction of samples; ``drop``: samples removed (sequence numbers keep
     the gaps); ``saturate``: the (voltage) field multiplied by ``gain`` and VOLTAGE_SATURATED set;

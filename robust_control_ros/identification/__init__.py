@@ -1,4 +1,5 @@
-"""Identification experiments over ROS 2 (issue 7 parts 3–5): scenario files, their nodes and the run report.
+"""Identification experiments over ROS 2: scenario files, their nodes and the run report (docs/interfaces.md,
+"Parameter estimation").
 
 Modules
 -------

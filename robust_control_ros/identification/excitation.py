@@ -7,7 +7,8 @@ speed), so the plant stays at rest before the experiment and after it.
 
 * :class:`VoltageSchedule` — the rig voltages u[1..n] of the locked-rotor steps or the staircase ([BB]
   §IV-B, Fig. 5 left; :func:`~robust_control_ros.identification.scenarios.voltage_schedule`).
-* :class:`InjectionLoop` — the d-axis injection run of spec §1.7 on the PMSM: PI current loops with
+* :class:`InjectionLoop` — the d-axis injection run on the PMSM (without d-axis
+  excitation R is not identifiable): PI current loops with
   decoupling and back-EMF feed-forward from a deliberately wrong model, an outer speed PI on a speed ramp
   setting i_q*, and the i_d* square wave (the law of
   :func:`robust_control_ros.estimation.pmsm_experiment.injection_run`).  The PMSM measures the encoder angle
@@ -78,13 +79,13 @@ def injection_references(excitation):
 
 
 class InjectionLoop:
-    """dq current control with d-axis injection on a speed ramp (spec §1.7), commands (u_d, u_q) in V.
+    """dq current control with d-axis injection on a speed ramp, commands (u_d, u_q) in V.
 
     Parameters
     ----------
     motor : robust_control_ros.pmsm.params.MotorParams
         The nominal machine; the loop's model is it times (1 + ``model_error``) (wrong on purpose, as in
-        spec §5 S3, so the estimator cannot profit from a perfect decoupling).
+        scenario S3, so the estimator cannot profit from a perfect decoupling).
     excitation : dict
         Checked ``d_injection`` section (:mod:`robust_control_ros.identification.scenarios`).
     """

@@ -1,4 +1,5 @@
-"""Identification experiments as scenario files that run over ROS 2 (issue 7 part 4; spec estimators.md §3, §5).
+"""Identification experiments as scenario files that run over ROS 2 ([BB] §IV-B and the
+PMSM d-axis injection; docs/interfaces.md, "Parameter estimation").
 
 Files ``config/scenarios/identification_*.yaml``; every key is checked, an unknown key is an error, numbers
 may be arithmetic strings.  Schema::
@@ -54,7 +55,7 @@ _TOP_OPTIONAL = ('description', 'rig', 'estimator', 'ros', 'criteria')
 SOURCES = ('offline', 'online')
 RIG_DEFAULTS = {'sample_time': 0.5e-3, 'delay': 1.5e-4, 'model': 'full',
                 'noise': {'current': 0.02, 'voltage': 0.02, 'speed': 0.5}, 'seed': 0}
-#: d-axis injection run (spec §1.7): i_d* square wave on a speed ramp, PI current loops with decoupling from a
+#: d-axis injection run: i_d* square wave on a speed ramp, PI current loops with decoupling from a
 #: deliberately wrong model (relative error ``model_error``), an outer speed PI setting i_q*.
 INJECTION_DEFAULTS = {'tau': 1.0e-3, 'duration': 3.0, 'speed_final': 60.0, 'ramp_time': 0.5,
                       'id_levels': [-2.0, 1.0], 'dwells': [0.02, 0.04, 0.08], 'current_bandwidth_hz': 60.0,

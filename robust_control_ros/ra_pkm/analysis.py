@@ -1,6 +1,6 @@
-"""Closed-form analysis of antagonism (spec §4.2, §5): the antagonism-filter projectors (corrected and literal
-(17)), and the rest prestress that encoder offsets and base-geometry errors cause under decentralised PD
-(chapter (13)–(14) with the corrections A-5, A-6).
+"""Closed-form analysis of antagonism (chapter Secs. 3.1–3.2): the antagonism-filter projectors (corrected and
+literal (17)), and the rest prestress that encoder offsets and base-geometry errors cause under decentralised
+PD (chapter (13)–(14), corrected: c⁰ = −K_P(e_a + Δq_a), and (14) with the factor Aᵀ and the weight restored).
 """
 import numpy as np
 from scipy.optimize import fsolve
@@ -16,29 +16,31 @@ def af_projector(A):
 
 def af_command_projector(A, k):
     """K⁻¹ R_{Aᵀ} K (3×3) for the drive-command form of the AF with diagonal gains ``k`` (3): e_eff = K_P⁻¹RK_P ẽ_a,
-    ė_eff = K_D⁻¹RK_D ẽ̇_a (spec §4.2, A-7). The drive's PD then produces exactly R c_PD. Not symmetric."""
+    ė_eff = K_D⁻¹RK_D ẽ̇_a (the package's correction of (17) for unequal gains). The drive's PD then produces exactly R
+    c_PD. Not symmetric."""
     k = np.asarray(k, float)
     return (af_projector(A) * k[None, :]) / k[:, None]
 
 
 def literal_af_projector(A, k):
     """The chapter's (17) read literally, R_{AᵀK} = (AᵀK)⁺(AᵀK) with the Moore–Penrose inverse: the orthogonal
-    projector onto range(K A). It keeps Aᵀc but leaves an antagonistic part unless K ∝ I (spec A-7, review
-    check 2); kept for comparison only."""
+    projector onto range(K A). It keeps Aᵀc but leaves an antagonistic part unless K ∝ I (the reason for the
+    package's correction); kept for comparison only."""
     M = np.asarray(A, float).T * np.asarray(k, float)[None, :]
     return np.linalg.pinv(M) @ M
 
 
 def linear_rest_prestress(model_p, x_d, k_p, offset, plant_p=None):
-    """First-order rest state of decentralised PD with encoder offsets (and base-geometry errors), spec §5.1.
+    """First-order rest state of decentralised PD with encoder offsets (and base-geometry errors):
+    chapter (13) and (14), corrected.
 
-    The geometric error enters as the offset δ = q_a^IK,plant(x^d) − q_a^IK,model(x^d) (spec §3.6), so the
+    The geometric error enters as the offset δ = q_a^IK,plant(x^d) − q_a^IK,model(x^d), so the
     total Δ = Δq_a + δ, and with A = A_x at the setpoint:
 
         e_x = −(AᵀK_PA)⁻¹AᵀK_P Δ,   c⁰ = −K_P (I − A(AᵀK_PA)⁻¹AᵀK_P) Δ ∈ null(Aᵀ)
 
     (for K_P = k_p I: c⁰ = −k_p η̂η̂ᵀΔ). The chapter prints c⁰ with a + sign and (14) with mismatched
-    dimensions (A-5, A-6).
+    dimensions; the package uses the corrected forms above.
 
     Parameters
     ----------
@@ -70,7 +72,7 @@ def linear_rest_prestress(model_p, x_d, k_p, offset, plant_p=None):
 
 
 def rest_equilibrium(model_p, x_d, k_p, offset, plant_p=None):
-    """Exact rest state of decentralised PD with offsets (spec §5.1): solve A_x(q(x))ᵀ c = 0 for x, with
+    """Exact rest state of decentralised PD with offsets (chapter (13)): solve A_x(q(x))ᵀ c = 0 for x, with
     c = −K_P wrap(q_a(x) − q_a^d + Δq_a), q(x) the plant's IK (frictionless plant, Q = 0).
 
     Returns

@@ -1,5 +1,5 @@
 """One complete controller sample as a single kernel: input checks, desired joint motion, configuration
-estimate (§2.6), control law (§4), bumpless mode fade, torque limit and the signals vector.
+estimate (``estimation.py``), control law (``laws.py``), bumpless mode fade, torque limit and the signals vector.
 
 One compiled call per sample keeps the 1 kHz update cheap (each Python-level numpy call costs microseconds);
 :class:`~robust_control_ros.ra_pkm.controllers.RaPkmController` only converts inputs, maps the status codes

@@ -1,5 +1,5 @@
-"""Controller settings of the RA-PKM (spec §4): mode, gains per law, torque limit, mode blending, estimator,
-read from ``config/ra_pkm/controller.yaml`` and optionally overridden (by a scenario or a node parameter).
+"""Controller settings of the RA-PKM (chapter Secs. 3 and 4): mode, gains per law, torque limit, mode blending,
+estimator, read from ``config/ra_pkm/controller.yaml`` and optionally overridden (by a scenario or a node parameter).
 """
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +37,7 @@ class ControllerConfig:
     mode : str
         Initial mode, one of :data:`~robust_control_ros.ra_pkm.laws.MODES`.
     Ts : float
-        Sample period, s (1 ms, ARCHITECTURE.md and spec §1.2).
+        Sample period, s (1 ms by default).
     torque_limit : float
         |c_i| ≤ torque_limit, always enforced, N·m.
     switch_time : float
@@ -53,7 +53,7 @@ class ControllerConfig:
     gains : dict
         ``set -> (k_p (3), k_d (3))`` for the sets of :data:`GAIN_SETS`.
     iterations, tolerance : int, float
-        Gauss–Newton steps per sample and early-stop |Δx| (m) of the configuration estimate (spec §2.6).
+        Gauss–Newton steps per sample and early-stop |Δx| (m) of the configuration estimate (``estimation.py``).
     max_residual : float
         Largest |wrap(q_a^IK(x̂) − q̃_a)| (rad) accepted as a reconcilable measurement; above it (a working-mode
         flip, an encoder fault) the update refuses.

@@ -1,5 +1,6 @@
-"""The RA-PKM controller object: configuration estimate (§2.6) + one of the laws of §4, switchable at run time,
-with a torque limit and a signals vector for the node (EE pose and error, antagonistic torque, prestress).
+"""The RA-PKM controller object: configuration estimate (``estimation.py``) + one of the laws of chapter Secs. 3–4,
+switchable at run time, with a torque limit and a signals vector for the node (EE pose and error, antagonistic torque,
+prestress).
 
 ``update(t, measurement, reference) -> c``:
 

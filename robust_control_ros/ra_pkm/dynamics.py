@@ -1,13 +1,13 @@
-"""Dynamics of the RA-PKM (spec §3): the tree-system model (chapter (2)), the minimal-coordinate model (6)–(11),
-the redundant-coordinate model (21)–(25) with the explicit pseudoinverse (27), and the plant's equation of
-motion in end-effector coordinates (spec §3.6).
+"""Dynamics of the RA-PKM (chapter Secs. 2.1, 2.3, 4.3): the tree-system model (chapter (2)), the minimal-coordinate
+model (6)–(11), the redundant-coordinate model (21)–(25) with the explicit pseudoinverse (27), and the plant's equation
+of motion in end-effector coordinates (the Voronets form (6) with q_2 = x).
 
-Sign convention (spec §3.1): G q̈ + C q̇ + Q + Jᵀλ = S_aᵀ c, Q on the left, i.e. Q holds the *negatives* of the
+Sign convention (chapter (2)): G q̈ + C q̇ + Q + Jᵀλ = S_aᵀ c, Q on the left, i.e. Q holds the *negatives* of the
 applied forces (gravity +∂V/∂q, viscous friction +b q̇).
 
 Pseudoinverse of Ãᵀ (6×3, rank 2): the normal-equation formula does not apply and ``numpy.linalg.pinv`` with
-its default cutoff inverts the round-off third singular value in ~3 % of the path samples (spec §3.5, review
-check 4). The controllers use the explicit formula (27) with the max-det pair (review check 5); the rank-2
+its default cutoff inverts the round-off third singular value in ~3 % of the path samples. The
+controllers use the explicit formula (27) with the max-det pair (see :func:`select_pair`); the rank-2
 truncated SVD is the reference (and a selectable alternative).
 """
 import math
@@ -26,7 +26,7 @@ PAIR_REST = (2, 1, 0)
 
 @kernel
 def mass_matrix_into(p, q, G):
-    """Fill the tree-system mass matrix G(q) (6×6), block diagonal with one 2×2 block per limb (spec §3.1).
+    """Fill the tree-system mass matrix G(q) (6×6), block diagonal with one 2×2 block per limb (chapter (2)).
 
     M11 = I1 + m1 lc1² + I2 + m2 (l1² + lc2² + 2 l1 lc2 cos θ) + J_m, M12 = I2 + m2 (lc2² + l1 lc2 cos θ),
     M22 = I2 + m2 lc2²; limb 2 carries the optional EE point mass m_E at distance l2 on its distal link.
@@ -60,7 +60,7 @@ def mass_matrix_into(p, q, G):
 
 @kernel
 def coriolis_into(p, q, qd, C):
-    """Fill C(q, q̇) (6×6) with Ġ − 2C skew-symmetric (spec §3.1).
+    """Fill C(q, q̇) (6×6) with Ġ − 2C skew-symmetric (chapter (2)).
 
     Per limb, h = m2 l1 lc2 sin θ (+ m_E l1 l2 sin θ on limb 2): C = [[−h θ̇, −h (q̇^i + θ̇)], [h q̇^i, 0]].
     """
@@ -81,7 +81,7 @@ def coriolis_into(p, q, qd, C):
 
 @kernel
 def generalized_forces_into(p, q, qd, Q):
-    """Fill Q(q, q̇) (6) of spec §3.1: friction on the actuated joints and optional in-plane gravity.
+    """Fill Q(q, q̇) (6) of chapter (2): friction on the actuated joints and optional in-plane gravity.
 
     Q^i = b_i q̇^i + f_c,i tanh(q̇^i / v_c) + ∂V/∂q^i. The smooth tanh keeps the fixed-step RK4 well defined;
     with the default frictionless, horizontal plant Q = 0.
@@ -108,7 +108,7 @@ def generalized_forces_into(p, q, qd, Q):
 
 @kernel
 def ee_acceleration(p, x, xd, c):
-    """End-effector acceleration ẍ (2) of the plant under the torques ``c`` (3); spec §3.6.
+    """End-effector acceleration ẍ (2) of the plant under the torques ``c`` (3); the Voronets form (6) with q_2 = x.
 
     M_x ẍ = A_xᵀ c − F_xᵀ (G γ + C q̇ + Q), M_x = F_xᵀ G F_x, q̇ = F_x ẋ (Voronets form with q_2 = x): exact on
     the constraint manifold and free of pair singularities inside the workspace.
@@ -166,7 +166,7 @@ def ee_acceleration(p, x, xd, c):
 @kernel
 def null_projector_into(J, N):
     """Fill N_J = I₆ − J⁺J (6×6), J⁺ = Jᵀ(JJᵀ)⁻¹: the orthogonal projector onto null(J), the tangent space
-    of V (chapter §4.4, spec §3.5). J must have full rank 4 (no c-space singularity)."""
+    of V (chapter Sec. 4.3, (21)). J must have full rank 4 (no c-space singularity)."""
     JJt = np.empty((4, 4))
     for r in range(4):
         for c in range(4):
@@ -187,8 +187,9 @@ def null_projector_into(J, N):
 def select_pair(At):
     """Index into :data:`PAIRS` of the pair (i, j) that maximises det(Ã_1 Ã_1ᵀ), and that determinant.
 
-    The chapter's rule (smallest ‖Ã_1‖_∞) picks the *most* singular pair in 77 % of the path samples (spec A-11,
-    review check 5). The max-det pair spans the largest area of the rows of Ã, so |B| ≤ 1 in (27); it selects
+    The chapter's rule (smallest ‖Ã_1‖_∞) picks the *most* singular pair in 77 % of the path samples of the
+    reference triangle, so the package uses max det(Ã_1Ã_1ᵀ) instead; the chapter asks to monitor the rank of Ã_1Ã_1ᵀ.
+    The max-det pair spans the largest area of the rows of Ã, so |B| ≤ 1 in (27); it selects
     exactly the same pair as min ‖B‖_∞. The pseudoinverse is unique, so switching pairs needs no hysteresis.
     """
     g00 = 0.0
@@ -220,7 +221,7 @@ def pinv_explicit_into(At, pair, out):
 
     (Ã_1ᵀ)⁺ = (Ã_1Ã_1ᵀ)⁻¹Ã_1, B = (Ã_1ᵀ)⁺Ã_2ᵀ, S = (1 + BᵀB)⁻¹Bᵀ(Ã_1ᵀ)⁺; rows i, j = (Ã_1ᵀ)⁺(I − Ã_2ᵀS) =
     (Ã_1ᵀ)⁺ − B S, row k = S, put back in actuator order. Exact when rank Ã = 2 and Ã_1 has full rank (proof:
-    Ãᵀ = Ã_1ᵀ(I, B), then Woodbury; spec §3.5); the error grows like 1/det(Ã_1Ã_1ᵀ) near that pair's
+    Ãᵀ = Ã_1ᵀ(I, B), then Woodbury; chapter (27)); the error grows like 1/det(Ã_1Ã_1ᵀ) near that pair's
     singularity, hence :func:`select_pair`.
     """
     i = 0
@@ -261,7 +262,8 @@ def pinv_explicit_into(At, pair, out):
 
 @kernel
 def pinv_truncated_into(At, out):
-    """Fill (Ãᵀ)⁺ (3×6) from the SVD of Ãᵀ keeping exactly its two largest singular values (spec §3.5)."""
+    """Fill (Ãᵀ)⁺ (3×6) from the SVD of Ãᵀ keeping exactly its two largest singular values (rank δ = 2, chapter Sec.
+    4.3)."""
     U, s, Vt = np.linalg.svd(np.ascontiguousarray(At.T), full_matrices=False)
     for r in range(3):
         for c in range(6):
@@ -284,7 +286,7 @@ def coriolis(p, q, qd):
 
 
 def generalized_forces(p, q, qd):
-    """Q(q, q̇) (6), N·m (negatives of the applied forces, spec §3.1)."""
+    """Q(q, q̇) (6), N·m (negatives of the applied forces, chapter (2))."""
     Q = np.empty(6)
     generalized_forces_into(p, np.asarray(q, float), np.asarray(qd, float), Q)
     return Q
@@ -298,7 +300,8 @@ def null_projector(J):
 
 
 def null_projector_rate(p, q, qd):
-    """Ṅ_J = −(J⁺J̇N_J) − (J⁺J̇N_J)ᵀ (spec §3.5; the chapter prints B for J, A-9), valid for any q̇."""
+    """Ṅ_J = −(J⁺J̇N_J) − (J⁺J̇N_J)ᵀ (chapter Sec. 4.3, used in (24); the chapter prints B for J, a typo), valid for any
+    q̇."""
     J = kin.constraint_jacobian(p, q)
     Jd = kin.constraint_jacobian_rate(p, q, qd)
     Jp = J.T @ np.linalg.inv(J @ J.T)
@@ -328,7 +331,7 @@ def pinv_truncated(At, rank=2):
 
 
 def ee_mass_matrix(p, q):
-    """M_x = F_xᵀ G F_x (2×2), the effective EE mass (0.175875·I₂ kg at x = 0, spec §1.2)."""
+    """M_x = F_xᵀ G F_x (2×2), the effective EE mass (0.175875·I₂ kg at x = 0 with the default parameters)."""
     F, _ = kin.ee_maps(p, q)
     return F.T @ mass_matrix(p, q) @ F
 
@@ -350,7 +353,7 @@ def inverse_dynamics_minimal(p, q, qd, qdd, W=None, c0=None):
     Returns
     -------
     ndarray (3)
-        N·m. It is the torque among all with Aᵀc = b that is closest to c⁰ in the W-norm (spec §3.3); the
+        N·m. It is the torque among all with Aᵀc = b that is closest to c⁰ in the W-norm (chapter (11)); the
         choice of q_2 does not change it.
     """
     F, A = kin.ee_maps(p, q)
@@ -373,7 +376,7 @@ def inverse_dynamics_redundant(p, q, qd, qdd, pair=None):
 
 def minimal_velocity_map(p, q, pair):
     """F (6×2), A (3×2) and J_1 (4×4) of the minimal coordinates q_2 = (q^i, q^j), ``pair`` = (i, j) 0-based
-    (chapter (5), spec §2.4): q̇ = F q̇_2, F = [−J_1⁻¹J_2 ; I] in joint order; A = actuator rows of F."""
+    (chapter (5)): q̇ = F q̇_2, F = [−J_1⁻¹J_2 ; I] in joint order; A = actuator rows of F."""
     i, j = pair
     dep = [a for a in range(6) if a not in (i, j)]
     J = kin.constraint_jacobian(p, q)

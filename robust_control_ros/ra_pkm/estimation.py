@@ -1,4 +1,5 @@
-"""Configuration estimate from the three measured actuator angles (spec §2.6, PROPOSED by the spec).
+"""Configuration estimate from the three measured actuator angles (the package's method: the chapter builds A, N_J "from
+the measurements" without saying how).
 
 The chapter builds A, N_J, … "from the measurements" without saying how a configuration is obtained from
 three angles that, because of offsets and quantisation, do not satisfy the loop constraints. Here:
@@ -24,7 +25,7 @@ NOT_FINITE = 2        # the normal equations are singular or a step is not finit
 
 @kernel
 def estimate_into(p, qa, qad, x_start, iterations, tol, x_out, xd_out, q, qd, F, A):
-    """Gauss–Newton least-squares direct kinematics of spec §2.6.
+    """Gauss–Newton least-squares direct kinematics from the three encoders.
 
     Parameters
     ----------
@@ -35,7 +36,7 @@ def estimate_into(p, qa, qad, x_start, iterations, tol, x_out, xd_out, q, qd, F,
     x_start : ndarray (2)
         Warm start (previous estimate; at the first sample the desired position), m.
     iterations : int
-        Maximum number of Gauss–Newton steps (3 in the spec).
+        Maximum number of Gauss–Newton steps (3 by default).
     tol : float
         Early stop when |Δx| < tol, m.
     x_out, xd_out : ndarray (2)
@@ -124,7 +125,7 @@ def estimate_into(p, qa, qad, x_start, iterations, tol, x_out, xd_out, q, qd, F,
 
 @kernel
 def desired_motion_into(p, ref, q, qd, qdd, F, A):
-    """Joint-space desired motion from the EE reference ``ref`` = (x^d, ẋ^d, ẍ^d) (6), spec §4.
+    """Joint-space desired motion from the EE reference ``ref`` = (x^d, ẋ^d, ẍ^d) (6), by inverse kinematics.
 
     q^d = IK(x^d), q̇^d = F_x(q^d) ẋ^d, q̈^d = F_x(q^d) ẍ^d + γ(q^d, q̇^d) (all six joints; the actuator parts are
     the "inverse-kinematics commands" of the decentralised loops).

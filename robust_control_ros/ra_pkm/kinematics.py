@@ -1,5 +1,5 @@
-"""Kinematics of the 3-RRR RA-PKM (spec §2): inverse kinematics, loop constraints, Jacobians, the velocity and
-acceleration maps in end-effector coordinates, the control matrix A_x and its null direction η.
+"""Kinematics of the 3-RRR RA-PKM (chapter Sec. 2.1, (1), (5)): inverse kinematics, loop constraints, Jacobians, the
+velocity and acceleration maps in end-effector coordinates, the control matrix A_x and its null direction η.
 
 Joint vector q = (q^1, q^2, q^3, q^4, q^5, q^6) (0-based in code): q[i] is the absolute base angle of limb i,
 q[i+3] its elbow angle relative to the proximal link. ``p`` is the parameter vector of
@@ -22,7 +22,7 @@ TWO_PI = 2.0 * math.pi
 def wrap_angle(a):
     """``a`` wrapped to (−π, π], rad.
 
-    Every difference of angles (tracking errors, offsets, estimator residuals) goes through this (spec §2.2):
+    Every difference of angles (tracking errors, offsets, estimator residuals) goes through this:
     q^3 passes ±π twice on the reference path.
     """
     w = a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
@@ -33,7 +33,7 @@ def wrap_angle(a):
 
 @kernel
 def reachable(p, x0, x1):
-    """True if the point (x0, x1) (m) lies strictly inside every limb's annulus |l1 − l2| < ρ_i < l1 + l2 (§2.2)."""
+    """True if the point (x0, x1) (m) lies strictly inside every limb's annulus |l1 − l2| < ρ_i < l1 + l2."""
     l1 = p[P_L1]
     l2 = p[P_L2]
     for i in range(3):
@@ -47,7 +47,7 @@ def reachable(p, x0, x1):
 
 @kernel
 def inverse_kinematics_into(p, x, q):
-    """Fill ``q`` (6) with the joint angles that put the end-effector at ``x`` (2), spec §2.2.
+    """Fill ``q`` (6) with the joint angles that put the end-effector at ``x`` (2), in the working mode of ``p``.
 
     cos q^{i+3} = (ρ_i² − l1² − l2²)/(2 l1 l2), q^{i+3} = σ_i arccos(·),
     q^i = Φ_i − atan2(l2 sin q^{i+3}, l1 + l2 cos q^{i+3}), wrapped to (−π, π].
@@ -77,7 +77,7 @@ def inverse_kinematics_into(p, x, q):
 
 @kernel
 def ee_maps_into(p, q, F, A):
-    """Fill the velocity map F_x (6×2) and the control matrix A_x (3×2) at ``q``; spec §2.3.
+    """Fill the velocity map F_x (6×2) and the control matrix A_x (3×2) at ``q`` (A_x: the chapter's A with q_2 = x).
 
     Rows (i, i+3) of F_x are J_i⁻¹ (θ̇_i = J_i⁻¹ ẋ); A_x = ∂q_a/∂x holds the actuator rows,
     a_i = d_iᵀ/(l1 s_i): a base rate "sees" only the EE velocity along its distal link.
@@ -109,7 +109,7 @@ def ee_maps_into(p, q, F, A):
 
 @kernel
 def tip_acceleration_bias(p, q, qd, i):
-    """κ_i (2,) of spec §2.1: the tip acceleration of limb ``i`` when its joint accelerations are zero, m/s².
+    """κ_i (2,): the tip acceleration of limb ``i`` when its joint accelerations are zero, m/s².
 
     κ_i = −l1 e(φ_i) (q̇^i)² − l2 e(ψ_i) (q̇^i + q̇^{i+3})².
     """
@@ -125,7 +125,7 @@ def tip_acceleration_bias(p, q, qd, i):
 
 @kernel
 def acceleration_bias_into(p, q, qd, F, g):
-    """Fill γ (6): q̈ = F_x ẍ + γ, rows (i, i+3) of γ = −J_i⁻¹ κ_i (spec §2.3); ``F`` is F_x at ``q``."""
+    """Fill γ (6): q̈ = F_x ẍ + γ, rows (i, i+3) of γ = −J_i⁻¹ κ_i; ``F`` is F_x at ``q``."""
     for i in range(3):
         kx, ky = tip_acceleration_bias(p, q, qd, i)
         g[i] = -(F[i, 0] * kx + F[i, 1] * ky)
@@ -134,7 +134,7 @@ def acceleration_bias_into(p, q, qd, F, g):
 
 @kernel
 def convective_into(p, q, qd, out):
-    """Fill J̇q̇ (4) = [κ_1 − κ_2 ; κ_3 − κ_2] (spec §2.1), m/s²; valid for any q̇, consistent or not."""
+    """Fill J̇q̇ (4) = [κ_1 − κ_2 ; κ_3 − κ_2], m/s²; valid for any q̇, consistent or not."""
     k1x, k1y = tip_acceleration_bias(p, q, qd, 0)
     k2x, k2y = tip_acceleration_bias(p, q, qd, 1)
     k3x, k3y = tip_acceleration_bias(p, q, qd, 2)
@@ -146,7 +146,7 @@ def convective_into(p, q, qd, out):
 
 @kernel
 def constraint_jacobian_into(p, q, J):
-    """Fill J = ∂h/∂q (4×6) of the loop constraints h = [P_1 − P_2 ; P_3 − P_2] (chapter (1), spec §2.1).
+    """Fill J = ∂h/∂q (4×6) of the loop constraints h = [P_1 − P_2 ; P_3 − P_2] (chapter (1)).
 
     Rows 0–1: columns (0, 3) = J_1, columns (1, 4) = −J_2; rows 2–3: columns (2, 5) = J_3, (1, 4) = −J_2.
     """
@@ -178,7 +178,7 @@ def constraint_jacobian_into(p, q, J):
 
 @kernel
 def null_direction_into(p, q, eta):
-    """Fill η̂ (3), the unit vector spanning null(A_xᵀ) (antagonistic torques, prestress), spec §2.3.
+    """Fill η̂ (3), the unit vector spanning null(A_xᵀ) (antagonistic torques, prestress; chapter Sec. 3.1).
 
     η_i = l1 s_i cross(d_j, d_k) for (i, j, k) cyclic, from the identity
     cross(d2,d3) d1 + cross(d3,d1) d2 + cross(d1,d2) d3 = 0. At the workspace centre η̂ = (1,1,1)/√3.
@@ -206,7 +206,7 @@ def null_direction_into(p, q, eta):
 
 # --------------------------------------------------------------------------- array-returning versions
 def inverse_kinematics(p, x):
-    """Joint angles q (6) for the EE position ``x`` (2), m → rad (spec §2.2).
+    """Joint angles q (6) for the EE position ``x`` (2), m → rad.
 
     Raises
     ------
@@ -220,7 +220,7 @@ def inverse_kinematics(p, x):
 
 
 def ee_maps(p, q):
-    """(F_x (6×2), A_x (3×2)) at ``q`` (spec §2.3)."""
+    """(F_x (6×2), A_x (3×2)) at ``q``."""
     F = np.empty((6, 2))
     A = np.empty((3, 2))
     ee_maps_into(p, np.asarray(q, dtype=float), F, A)
@@ -228,7 +228,7 @@ def ee_maps(p, q):
 
 
 def acceleration_bias(p, q, qd):
-    """γ (6) of q̈ = F_x ẍ + γ for a consistent velocity ``qd`` (spec §2.3)."""
+    """γ (6) of q̈ = F_x ẍ + γ for a consistent velocity ``qd``."""
     F, _ = ee_maps(p, q)
     g = np.empty(6)
     acceleration_bias_into(p, np.asarray(q, float), np.asarray(qd, float), F, g)
@@ -236,21 +236,21 @@ def acceleration_bias(p, q, qd):
 
 
 def convective(p, q, qd):
-    """J̇q̇ (4), spec §2.1."""
+    """J̇q̇ (4)."""
     out = np.empty(4)
     convective_into(p, np.asarray(q, float), np.asarray(qd, float), out)
     return out
 
 
 def constraint_jacobian(p, q):
-    """J (4×6), spec §2.1."""
+    """J (4×6) of chapter (1)."""
     J = np.empty((4, 6))
     constraint_jacobian_into(p, np.asarray(q, float), J)
     return J
 
 
 def constraint_jacobian_rate(p, q, qd):
-    """J̇ (4×6) as a matrix (needed only for Ṅ_J, spec §3.5; the controllers use J̇q̇)."""
+    """J̇ (4×6) as a matrix (needed only for Ṅ_J, chapter Sec. 4.3; the controllers use J̇q̇)."""
     l1, l2 = p[P_L1], p[P_L2]
     Jd = np.zeros((4, 6))
     for i in range(3):
@@ -268,14 +268,14 @@ def constraint_jacobian_rate(p, q, qd):
 
 
 def null_direction(p, q):
-    """η̂ (3), the unit null direction of A_xᵀ at ``q`` (spec §2.3)."""
+    """η̂ (3), the unit null direction of A_xᵀ at ``q``."""
     eta = np.empty(3)
     null_direction_into(p, np.asarray(q, float), eta)
     return eta
 
 
 def tip_positions(p, q):
-    """Tips P_i (3×2) of the three limbs, m (spec §2.1); they coincide on the constraint manifold."""
+    """Tips P_i (3×2) of the three limbs, m; they coincide on the constraint manifold."""
     l1, l2 = p[P_L1], p[P_L2]
     base = np.reshape(p[P_BASE:P_BASE + 6], (3, 2))
     phi = np.asarray(q[:3], float)
@@ -291,7 +291,7 @@ def loop_constraints(p, q):
 
 def pair_cross(p, q):
     """cross(d_i, d_j) for the actuator pairs (0,1), (0,2), (1,2): zero at that pair's parameterization
-    singularity (spec §2.5, chapter Fig. 8)."""
+    singularity (chapter Sec. 4.2, Fig. 8)."""
     psi = np.asarray(q[:3], float) + np.asarray(q[3:6], float)
     d = np.column_stack((np.cos(psi), np.sin(psi)))
     return np.array([d[i, 0] * d[j, 1] - d[i, 1] * d[j, 0] for i, j in ((0, 1), (0, 2), (1, 2))])

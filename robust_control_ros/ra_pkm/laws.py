@@ -1,16 +1,16 @@
-"""The control laws of spec §4 as one numba kernel per sample (the controller object in ``controllers.py`` adds
-the configuration estimate, mode switching, limits and signals).
+"""The control laws of chapter Secs. 3 and 4 as one numba kernel per sample (the controller object in ``controllers.py``
+adds the configuration estimate, mode switching, limits and signals).
 
 Modes (integers in the kernel, names in the controller):
 
-* ``pd`` — decentralised PD, chapter (12), spec §4.1;
-* ``pd_af`` — PD with the antagonism filter, chapter (15)–(18), spec §4.2, force form c = R c_PD or the
+* ``pd`` — decentralised PD, chapter (12);
+* ``pd_af`` — PD with the antagonism filter, chapter (15)–(18), force form c = R c_PD or the
   corrected position/velocity-command form (equal to the force form for any diagonal gains, provided the
-  drive's PD runs on the same sample as the filter, review ambiguity 5; a faster inner drive loop would apply
+  drive's PD runs on the same sample as the filter; a faster inner drive loop would apply
   unfiltered increments between filter updates);
-* ``apd`` — augmented PD in redundant coordinates, chapter (28) second line, spec §4.4;
-* ``ctc`` — computed torque in redundant coordinates, chapter (32) with the consistent acceleration, spec §4.5;
-* ``ctc_minimal`` — computed torque in the minimal coordinates q_2 = (q^i, q^j), chapter (20), spec §4.3
+* ``apd`` — augmented PD in redundant coordinates, chapter (28) second line;
+* ``ctc`` — computed torque in redundant coordinates, chapter (32) with the consistent acceleration;
+* ``ctc_minimal`` — computed torque in the minimal coordinates q_2 = (q^i, q^j), chapter (20)
   (comparison only: it breaks down at the pair's parameterization singularities).
 """
 import math
@@ -80,7 +80,9 @@ def control_torque_into(p, mode, kp, kd, command_form, use_svd, min_pair, qa, qa
         ctc and ctc_minimal (zero on the passive coordinates, chapter (29)).
     command_form : bool
         pd_af only: go through the position/velocity commands (17)–(18), corrected for unequal gains:
-        e_eff = K_P⁻¹RK_P ẽ_a, ė_eff = K_D⁻¹RK_D ẽ̇_a (spec A-7, A-8; review check 2).
+        e_eff = K_P⁻¹RK_P ẽ_a, ė_eff = K_D⁻¹RK_D ẽ̇_a on the measured q̃_a (the package's correction of (17)–(18):
+        the literal orthogonal projector of (17) leaves an antagonistic part for unequal gains; K_P⁻¹RK_P is (17)
+        with the K_P²-weighted pseudoinverse and is not symmetric).
     use_svd : bool
         apd, ctc: rank-2 truncated SVD instead of the explicit formula (27).
     min_pair : int
@@ -88,11 +90,12 @@ def control_torque_into(p, mode, kp, kd, command_form, use_svd, min_pair, qa, qa
     qa, qad : ndarray (3)
         Measured actuator angles q̃_a (rad) and rates q̃̇_a (rad/s).
     q_hat, qd_hat, A_hat : ndarray
-        Estimated configuration q̂ (6), velocity q̂̇ (6) and A_x(q̂) (3×2), spec §2.6.
+        Estimated configuration q̂ (6), velocity q̂̇ (6) and A_x(q̂) (3×2), from the configuration estimate of
+        ``estimation.py``.
     q_des, qd_des, qdd_des : ndarray (6)
         Desired joint motion q^d, q̇^d, q̈^d.
     prestress : float
-        Desired prestress μ (N·m) added as μ η̂(q̂) by the antagonism-free laws (spec §3.3, §4.5 step 7).
+        Desired prestress μ (N·m) added as μ η̂(q̂) by the antagonism-free laws (the prestress term of chapter (11)).
     c : ndarray (3)
         Filled with the torques, N·m.
     diag : ndarray (:data:`N_DIAG`)
@@ -145,7 +148,7 @@ def control_torque_into(p, mode, kp, kd, command_form, use_svd, min_pair, qa, qa
         dyn.generalized_forces_into(p, q_hat, qd_hat, Q)
         w = np.empty(6)
         if mode == MODE_APD:
-            # τ = N_J (G q̈^d + C(q̂, q̂̇) q̇^d + Q − K̃_P e − K̃_D ė), e_p = ė_p = 0 (spec §4.4, A-18)
+            # τ = N_J (G q̈^d + C(q̂, q̂̇) q̇^d + Q − K̃_P e − K̃_D ė), e_p = ė_p = 0 (second line of (28))
             for a in range(6):
                 s = Q[a]
                 for b in range(6):
@@ -154,7 +157,7 @@ def control_torque_into(p, mode, kp, kd, command_form, use_svd, min_pair, qa, qa
                     s -= kp[a] * ea[a] + kd[a] * ead[a]
                 w[a] = s
         else:
-            # v = q̈^d − K_D ė − K_P e;  v_c = N_J v − J⁺(J̇q̂̇);  τ = N_J (G v_c + C q̂̇ + Q)  (spec §4.5)
+            # v = q̈^d − K_D ė − K_P e;  v_c = N_J v − J⁺(J̇q̂̇);  τ = N_J (G v_c + C q̂̇ + Q)  ((32), first line)
             v = qdd_des.copy()
             for i in range(3):
                 v[i] -= kd[i] * ead[i] + kp[i] * ea[i]
@@ -202,7 +205,7 @@ def control_torque_into(p, mode, kp, kd, command_form, use_svd, min_pair, qa, qa
                 s += Pinv[i, a] * tau[a]
             c[i] = s
     else:
-        # minimal coordinates q_2 = (q^i, q^j): chapter (5), (20); spec §4.3
+        # minimal coordinates q_2 = (q^i, q^j): chapter (5), (20)
         i0, j0 = dyn.PAIRS[min_pair]
         k0 = dyn.PAIR_REST[min_pair]
         J = np.empty((4, 6))
@@ -234,7 +237,7 @@ def control_torque_into(p, mode, kp, kd, command_form, use_svd, min_pair, qa, qa
         qd2_1 = qad[j0]
         qd = np.empty(6)
         for a in range(6):
-            qd[a] = F[a, 0] * qd2_0 + F[a, 1] * qd2_1      # q̇ = F q̇_2 (review ambiguity 4)
+            qd[a] = F[a, 0] * qd2_0 + F[a, 1] * qd2_1      # q̇ = F q̇_2 (the package's choice of velocity)
         jdqd = np.empty(4)
         kin.convective_into(p, q_hat, qd, jdqd)
         y = np.linalg.solve(J1, jdqd)

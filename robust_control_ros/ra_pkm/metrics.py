@@ -1,6 +1,6 @@
-"""Figures of merit of the RA-PKM scenarios (spec §6.1, §6.2 as pinned by the review) from closed-loop logs.
+"""Figures of merit of the RA-PKM scenarios (docs/scenarios.md) from closed-loop logs.
 
-Conventions (review, ambiguities 1 and 2):
+Conventions (the package's rules, so that every run is measured the same way):
 
 * the antagonistic ("null-space") torque is η̂ᵀc with η̂ at the **true plant** q, as |η̂ᵀc|; "in motion" is
   t ∈ [1, 6) s; the controller's own value at q̂ is ``*_est``;
@@ -33,7 +33,7 @@ METRICS = {
     'time_of_max_torque': ('s', ALL, 'time of max |c_i|'),
     'rest_torque': ('N m', REST, 'mean c (vector)'),
     'rest_torque_norm': ('N m', REST, 'max |c|'),
-    'rest_torque_prediction_error': ('-', REST, '|mean c - c0_linear| / |c0_linear| (PD, spec §5.1)'),
+    'rest_torque_prediction_error': ('-', REST, '|mean c - c0_linear| / |c0_linear| (PD, chapter (13)-(14) corrected)'),
     'max_null_torque': ('N m', MOTION, 'max |eta_hat(q)^T c| at the true q'),
     'null_torque_fraction': ('-', MOTION, 'max |eta_hat(q)^T c| / max |c|'),
     'max_null_torque_est': ('N m', ALL, 'max |eta_hat(q_hat)^T c| at the controller estimate'),

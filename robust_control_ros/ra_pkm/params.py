@@ -1,7 +1,8 @@
-"""Mechanism and motor parameters of the 3-RRR RA-PKM (spec §1.2), read from ``config/ra_pkm/params.yaml``.
+"""Mechanism and motor parameters of the 3-RRR RA-PKM (prototype of the chapter, Sec. 3.3, completed by the package's
+choices), read from ``config/ra_pkm/params.yaml``.
 
 One :class:`MechanismParams` instance describes the controller's model, another (possibly with moved base
-joints, spec §3.6 "geometric imperfection") the simulated plant. The kernels take the parameters as one
+joints: a geometric imperfection) the simulated plant. The kernels take the parameters as one
 float64 vector (:meth:`MechanismParams.vector`) whose layout is given by the ``P_*`` indices below.
 """
 import math
@@ -69,7 +70,7 @@ _MECHANISM_KEYS = tuple(SCALAR_RANGES) + tuple(TRIPLE_RANGES) + ('working_mode',
 
 @dataclass(frozen=True)
 class MechanismParams:
-    """Geometry and inertia of the mechanism (spec §1.1, §1.2, §3.1).
+    """Geometry and inertia of the mechanism (chapter Sec. 2.1, Figs. 1–2, and Sec. 3.3; the tree-system model (2)).
 
     Attributes
     ----------
@@ -88,13 +89,13 @@ class MechanismParams:
     J_m : float
         Rotor inertia added to every base joint (direct drive), kg·m².
     working_mode : tuple of three int
-        Elbow branch σ_i = ±1: q^{i+3} = σ_i arccos(·) (spec §2.2).
+        Elbow branch σ_i = ±1: q^{i+3} = σ_i arccos(·) (the package's default: +1 for every limb).
     viscous, coulomb : tuple of three float
         Viscous (N·m·s/rad) and Coulomb (N·m) friction on the actuated joints (0: frictionless, the default).
     coulomb_velocity : float
         Velocity scale v_c of the smooth Coulomb law f_c tanh(q̇/v_c), rad/s.
     gravity : (float, float)
-        In-plane gravitational acceleration, m/s² (0: gravity normal to the plane, spec §1.2).
+        In-plane gravitational acceleration, m/s² (0: gravity normal to the plane, the default).
     """
 
     base: tuple
@@ -142,7 +143,8 @@ class MechanismParams:
         """Build the parameters from a mapping such as the ``mechanism:`` section of the YAML file.
 
         The base joints come from ``base_side`` L_B and ``base_angles``: B_i = (L_B/√3) e(angle_i), the
-        vertices of an equilateral triangle centred at the origin (spec §1.2, PROPOSED placement).
+        vertices of an equilateral triangle centred at the origin (the package's placement; the chapter gives only the
+        side, 400 mm, Sec. 3.3).
 
         Raises
         ------
@@ -191,7 +193,8 @@ class MechanismParams:
         return p
 
     def with_base_offsets(self, offsets):
-        """The same mechanism with its base joints moved by ``offsets`` (three (dx, dy), m; spec §3.6, S10).
+        """The same mechanism with its base joints moved by ``offsets`` (three (dx, dy), m; geometric imperfection,
+        scenario S10).
 
         Raises
         ------
@@ -206,7 +209,8 @@ class MechanismParams:
 
 @dataclass(frozen=True)
 class MotorConstants:
-    """Motor constants of the energy proxy (spec §6.1): armature resistance R_a (Ω), torque constant k_t (N·m/A)."""
+    """Motor constants of the energy proxy (the package's copper-loss estimate of the chapter's Table 1 energies):
+    armature resistance R_a (Ω), torque constant k_t (N·m/A)."""
 
     R_a: float
     k_t: float
@@ -231,7 +235,7 @@ def _read(path):
 
 
 def load_mechanism_params(path=None, variant=None, overrides=None):
-    """The mechanism of ``config/ra_pkm/params.yaml`` (spec §1.2), optionally changed.
+    """The mechanism of ``config/ra_pkm/params.yaml``, optionally changed.
 
     Parameters
     ----------
@@ -239,7 +243,8 @@ def load_mechanism_params(path=None, variant=None, overrides=None):
         Parameter file; default ``config/ra_pkm/params.yaml``.
     variant : str, optional
         Name of an entry of the file's ``variants:`` section whose keys override ``mechanism:``
-        (``'rotor_inertia'``: J_m of the RE30; ``'segment_mass_0134'``: the alternative reading A-13).
+        (``'rotor_inertia'``: J_m of the RE30; ``'segment_mass_0134'``: the alternative reading of the chapter's
+        "weight of one arm (134 g)" as one segment).
     overrides : dict, optional
         Further ``mechanism:`` keys, applied last (e.g. from a scenario).
 
@@ -267,7 +272,8 @@ def load_mechanism_params(path=None, variant=None, overrides=None):
 
 
 def load_motor_constants(path=None):
-    """R_a and k_t of the energy proxy (spec §6.1, PROPOSED RE30 values) from the ``motor:`` section."""
+    """R_a and k_t of the energy proxy (the package's values for the chapter's Maxon RE30 motors) from the ``motor:``
+    section."""
     raw, where = _read(path)
     m = cv.section(raw['motor'], f'{where}.motor', required=tuple(MOTOR_RANGES))
     return MotorConstants(**cv.checked_table(m, MOTOR_RANGES, f'{where}.motor'))

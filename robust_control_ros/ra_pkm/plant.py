@@ -1,9 +1,9 @@
-"""Plant simulator of the RA-PKM (spec §3.6): state (x, ẋ) of the end-effector, classical RK4 with the torque
-held over the step (ZOH), and the measurement model (encoder offsets, quantisation).
+"""Plant simulator of the RA-PKM (the package's design; the chapter has none): state (x, ẋ) of the end-effector,
+classical RK4 with the torque held over the step (ZOH), and the measurement model (encoder offsets, quantisation).
 
 The state in EE coordinates is exact and cannot drift off the loop constraints; the joints are rebuilt by
 IK with the *plant's* parameters and working mode, which may differ from the controller's model (moved base
-joints, spec §3.6 "geometric imperfection", scenario S10).
+joints: a geometric imperfection, scenario S10).
 """
 import math
 
@@ -149,7 +149,7 @@ def plant_step(p, s, c, dt, n_sub, q, qd):
 
 @kernel
 def measure_into(q, qd, offset, quantization, out):
-    """Fill ``out`` (6) with [q̃_a, q̃̇_a]: q̃_a = wrap(quantised(q_a + Δq_a)), q̃̇_a = q̇_a (spec §3.6)."""
+    """Fill ``out`` (6) with [q̃_a, q̃̇_a]: q̃_a = wrap(quantised(q_a + Δq_a)), q̃̇_a = q̇_a."""
     for i in range(3):
         v = q[i] + offset[i]
         if quantization > 0.0:
@@ -173,7 +173,7 @@ def _compile_once(p, s, q, qd):
 
 
 class RaPkmPlant:
-    """The "true" mechanism of the scenarios (spec §3.6).
+    """The "true" mechanism of the scenarios.
 
     Parameters
     ----------
@@ -184,11 +184,11 @@ class RaPkmPlant:
     xd0 : sequence of 2 floats, optional
         Initial EE velocity, m/s.
     n_sub : int
-        RK4 steps per :meth:`step` (1: the spec's RK4 with step Ts).
+        RK4 steps per :meth:`step` (1: classical RK4 with step Ts, the default).
     offset : sequence of 3 floats
-        Constant encoder offsets Δq_a added to the true actuator angles, rad (spec §5.1).
+        Constant encoder offsets Δq_a added to the true actuator angles, rad (chapter Sec. 3.1).
     quantization : float
-        Encoder step Δ_res (0: ideal), rad; q̃_a ← Δ_res round(q̃_a/Δ_res) (spec §5.2).
+        Encoder step Δ_res (0: ideal), rad; q̃_a ← Δ_res round(q̃_a/Δ_res) (chapter Sec. 3.1).
     t0 : float
         Initial time, s.
 
@@ -274,7 +274,7 @@ class RaPkmPlant:
 
     def measure(self):
         """Encoder readings [q̃_a (rad, wrapped to (−π, π]), q̃̇_a (rad/s)]: offsets, optional quantisation,
-        ideal rates (an offset does not change them, spec A-26)."""
+        ideal rates (an offset does not change them; the chapter does not say how rates were measured)."""
         m = np.empty(6)
         measure_into(self._q, self._qd, self.offset, self.quantization, m)
         return m

@@ -139,7 +139,7 @@ def plot_run(log, params, out_dir, title=''):
 
 
 def _workspace_loci(ax, p, n=161):
-    """Shade the reachable workspace and draw the pair singularities (a 2-actuator model's, spec §2.5)."""
+    """Shade the reachable workspace and draw the pair singularities (a 2-actuator model's, chapter Fig. 8)."""
     span = 0.25
     xs = np.linspace(-span, span, n)
     cross = np.full((3, n, n), np.nan)

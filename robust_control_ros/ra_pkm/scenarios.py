@@ -1,16 +1,16 @@
-"""RA-PKM reference scenarios S1–S10 of spec §6 as data: ``config/scenarios/ra_pkm_*.yaml``.
+"""RA-PKM reference scenarios S1–S10 (docs/scenarios.md) as data: ``config/scenarios/ra_pkm_*.yaml``.
 
 File schema (every key is checked; an unknown key is an error; numbers may be arithmetic strings)::
 
     system: ra_pkm                     # required, marks the file for this loader
     name: ra_pkm_s1                    # required, = file stem
     description: text                  # optional
-    spec: "§6.2 S1"                    # optional, where the scenario comes from
+    spec: "S1"                         # optional, where the scenario comes from (free text)
     expect: pass | failure             # failure: the criteria document an expected breakdown (S6)
     duration: 8.0                      # s
     model: {variant: rotor_inertia}    # optional variant of config/ra_pkm/params.yaml (model and plant)
     reference:                         # EE reference
-      kind: triangle                   # radius 0.14 m, t_start 1 s, motion_time 5 s by default (§6.1)
+      kind: triangle                   # radius 0.14 m, t_start 1 s, motion_time 5 s by default (Fig. 4)
       # or kind: setpoint, x: [0.05, 0]
     initial: [0.0, 0.0]                # optional plant start at rest, m (default x^d(0))
     plant:                             # defaults of every case (all optional)

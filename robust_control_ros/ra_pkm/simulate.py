@@ -1,4 +1,4 @@
-"""Closed-loop RA-PKM runs without ROS: the plant, reference and controller objects a node uses (spec §6.1).
+"""Closed-loop RA-PKM runs without ROS: the plant, reference and controller objects a node uses (docs/scenarios.md).
 
 One controller sample per period t_k = k Ts: measure, sample the reference, compute c, hold it over
 [t_k, t_{k+1}) while the plant integrates (RK4). Every signal is logged at the samples; a run stops early
@@ -116,7 +116,7 @@ class RaPkmLog:
     Ts, R_a, k_t : float
         Sample period (s) and the motor constants of the energy proxy (Ω, N·m/A).
     prediction : ndarray (3) or None
-        First-order rest torque of decentralised PD at the final setpoint (spec §5.1), N·m.
+        First-order rest torque of decentralised PD at the final setpoint (chapter (13)–(14), corrected), N·m.
     failed : bool
         True if the run stopped early; ``stop_reason`` says why.
     """

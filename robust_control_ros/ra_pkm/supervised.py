@@ -29,7 +29,7 @@ _EE_ERROR = SIGNAL_LAYOUT['ee_error'][0]
 
 
 class SupervisedRaPkmController:
-    """The law of ``controller.mode`` (spec §4) behind the start gate and the supervisor.
+    """The law of ``controller.mode`` (``laws.py``) behind the start gate and the supervisor.
 
     Parameters
     ----------

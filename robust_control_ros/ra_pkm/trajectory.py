@@ -1,6 +1,6 @@
-"""End-effector references of the scenarios (spec §6.1): the triangle with quintic rest-to-rest segments, and
-a constant setpoint (S8). A reference is a callable t ↦ (x^d, ẋ^d, ẍ^d) as one array of 6 numbers
-(m, m/s, m/s²), the layout :meth:`RaPkmController.update` takes.
+"""End-effector references of the scenarios (the chapter's triangle, Fig. 4: 5 s, about 0.5 m/s²): the triangle with
+quintic rest-to-rest segments, and a constant setpoint (S8). A reference is a callable t ↦ (x^d, ẋ^d, ẍ^d) as one array
+of 6 numbers (m, m/s, m/s²), the layout :meth:`RaPkmController.update` takes.
 """
 import math
 
@@ -12,7 +12,8 @@ from robust_control_ros.ra_pkm.jit import kernel
 
 
 def triangle_vertices(radius=0.14):
-    """V1 = (0, −ρ), V2 = ρ e(30°), V3 = ρ e(150°): equilateral, centred at the origin (spec §6.1, PROPOSED)."""
+    """V1 = (0, −ρ), V2 = ρ e(30°), V3 = ρ e(150°): equilateral, centred at the origin (the package's vertices; the
+    chapter states none)."""
     return np.array([[0.0, -radius],
                      [radius * math.cos(math.pi / 6), radius * math.sin(math.pi / 6)],
                      [-radius * math.cos(math.pi / 6), radius * math.sin(math.pi / 6)]])
@@ -42,7 +43,7 @@ def triangle_into(t, vertices, t_start, t_segment, out):
 
 
 class TriangleReference:
-    """Rest at V1, then V1→V2→V3→V1 with a quintic s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ per segment, then rest (spec §6.1).
+    """Rest at V1, then V1→V2→V3→V1 with a quintic s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ per segment, then rest.
 
     Parameters
     ----------
@@ -55,7 +56,8 @@ class TriangleReference:
 
     Notes
     -----
-    The chapter gives only "5 s" and "about 0.5 m/s²"; the vertices and the profile are PROPOSED (A-1).
+    The chapter gives only "5 s" and "about 0.5 m/s²"; the vertices and the profile are the package's
+    choice (the chapter states no vertices).
     """
 
     def __init__(self, radius=0.14, t_start=1.0, motion_time=5.0):
@@ -76,7 +78,7 @@ class TriangleReference:
 
 
 class SetpointReference:
-    """x^d ≡ ``x`` (m), ẋ^d = ẍ^d = 0 (spec §6.2 S8 as pinned by the review, ambiguity 6)."""
+    """x^d ≡ ``x`` (m), ẋ^d = ẍ^d = 0 for every t ≥ 0 (the setpoint step of scenario S8)."""
 
     def __init__(self, x):
         if not isinstance(x, (list, tuple, np.ndarray)) or len(x) != 2:

@@ -1,4 +1,5 @@
-"""Fixed pinhole camera, chapter eq. (8) as implemented in spec §4.2, and the point image Jacobian of §4.3.
+"""Fixed pinhole camera, chapter eq. (8) with the package's camera pose, and the point image Jacobian
+(the derivative of (8); the controller does not use it).
 
 Camera frame: c1 = +Y (image right), c2 = +Z (image up), c3 = +X (from the scene toward the camera), lens
 centre at robot (D, Y0, Z0). A robot point P has camera coordinates X = (P_Y − Y0, P_Z − Z0, P_X − D)
@@ -7,7 +8,7 @@ centre at robot (D, Y0, Z0). A robot point P has camera coordinates X = (P_Y −
     (y, z) = α λ/(λ − X3) · R2(θ) (X1, X2)      px, relative to the principal point, y right, z up.
 
 Pixel column u = u0 + y and row v = v0 − z; the principal point (u0, v0) = (160, 120) lies on a pixel centre
-and pixel centres have integer (u, v) (review C5.1). A feature vector is always [y_E, z_E, y_T, z_T].
+and pixel centres have integer (u, v) (the package's grid convention). A feature vector is always [y_E, z_E, y_T, z_T].
 """
 import math
 
@@ -16,12 +17,12 @@ import numpy as np
 from robust_control_ros.visual_servo.kinematics import feature_points
 from robust_control_ros.visual_servo.params import CameraParams
 
-#: Camera axes in robot coordinates, rows c1, c2, c3 (the R_CR of §4.3).
+#: Camera axes in robot coordinates, rows c1, c2, c3 (R_CR).
 R_CR = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
 class PinholeCamera:
-    """Perspective projection of robot points into the image (spec §4.2).
+    """Perspective projection of robot points into the image (eq. (8)).
 
     Parameters
     ----------
@@ -48,7 +49,7 @@ class PinholeCamera:
         return self._alpha * self._lam / (self._lam - x3)
 
     def project(self, points):
-        """Image coordinates (y, z) of robot points, px from the principal point (eq. (8), §4.2).
+        """Image coordinates (y, z) of robot points, px from the principal point (eq. (8)).
 
         Parameters
         ----------
@@ -70,7 +71,7 @@ class PinholeCamera:
         return self.project(feature_points(q, geometry)).reshape(4)
 
     def features_and_jacobian(self, q, geometry, out_f=None, out_j=None):
-        """Features and their Jacobian ∂(y_E, z_E, y_T, z_T)/∂q (spec §4.3), px and px/rad.
+        """Features and their Jacobian ∂(y_E, z_E, y_T, z_T)/∂q (derivative of (8)), px and px/rad.
 
         ẋ = α s R2(θ) [[1, 0, X1/(λ−X3)], [0, 1, X2/(λ−X3)]] R_CR J_P(q) q̇ with s = λ/(λ − X3), for P = E, T;
         written out with scalars because the exact reconstruction calls it several times per frame.
@@ -133,7 +134,8 @@ class PinholeCamera:
         return np.stack([a[:, 0] - self.params.u0, self.params.v0 - a[:, 1]], axis=-1).reshape(np.shape(uv))
 
     def in_frame(self, features):
-        """True if every feature lies in the image, 0 ≤ u < width and 0 ≤ v < height (review C2.3)."""
+        """True if every feature lies in the image, 0 ≤ u < width and 0 ≤ v < height (the S1 transients leave it for
+        about 30 frames)."""
         uv = self.to_pixels(features).reshape(-1, 2)
         return bool(np.all((uv[:, 0] >= 0) & (uv[:, 0] < self.params.width)
                            & (uv[:, 1] >= 0) & (uv[:, 1] < self.params.height)))

@@ -19,7 +19,7 @@ it runs over ROS 2 (every key optional)::
       torque_limit: 100            # the plant refuses a torque beyond this (brakes on), V
 
 The measurement decides what the plant's camera delivers (``plant.sensor``): ``image`` (a rendered mono8 frame
-per camera tick, spec §4.4 thresholding camera), ``features`` (an idealised blob detector: true marker positions
+per camera tick, the chapter's thresholding camera), ``features`` (an idealised blob detector: true marker positions
 with the scenario's noise and quantisation) or ``joints`` (the true q for the ``ideal`` mode φ = q, which bypasses
 the camera).  The feature tracker reads that, reconstructs φ (``exact``, ``affine`` or ``ideal``) and hands it to
 the controller, which answers every frame with a command — torques, or the brakes while it is idle: the plant
@@ -55,7 +55,7 @@ from robust_control_ros.visual_servo.reference import HarmonicReference, StepRef
 NODES = ('plant_simulator', 'feature_tracker', 'visual_servo_controller')
 ROS_KEYS = LOCKSTEP_KEYS + ('measurement', 'torque_limit')
 DEFAULT_NAMESPACE = '/visual_servo'
-#: Largest torque the simulated amplifier accepts, V (the law's structural bound is (15.3, 4.6, 3.6) V, §6.1).
+#: Largest torque the simulated amplifier accepts, V (the law's structural bound is (15.3, 4.6, 3.6) V).
 DEFAULT_TORQUE_LIMIT = 100.0
 #: Integer-valued entries of the camera and marker tables (every other entry is a float parameter).
 CAMERA_INTEGERS = ('width', 'height', 'u0', 'v0')

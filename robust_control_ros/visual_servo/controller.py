@@ -1,11 +1,14 @@
-"""The image-space regulator, chapter eqs. (15)–(18), in discrete time at the camera rate (spec §6.1, §6.2).
+"""The image-space regulator, chapter eqs. (15)–(18), in discrete time at the camera rate (50 frames/s,
+chapter Sec. 2.4).
 
     τ = −ψ1(φ̃) − ψ2(z) + ĝ_φ(φ_d),     φ̃ = φ − φ_d,     z = w + φ,     ẇ = −α (w + φ)
 
 ψ_ij(x) = (2k1_j/π) atan(x/k2_j) (Remark 5), ĝ_φ(φ_d) = ḡ [0; a4 cos φ_d2 + a5 cos(φ_d2+φ_d3); a5 cos(φ_d2+φ_d3)]
-(A22). The controller measures φ only: no velocity, no camera intrinsics, no inertia parameters; its torque
+(the 3-vector meant by the garbled matrix of (15), checked against the gravity of the RRR arm). The controller measures
+φ only: no velocity, no camera intrinsics, no inertia parameters; its torque
 is bounded, |τ_j| < 2k1_j + |ĝ_j|. The filter z = s/(s+α) φ is the dirty derivative that replaces velocity
-feedback; w_0 = −φ_0 so that z_0 = 0 (A16, no derivative kick).
+feedback; w_0 = −φ_0 so that z_0 = 0 (the package's initial condition: the
+chapter gives none; no derivative kick).
 """
 import math
 
@@ -24,7 +27,7 @@ def sigmoid(x, k1, k2):
 
 
 def gravity_compensation(phi_d, gains):
-    """ĝ_φ(φ_d), V (the corrected reading A22 of the garbled matrix in (15)).
+    """ĝ_φ(φ_d), V (the corrected reading of the garbled matrix in (15)).
 
     Parameters
     ----------
@@ -43,7 +46,7 @@ def gravity_compensation(phi_d, gains):
 
 
 def torque_bound(gains):
-    """Structural bound 2k1_j + sup|ĝ_j| of |τ_j| (§6.1: (15.30, 4.59, 3.59) V for the chapter's gains), V."""
+    """Structural bound 2k1_j + sup|ĝ_j| of |τ_j| ((15.30, 4.59, 3.59) V for the chapter's gains), V."""
     a4, a5 = abs(gains.g_bar * gains.a4), abs(gains.g_bar * gains.a5)
     return np.asarray(gains.k1) + np.asarray(gains.psi2_k1) + np.array([0.0, a4 + a5, a5])
 
@@ -71,7 +74,7 @@ def _checked_vector(value, name):
 
 
 class ImageSpaceController:
-    """Law (15) with the filter (18) discretised at the frame period (spec §6.2).
+    """Law (15) with the filter (18) discretised at the frame period.
 
     Parameters
     ----------
@@ -81,7 +84,7 @@ class ImageSpaceController:
 
     Notes
     -----
-    Per frame k (§6.2): at k = 0, w_0 = −φ_0; z_k = w_k + φ_k; τ_k from (15) with ĝ_φ(φ_d(t_k)); then the
+    Per frame k: at k = 0, w_0 = −φ_0; z_k = w_k + φ_k; τ_k from (15) with ĝ_φ(φ_d(t_k)); then the
     filter update w_{k+1} = a w_k − (1 − a) φ_k with a = e^{−αTs} (``filter='zoh'``, exact for φ held over the
     frame; 0.904837 at 50 Hz) or a = 1 − αTs (``'euler'``).
 

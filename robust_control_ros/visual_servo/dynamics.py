@@ -1,4 +1,5 @@
-"""Closed-form dynamics of the RRR arm in matrix form (spec §3.2; chapter eq. (1) and Properties 1–4, eqs. (2)–(5)).
+"""Closed-form dynamics of the RRR arm in matrix form (chapter eq. (1) and Properties 1–4,
+eqs. (2)–(5); the closed form is the package's derivation).
 
 M(q) q̈ + C(q, q̇) q̇ + diag(b) q̇ + g(q) = τ, τ in V. C is the Christoffel-symbol form, so Ṁ − 2C is
 skew-symmetric (P2, eq. (3)) exactly. These functions are the readable reference of the model and what the
@@ -11,7 +12,7 @@ import numpy as np
 
 
 def mass_matrix(q, arm):
-    """Inertia matrix M(q) with the rotor inertias, V·s²/rad (spec §3.2; M12 = M13 = 0).
+    """Inertia matrix M(q) with the rotor inertias, V·s²/rad (M12 = M13 = 0).
 
     Parameters
     ----------
@@ -34,7 +35,7 @@ def mass_matrix(q, arm):
 
 
 def coriolis_matrix(q, qd, arm):
-    """Coriolis/centrifugal matrix C(q, q̇) in Christoffel form, V·s/rad (spec §3.2).
+    """Coriolis/centrifugal matrix C(q, q̇) in Christoffel form, V·s/rad (Property 2).
 
     Uses D2 = ∂M11/∂q2, D3 = ∂M11/∂q3 and h = π4 sin q3; the Christoffel form is the one for which
     Ṁ − 2C is skew-symmetric (P2), which the passivity argument of Theorem 1 needs.
@@ -51,7 +52,7 @@ def coriolis_matrix(q, qd, arm):
 
 
 def gravity(q, arm):
-    """Gravity torque g(q) = [0; π7 c2 + π8 c23; π8 c23], V (spec §3.2; the structure of ĝ_φ in (15))."""
+    """Gravity torque g(q) = [0; π7 c2 + π8 c23; π8 c23], V (the structure of ĝ_φ in (15))."""
     c2, c23 = math.cos(q[1]), math.cos(q[1] + q[2])
     p7, p8 = arm.pi[6], arm.pi[7]
     return np.array([0.0, p7 * c2 + p8 * c23, p8 * c23])
@@ -66,7 +67,7 @@ def gravity_jacobian(q, arm):
 
 
 def potential(q, arm):
-    """Potential energy P(q) = π7 sin q2 + π8 sin(q2 + q3), V·rad (so that ∂P/∂q = g, spec §5)."""
+    """Potential energy P(q) = π7 sin q2 + π8 sin(q2 + q3), V·rad (so that ∂P/∂q = g)."""
     return arm.pi[6] * math.sin(q[1]) + arm.pi[7] * math.sin(q[1] + q[2])
 
 
@@ -77,9 +78,9 @@ def kinetic_energy(q, qd, arm):
 
 
 def gravity_gradient_bound(arm, n=361):
-    """c_g = sup_q ‖∂g/∂q‖₂ over an n×n grid of (q2, q3), V/rad (P4, eq. (5); 0.1839 for RP, spec §5).
+    """c_g = sup_q ‖∂g/∂q‖₂ over an n×n grid of (q2, q3), V/rad (P4, eq. (5); 0.1839 for RP).
 
-    Also see :func:`gravity_gradient_closed_form` for the closed-form bound of §5.
+    Also see :func:`gravity_gradient_closed_form` for the closed-form bound.
     """
     q2, q3 = np.meshgrid(np.linspace(-math.pi, math.pi, n), np.linspace(-math.pi, math.pi, n))
     a = -arm.pi[6] * np.sin(q2) - arm.pi[7] * np.sin(q2 + q3)
@@ -90,7 +91,7 @@ def gravity_gradient_bound(arm, n=361):
 
 
 def gravity_gradient_closed_form(arm):
-    """Closed-form bound √((|π7|+|π8|)² + 3π8²) ≥ c_g (spec §5; tight for RP)."""
+    """Closed-form bound √((|π7|+|π8|)² + 3π8²) ≥ c_g (tight for RP)."""
     p7, p8 = abs(arm.pi[6]), abs(arm.pi[7])
     return math.sqrt((p7 + p8) ** 2 + 3 * p8 ** 2)
 
@@ -110,7 +111,7 @@ def forward_dynamics(q, qd, tau, arm):
 
 
 def regressor(q, qd, qdd):
-    """Regressor Y(q, q̇, q̈) ∈ ℝ^{3×8} of the rigid-body part, τ_rigid = Y π (P3, eq. (4); spec §3.2).
+    """Regressor Y(q, q̇, q̈) ∈ ℝ^{3×8} of the rigid-body part, τ_rigid = Y π (P3, eq. (4)).
 
     Returns
     -------
@@ -141,6 +142,6 @@ def regressor(q, qd, qdd):
 
 
 def full_regressor(q, qd, qdd):
-    """Regressor of all 14 parameters [π1…π8, Jr1…Jr3, b1…b3] (spec §3.2 "Jr and b add the columns")."""
+    """Regressor of all 14 parameters [π1…π8, Jr1…Jr3, b1…b3] (Jr and b add the columns q̈ and q̇)."""
     return np.hstack([regressor(q, qd, qdd), np.diag(np.asarray(qdd, dtype=float)),
                       np.diag(np.asarray(qd, dtype=float))])

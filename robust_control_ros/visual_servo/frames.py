@@ -48,7 +48,8 @@ def checked_phi_d(value, field='reference.phi_d'):
 # -- the plant simulator's arm and camera ------------------------------------------------------------------------
 
 class ArmCamera:
-    """The arm of spec §3 and the fixed camera of §4.2, one camera frame at a time, as the plant simulator runs them.
+    """The arm (chapter eq. (1)) and the fixed camera (eq. (8)), one camera frame at a time, as the plant simulator runs
+    them.
 
     Parameters
     ----------
@@ -63,7 +64,7 @@ class ArmCamera:
     frame_rate : float
         Camera frames per second; each :meth:`step` integrates one frame period.
     n_sub : int
-        RK4 sub-steps per frame (20 at 50 Hz: 1 kHz joint dynamics, §6.2).
+        RK4 sub-steps per frame (20 at 50 Hz: 1 kHz joint dynamics).
     q0 : sequence of 3 floats
         Initial (and reset) pose, rad; q̇(0) = 0.
     quant, noise, seed
@@ -71,8 +72,8 @@ class ArmCamera:
 
     Notes
     -----
-    Brakes [OURS]: each frame is either integrated with the torques or held by the arm's brakes (at rest where it
-    is, no torque).  From construction and after :meth:`reset` the arm waits braked at q(0) with its time at 0;
+    Brakes (the package's own): each frame is either integrated with the torques or held by the arm's brakes (at rest
+    where it is, no torque). From construction and after :meth:`reset` the arm waits braked at q(0) with its time at 0;
     the time starts with the first frame integrated, so the first frame a controller drives is frame 0 of the
     batch loop (t = 0, q = q(0)) whatever the order in which the nodes came up.  A real arm holds its brakes the
     same way until its drives are enabled, and again when they are switched off.
@@ -204,7 +205,7 @@ def _float_array(value):
 
 
 class FrameTracker:
-    """Markers in the camera frame → features → φ, with the status the controller needs (spec §4.4).
+    """Markers in the camera frame → features → φ, with the status the controller needs.
 
     Parameters
     ----------
@@ -218,11 +219,12 @@ class FrameTracker:
     markers : MarkerParams
         Threshold and blob acceptance limits of the thresholding tracker.
     calibration : AffineCalibration
-        What the calibration image gave (``affine``; spec §4.4).
+        What the calibration image gave (``affine``).
     phi0 : sequence of 3 floats
-        The known initial pose, rad: the seed of frame 0 (review C2.1).
+        The known initial pose, rad: the seed of frame 0 (from the calibration pose the
+        solve would converge to the mirror-image alias).
     delay : int
-        Frames of latency between the frame and the φ handed on (S3; review C5.2, the status travels with φ).
+        Frames of latency between the frame and the φ handed on (S3; the status travels with φ).
     use_elbow : bool
         When only the elbow marker is seen, reconstruct φ from it (``exact``; status ``elbow_only``) instead of
         reporting the frame lost.
@@ -348,7 +350,7 @@ class Answer:
 
 
 def controller_potential(phi, phi_d, z, gains):
-    """V_pot = P1(φ) − P1(φ_d) + Σ Ψ2j(z_j) (spec §7.2) with the controller's own gravity model, V·rad.
+    """V_pot = P1(φ) − P1(φ_d) + Σ Ψ2j(z_j) ((22)–(23) corrected) with the controller's own gravity model, V·rad.
 
     The part of the Lyapunov function (23) the controller can evaluate: it has no velocity, so no kinetic energy.
     P1(φ) = Σ Ψ1j(φ̃_j) − φ̃ᵀĝ_φ(φ_d) + P̂(φ), P̂(φ) = ḡ(a4 sin φ2 + a5 sin(φ2+φ3)); equal to V − ½q̇ᵀMq̇ when
@@ -369,7 +371,7 @@ def controller_potential(phi, phi_d, z, gains):
 
 
 class FrameController:
-    """Law (15)–(18) at the camera rate, from φ only, with its safe output and its set-point source (spec §6).
+    """Law (15)–(18) at the camera rate, from φ only, with its safe output and its set-point source.
 
     Parameters
     ----------
@@ -402,7 +404,7 @@ class FrameController:
         self._nan3 = np.full(3, math.nan)
 
     def start(self):
-        """Run the law from the next φ: filter initialised with w_0 = −φ_0 (A16), t = 0 there."""
+        """Run the law from the next φ: filter initialised with w_0 = −φ_0 (z_0 = 0), t = 0 there."""
         self.law.reset()
         self.active = True
 

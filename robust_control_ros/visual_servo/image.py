@@ -1,8 +1,8 @@
-"""Synthetic camera image of the two markers, as a thresholding camera sees them (spec §4.4 "the chapter
-thresholds the image and takes blob centroids").
+"""Synthetic camera image of the two markers, as a thresholding camera sees them (the chapter
+thresholds the image and takes blob centroids).
 
 Format: ``sensor_msgs/Image``-shaped mono8 array, shape (height, width) = (240, 320), dtype uint8, row 0 at the
-top, column u = u0 + y, row v = v0 − z (spec §4.2), pixel centres at integer (u, v). The markers are bright
+top, column u = u0 + y, row v = v0 − z, pixel centres at integer (u, v). The markers are bright
 discs (foreground grey level) on a plain dark background; the elbow marker is larger than the tip marker so
 that a tracker can tell them apart by area. The imaged radius of a marker follows its depth
 (radius · αλ/(λ − X3)). Edges are anti-aliased by supersampling, so the grey levels carry the sub-pixel

@@ -1,7 +1,8 @@
-"""Forward kinematics of the feature points (spec §3.1; chapter eqs. (6)–(7)).
+"""Forward kinematics of the feature points (chapter eqs. (6)–(7); the link numbers are the package's).
 
-Robot frame: Z up, X toward the camera; q1 = 0 points the arm along +X (A14), q2 is the elevation of link 2,
-q3 the angle of link 3 relative to link 2. The markers sit at the elbow E and the tip T (A15); the base
+Robot frame: Z up, X toward the camera; q1 = 0 points the arm along +X (the zero that fits Remark 4), q2 is the
+elevation of link 2, q3 the angle of link 3 relative to link 2. The markers sit at the elbow E and the tip T (the
+chapter's "second and third joint (end-effector)"); the base
 point B and the shoulder S do not move.
 """
 import math
@@ -52,7 +53,7 @@ def feature_points(q, geometry):
 
 
 def feature_jacobians(q, geometry):
-    """∂E/∂q and ∂T/∂q, m/rad (spec §3.1 "Point Jacobians").
+    """∂E/∂q and ∂T/∂q, m/rad (point Jacobians).
 
     Returns
     -------

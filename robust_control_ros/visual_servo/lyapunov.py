@@ -1,11 +1,12 @@
-"""Lyapunov function of Theorem 1 with the corrections of spec §7.2, the global conditions (a), (b) and the
-equilibria and offset bounds of §6.3 and §7.3.
+"""Lyapunov function of Theorem 1 with the package's corrections ((22) and the strict form of (17)), the
+global conditions (a), (b) that replace (17), and the equilibria and offset bounds of the package's
+payload analysis.
 
     V = ½ φ̇ᵀ M φ̇ + P1(φ) − P1(φ_d) + Σ_j Ψ2j(z_j)                                       (23) corrected
     P1(φ) = Σ_j Ψ1j(φ̃_j) − φ̃ᵀ ĝ_φ(φ_d) + P_φ(φ),   Ψ(x) = (2k1/π)[x atan(x/k2) − (k2/2) ln(1 + x²/k2²)]
 
-The chapter's second line of (22) is wrong (A6); Ψ above is the integral of the sigmoid ψ. Along the
-continuous closed loop with exact gravity, V̇ = −α zᵀψ2(z) − q̇ᵀ diag(b) q̇ ≤ 0 (24).
+The chapter's second line of (22) is wrong (checked by V̇ ≤ 0 numerically); Ψ above is the integral of the sigmoid ψ.
+Along the continuous closed loop with exact gravity, V̇ = −α zᵀψ2(z) − q̇ᵀ diag(b) q̇ ≤ 0 (24).
 """
 import math
 
@@ -19,7 +20,7 @@ _DEG = 180.0 / math.pi
 
 
 def sigmoid_integral(x, k1, k2):
-    """Ψ(x) = ∫₀ˣ ψ = (2k1/π)[x atan(x/k2) − (k2/2) ln(1 + x²/k2²)] (§7.2), V·rad; even, ≥ 0, linear growth."""
+    """Ψ(x) = ∫₀ˣ ψ = (2k1/π)[x atan(x/k2) − (k2/2) ln(1 + x²/k2²)], V·rad; even, ≥ 0, linear growth."""
     x, k1, k2 = np.asarray(x, dtype=float), np.asarray(k1, dtype=float), np.asarray(k2, dtype=float)
     return (2.0 / math.pi) * k1 * (x * np.arctan(x / k2) - 0.5 * k2 * np.log1p((x / k2) ** 2))
 
@@ -30,7 +31,7 @@ def _scaled_integral(x, k1, k2, scale):
 
 
 def closed_loop_potential(phi, phi_d, arm, gains):
-    """P1(φ) − P1(φ_d), V·rad (§7.2; minimum 0 at φ_d under conditions (a), (b)).
+    """P1(φ) − P1(φ_d), V·rad ((22) corrected; minimum 0 at φ_d under conditions (a), (b)).
 
     Parameters
     ----------
@@ -48,7 +49,7 @@ def closed_loop_potential(phi, phi_d, arm, gains):
 
 
 def lyapunov(q, qd, z, phi_d, arm, gains):
-    """V of (23) corrected (§7.2) with φ = q (ideal reconstruction), V·rad.
+    """V of (23) corrected with φ = q (ideal reconstruction), V·rad.
 
     Parameters
     ----------
@@ -91,7 +92,7 @@ def lyapunov_trajectory(q, qd, z, phi_d, arm, gains):
 
 
 def hessian_p1(phi, phi_d, gains, arm):
-    """∂²P1/∂φ² = diag(ψ1'(φ̃)) + ∂g/∂φ(φ) (§7.3 table), V/rad."""
+    """∂²P1/∂φ² = diag(ψ1'(φ̃)) + ∂g/∂φ(φ), V/rad."""
     e = np.asarray(phi, dtype=float) - np.asarray(phi_d, dtype=float)
     k1, k2 = np.asarray(gains.k1), np.asarray(gains.k2)
     slope = 2.0 * k1 / (math.pi * k2) / (1.0 + (e / k2) ** 2)
@@ -99,7 +100,8 @@ def hessian_p1(phi, phi_d, gains, arm):
 
 
 def model_gravity_bound(gains):
-    """c_gφ of the controller's gravity model ḡ(a4, a5) (Property 4', eq. (13)), V/rad (0.1839 / 1.8036, §7.3)."""
+    """c_gφ of the controller's gravity model ḡ(a4, a5) (Property 4', eq. (13)), V/rad
+    (0.1839 for ḡ = 1, 1.8036 for ḡ = 9.81)."""
     p7, p8 = gains.g_bar * gains.a4, gains.g_bar * gains.a5
     q2, q3 = np.meshgrid(np.linspace(-math.pi, math.pi, 721), np.linspace(-math.pi, math.pi, 721))
     a = -p7 * np.sin(q2) - p8 * np.sin(q2 + q3)
@@ -109,7 +111,8 @@ def model_gravity_bound(gains):
 
 
 def global_conditions(gains):
-    """Conditions (a) and (b) of §7.2 that make Theorem 1 global, for the controller's gravity model.
+    """Conditions (a) and (b) that make Theorem 1 global (the package's replacement for (17)), for the controller's
+    gravity model.
 
     Returns
     -------
@@ -117,7 +120,7 @@ def global_conditions(gains):
         ``G_bar`` (V): Ḡ_j = 2 sup|g_j|; ``r`` (rad): r_j = k2_j tan(πḠ_j/(2k1_j)) (inf where (a) fails);
         ``slope_at_r`` (V/rad): ψ1j'(r_j); ``c_g`` (V/rad); ``a``, ``b``: whether (a) and (b) hold.
         Chapter gains, ḡ = 1: Ḡ = (0, 0.187, 0.183), r = (0, 14.9°, 10.9°), ψ1'(r) = (1.12, 0.711, 0.943) >
-        c_g = 0.184. With ḡ = 9.81, Ḡ3 = 1.793 > k1_3 = 1.75 and (a) fails (§7.3).
+        c_g = 0.184. With ḡ = 9.81, Ḡ3 = 1.793 > k1_3 = 1.75 and (a) fails.
     """
     a4, a5 = abs(gains.g_bar * gains.a4), abs(gains.g_bar * gains.a5)
     g_bar = 2.0 * np.array([0.0, a4 + a5, a5])
@@ -132,9 +135,11 @@ def global_conditions(gains):
 
 
 def static_offset(phi_d, gains, arm_true, guess=None):
-    """Equilibrium offset φ̃* of the regulator on a plant whose gravity differs from ĝ_φ (§6.3).
+    """Equilibrium offset φ̃* of the regulator on a plant whose gravity differs from ĝ_φ (the package's payload
+    analysis).
 
-    Solves ψ1(φ̃*) = ĝ_φ(φ_d) − g_true(φ_d + φ̃*) (review C4.2) by Newton's method from ``guess`` (default 0);
+    Solves ψ1(φ̃*) = ĝ_φ(φ_d) − g_true(φ_d + φ̃*) (g_true: the plant's gravity) by Newton's method from ``guess``
+    (default 0);
     joint 1 has no gravity, so φ̃1* = 0.
 
     Returns
@@ -157,7 +162,7 @@ def static_offset(phi_d, gains, arm_true, guess=None):
 
 
 def offset_bound(phi_d, gains, arm_true):
-    """Guaranteed bound on ‖φ̃*‖₂ from §6.3, rad.
+    """Guaranteed bound on ‖φ̃*‖₂ (secant slope of ψ1 against c_g,true), rad.
 
     ‖φ̃*‖ ≤ ‖Δg(φ_d)‖ / (σ(r) − c_g,true) with σ(r) = min_j (2k1_j/π) atan(r/k2_j)/r, solved for the smallest
     consistent r by fixed-point iteration r = bound (payload 0.05 kg at (−30, −30, −30)°: 6.83°).

@@ -1,12 +1,12 @@
-"""Measurement imperfections of spec §4.4 (options) with the conventions the review pins (C5.1, C5.2).
+"""Measurement imperfections (options of the scenarios) with the package's conventions.
 
 * Noise: Gaussian, σ px per feature coordinate, from a seeded generator (S9; numbers vary ±10 % with the
-  seed, review C5.3).
+  seed).
 * Quantisation: y_q = Δ·round(y/Δ), z_q = Δ·round(z/Δ) on principal-point-relative coordinates with
-  round-half-to-even, the principal point on a pixel centre (review C5.1). Noise is added first (the sensor
-  sees a noisy continuous position and then pixelises it).
+  round-half-to-even, the principal point on a pixel centre (the S7/S8 results depend on this grid phase). Noise is
+  added first (the sensor sees a noisy continuous position and then pixelises it).
 * Latency: the controller gets φ_{k−d}; for k < d it gets φ_0; the filter (18) is fed with the delayed φ and
-  the reported φ̃ is the delayed one (review C5.2).
+  the reported φ̃ is the delayed one.
 * Camera roll: the plant's camera is built rolled (:meth:`CameraParams.rolled`) while the reconstruction
   keeps θ = 0 (S11); nothing to do here.
 """
@@ -56,7 +56,7 @@ class FeatureImperfections:
 
 
 class Latency:
-    """A ``delay``-frame delay line for φ (spec §6.2 step 1, review C5.2).
+    """A ``delay``-frame delay line for φ (φ_0 for the first d frames).
 
     Parameters
     ----------

@@ -1,13 +1,13 @@
-"""Figures of merit of the visual-servo scenarios (spec §9 with review C3.1) and their pass criteria.
+"""Figures of merit of the visual-servo scenarios (docs/scenarios.md) and their pass criteria.
 
 Conventions:
 
-* Errors are those the controller saw, φ̃ = φ − φ_d (after latency, review C5.2); ``true_*`` metrics use
+* Errors are those the controller saw, φ̃ = φ − φ_d (after latency); ``true_*`` metrics use
   q − φ_d. Angles are reported in degrees, times in s, torques in V.
 * A window [t0, t1) holds the frames with t0 ≤ t_k < t1 (W1 = [0, 5), W2 = [5, 15) in S1); its "end" is its
   last frame (4.98 s and 14.98 s at 50 Hz) and its "start" its first.
-* Settle(δ) = t_last − t0 with t_last the time of the **last** frame in the window with |φ̃_j| > δ, 0 if none
-  (review C3.1); inf if even the window's last frame violates (not settled).
+* Settle(δ) = t_last − t0 with t_last the time of the **last** frame in the window with |φ̃_j| > δ, 0 if none;
+  inf if even the window's last frame violates (not settled).
 """
 import math
 
@@ -35,8 +35,8 @@ METRICS = {
     'q_std': ('deg', 'joint', None),
     'recon_rms': ('deg', 'joint', None),          # φ_rec − q over frames with a reconstruction
     'recon_max': ('deg', 'joint', None),
-    'static_offset_dev': ('deg', 'joint', None),  # |φ̃(end) − φ̃*|, φ̃* the §6.3 equilibrium of the true plant
-    'offset_bound_ratio': ('', 'scalar', None),   # ‖φ̃(end)‖ / (§6.3 bound)
+    'static_offset_dev': ('deg', 'joint', None),  # |φ̃(end) − φ̃*|, φ̃* the static equilibrium of the true plant
+    'offset_bound_ratio': ('', 'scalar', None),   # ‖φ̃(end)‖ / (guaranteed offset bound)
     'frames_outside': ('frames', 'scalar', None),  # a true feature outside the 320x240 image
     'frames_lost': ('frames', 'scalar', None),     # the tracker refused (image path)
     'v_max_increase': ('V rad', 'scalar', None),   # largest V_{k+1} − V_k within each constant-φ_d window

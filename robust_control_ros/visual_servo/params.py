@@ -1,4 +1,5 @@
-"""Parameters of the visual-servo simulator and controller (spec §3.1, §3.4, §4.2, §6.1): the reference plant
+"""Parameters of the visual-servo simulator and controller (law (15)–(18) and camera (8) of the
+chapter, the plant numbers the package's own; the chapter gives none beyond Table 1): the reference plant
 RP in V-units and its variants (payload, inertia scale, friction, gravity scale), the arm geometry, the
 camera, the markers of the rendered image, and the gain presets.
 
@@ -79,7 +80,8 @@ def _vector(value, field, n=3, **limits):
 # --------------------------------------------------------------------------------------------- arm
 @dataclass(frozen=True)
 class ArmParams:
-    """Dynamic parameters of the arm in V-units (spec §3.2 base-parameter form, §3.4).
+    """Dynamic parameters of the arm in V-units (base-parameter form of the RRR arm (1); the
+    package's reference plant RP, whose gravity coefficients are Table 1's a_φ4 and a_φ5).
 
     Attributes
     ----------
@@ -88,12 +90,13 @@ class ArmParams:
     Jr : tuple of 3 floats
         Reflected rotor inertias, V·s²/rad (added to the diagonal of M).
     b : tuple of 3 floats
-        Viscous friction, V·s/rad (not in the chapter's model; [OURS], A24).
+        Viscous friction, V·s/rad (not in the chapter's model; the package's default, which
+        Theorem 1 tolerates: it only adds −q̇ᵀBq̇ to V̇).
 
     Notes
     -----
     The form requires M12 = M13 = 0: link principal axes aligned with (long axis, joint axis, third axis)
-    and centres of mass on the link axes (review R1.3). Construction checks that M(q) is positive definite
+    and centres of mass on the link axes. Construction checks that M(q) is positive definite
     over a grid of (q2, q3) (M does not depend on q1), so a variant can never build a non-physical plant.
     """
 
@@ -132,7 +135,7 @@ class ArmParams:
         return np.array(self.pi + self.Jr + self.b, dtype=float)
 
     def inertia_bounds(self, n=181):
-        """(m̲, m̄): extreme eigenvalues of M(q) over an n×n grid of (q2, q3) (P1, spec §3.3), V·s²/rad."""
+        """(m̲, m̄): extreme eigenvalues of M(q) over an n×n grid of (q2, q3) (Property 1), V·s²/rad."""
         p1, p2, p3, p4, p5, p6 = self.pi[:6]
         q2, q3 = np.meshgrid(np.linspace(-math.pi, math.pi, n), np.linspace(-math.pi, math.pi, n))
         c2, c3, c23 = np.cos(q2), np.cos(q3), np.cos(q2 + q3)
@@ -145,9 +148,9 @@ class ArmParams:
         hi = np.maximum(m11, mean + half)
         return float(lo.min()), float(hi.max())
 
-    # variants of §3.4 / §9 ------------------------------------------------------------------------
+    # variants of RP used by the scenarios -------------------------------------------------------------
     def with_payload(self, m_p, geometry):
-        """The plant with a point mass ``m_p`` (kg) at the tip T (spec §3.4 payload, scenarios S5a/S5b).
+        """The plant with a point mass ``m_p`` (kg) at the tip T (payload, scenarios S5a/S5b).
 
         Δπ = m_p/K_u · [0, l2², l3², l2 l3, l2²+l3², l3², g0 l2, g0 l3]; 0.05 kg adds 0.03656 V to π7 and π8.
         """
@@ -178,7 +181,7 @@ class ArmParams:
 
 @dataclass(frozen=True)
 class ArmGeometry:
-    """Link geometry and payload constants (spec §3.1, §3.4).
+    """Link geometry and payload constants (the package's numbers; the chapter gives no link data).
 
     Attributes
     ----------
@@ -205,22 +208,25 @@ class ArmGeometry:
 # ------------------------------------------------------------------------------------------ camera
 @dataclass(frozen=True)
 class CameraParams:
-    """Pinhole camera of eq. (8) as implemented in spec §4.2.
+    """Pinhole camera of eq. (8) of the chapter, with the package's pose and reading of α.
 
     Attributes
     ----------
     focal_length : float
         λ, m (chapter: 0.9091 cm).
     kappa0 : float
-        Net scale of the robot plane in the image, px/m (the chapter's 4.6 px/cm, A12).
+        Net scale of the robot plane in the image, px/m (the chapter's 4.6 px/cm, read as the net robot-plane
+        scale: as a sensor scale it would make a 15 cm link about 0.3 px long).
     D, Y0, Z0 : float
         Lens centre at robot coordinates (D, Y0, Z0), m.
     theta : float
-        Roll about the optical axis, rad (R(θ) counter-clockwise positive, A10).
+        Roll about the optical axis, rad (R(θ) counter-clockwise positive, the standard matrix printed
+        in (8)).
     width, height : int
         Image size, px.
     u0, v0 : int
-        Pixel (column, row) of the principal point; it lies on a pixel centre (review C5.1).
+        Pixel (column, row) of the principal point; it lies on a pixel centre (the package's grid convention;
+        quantised results depend on it).
     frame_rate : float
         Frames per second (the chapter's 50).
     """
@@ -248,7 +254,7 @@ class CameraParams:
 
     @property
     def alpha(self):
-        """Sensor scale α = κ0 (λ + D)/λ, px/m (1016.59 px/cm for the default camera, §4.2)."""
+        """Sensor scale α = κ0 (λ + D)/λ, px/m (1016.59 px/cm for the default camera)."""
         return self.kappa0 * (self.focal_length + self.D) / self.focal_length
 
     def rolled(self, theta):
@@ -259,7 +265,7 @@ class CameraParams:
 @dataclass(frozen=True)
 class MarkerParams:
     """The two markers and the thresholding camera image (our choices; the chapter only says it thresholds
-    the image and takes blob centroids, §4.4).
+    the image and takes blob centroids).
 
     Attributes
     ----------
@@ -353,25 +359,28 @@ def default_system_params():
 # ------------------------------------------------------------------------------------------- gains
 @dataclass(frozen=True)
 class ControllerGains:
-    """Gains of law (15) and filter (18) (spec §6.1).
+    """Gains of law (15) and filter (18) (the chapter's values of Sec. 4 by default).
 
     Attributes
     ----------
     k1, k2 : tuple of 3 floats
         ψ1 amplitude (V) and shape (rad, or deg when ``psi_unit='deg'``): ψ1j(x) = (2k1_j/π) atan(x/k2_j).
     k1_z, k2_z : tuple of 3 floats or None
-        The same for ψ2 on the filter output z; None (default) means k1, k2 (A4: the chapter gives one set).
+        The same for ψ2 on the filter output z; None (default) means k1, k2 (the chapter gives one set,
+        Remark 5).
         Read them through :attr:`psi2_k1`, :attr:`psi2_k2`.
     alpha : float
         Filter pole α of (18), 1/s.
     a4, a5 : float
         Gravity parameters of ĝ_φ (Table 1 a_φ4, a_φ5).
     g_bar : float
-        Factor multiplying a4, a5 in ĝ_φ: 1 (default, A2) or 9.81 (the literal reading, N1).
+        Factor multiplying a4, a5 in ĝ_φ: 1 (default: a4, a5 already gravity amplitudes in V;
+        with 9.81 the chapter's gains violate (17) everywhere) or 9.81 (the literal reading, N1).
     psi_unit : {'rad', 'deg'}
-        Unit in which φ̃ and z enter the sigmoids (A3; 'deg' only reproduces N2).
+        Unit in which φ̃ and z enter the sigmoids (rad, the unit of φ; 'deg' only reproduces N2, which does not
+        converge at 50 Hz).
     filter : {'zoh', 'euler'}
-        Discretisation of (18) at the frame period (§6.2 step 5).
+        Discretisation of (18) at the frame period (exact ZOH or forward Euler).
     name, description : str
     """
 
@@ -406,12 +415,12 @@ class ControllerGains:
 
     @property
     def psi2_k1(self):
-        """ψ2 amplitudes, V: ``k1_z`` if given, else ``k1`` (A4)."""
+        """ψ2 amplitudes, V: ``k1_z`` if given, else ``k1``."""
         return self.k1 if self.k1_z is None else self.k1_z
 
     @property
     def psi2_k2(self):
-        """ψ2 shapes: ``k2_z`` if given, else ``k2`` (A4)."""
+        """ψ2 shapes: ``k2_z`` if given, else ``k2``."""
         return self.k2 if self.k2_z is None else self.k2_z
 
     def overridden(self, mapping, where='controller'):
@@ -436,7 +445,8 @@ def gain_preset_names(path=None):
 
 
 def load_gains(name='chapter', path=None):
-    """One named gain preset (spec §6.1: ``'chapter'`` = k1 (7.65, 2.25, 1.75), k2 (4.35, 1.98, 1.15), α = 5).
+    """One named gain preset (``'chapter'``: Sec. 4 of the chapter, k1 (7.65, 2.25, 1.75), k2 (4.35, 1.98, 1.15),
+    α = 5).
 
     Raises
     ------

@@ -1,5 +1,5 @@
-"""Arm simulator: M(q) q̈ + C(q, q̇) q̇ + diag(b) q̇ + g(q) = τ (spec §3.2) integrated with fixed-step RK4 under a
-zero-order-held torque (§6.2: one camera frame, 20 sub-steps of 1 ms at 50 Hz).
+"""Arm simulator: M(q) q̈ + C(q, q̇) q̇ + diag(b) q̇ + g(q) = τ (chapter eq. (1) with viscous friction) integrated with
+fixed-step RK4 under a zero-order-held torque (one camera frame, 20 sub-steps of 1 ms at 50 Hz).
 
 State x = [q1, q2, q3, q̇1, q̇2, q̇3] (rad, rad/s), input τ (V). The per-frame integrator is one function in
 the subset of Python that numba compiles; the ``'python'`` backend runs the very same source uncompiled, as
@@ -15,7 +15,7 @@ from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.visual_servo.params import ArmParams
 
 
-#: A speed above this (rad/s) or a non-finite state stops the run: no arm of §3 gets there under |τ| < 16 V.
+#: A speed above this (rad/s) or a non-finite state stops the run: no arm of ``params.py`` gets there under |τ| < 16 V.
 SPEED_DIVERGED = 1.0e3
 
 
@@ -44,7 +44,7 @@ def _accel(q2, q3, v1, v2, v3, t1, t2, t3, p):
     d2 = -p[1] * sa - p[2] * sb - 2.0 * p[3] * sc
     d3 = -p[2] * sb - p[3] * (sc + s3)
     h = p[3] * s3
-    # C q̇ (Christoffel form, spec §3.2) and gravity
+    # C q̇ (Christoffel form, so that Ṁ − 2C is skew: Property 2) and gravity
     cq1 = (d2 * v2 + d3 * v3) * v1
     cq2 = -0.5 * d2 * v1 * v1 - h * (2.0 * v2 * v3 + v3 * v3)
     cq3 = -0.5 * d3 * v1 * v1 + h * v2 * v2
@@ -118,14 +118,14 @@ def compiled_accel():
 
 
 class ArmPlant:
-    """The "true" arm of the scenarios (spec §3.4 plant RP or a variant).
+    """The "true" arm of the scenarios (the reference plant RP or a variant).
 
     Parameters
     ----------
     arm : ArmParams
         True plant parameters (use the ``with_*`` variants of :class:`ArmParams` for S2, S5, S6, N1).
     n_sub : int
-        RK4 sub-steps per :meth:`step` (default 20: 1 ms at 50 Hz, §6.2).
+        RK4 sub-steps per :meth:`step` (default 20: 1 ms at 50 Hz).
     q0, qd0 : sequence of 3 floats, optional
         Initial joint angles (rad) and speeds (rad/s); default 0.
     t0 : float

@@ -1,9 +1,9 @@
-"""Joint image angles φ from the two marker features (spec §4.4 with review C2.1): the three modes.
+"""Joint image angles φ from the two marker features: the three modes.
 
 * ``ideal``: φ = q (the theorem-level tests; the features are not used).
-* ``exact``: least squares on the full perspective model (§4.2) by Gauss–Newton from the previous frame's φ.
+* ``exact``: least squares on the full perspective model (eq. (8)) by Gauss–Newton from the previous frame's φ.
   Frame 0 is seeded with the known initial pose q(0) (the chapter gives φ(0)); seeding from the calibration
-  pose converges to the kinematic alias (q1+π, π−q2, −q3), which produces identical features (review C2.1).
+  pose converges to the kinematic alias (q1+π, π−q2, −q3), which produces identical features.
 * ``affine``: the chapter-like geometric method under weak perspective, with calibrated shoulder image and
   link image lengths; biased by perspective at D = 2 m (S10).
 
@@ -22,9 +22,9 @@ MODES = ('ideal', 'exact', 'affine')
 #: Pose imaged for the calibration of the ``affine`` mode: arm plane parallel to the image, links horizontal.
 CALIBRATION_POSE = (math.pi / 2, 0.0, 0.0)
 _TWO_PI = 2.0 * math.pi
-#: Prior weight ρ (px/rad) toward the extrapolated pose in the elbow-only solve ([OURS]).
+#: Prior weight ρ (px/rad) toward the extrapolated pose in the elbow-only solve (the package's choice).
 ELBOW_PRIOR = 5.0
-#: Per-frame decay of the φ3 rate while only the elbow is seen ([OURS]).
+#: Per-frame decay of the φ3 rate while only the elbow is seen (the package's choice).
 ELBOW_RATE_DECAY = 0.8
 #: Levenberg damping factor of the Gauss–Newton steps (μ = _DAMPING · trace(JᵀJ)).
 _DAMPING = 1e-6
@@ -54,7 +54,7 @@ def unwrapped(phi, reference):
 
 
 class IdealReconstruction:
-    """φ = q: a perfect reconstruction (spec §4.4 mode 1); the caller passes the true q."""
+    """φ = q: a perfect reconstruction (mode ``ideal``); the caller passes the true q."""
 
     mode = 'ideal'
 
@@ -75,7 +75,7 @@ class IdealReconstruction:
 
 
 class ExactReconstruction:
-    """Gauss–Newton solution of min_φ ‖features(φ) − measured‖² with the full camera model (§4.4 mode 2).
+    """Gauss–Newton solution of min_φ ‖features(φ) − measured‖² with the full camera model (mode ``exact``).
 
     Parameters
     ----------
@@ -85,21 +85,22 @@ class ExactReconstruction:
     geometry : ArmGeometry
         Known link geometry.
     phi0 : sequence of 3 floats
-        Known initial pose, rad: the seed of frame 0 (review C2.1). φ1 of the frame-0 result is then shifted
+        Known initial pose, rad: the seed of frame 0 (never the calibration pose: its
+        solution is the alias). φ1 of the frame-0 result is then shifted
         into (−π, π].
     iterations : int
-        Maximum Gauss–Newton iterations per frame (8, §4.4).
+        Maximum Gauss–Newton iterations per frame (8).
     step_tol : float
-        Stop when the largest step component is below this, rad (1e-10, review C2.1).
+        Stop when the largest step component is below this, rad (1e-10).
     tip_margin : float
         px; a tip marker closer than this to the image border (or to the elbow marker) is taken as not
         cleanly visible (:meth:`reconstruct_elbow`). Default 4 px: the 2.1 px tip marker plus two pixels.
 
     Notes
     -----
-    Every step is Levenberg-damped with μ = 1e-6·trace(JᵀJ) (review C2.1 asks for 1e-6·‖JᵀJ‖ when
-    σ_min(J) < 1 px/rad, near q1 ≈ 0 and, in this mode, near q1 ≈ ±90° where φ1 is seen only through
-    perspective, C2.2). Damping moves no fixed point (Jᵀr = 0 there) and is negligible for a well-conditioned
+    Every step is Levenberg-damped with μ = 1e-6·trace(JᵀJ) (damping of about 1e-6·‖JᵀJ‖ is
+    needed where σ_min(J) < 1 px/rad, near q1 ≈ 0 and, in this mode, near q1 ≈ ±90° where φ1 is seen only through
+    perspective). Damping moves no fixed point (Jᵀr = 0 there) and is negligible for a well-conditioned
     J (μ ≈ 0.02 px²/rad² against σ_min² ≫ 1), so applying it always gives the same solutions without an
     eigenvalue test per iteration. The alias (q1+π, π−q2, −q3) is never
     observable: continuity from a correct seed is what excludes it.
@@ -108,7 +109,7 @@ class ExactReconstruction:
     pose can be far from the new one and plain Gauss–Newton from it may land on the alias or on the front/back
     mirror minimum. The first frame after a gap therefore solves from several seeds (last pose, its
     constant-rate extrapolation over the gap, the weak-perspective solutions of the four sign choices) and keeps
-    the low-residual solution nearest to the extrapolation ([OURS]; the spec has no lost frames).
+    the low-residual solution nearest to the extrapolation (the package's rule; the chapter has no lost frames).
     """
 
     mode = 'exact'
@@ -149,7 +150,7 @@ class ExactReconstruction:
         return self._prev + (self._since + 1) * self._rate
 
     def reconstruct_elbow(self, elbow):
-        """φ (rad) from the elbow marker alone (the tip outside the frame), an [OURS] extension.
+        """φ (rad) from the elbow marker alone (the tip outside the frame), the package's extension.
 
         The elbow image depends on φ1, φ2 only: they are solved by Gauss–Newton from the extrapolated pose
         with a weak prior toward it (ρ = :data:`ELBOW_PRIOR` px/rad: negligible where the elbow image is
@@ -200,7 +201,7 @@ class ExactReconstruction:
         """φ3 nearest to ``phi[2]`` for which the tip is not cleanly visible: outside the image shrunk by
         ``tip_margin`` px, or within ``tip_margin`` px of the elbow marker (hidden behind or merged with it).
 
-        The tip was not seen, so a φ3 that puts it well inside the image contradicts the frame ([OURS]).
+        The tip was not seen, so a φ3 that puts it well inside the image contradicts the frame (the package's rule).
         """
         if self._phi3_grid is None:
             self._phi3_grid = np.linspace(-math.pi, math.pi, 721)
@@ -281,7 +282,8 @@ class ExactReconstruction:
 
 @dataclass(frozen=True)
 class AffineCalibration:
-    """What the ``affine`` mode knows from calibration (spec §4.4 [CH] + our calibration pose).
+    """What the ``affine`` mode knows from calibration (the chapter: base image and link image lengths, plus the
+    package's calibration pose).
 
     Attributes
     ----------
@@ -299,7 +301,7 @@ class AffineCalibration:
 
 
 def calibrate(camera, geometry, pose=CALIBRATION_POSE):
-    """Image the arm at the calibration pose (90°, 0, 0) and read off S, B, L1, L2, L3 (spec §4.4).
+    """Image the arm at the calibration pose (90°, 0, 0) and read off S, B, L1, L2, L3.
 
     Parameters
     ----------
@@ -316,13 +318,13 @@ def calibrate(camera, geometry, pose=CALIBRATION_POSE):
 
 
 class AffineReconstruction:
-    """The chapter-like geometric reconstruction under weak perspective (spec §4.4 mode 3).
+    """The chapter-like geometric reconstruction under weak perspective (mode ``affine``).
 
     With A = (e − s)/L2 and B = (t − e)/L3: sin φ2 = A_z, sin(φ2+φ3) = B_z, cos φ2 = σ2 √(1 − A_z²),
     cos(φ2+φ3) = σ3 √(1 − B_z²) and sin φ1 = (A_y cos φ2 + B_y cos(φ2+φ3)) / (cos²φ2 + cos²(φ2+φ3)) (least
     squares of A_y = cos φ2 sin φ1, B_y = cos(φ2+φ3) sin φ1), clipped to ±1. The signs σ2, σ3 minimise
     (image residual (px²) × 1e3 + ‖φ − φ_prev‖²): the mirror (φ1, φ2, φ3) ↔ (−φ1, π − φ2, −φ3) has the same
-    residual and only continuity resolves it (Remark 4, A14).
+    residual and only continuity resolves it (Remark 4).
 
     Parameters
     ----------

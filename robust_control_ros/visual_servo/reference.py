@@ -1,9 +1,10 @@
-"""Desired joint image angles φ_d(t) of the scenarios (spec §9).
+"""Desired joint image angles φ_d(t) of the scenarios (docs/scenarios.md).
 
-* :class:`StepReference`: piecewise-constant set-points, the chapter's regulation run (A17): (−30, −30, −30)°
+* :class:`StepReference`: piecewise-constant set-points, the chapter's regulation run (Sec. 4, Fig. 6): (−30, −30, −30)°
   from 0 s and (30, 40, 40)° from 5 s. A set-point switches at the first frame with t ≥ t_i (within 1e-9 s), so
-  switching goes by frame index, not by a floating-point comparison of accumulated times (review C5.3).
-* :class:`HarmonicReference`: φ_d(t) = c + a_s sin(2πt/P) + a_c cos(2πt/P), the tracking stand-in T1 (A26).
+  switching goes by frame index, not by a floating-point comparison of accumulated times.
+* :class:`HarmonicReference`: φ_d(t) = c + a_s sin(2πt/P) + a_c cos(2πt/P), the tracking stand-in T1 (the
+  trajectory of Fig. 7 is not given).
 """
 import math
 
@@ -33,7 +34,7 @@ class StepReference:
         return self.values[max(i, 0)].copy()
 
     def windows(self, duration):
-        """[t_i, t_{i+1}) intervals of constant set-point within the run (W1, W2 of §9), s."""
+        """[t_i, t_{i+1}) intervals of constant set-point within the run (W1, W2 of S1), s."""
         edges = [t for t in self.times if t < duration - _EPS] + [duration]
         return tuple((float(a), float(b)) for a, b in zip(edges[:-1], edges[1:]))
 

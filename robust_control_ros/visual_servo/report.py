@@ -20,7 +20,7 @@ PLOTS = {
     'image_trajectories.png': 'marker trajectories (true and measured) drawn over a camera frame',
     'phi_error.png': 'φ̃ = φ − φ_d per joint over time, lost frames marked',
     'torques.png': 'τ per joint over time',
-    'lyapunov.png': 'V(t) of §7.2 from the true state and the filter output',
+    'lyapunov.png': 'V(t) of (23) corrected, from the true state and the filter output',
 }
 _REASON_NAMES = {code: name for name, code in topics.LOST_REASONS.items()}
 _DEG = 180.0 / math.pi

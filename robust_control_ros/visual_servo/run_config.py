@@ -23,7 +23,7 @@ class RunConfig:
         RK4 sub-steps per frame.
     time : {'discrete', 'continuous'}
     q0 : numpy.ndarray
-        Initial joint angles, rad (q̇(0) = 0); also the known seed of the reconstruction (review C2.1).
+        Initial joint angles, rad (q̇(0) = 0); also the known seed of the reconstruction.
     reference : StepReference or HarmonicReference
     arm : ArmParams
         The true plant.
@@ -82,5 +82,5 @@ class RunConfig:
         return int(round(self.duration * self.frame_rate))
 
     def windows(self):
-        """Constant-set-point windows (W1, W2 of §9) or the T1 transient/steady split, s."""
+        """Constant-set-point windows (W1, W2 of S1) or the T1 transient/steady split, s."""
         return self.reference.windows(self.duration)

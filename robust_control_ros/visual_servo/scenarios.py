@@ -1,4 +1,4 @@
-"""Visual-servo reference scenarios of spec §9 (with the review's corrections) as data:
+"""Visual-servo reference scenarios (docs/scenarios.md) as data:
 ``config/scenarios/visual_servo_*.yaml``.
 
 File schema (every key is checked; an unknown key is an error; numbers may be arithmetic strings)::
@@ -6,7 +6,7 @@ File schema (every key is checked; an unknown key is an error; numbers may be ar
     system: visual_servo               # required, marks the file for this loader
     name: visual_servo_s1              # required, = file stem
     description: text                  # optional
-    spec: "§9 S1"                      # optional, where the scenario comes from
+    spec: "S1"                         # optional, where the scenario comes from (free text)
     expect: pass | informational | failure
     duration: 15.0                     # s
     frame_rate: 50                     # frames/s (optional, default the camera's 50; continuous: output grid)
@@ -17,7 +17,7 @@ File schema (every key is checked; an unknown key is an error; numbers may be ar
       kind: steps
       steps: [{t: 0, phi_d_deg: [-30, -30, -30]}, {t: 5, phi_d_deg: [30, 40, 40]}]
       # or kind: harmonic, center_deg: [..], sin_deg: [..], cos_deg: [..], period: 8
-    plant:                             # optional variants of the reference plant RP (§3.4)
+    plant:                             # optional variants of the reference plant RP
       payload: 0.05                    # kg at the tip
       inertia_scale: 2                 # π1…π6 and Jr
       friction: 0                      # V s/rad, one number or a list of 3

@@ -1,17 +1,18 @@
 """Closed-loop visual-servo runs without ROS: the plant, camera, tracker, reconstruction and controller objects a
-node uses (spec §6.2, §9).
+node uses (the scenarios of docs/scenarios.md).
 
 Discrete time (every scenario but S0), per frame k at t_k = k·T_s:
 
 1. the true features of the plant camera (possibly rolled, S11) at q(t_k); a frame with a feature outside the
-   320×240 image is counted (review C2.3: about 30 frames in S1, in every mode);
+   320×240 image is counted (about 30 frames in S1, in every mode: the
+   tip leaves the bottom of the frame during the transients);
 2. the measurement: ``ideal`` φ = q; otherwise either the features with noise and quantisation, or, with the
    image path, render → track (:mod:`~robust_control_ros.visual_servo.image`,
    :mod:`~robust_control_ros.visual_servo.tracking`), then the ``exact`` or ``affine`` reconstruction;
 3. a lost feature (the tracker refuses): with ``use_elbow`` (default) and the elbow still seen, the exact
-   reconstruction solves φ1, φ2 from it alone ([OURS]); otherwise the last valid φ is held
+   reconstruction solves φ1, φ2 from it alone (the package's extension); otherwise the last valid φ is held
    (``on_lost='hold'``, default) or the controller's safe output is applied without updating it (``'safe'``);
-4. latency: the controller gets φ_{k−d} (review C5.2);
+4. latency: the controller gets φ_{k−d} (φ_0 for k < d);
 5. τ_k = controller.update(t_k, φ, φ_d(t_k)), held over the frame while the plant integrates (RK4, n_sub).
 
 Continuous time (S0): plant and filter (18) in one ODE with the continuous law, DOP853 at tight tolerance,
@@ -198,7 +199,7 @@ def _discrete(cfg):
 def _continuous(cfg, rtol=1e-11, atol=1e-13):
     """S0: plant + filter + continuous law integrated together (DOP853), sampled on the frame grid."""
     if cfg.mode != 'ideal' or cfg.image or cfg.delay:
-        raise ValueError('continuous runs use the ideal measurement without latency (spec §9 S0)')
+        raise ValueError('continuous runs use the ideal measurement without latency (scenario S0)')
     accel = compiled_accel()
     p = cfg.arm.vector()
     gains = cfg.gains
@@ -211,7 +212,7 @@ def _continuous(cfg, rtol=1e-11, atol=1e-13):
 
     n = cfg.frames
     t_grid = np.arange(n) / cfg.frame_rate
-    x = np.concatenate([cfg.q0, np.zeros(3), -np.asarray(cfg.q0)])        # w(0) = −φ(0) (A16)
+    x = np.concatenate([cfg.q0, np.zeros(3), -np.asarray(cfg.q0)])        # w(0) = −φ(0): z(0) = 0
     states = np.full((n, 9), math.nan)
     for t0, t1 in cfg.windows():
         phi_d = cfg.reference(t0)

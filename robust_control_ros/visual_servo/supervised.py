@@ -6,7 +6,7 @@ One object answers each φ of the feature tracker with the command (joint torque
 
 What it decides (docs/interfaces.md, "Controller supervision"):
 
-* the start gate: ``start`` runs the law from the next admitted φ (filter w_0 = −φ_0 (A16), frame time 0 there);
+* the start gate: ``start`` runs the law from the next admitted φ (filter w_0 = −φ_0, frame time 0 there);
 * the frame time from the φ's stamp, t_ref = round((stamp − start stamp)/T)·T, so a late frame never shifts the
   set-point schedule;
 * the safe output ĝ_φ(φ_d) for a lost frame, a φ that is not usable or one the law refuses (the law's filter is

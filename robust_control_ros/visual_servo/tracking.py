@@ -1,5 +1,5 @@
 """Marker tracking in a mono8 image: threshold, connected components, coverage-weighted centroids
-(spec §4.4: the chapter thresholds the image and takes blob centroids).
+(the chapter thresholds the image and takes blob centroids).
 
 The tracker returns the two marker positions as features [y_E, z_E, y_T, z_T] (px from the principal point,
 y right, z up) or refuses with :class:`FeatureLost` naming why:

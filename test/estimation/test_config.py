@@ -1,4 +1,4 @@
-"""Estimator settings: defaults per plant model, strict overrides, derived values (spec §4.2, review)."""
+"""Estimator settings: defaults per plant model, strict overrides, derived values."""
 import pytest
 
 from robust_control_ros.errors import ConfigError
@@ -6,18 +6,18 @@ from robust_control_ros.estimation.config import default_settings, estimator_con
 
 
 def test_review_defaults_input_delay_per_plugin_and_p0_of_s1():
-    # review check 1: d = 0 for the DC plugins (measured voltage), 1 for the PMSM (commanded voltage)
+    # d = 0 for the DC plugins (measured voltage), 1 for the PMSM (commanded voltage)
     assert estimator_config('dc_locked_rotor')['input_delay_samples'] == 0
     assert estimator_config('dc_mechanical', {'known': {'k_t': 0.08, 'R_a': 2.0}})['input_delay_samples'] == 0
     assert estimator_config('pmsm_dq', {'flux': {'omega_n': 100.0}})['input_delay_samples'] == 1
-    # the online-vs-batch check of S1 needs p0 = 1e3 (review check 1)
+    # the online-vs-batch check of S1 needs p0 = 1e3 (with 0.1, L differs from the batch result by up to 9 %)
     assert estimator_config('dc_locked_rotor')['p0'] == 1e3
     assert estimator_config('dc_locked_rotor')['offline.estimator'] == 'iv'
 
 
 def test_forgetting_is_a_memory_time():
     c = estimator_config('pmsm_dq', {'sample_time': 1e-4, 'memory_time': 1.0, 'flux': {'omega_n': 1497.5}})
-    assert c.forgetting == pytest.approx(0.9999)        # spec S3: lambda = 0.9999 at 10 kHz
+    assert c.forgetting == pytest.approx(0.9999)        # scenario S3: lambda = 0.9999 at 10 kHz
     assert c.with_values(memory_time=None).forgetting == 1.0
     assert c.samples('warmup_time') == 2000
 
@@ -52,7 +52,7 @@ def test_required_known_values_and_flux_speed():
 
 
 def test_flux_gain_from_the_bandwidth_at_nominal_speed():
-    # spec §1.5: k_app = L_q omega_f / omega_n; omega_f = 37 rad/s gives 2e-5 H for the [M] motor
+    # k_app = L_q omega_f / omega_n (observer (M-50c)); omega_f = 37 rad/s gives 2e-5 H for the [M] motor
     c = estimator_config('pmsm_dq', {'flux': {'omega_n': 1497.5, 'bandwidth_at_nominal_hz': 37.0 / 6.283185307}})
     assert flux_gain(c, 0.8e-3) == pytest.approx(1.977e-5, rel=1e-3)
     assert flux_gain(c.with_values(**{'flux.k_app': 2.0}), 0.8e-3) == 2.0

@@ -1,4 +1,4 @@
-"""[BB] §IV-B regressions (spec §3, review checks 1-2): exact recovery, delay cancellation, spec check values."""
+"""[BB] §IV-B regressions (eqs. (11), (12)): exact recovery, delay cancellation, check values."""
 import math
 
 import numpy as np
@@ -24,7 +24,7 @@ def _aligned(model, rec, delay=0):
 
 @pytest.mark.parametrize('delay', [0.0, 1.5e-4, 4.5e-4])
 def test_bb11_recovers_r_l_and_the_delay_exactly_and_the_delay_cancels(delay):
-    # noise-free locked-rotor data: (11) is exact for 0 <= Δ < T_s, R and L do not depend on Δ (spec §3.1)
+    # noise-free locked-rotor data: (11) is exact for 0 <= Δ < T_s, R and L do not depend on Δ
     rec = simulate_rig(S1_MOTOR, s1_voltage(), TS, setup='locked', delay=delay)
     model = LockedRotorModel(estimator_config('dc_locked_rotor', {'sample_time': TS}))
     est = fit_batch(model, _aligned(model, rec), 'ls')
@@ -39,7 +39,7 @@ def test_bb11_recovers_r_l_and_the_delay_exactly_and_the_delay_cancels(delay):
 
 
 def test_reparametrisation_improves_conditioning_as_in_the_spec():
-    # spec §3.1 / review check 1: condition number 25 -> 17 on S1 ([y, u[k], u[k+1]] vs [y, u[k], Δu])
+    # the reparametrisation: condition number 25 -> 17 on S1 ([y, u[k], u[k+1]] vs [y, u[k], Δu])
     rec = simulate_rig(S1_MOTOR, s1_voltage(), TS, setup='locked', delay=1.5e-4)
     model = LockedRotorModel(estimator_config('dc_locked_rotor', {'sample_time': TS}))
     _, X, _, _ = stacked_rows(model, _aligned(model, rec))
@@ -61,7 +61,7 @@ def test_locked_rotor_jacobian_matches_the_spec_formulas():
     R = (1 - pole) / gamma
     ln = math.log(pole)
     dR = [-1 / gamma, -(1 - pole) / gamma ** 2]
-    dL = [-TS * (dR[0] / ln - R / (pole * ln ** 2)), -TS * dR[1] / ln]       # spec §3.1 step 6
+    dL = [-TS * (dR[0] / ln - R / (pole * ln ** 2)), -TS * dR[1] / ln]       # delta method
     scale = model.theta_scale()[:2]
     assert J[0, :2] == pytest.approx(np.array(dR) * scale, rel=1e-5)
     assert J[1, :2] == pytest.approx(np.array(dL) * scale, rel=1e-5)
@@ -69,7 +69,7 @@ def test_locked_rotor_jacobian_matches_the_spec_formulas():
 
 
 def test_s2_plant_numbers_of_the_spec():
-    # S2a: tau_m = 47.6 ms, Phi_m = 0.98955, peak 190 rad/s (review check 2)
+    # S2a: tau_m = 47.6 ms, Phi_m = 0.98955, peak 190 rad/s
     a = (1e-3 * 2.0 + 0.08 ** 2) / (2e-4 * 2.0)
     assert 1.0 / a == pytest.approx(47.6e-3, rel=1e-3)
     assert math.exp(-a * TS) == pytest.approx(0.98955, abs=1e-5)
@@ -88,7 +88,7 @@ def test_bb12_recovers_b_and_j_exactly_on_model_data():
 
 
 def test_mechanical_sensitivities_and_b_share_of_the_spec():
-    # spec §3.2 / review check 2: 1 % in k_t -> b -2.2 %, J +1 %; 1 % in R_a -> b -1 %, J -1 %
+    # 1 % in k_t -> b -2.2 %, J +1 %; 1 % in R_a -> b -1 %, J -1 %
     cfg = estimator_config('dc_mechanical', {'sample_time': TS, 'known': {'k_t': 0.08, 'R_a': 2.0}})
     model = MechanicalModel(cfg)
     theta = model.theta_from_physical((1e-3, 2e-4))

@@ -1,4 +1,4 @@
-"""Identify -> design -> run (issue 7 part 5): a barrier 20 % off nominal, identified from its two [BB] §IV-B
+"""Identify -> design -> run: a barrier 20 % off nominal, identified from its two [BB] §IV-B
 experiments, designed for with the package's design command, and run in S0 against the nominal design.
 
 The identified parameter file goes through the same path as ``robust-control design barrier --params FILE``

@@ -51,7 +51,8 @@ def test_unidirectional_driver_freewheels_and_floats():
 def test_barrier_plant_state_gives_r_a_with_the_rotor_locked(mode):
     # the package's barrier plant, rotor held on the closed stop by a head wind, duty steps at 100 Hz:
     # period means of voltage and current obey (11) with d = 0 (the averaging acts like a delay inside the
-    # period), so R_a follows; at 100 Hz the pole is e^{-10}: L_a is not identifiable (spec §3, BB5/BB6)
+    # period), so R_a follows; at 100 Hz the pole is e^{-10}: L_a is not identifiable (hence the rig:
+    # 2 kHz, DC supply)
     p = default_barrier_params()
     plant = BarrierPlant(p, mode=mode, wind=(1000.0, 0.0, 0.5))
     delta = np.repeat(np.random.default_rng(0).uniform(0.2, 0.6, 60), 5)
@@ -75,7 +76,7 @@ def test_barrier_plant_state_gives_r_a_with_the_rotor_locked(mode):
 
 
 def test_imposed_speed_stand_matches_the_spec_s3_description():
-    # spec S3: voltages peak at about 180 V (d) and 275 V (q), no saturation; i_q tracks 100 A
+    # scenario S3: voltages peak at about 180 V (d) and 275 V (q), no saturation; i_q tracks 100 A
     idr = injection_schedule(np.random.default_rng(0), (-30.0, 10.0), (5e-3, 10e-3, 20e-3), 2.0, 1e-4)
     assert set(np.unique(idr)) == {-30.0, 10.0}
     rec = simulate_imposed_speed(DqMotor(), CurrentLoop(), 1e-4, 2.0, omega_final=1497.5, ramp_time=1.5,

@@ -1,4 +1,4 @@
-"""Offline identification (spec §4.5) and the barrier parameter file it writes (issue 7 part 3, brief part 2)."""
+"""Offline identification and the barrier parameter file it writes."""
 import math
 from dataclasses import replace
 
@@ -38,7 +38,7 @@ def test_fit_record_infers_the_sample_time_and_reports(s1_record):
     rep = res.report()
     assert rep['values']['R_a'] == pytest.approx(2.0, rel=3e-3) and rep['std_dev']['R_a'] > 0
     assert set(rep['delay_scan']) == {0, 1, 2, 3} and rep['input_delay_samples'] == {'configured': 0, 'selected': 0}
-    assert rep['pe']['min_eig'] >= 4.6e-3               # spec §4.6 table: DC locked rotor, random steps
+    assert rep['pe']['min_eig'] >= 4.6e-3               # DC locked rotor, random steps
     assert 0 < rep['nrmse'] < 0.05 and rep['status'] == 'CONVERGED'
     with pytest.raises(ConfigError) as info:
         fit_record({'t': s1_record['t'], 'u_a_mean': s1_record['u_a_mean']}, 'dc_locked_rotor')
@@ -50,7 +50,7 @@ def test_misaligned_record_is_flagged_and_the_scan_recovers(s1_record):
     assert res.selected_delay == 0 and codes.DELAY_MISMATCH in res.warnings
     assert res.value('R_a') == pytest.approx(2.0, rel=3e-3)
     wrong = fit_record(s1_record, 'dc_locked_rotor', {'input_delay_samples': 1}, delay_scan=False)
-    assert abs(wrong.value('R_a') / 2.0 - 1) > 3e-3               # review check 1: R +0.46 %
+    assert abs(wrong.value('R_a') / 2.0 - 1) > 3e-3               # the wrong delay d = 1: R +0.46 %
 
 
 def test_no_excitation_offline_is_flagged_not_corrupted():

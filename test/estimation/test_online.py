@@ -1,6 +1,6 @@
-"""The online estimator a node feeds sample by sample (spec §4.3-§4.4, §4.7): API and bad input.
+"""The online estimator a node feeds sample by sample: API and bad input.
 
-Each bad-input kind (issue 7 part 6) has a test: the sample is rejected and counted, θ and P do not move,
+Each bad-input kind has a test: the sample is rejected and counted, θ and P do not move,
 and the published estimate is held and flagged.
 """
 import math
@@ -135,7 +135,7 @@ def test_outlier_is_rejected_after_the_warm_up(s1_record):
 
 
 def test_no_excitation_holds_the_published_values_and_stops_forgetting(s1_record):
-    # well excited for 1 s, then a constant voltage: POOR_EXCITATION, published values held (spec §4.4),
+    # well excited for 1 s, then a constant voltage: POOR_EXCITATION, published values held,
     # forgetting off (conditional forgetting) so that P does not wind up
     est = _est(memory_time=0.2)
     good = _feed(est, s1_record, 0, 2000)

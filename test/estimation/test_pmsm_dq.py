@@ -1,4 +1,4 @@
-"""Mercorelli's decoupling estimator (spec §1, review check 3): recovery, Jacobians, flux observer, coupling gate."""
+"""Mercorelli's decoupling estimator ([M] Sec. 3): recovery, Jacobians, flux observer, coupling gate."""
 import math
 
 import numpy as np
@@ -15,7 +15,7 @@ from robust_control_ros.estimation.pmsm_experiment import (CurrentLoop, DqMotor,
 from robust_control_ros.estimation.signals import roles_from_record
 
 TS = 1e-4
-M_MOTOR = DqMotor()                        # [M] §1.8: 0.08723 Ohm, 0.8 mH, 0.167 Wb, p = 22
+M_MOTOR = DqMotor()                        # [M] Sec. 4: 0.08723 Ohm, 0.8 mH, 0.167 Wb, p = 22
 BASE = {'sample_time': TS, 'known': {'pole_pairs': 22}, 'flux': {'omega_n': 1497.5, 'k_app': 2e-5}}
 
 
@@ -43,7 +43,7 @@ def test_mode_b_jacobian_is_the_analytic_one_of_the_spec(recover):
 
 
 def test_implicit_euler_and_zoh_recovery_differ_by_ts_r_over_2l():
-    # spec §1.4 / M18: 0.55 % for the [M] motor at 10 kHz
+    # implicit Euler vs exact ZOH recovery differ by about T_s R/(2L): 0.55 % for the [M] motor at 10 kHz
     zoh = ModeBModel(estimator_config('pmsm_dq', BASE))
     ie = ModeBModel(estimator_config('pmsm_dq', {**BASE, 'pmsm': {'recover': 'ie'}}))
     theta = zoh.theta_from_physical(0.08723, 0.8e-3, 0.8e-3)
@@ -53,7 +53,7 @@ def test_implicit_euler_and_zoh_recovery_differ_by_ts_r_over_2l():
 
 
 def test_mode_b_structural_floor_on_noise_free_data(clean_s3):
-    # review check 3: trapezoidal coupling, R +0.05 %, L_d -0.07 %, L_q -0.0004 % without noise
+    # trapezoidal coupling, R +0.05 %, L_d -0.07 %, L_q -0.0004 % without noise
     res = fit_record(clean_s3, 'pmsm_dq', BASE, method='ls', delay_scan=False)
     R, L_d, L_q = res.estimate.values
     assert abs(R / 0.08723 - 1) < 2e-3 and abs(L_d / 0.8e-3 - 1) < 2e-3 and abs(L_q / 0.8e-3 - 1) < 1e-4
@@ -80,7 +80,8 @@ def test_flux_observer_m50c_follows_the_q_axis_equation(clean_s3):
 
 
 def test_flux_observer_is_stable_for_negative_speed_and_any_gain():
-    # M11: K = k_app |omega| / L, sign handled by s = sign(omega); implicit Euler is stable for any k_app
+    # K = k_app |omega| / L ([M]'s k_app omega / L is unstable for omega < 0), sign handled by s = sign(omega);
+    # implicit Euler is stable for any k_app
     for k_app in (2e-5, 2.0, 200.0):
         obs = FluxObserver(k_app, TS, omega_min=1.0, psi0=0.1)
         psi = 0.0
@@ -92,7 +93,7 @@ def test_flux_observer_is_stable_for_negative_speed_and_any_gain():
 
 
 def test_coupling_gate_at_standstill_keeps_lq_unidentified_and_publishes_ld():
-    # review check 3 (H): at standstill c = omega i_q is noise; with L_q0 = 2 mH the ungated estimate
+    # at standstill c = omega i_q is noise; with L_q0 = 2 mH the ungated estimate
     # would echo the guess, so L_q is flagged and L_dq falls back to the pole estimate L_d
     rec = _s3(duration=1.2, noise={'current': 0.5, 'speed': 0.5}, omega_final=0.0, ramp=0.0)
     cfg = estimator_config('pmsm_dq', {**BASE, 'initial': {'R0': 0.12, 'L0': 1e-3, 'Lq0': 2e-3},
@@ -118,7 +119,7 @@ def test_salient_names_and_isotropic_names():
 
 @pytest.mark.parametrize('els', [False, True])
 def test_mode_a_faithful_at_low_speed(els):
-    # spec S3-F: the literal scheme converges when the cancellation residual is small (2 % of nominal speed)
+    # scenario S3-F: the literal scheme converges when the cancellation residual is small (2 % of nominal speed)
     rec = _s3(duration=2.0, omega_final=29.95, ramp=1.5)
     cfg = estimator_config('pmsm_dq', {**BASE, 'estimator': 'rls', 'initial': {'R0': 0.12, 'L0': 1e-3},
                                        'pmsm': {'method': 'mercorelli_faithful', 'recover': 'ie', 'els': els}})

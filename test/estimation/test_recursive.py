@@ -1,4 +1,4 @@
-"""RLS / RIV (spec §4.4): agreement with the batch solutions, rejections that leave the state untouched."""
+"""RLS / RIV: agreement with the batch solutions, rejections that leave the state untouched."""
 import numpy as np
 import pytest
 
@@ -72,7 +72,7 @@ def test_active_mask_holds_a_coefficient_and_its_covariance_rows():
     hold = np.array([1.0, 1.0, 0.0])
     for x, y in zip(X, Y):
         rec.update(y, x, active=hold)
-    assert rec.theta[2] == 0.4                                   # held (the coupling gate of review check 3)
+    assert rec.theta[2] == 0.4                                   # held (the coupling gate of the PMSM estimator)
     assert rec.P[2, 2] == 1e3 and rec.P[0, 2] == 0.0 and rec.P[2, 1] == 0.0
     assert np.allclose(rec.theta[:2], theta[:2], atol=0.01)      # the others use y − θ_held·x_held
 

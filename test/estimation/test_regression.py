@@ -1,4 +1,4 @@
-"""Batch LS / IV / OE and helpers (spec §3.1 step 3, §1.6 step 6, §3.2 step 2, §4.8)."""
+"""Batch LS / IV / OE and helpers (the covariances of LS, IV and OE, the PSD clip)."""
 import numpy as np
 import pytest
 from scipy.signal import lfilter

@@ -1,4 +1,4 @@
-"""Sample assembly and bad-sample rules (spec §4.3, §4.7; review check 4)."""
+"""Sample assembly and bad-sample rules (docs/interfaces.md, "Parameter estimation")."""
 import numpy as np
 import pytest
 
@@ -30,7 +30,7 @@ def test_nan_rejects_the_entry_and_splits_the_segment():
 
 
 def test_voltage_flags_travel_with_the_voltage_by_the_input_delay():
-    # review check 4: a VOLTAGE_SATURATED flag on sample j refers to cmd(j) = u[j + d]
+    # a VOLTAGE_SATURATED flag on sample j refers to cmd(j) = u[j + d]
     t, sig = _record()
     flags = np.zeros(50, int)
     flags[20] = codes.FLAG_VOLTAGE_SATURATED
@@ -74,7 +74,7 @@ def test_dropped_out_of_order_and_jittered_samples():
 
 
 def test_zero_current_rule_applies_to_a_commanded_voltage_only_and_is_signed():
-    # review check 4: with a measured terminal voltage zero-current intervals satisfy the model
+    # with a measured terminal voltage zero-current intervals satisfy the model
     t = np.arange(40) * TS
     u = np.where(np.arange(40) < 20, 6.0, -6.0)
     i = np.where(np.arange(40) < 20, 3.0, -3.0)

@@ -1,4 +1,4 @@
-"""Scenario files S1-S5 (spec §5 with the review's corrections): strict loader and the criteria in batch."""
+"""Scenario files S1-S5: strict loader and the criteria in batch."""
 import copy
 
 import pytest

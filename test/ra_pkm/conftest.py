@@ -1,4 +1,4 @@
-"""Shared fixtures of the RA-PKM tests: the §1.2 mechanism and random consistent states in its workspace."""
+"""Shared fixtures of the RA-PKM tests: the default mechanism and random consistent states in its workspace."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""Rest prestress of decentralised PD with offsets and geometry errors (spec §5.1, A-5, A-6; review check 3)."""
+"""Rest prestress of decentralised PD with offsets and geometry errors (chapter (13), (14) corrected)."""
 import numpy as np
 import pytest
 
@@ -26,7 +26,7 @@ def test_offset_prestress_at_v1(p):
 
 
 def test_unequal_gains_example_of_a5(p):
-    """Review E3: V1, K_P = diag(10, 20, 5): e_a nonlinear (0.3503, −0.3697, −0.3574) mrad, linear (0.3485,
+    """V1, K_P = diag(10, 20, 5), Δq_a = (4, 3, −2) mrad: e_a nonlinear (0.3503, −0.3697, −0.3574) mrad, linear (0.3485,
     −0.3689, −0.3608) mrad; the chapter's (14) has mismatched dimensions, the corrected form is used."""
     kp = np.array([10.0, 20.0, 5.0])
     q_d = kin.inverse_kinematics(p, V1)

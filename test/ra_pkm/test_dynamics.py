@@ -1,5 +1,5 @@
-"""Dynamics of spec §3: tree-system model, minimal and redundant coordinates, the pseudoinverse (27), the plant's
-EE-coordinate ODE (the §6.2 unit tests, with the review's tolerances, check 4 / E2)."""
+"""Dynamics (chapter (2), (6)–(11), (21)–(27)): tree-system model, minimal and redundant coordinates, the
+pseudoinverse (27), the plant's EE-coordinate ODE (tolerances that hold on every workspace configuration)."""
 import math
 
 import numpy as np
@@ -26,7 +26,8 @@ def test_spec_3_1_limb_block_and_ee_mass(p):
 
 @pytest.fixture(scope='module')
 def loaded(model):
-    """The mechanism with every option of §1.2 switched on (EE mass, rotor inertia, friction, gravity)."""
+    """The mechanism with every option of ``config/ra_pkm/params.yaml`` switched on (EE mass, rotor inertia, friction,
+    gravity)."""
     return load_mechanism_params(overrides={'m_E': 0.05, 'J_m': 3.35e-6, 'viscous': [0.01, 0.02, 0.03],
                                             'coulomb': [0.002, 0.001, 0.003], 'gravity': [1.0, -9.81]}).vector()
 
@@ -64,7 +65,7 @@ def test_coriolis_matches_lagrange_equations_and_gravity_is_the_gradient_of_V(lo
 
 
 def _dae_acceleration(p, q, qd, c):
-    """[G Jᵀ; J 0][q̈; λ] = [S_aᵀc − Cq̇ − Q; −J̇q̇] (spec §3.6), solved directly."""
+    """[G Jᵀ; J 0][q̈; λ] = [S_aᵀc − Cq̇ − Q; −J̇q̇] (chapter (2) at acceleration level), solved directly."""
     G, C, Q = dyn.mass_matrix(p, q), dyn.coriolis(p, q, qd), dyn.generalized_forces(p, q, qd)
     J = kin.constraint_jacobian(p, q)
     K = np.block([[G, J.T], [J, np.zeros((4, 4))]])
@@ -96,7 +97,7 @@ def test_null_projector_properties(p, states):
         np.testing.assert_allclose(N, N.T, atol=1e-14)
         np.testing.assert_allclose(N @ N, N, atol=1e-13)
         np.testing.assert_allclose(J @ N, 0, atol=1e-14)
-        assert np.count_nonzero(np.linalg.svd(N, compute_uv=False) > 1e-9) == 2    # review E2: not matrix_rank
+        assert np.count_nonzero(np.linalg.svd(N, compute_uv=False) > 1e-9) == 2    # σ > 1e-9, not matrix_rank
         F, _ = kin.ee_maps(p, q)
         np.testing.assert_allclose(N, F @ np.linalg.solve(F.T @ F, F.T), atol=1e-12)
         np.testing.assert_allclose(N @ qd, qd, atol=1e-13)
@@ -109,7 +110,8 @@ def test_null_projector_at_the_centre(p):
 
 
 def test_null_projector_rate_against_central_differences(p, states):
-    """Ṅ_J = −(J⁺J̇N_J) − (J⁺J̇N_J)ᵀ (A-9), step 1e-6 along q̇, relative error < 1e-7 (review E2)."""
+    """Ṅ_J = −(J⁺J̇N_J) − (J⁺J̇N_J)ᵀ (chapter Sec. 4.3 with J for the printed B), step 1e-6 along q̇, relative error <
+    1e-7."""
     for *_, q, qd, _ in states[:40]:
         for v in (qd, qd + np.array([0.3, -0.2, 0.1, 0.5, -0.4, 0.2])):       # consistent and inconsistent
             h = 1e-6
@@ -139,7 +141,7 @@ def _rel(a, b):
 
 
 def test_explicit_pseudoinverse_27(p, states):
-    """(27) vs rank-2 truncated SVD and the pair-free closed form A_x(A_xᵀA_x)⁻¹F_xᵀ (review E2)."""
+    """(27) vs rank-2 truncated SVD and the pair-free closed form A_x(A_xᵀA_x)⁻¹F_xᵀ."""
     all_pairs_checked = 0
     for *_, q, _, _ in states:
         At = dyn.projected_control_matrix(p, q)
@@ -164,7 +166,7 @@ def test_explicit_pseudoinverse_27(p, states):
 
 
 def test_max_det_pair_equals_min_B_and_bounds_B(p, states):
-    """Review check 5: the max-area pair is the min-‖B‖∞ pair and has |B| ≤ 1."""
+    """The max-area pair is the min-‖B‖∞ pair and has |B| ≤ 1."""
     for *_, q, _, _ in states:
         At = dyn.projected_control_matrix(p, q)
         best, det = dyn.select_pair(np.ascontiguousarray(At))
@@ -178,7 +180,7 @@ def test_max_det_pair_equals_min_B_and_bounds_B(p, states):
 
 
 def test_chapter_pair_rule_picks_a_near_singular_pair_on_the_path(p):
-    """A-11: min ‖Ã_1‖∞ reaches det(Ã_1Ã_1ᵀ) ~ 1e-9 near t = 2.276 s; max det never drops below 0.05."""
+    """The chapter's rule min ‖Ã_1‖∞ reaches det(Ã_1Ã_1ᵀ) ~ 1e-9 near t = 2.276 s; max det never drops below 0.05."""
     ref = TriangleReference()
     literal, chosen = [], []
     for t in np.arange(1.0, 6.0, 1e-3):
@@ -206,7 +208,7 @@ def test_spec_3_5_check_value_and_equivalence_of_25_and_11(p, states):
         c25 = dyn.inverse_dynamics_redundant(p, q, qd, qdd)
         c11 = dyn.inverse_dynamics_minimal(p, q, qd, qdd)
         np.testing.assert_allclose(c25, c11, atol=1e-14 + 1e-12 * np.max(np.abs(c11)))
-        # any valid minimal coordinates give the same minimum-norm torque (spec §3.3)
+        # any valid minimal coordinates give the same minimum-norm torque (chapter (11))
         Fp, Ap, _ = dyn.minimal_velocity_map(p, q, (1, 2))
         b = Fp.T @ (dyn.mass_matrix(p, q) @ qdd + dyn.coriolis(p, q, qd) @ qd)
         np.testing.assert_allclose(Ap @ np.linalg.solve(Ap.T @ Ap, b), c11, atol=1e-12 * max(1, np.max(np.abs(c11))))
@@ -242,11 +244,11 @@ def test_redundant_model_22_equals_23_and_ctc_lines_of_32(p, states):
         line1 = Gt @ v + Ct @ qd + N @ Q
         np.testing.assert_allclose(line1, N @ (G @ vc + C @ qd + Q), atol=1e-12)
         line2 = N @ (G @ v + C @ qd + Q)
-        assert np.max(np.abs(line2 - line1)) > 1e-6 * np.max(np.abs(line1))     # A-15: the lines differ
+        assert np.max(np.abs(line2 - line1)) > 1e-6 * np.max(np.abs(line1))     # the two printed lines of (32) differ
 
 
 def test_pinv_of_numpy_needs_a_cutoff(p):
-    """Spec §3.5: with a sane cutoff (rcond = 1e-8) numpy's pinv agrees with (27); the third singular value of
+    """With a sane cutoff (rcond = 1e-8) numpy's pinv agrees with (27); the third singular value of
     Ãᵀ is round-off (< 1e-14 relative), which numpy's default cutoff does not always drop."""
     ref = TriangleReference()
     worst = 0.0

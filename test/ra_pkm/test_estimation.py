@@ -1,4 +1,4 @@
-"""Configuration estimate from the three measured angles (spec §2.6) and the desired joint motion (spec §4)."""
+"""Configuration estimate from the three measured angles and the desired joint motion."""
 import numpy as np
 import pytest
 

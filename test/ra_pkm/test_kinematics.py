@@ -1,4 +1,4 @@
-"""Kinematics of spec §2 and the check values of §6.1 (the §6.2 unit tests that need no simulation)."""
+"""Kinematics (chapter Sec. 2.1, (1), (5)) and the check values of the reference path (no simulation needed)."""
 import math
 
 import numpy as np
@@ -92,13 +92,13 @@ def test_convective_term_and_jdot_against_finite_differences(p, states):
         Jd = kin.constraint_jacobian_rate(p, q, qd)
         np.testing.assert_allclose(Jd, Jd_fd, atol=1e-7)
         np.testing.assert_allclose(kin.convective(p, q, qd), Jd @ qd, atol=1e-12)
-        inconsistent = qd + np.linspace(-0.3, 0.4, 6)          # J̇q̇ holds for any q̇ (spec §2.1)
+        inconsistent = qd + np.linspace(-0.3, 0.4, 6)          # J̇q̇ holds for any q̇
         np.testing.assert_allclose(kin.convective(p, q, inconsistent),
                                    kin.constraint_jacobian_rate(p, q, inconsistent) @ inconsistent, atol=1e-12)
 
 
 def test_parameterization_singularity_measure(p, states):
-    """|det J_1^(ij)| = l1 l2³ |cross(d_i, d_j)| |sin q^{k+3}| (spec §2.5)."""
+    """|det J_1^(ij)| = l1 l2³ |cross(d_i, d_j)| |sin q^{k+3}| (chapter Sec. 4.2, Fig. 8)."""
     for *_, q, _, _ in states[:50]:
         cross = kin.pair_cross(p, q)
         for n, pair in enumerate(dyn.PAIRS):
@@ -109,7 +109,7 @@ def test_parameterization_singularity_measure(p, states):
 
 
 def test_minimal_coordinates_give_the_same_motion_as_ee_coordinates(p, states):
-    """F = F_x T⁻¹ with T = ∂(q^i, q^j)/∂x; A = [I; a_k] in joint order (spec §2.4)."""
+    """F = F_x T⁻¹ with T = ∂(q^i, q^j)/∂x; A = [I; a_k] in joint order (chapter (5))."""
     for *_, q, _, _ in states[:30]:
         Fx, Ax = kin.ee_maps(p, q)
         for pair in dyn.PAIRS:

@@ -1,4 +1,4 @@
-"""Control laws of spec §4 (the kernel and the AF projectors): identities that hold at any state."""
+"""Control laws of chapter Secs. 3–4 (the kernel and the AF projectors): identities that hold at any state."""
 
 import numpy as np
 import pytest
@@ -42,7 +42,8 @@ def test_all_model_based_laws_give_the_minimum_norm_inverse_dynamics_without_err
 
 
 def test_apd_feedback_is_the_antagonism_filtered_pd(p, states):
-    """(Ãᵀ)⁺N_J(−K̃_P e − K̃_D ė) = R_{Aᵀ}(−K̃_P ẽ_a − K̃_D ẽ̇_a) (spec §4.4, CHECKED 1e-15)."""
+    """(Ãᵀ)⁺N_J(−K̃_P e − K̃_D ė) = R_{Aᵀ}(−K̃_P ẽ_a − K̃_D ẽ̇_a) (APD = minimum-norm feedforward + AF-filtered PD, to
+    1e-15)."""
     rng = np.random.default_rng(2)
     for *_, q, qd, _ in states[:50]:
         ea, ead = rng.normal(scale=1e-2, size=3), rng.normal(scale=0.1, size=3)
@@ -70,7 +71,7 @@ def test_af_force_and_corrected_command_forms_are_identical(p, states):
 
 
 def test_review_af_example_at_v1_with_unequal_gains(p):
-    """Review check 2: K_P = diag(10, 20, 5), ẽ_a = (4, 3, −2) mrad at V1."""
+    """K_P = diag(10, 20, 5), ẽ_a = (4, 3, −2) mrad at V1."""
     q = kin.inverse_kinematics(p, [0.0, -0.14])
     _, A = kin.ee_maps(p, q)
     eta = kin.null_direction(p, q)
@@ -93,7 +94,7 @@ def test_review_af_example_at_v1_with_unequal_gains(p):
     weighted = Wi @ M.T @ np.linalg.inv(M @ Wi @ M.T) @ M
     np.testing.assert_allclose(weighted, an.af_command_projector(A, kp), atol=1e-14)
     Rk = an.af_command_projector(A, kp)
-    assert np.max(np.abs(Rk - Rk.T)) > 0.1       # not symmetric (review remark 2a)
+    assert np.max(np.abs(Rk - Rk.T)) > 0.1       # not symmetric ((17) with the K_P²-weighted pseudoinverse)
 
 
 def test_af_projector_properties(p, states):
@@ -115,7 +116,7 @@ def _plant_acceleration(p, x, xd, c):
 
 
 def test_closed_loops_on_the_exact_model(p, states):
-    """CTC: N_J(q̈ − v) = 0 with v = q̈^d − K_D ė − K_P e (spec §4.5); APD: N_J(Gë + Cė + K̃_D ė + K̃_P e) = 0."""
+    """CTC: N_J(q̈ − v) = 0 with v = q̈^d − K_D ė − K_P e (chapter (32)); APD: N_J(Gë + Cė + K̃_D ė + K̃_P e) = 0."""
     for x, xd, xdd, q, qd, qdd in states[:40]:
         desired = _desired(p, x + np.array([2e-3, -1e-3]), xd + 0.05, xdd)
         qdes, qddes, qdddes = desired

@@ -1,4 +1,4 @@
-"""Mechanism parameters and their YAML file (spec §1.2)."""
+"""Mechanism parameters and their YAML file (chapter Sec. 3.3 and the package's defaults)."""
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Plant simulator (spec §3.6): EE-coordinate RK4 with ZOH, measurement model, refusal of bad input."""
+"""Plant simulator: EE-coordinate RK4 with ZOH, measurement model, refusal of bad input."""
 import math
 import os
 import subprocess
@@ -20,7 +20,7 @@ def _kinetic_energy(plant, p):
 
 
 def test_free_motion_keeps_kinetic_energy(model, p):
-    """CHECKED in the spec: 2.5e-8 relative over 1 s with RK4 at 1 ms."""
+    """Free motion keeps the kinetic energy to about 2.5e-8 relative over 1 s with RK4 at 1 ms."""
     plant = RaPkmPlant(model, [0.02, -0.03], [0.15, 0.1])
     e0 = _kinetic_energy(plant, p)
     for _ in range(1000):

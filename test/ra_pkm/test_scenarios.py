@@ -1,4 +1,4 @@
-"""RA-PKM scenarios S1–S10 (spec §6.2 as corrected by the review): files, strict loader, closed-loop outcomes."""
+"""RA-PKM scenarios S1–S10 (docs/scenarios.md): files, strict loader, closed-loop outcomes."""
 import copy
 
 import numpy as np
@@ -11,7 +11,8 @@ from robust_control_ros.ra_pkm import metrics, simulate
 from robust_control_ros.ra_pkm.scenarios import (SCENARIO_NAMES, describe, load_ra_pkm_scenario,
                                                  ra_pkm_scenario_from_mapping)
 
-# The spec's acceptance bounds (§6.2; review E2/E3 and ambiguity 6 for S3, S8): the files must carry them.
+# The package's acceptance bounds of the scenarios (S3, S8 with the null torque at the true plant q and the
+# 3-step estimator): the files must carry them.
 # (scenario, case, metric, against, op) -> limit
 SPEC_BOUNDS = {
     ('ra_pkm_s1', 'pd', 'rest_torque_norm', None, 'le'): 1e-9,
@@ -166,8 +167,9 @@ def _pd_null_parts(log, p):
 
 @pytest.mark.slow
 def test_synchronisation_antagonism_is_first_order_in_tracking(outcomes, p):
-    """Review E1 (the spec's §4.1/§5.3 said "second order"): during tracking the D term −K_D η̂ᵀ(A(q) − A(q^d))ẋ^d
-    dominates (peak 7.4e-4 N·m vs 8.7e-6 for the P term in S1); for a setpoint step only the P part exists."""
+    """The synchronisation antagonism is first order in the tracking error, not second: during tracking the D term
+    −K_D η̂ᵀ(A(q) − A(q^d))ẋ^d dominates (peak 7.4e-4 N·m vs 8.7e-6 for the P term in S1); for a setpoint step only
+    the P part exists."""
     s1 = _pd_null_parts(outcomes['ra_pkm_s1'][0]['pd'], p)
     assert np.max(s1[:, 1]) == pytest.approx(7.40e-4, rel=0.03)
     assert np.max(s1[:, 0]) == pytest.approx(8.7e-6, rel=0.05)

@@ -1,4 +1,5 @@
-"""Reference path of spec §6.1 and its facts (peak speed/acceleration, pair-singularity crossings, regularity)."""
+"""Reference path (the chapter's triangle of Fig. 4) and its facts (peak speed/acceleration, pair-singularity crossings,
+regularity)."""
 import math
 
 import numpy as np
@@ -56,7 +57,7 @@ def test_pair_singularity_crossings_and_regularity(p, path):
     conds = [np.linalg.cond(kin.ee_maps(p, qk)[1]) for qk in q[::10]]
     assert max(conds) == pytest.approx(2.03, abs=0.01)
     wraps = t[1:][np.abs(np.diff(q[:, 2])) > math.pi]
-    np.testing.assert_allclose(wraps, (3.831, 4.721), atol=2e-3)     # q^3 passes ±π (spec §2.2)
+    np.testing.assert_allclose(wraps, (3.831, 4.721), atol=2e-3)     # q^3 passes ±π: differences must be wrapped
 
 
 def test_setpoint_reference():

@@ -1,4 +1,4 @@
-"""Pinhole camera of spec §4.2 (chapter eq. (8)) and the point image Jacobian of §4.3 (review check 2)."""
+"""Pinhole camera (chapter eq. (8) with the package's pose) and the point image Jacobian (derivative of (8))."""
 import math
 
 import numpy as np
@@ -12,7 +12,7 @@ SP = default_system_params()
 GEO = SP.geometry
 CAM = PinholeCamera(SP.camera)
 
-# §4.2 check values, pixels (y, z) from the principal point
+# check values of the default camera, pixels (y, z) from the principal point
 CHECK = {(10, -100, -110): ((-2.054, -76.179), (-11.572, -39.623)),
          (-30, -30, -30): ((-31.650, -46.292), (-51.694, -113.479)),
          (30, 40, 40): ((27.806, 36.984), (34.517, 109.774)),
@@ -37,7 +37,7 @@ def test_robot_plane_scale_is_kappa0_and_perspective_is_literal():
     near = CAM.project([0.30, 0.10, 0.22])[0]
     lam, d = SP.camera.focal_length, SP.camera.D
     assert near / y0 == pytest.approx((lam + d) / (lam + d - 0.30), rel=1e-12)
-    # A11: λ/(λ − X3) differs from the ideal pinhole λ/|X3| by 0.45 % at 2 m
+    # X3 is the depth along the optical axis: λ/(λ − X3) differs from the ideal pinhole λ/|X3| by 0.45 % at 2 m
     assert (lam / d) / (lam / (lam + d)) - 1 == pytest.approx(0.0045, abs=1e-4)
 
 
@@ -67,7 +67,7 @@ def test_spec_4_3_feature_jacobian_matches_finite_differences(theta):
 def test_roll_rotates_the_image_counter_clockwise():
     cam = PinholeCamera(SP.camera.rolled(math.radians(90)))
     y, z = cam.project([0.0, 0.1, 0.22])
-    assert (y, z) == pytest.approx((0.0, 46.0), abs=1e-9)   # image-right point moves to image-up (A10)
+    assert (y, z) == pytest.approx((0.0, 46.0), abs=1e-9)   # image-right moves to image-up (R(θ) ccw)
 
 
 def test_pixels_and_frame_test():
@@ -78,6 +78,6 @@ def test_pixels_and_frame_test():
     assert CAM.in_frame(f)
     assert not CAM.in_frame([0.0, 0.0, 160.0, 0.0])         # u = 320 is outside
     assert not CAM.in_frame([0.0, 120.5, 0.0, 0.0])         # v < 0
-    # review C2.3: the S1 set-point (−30, −30, −30)° is inside, its tip below the base point
+    # the S1 set-point (−30, −30, −30)° is inside, its tip below the base point
     assert CAM.in_frame(CAM.features(np.radians([-30, -30, -30]), GEO))
     assert feature_points(np.radians([-30, -30, -30]), GEO)[1, 2] == pytest.approx(-0.0049, abs=1e-4)

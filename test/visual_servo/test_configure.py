@@ -64,7 +64,7 @@ def test_s1_runs_over_ros_through_the_image_path_with_the_scenario_numbers():
     assert ctrl['controller.k1'] == list(gains.k1) and ctrl['controller.k2_z'] == list(gains.k2)
     assert ctrl['reference.step_times'] == [0.0, 5.0]
     assert ctrl['reference.step_phi_d'] == pytest.approx(np.radians([-30, -30, -30, 30, 40, 40]).tolist())
-    # the rolled camera of S11 is the plant's; the tracker assumes θ = 0 (spec §9 S11)
+    # the rolled camera of S11 is the plant's; the tracker assumes θ = 0 (scenario S11)
     s11 = load_scenario('visual_servo_s11').node_parameters()
     assert s11['plant_simulator']['camera.theta'] == pytest.approx(math.radians(3.0))
     assert s11['feature_tracker']['camera.theta'] == 0.0
@@ -76,13 +76,13 @@ def test_in_process_node_loop_passes_s1_through_the_image_path(s1_over_nodes):
     assert result['passed'], [c for c in result['criteria'] if not c['passed']]
     json.dumps(result)                                   # JSON-ready (inf settle times become null)
     # the image path against the batch image run, which holds φ on a lost frame instead of the safe output: the
-    # same end, 1°-settle times within the threshold-crossing sensitivity of spec §6.2 (up to 0.8 s)
+    # same end, 1°-settle times within the threshold-crossing sensitivity of the 1° settle (up to 0.8 s)
     batch, _ = check('visual_servo_s1_image')
     for ours, theirs in zip(log.metrics()['windows'], batch.metrics()['windows']):
         assert np.allclose(ours['settle_1deg'], theirs['settle_1deg'], atol=0.5)
         assert np.allclose(ours['true_err_end_deg'], theirs['true_err_end_deg'], atol=0.02)
     assert 0 < np.count_nonzero(log.lost) <= 60 and log.lost_reasons.keys() <= {'no_marker', 'border', 'merged'}
-    assert np.count_nonzero(log.outside) > 20          # the tip leaves the bottom of the frame (review C2.3)
+    assert np.count_nonzero(log.outside) > 20          # the tip leaves the bottom of the frame (S1 transients)
 
 
 def test_frames_without_phi_get_the_gravity_torque_and_leave_the_filter_alone(s1_over_nodes):

@@ -1,4 +1,5 @@
-"""Law (15) with the dirty-derivative filter (18) in discrete time (spec §6.1, §6.2, A16, A22)."""
+"""Law (15) with the dirty-derivative filter (18) in discrete time (w_0 = −φ_0; ĝ_φ the 3-vector read from the garbled
+(15))."""
 import math
 
 import numpy as np
@@ -19,7 +20,7 @@ PHI_D2 = np.radians([30, 40, 40])
 def test_spec_9_s1_first_torque_in_closed_form():
     ctrl = ImageSpaceController(GAINS, 0.02)
     np.testing.assert_allclose(ctrl.update(0.0, PHI0, PHI_D1), [-0.7750, 0.8394, 1.0281], atol=5e-5)
-    np.testing.assert_allclose(ctrl.z, 0.0)                         # w0 = −φ0 (A16): no derivative kick
+    np.testing.assert_allclose(ctrl.z, 0.0)                         # w0 = −φ0: no derivative kick
 
 
 def test_a22_gravity_compensation_at_the_set_points():

@@ -1,4 +1,4 @@
-"""Arm dynamics of spec §3.2 with the checks of §3.3 (chapter Properties 1–4, eqs. (2)–(5); review check 1)."""
+"""Arm dynamics in closed form with the checks of chapter Properties 1–4, eqs. (2)–(5) (against a Lagrangian)."""
 import math
 
 import numpy as np
@@ -12,7 +12,8 @@ SP = default_system_params()
 ARM = SP.arm
 GEO = SP.geometry
 
-# §3.4 "physical story" (SI), used for an independent Lagrangian check of the base-parameter form
+# the SI parameter set behind the reference plant RP, used for an independent Lagrangian check of the base-parameter
+# form
 K_U, G0 = 2.0124, 9.81
 M2, LC2, M3, LC3 = 0.50, -0.07414, 0.25, 0.075
 I1 = 0.004
@@ -129,7 +130,7 @@ def test_spec_3_3_inertia_eigenvalues_over_random_poses():
     eig = np.linalg.eigvalsh(m)
     assert eig.min() == pytest.approx(0.01322, abs=2e-5) and eig.max() == pytest.approx(0.04095, abs=2e-5)
     assert np.allclose(m, np.transpose(m, (0, 2, 1)))
-    # Property 1 (corrected, A7): m̲‖x‖² ≤ xᵀMx ≤ m̄‖x‖² with m̲ = 0.0132, m̄ = 0.0410
+    # Property 1 (for every x, with norms): m̲‖x‖² ≤ xᵀMx ≤ m̄‖x‖² with m̲ = 0.0132, m̄ = 0.0410
     assert eig.min() >= 0.0132 and eig.max() <= 0.0410
 
 
@@ -149,7 +150,7 @@ def test_spec_5_gravity_gradient_bound():
     assert dyn.gravity_gradient_closed_form(ARM) >= dyn.gravity_gradient_bound(ARM)
     assert dyn.gravity_gradient_closed_form(ARM) == pytest.approx(dyn.gravity_gradient_bound(ARM), rel=1e-4)
     assert dyn.gravity_gradient_bound(ARM.with_gravity_scale(9.81)) == pytest.approx(1.8036, abs=1e-4)
-    # payloads of §6.3: c_g,true = 0.2767 and 0.3709 V/rad
+    # payloads of S5a/S5b: c_g,true = 0.2767 and 0.3709 V/rad
     assert dyn.gravity_gradient_bound(ARM.with_payload(0.05, GEO)) == pytest.approx(0.2767, abs=1e-4)
     assert dyn.gravity_gradient_bound(ARM.with_payload(0.10, GEO)) == pytest.approx(0.3709, abs=1e-4)
 

@@ -1,5 +1,5 @@
-"""Lyapunov function and global conditions of spec §7.2, the §7.3 table, the §6.3 offsets and bounds
-(review check 4, C4.1, C4.2)."""
+"""Lyapunov function (23) corrected and the global conditions (a), (b) of Theorem 1, the chapter's gains under both
+readings of ḡ, and the payload offsets and bounds (with the true gravity and an a-priori box)."""
 import math
 
 import numpy as np
@@ -116,7 +116,7 @@ def test_spec_6_3_payload_offsets_and_bounds(mass, point, offset, bound):
 
 def test_review_c4_1_a_priori_box_excludes_outer_equilibria_for_the_payloads():
     """With the true gravity, Ḡ_j = |ĝ_j(φ_d)| + sup|g_true,j| < k1 bounds any equilibrium in a box on which ψ1'
-    exceeds c_g,true, so the §6.3 offsets are the unique equilibria."""
+    exceeds c_g,true, so the static payload offsets are the unique equilibria."""
     for mass in (0.05, 0.10):
         true_arm = ARM.with_payload(mass, GEO)
         c_true = dyn.gravity_gradient_bound(true_arm)

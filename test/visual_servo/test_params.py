@@ -1,4 +1,4 @@
-"""Plant RP, geometry, camera, markers and gains (spec visual_servo.md §3.1, §3.4, §4.2, §6.1; review R1.1)."""
+"""Plant RP, geometry, camera, markers and gains (the package's reference plant; chapter eq. (8) and Sec. 4 gains)."""
 import copy
 import math
 
@@ -26,7 +26,7 @@ def test_spec_4_2_camera_numbers():
     cam = default_system_params().camera
     assert (cam.focal_length, cam.kappa0, cam.D, cam.Y0, cam.Z0, cam.theta) == (0.009091, 460.0, 2.0, 0.0, 0.22, 0.0)
     assert (cam.width, cam.height, cam.u0, cam.v0, cam.frame_rate) == (320, 240, 160, 120, 50.0)
-    # sensor scale α = κ0 (λ + D)/λ = 1016.59 px/cm, pixel pitch 9.84 µm (A12)
+    # sensor scale α = κ0 (λ + D)/λ = 1016.59 px/cm, pixel pitch 9.84 µm (4.6 px/cm read as the net scale)
     assert cam.alpha / 100 == pytest.approx(1016.59, abs=0.005)
     assert 1e6 / cam.alpha == pytest.approx(9.837, abs=1e-3)
     assert cam.rolled(math.radians(3)).theta == pytest.approx(math.radians(3))
@@ -125,7 +125,7 @@ def test_spec_6_1_chapter_gains():
     g = load_gains('chapter')
     assert g.k1 == (7.65, 2.25, 1.75) and g.k2 == (4.35, 1.98, 1.15)
     assert (g.alpha, g.a4, g.a5, g.g_bar, g.psi_unit, g.filter) == (5.0, 0.0021, 0.0914, 1.0, 'rad', 'zoh')
-    # A4: one set of gains for psi_1 and psi_2
+    # the chapter gives one set of gains for psi_1 and psi_2
     assert g.psi2_k1 == g.k1 and g.psi2_k2 == g.k2
     slopes = [2 * k1 / (math.pi * k2) for k1, k2 in zip(g.k1, g.k2)]
     assert slopes == pytest.approx([1.1196, 0.7234, 0.9688], abs=1e-4)

@@ -1,4 +1,5 @@
-"""Arm simulator (spec §3.2, §6.2): the integrated model, RK4 under ZOH, bad commands, passivity."""
+"""Arm simulator (chapter eq. (1) with friction, 20 RK4 sub-steps per frame): the integrated model, RK4 under ZOH, bad
+commands, passivity."""
 import math
 
 import numpy as np
@@ -48,7 +49,8 @@ def test_rk4_converges_at_fourth_order():
 
 
 def test_passivity_energy_balance_along_a_trajectory():
-    """d/dt(½ q̇ᵀMq̇ + P) = τᵀq̇ − q̇ᵀBq̇ (spec §5): integrated over 2 s of piecewise-constant torques."""
+    """d/dt(½ q̇ᵀMq̇ + P) = τᵀq̇ − q̇ᵀBq̇ (passivity, chapter Sec. 2.1): integrated over 2 s of piecewise-constant
+    torques."""
     plant = ArmPlant(ARM, q0=np.radians([10, -100, -110]), n_sub=200)
     rng = np.random.default_rng(1)
 

@@ -1,5 +1,5 @@
-"""Reconstruction of φ from the two markers (spec §4.4 with review C2.1, C2.2), imperfections (§4.4 options,
-review C5.1, C5.2)."""
+"""Reconstruction of φ from the two markers (seeded from the known q(0); damping where ill-conditioned), and the
+measurement imperfections (pixel grid and rounding, latency)."""
 import math
 
 import numpy as np
@@ -32,7 +32,7 @@ def test_exact_returns_q_along_a_trajectory_from_the_known_seed():
     for s in np.linspace(0.0, 1.0, 200):
         q = Q0 + s * (np.radians([30, 40, 40]) - Q0)         # passes q1 = 0 (ill-conditioned, Remark 4)
         worst = max(worst, float(np.max(np.abs(rec.reconstruct(CAM.features(q, GEO)) - q))))
-    assert worst < math.radians(1e-6)                      # "within 1e-6 deg" (§4.4)
+    assert worst < math.radians(1e-6)                      # within 1e-6 deg
     assert rec.residual < 1e-9
 
 

@@ -1,4 +1,4 @@
-"""Scenarios S0–S11, N1, N2, T1 of spec §9 (corrected by the review) as files, their loader, and the batch runs."""
+"""Scenarios S0–S11, N1, N2, T1 (docs/scenarios.md) as files, their loader, and the batch runs."""
 import copy
 import functools
 import math
@@ -15,7 +15,7 @@ from robust_control_ros.visual_servo.kinematics import feature_points
 from robust_control_ros.visual_servo.scenarios import (SCENARIO_NAMES, load_visual_servo_scenario, run_config,
                                                        visual_servo_scenario_from_mapping)
 
-#: Pass criteria of §9 and the review that the files must carry: (metric, window, threshold or time) -> (op, limit).
+#: Pass criteria that the files must carry: (metric, window, threshold or time) -> (op, limit).
 SPEC_CRITERIA = {
     'visual_servo_s1': {('tau_at', None, 0.0): ('near', (-0.7750, 0.8394, 1.0281)),
                         ('tau_at', None, 5.0): ('near', (1.1505, 0.8094, 0.9246)),
@@ -30,8 +30,8 @@ SPEC_CRITERIA = {
                          ('offset_bound_ratio', (5, 15), None): ('le', 1.0)},
     'visual_servo_s5b': {('static_offset_dev', (0, 5), None): ('le', 0.15)},
     'visual_servo_s6': {('abs_err_end', (0, 5), None): ('le', 0.1)},
-    'visual_servo_s7': {('abs_err_max', (12, 15), None): ('le', 0.3)},                     # review C5.1
-    'visual_servo_s8': {('abs_err_max', (12, 15), None): ('le', 3.5),                      # review C5.1
+    'visual_servo_s7': {('abs_err_max', (12, 15), None): ('le', 0.3)},                     # pixel-grid phase
+    'visual_servo_s8': {('abs_err_max', (12, 15), None): ('le', 3.5),                      # pixel-grid phase
                         ('abs_true_err_max', (12, 15), None): ('le', 1.6)},
     'visual_servo_n1': {('phi_end', (5, 15), None): ('near', (30.0, -17.70, -5.22))},
 }
@@ -170,7 +170,7 @@ def test_review_c2_3_s1_leaves_the_frame_for_30_frames():
     log, _ = _checked('visual_servo_s1', 'nominal')
     assert metrics.metric_value(log, 'frames_outside') == 30
     outside_t = log.t[log.outside]
-    # two transients (review: t ≈ 0.22–0.40 s and 0.88–1.22 s)
+    # two transients (t ≈ 0.22–0.40 s and 0.88–1.22 s)
     assert np.all(((outside_t > 0.19) & (outside_t < 0.41)) | ((outside_t > 0.85) & (outside_t < 1.25)))
     v_tip = 120 - log.features[:, 3]
     assert 250 < v_tip.max() < 265                               # about 20 px below the bottom edge
@@ -184,7 +184,7 @@ def test_s8_counts_29_outside_frames_and_big_errors_near_q1_zero():
     assert metrics.metric_value(log, 'frames_outside') == 29
     rec_err = np.degrees(np.abs(log.phi_rec - log.q))
     k = int(np.argmax(rec_err.max(axis=1)))
-    assert rec_err[k].max() == pytest.approx(5.56, abs=0.05)      # review C5.5: 5.56 deg at t = 0.14 s
+    assert rec_err[k].max() == pytest.approx(5.56, abs=0.05)      # 5.56 deg at t = 0.14 s
     assert log.t[k] == pytest.approx(0.14) and abs(np.degrees(log.q[k, 0])) < 3
 
 
