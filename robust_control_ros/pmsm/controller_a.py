@@ -9,7 +9,10 @@ touches the plant, so the same instance drives the batch simulation and a ROS no
 import math
 from typing import NamedTuple
 
+import numpy as np
+
 from robust_control_ros import config_values as cv
+from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm import hosm
 from robust_control_ros.pmsm import linearization as lin
@@ -86,6 +89,88 @@ def _finite_inputs(theta_meas, i_meas, ref):
     return theta, i_d, i_q, r
 
 
+def _law_step(c, s1, s2, z0, z1, z2, r1, r3, i_d, i_q):
+    """One scheme-A sample without a load estimator, Euler differentiator: what :meth:`SchemeAController.update`
+    computes, the same operations in the same order, as a compiled kernel.
+
+    ``c`` holds the constants (:meth:`SchemeAController._kernel_constants`): α1, α2, 1/λc2, 1/λc2², k1 … k10,
+    τ, λ0 … λ2 of (49), their exponents 2/3 and 1/2, then 2/3, 1/6 and 3 of the r = 3 law, the guard current
+    and the margin of B (every exponent is read at run time, so each power is the C library's ``pow``, as in
+    Python, never a product or a square root the compiler put in its place).  Returns ``(status, w1, w2, x̂2, u_d, u_q, z0', z1', z2')``; a status other than 0 means "not
+    computed here" (a non-finite value, a singular B): the caller runs the plain code, which raises.
+    """
+    if not (math.isfinite(s1) and math.isfinite(s2) and math.isfinite(z0) and math.isfinite(z1)
+            and math.isfinite(z2)):
+        return 1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    x2_hat = z1 + r1
+    # w1: the r = 1 law on s1 (47)
+    w1 = -c[0] * (1.0 if s1 > 0.0 else (-1.0 if s1 < 0.0 else 0.0))
+    # w2: the r = 3 nested law on (z0, z1/λc, z2/λc²) (48), (50)
+    q0 = z0
+    q1 = z1 * c[2]
+    q2 = z2 * c[3]
+    if not (math.isfinite(q1) and math.isfinite(q2)):
+        return 1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    a0 = abs(q0)
+    psi1 = q1 + a0 ** c[20] * (1.0 if q0 > 0.0 else (-1.0 if q0 < 0.0 else 0.0))
+    cube = abs(q1) ** c[22]
+    root = (cube + a0 * a0) ** c[21]
+    if not (math.isfinite(cube) and math.isfinite(root)) or 0.0 < cube <= 2.2250738585072014e-308:
+        return 1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0    # Python's ** raises on overflow and on underflow
+    psi = q2 + 2.0 * root * (1.0 if psi1 > 0.0 else (-1.0 if psi1 < 0.0 else 0.0))
+    w2 = -c[1] * (1.0 if psi > 0.0 else (-1.0 if psi < 0.0 else 0.0))
+    # drift terms A1, A2 (35), (37) at (x̂2, i_d, i_q)
+    k1 = c[4]
+    k2 = c[5]
+    k3 = c[6]
+    k4 = c[7]
+    k5 = c[8]
+    k7 = c[10]
+    k8 = c[11]
+    k9 = c[12]
+    a1 = k4 * i_d + k5 * x2_hat * i_q
+    g = k1 * i_d + k2
+    a2 = (k1 * i_q * (k4 * i_d + k5 * x2_hat * i_q) + g * (k7 * x2_hat + k8 * x2_hat * i_d + k9 * i_q)
+          + k3 * (g * i_q + k3 * x2_hat)) - r3
+    # u = B⁻¹(w − A) (43), with the guard of B
+    gb = k1 * min(max(i_d, -c[23]), c[23]) + k2
+    if not abs(gb) >= c[24] * abs(k2):
+        return 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    b11 = c[9]
+    b21 = k1 * c[9] * i_q
+    b22 = c[13] * gb
+    u_d = (w1 - a1) / b11
+    u_q = (w2 - a2 - b21 * u_d) / b22
+    if not (math.isfinite(u_d) and math.isfinite(u_q)):
+        return 3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    # the differentiator (49) on s2, Euler (LevantDifferentiator.update)
+    tau = c[14]
+    e = z0 - s2
+    if e > 0.0:
+        corr = -c[15] * e ** c[18]
+    elif e < 0.0:
+        corr = c[15] * (-e) ** c[18]
+    else:
+        corr = 0.0
+    prev = corr + z1
+    n0 = z0 + tau * prev
+    e = z1 - prev
+    if e > 0.0:
+        corr = -c[16] * e ** c[19]
+    elif e < 0.0:
+        corr = c[16] * (-e) ** c[19]
+    else:
+        corr = 0.0
+    prev = corr + z2
+    n1 = z1 + tau * prev
+    e = z2 - prev
+    n2 = z2 - tau * c[17] * (1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0))
+    return 0, w1, w2, x2_hat, u_d, u_q, n0, n1, n2
+
+
+_law_step_nb = jit.kernel(_law_step) if jit.COMPILED else None
+
+
 class SchemeAController:
     """Scheme A of the chapter: u = B0(x̂)⁻¹[−A0(x̂, t) + w] (43) with HOSM inputs w (47), (50).
 
@@ -137,6 +222,17 @@ class SchemeAController:
         self._w2 = hosm.ScaledNestedLaw(3, self.gains.alpha2_total, self.gains.lam_c2)
         self._started = False
         self.signals = None
+        self._kernel = self._kernel_constants()
+
+    def _kernel_constants(self):
+        """The constants of the compiled sample (:func:`_law_step`), or None where it does not apply (no numba, a
+        load estimator, Taylor differentiators): then every sample runs the plain code."""
+        if _law_step_nb is None or self.torque_estimator is not None or self.discretization != 'euler':
+            return None
+        d = self.differentiator
+        return np.array((self._w1.alpha, self._w2.alpha, self._w2.factors[1], self._w2.factors[2], *self.k,
+                         self.tau, *d.lambdas, d._exp[0], d._exp[1], 2.0 / 3.0, 1.0 / 6.0, 3.0, lin.I_D_GUARD,
+                         lin.DET_MARGIN), dtype=np.float64)
 
     def reset(self):
         """Return to the state after construction (differentiators re-initialised on the next sample)."""
@@ -176,10 +272,18 @@ class SchemeAController:
         s2 = theta - r[0]
         s1 = i_d - self.i_dref
         if self._started:
-            z = self.differentiator.z
-            z0, z1, z2 = float(z[0]), float(z[1]), float(z[2])
+            z0, z1, z2 = self.differentiator.z     # floats already
         else:
             z0, z1, z2 = s2, 0.0, 0.0
+        if self._kernel is not None:
+            status, w1, w2, x2_hat, u_d, u_q, n0, n1, n2 = _law_step_nb(self._kernel, s1, s2, z0, z1, z2, r[1], r[3],
+                                                                        i_d, i_q)
+            if status == 0:
+                self.differentiator.load((n0, n1, n2))
+                self._started = True
+                self.signals = SchemeASignals(s1, s2, z0, z1, z2, x2_hat, w1, w2, float('nan'), u_d, u_q)
+                return u_d, u_q
+            # not computed there: the plain code below raises what it always raised
         x2_hat = z1 + r[1]
         w1 = self._w1((s1,))
         w2 = self._w2((z0, z1, z2))

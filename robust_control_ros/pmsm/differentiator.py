@@ -131,6 +131,10 @@ class LevantDifferentiator:
             raise ConfigError('z0', f'must be finite, got {z}')
         self._z = z
 
+    def load(self, z):
+        """Take the state ``z`` (n + 1 floats) that a compiled copy of :meth:`update` computed (no checks)."""
+        self._z = list(z)
+
     def update(self, f, tau):
         """Advance the state by one sample of f over the step τ (spec §4.4).
 
@@ -165,6 +169,27 @@ class LevantDifferentiator:
             e = z[0] - f
             self._z = [z[0] - tau * lam[0] * (1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0))]
             return tuple(self._z)
+        if self.discretization == 'euler':    # z_i + τ v_i as each v_i is known: one pass, no list of v
+            new = []
+            prev = f
+            zi = z[0]
+            for i in range(n):
+                e = zi - prev
+                if e > 0.0:
+                    corr = -lam[i] * e ** ex[i]
+                elif e < 0.0:
+                    corr = lam[i] * (-e) ** ex[i]
+                else:
+                    corr = 0.0
+                z_next = z[i + 1]
+                prev = corr + z_next
+                new.append(zi + tau * prev)
+                zi = z_next
+            e = z[n] - prev
+            zn = z[n] - tau * lam[n] * (1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0))
+            new.append(zn)
+            self._z = new
+            return tuple(new)
         v = [0.0] * n
         prev = f
         for i in range(n):
@@ -178,17 +203,14 @@ class LevantDifferentiator:
             prev = v[i] = corr + z[i + 1]
         e = z[n] - prev
         zn = z[n] - tau * lam[n] * (1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0))
-        if self.discretization == 'euler':
-            new = [z[i] + tau * v[i] for i in range(n)]
-        else:
-            new = []
-            for i in range(n):
-                acc = z[i] + tau * v[i]
-                term = tau
-                for ell in range(2, n - i + 1):
-                    term *= tau / ell
-                    acc += term * z[i + ell]
-                new.append(acc)
+        new = []
+        for i in range(n):
+            acc = z[i] + tau * v[i]
+            term = tau
+            for ell in range(2, n - i + 1):
+                term *= tau / ell
+                acc += term * z[i + ell]
+            new.append(acc)
         new.append(zn)
         self._z = new
         return tuple(new)

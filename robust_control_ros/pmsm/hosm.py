@@ -235,11 +235,21 @@ class ScaledNestedLaw:
         if len(s_derivs) < r:
             raise CommandError(f'a {r}-sliding law needs s, ..., s^({r - 1}) ({r} values), got {len(s_derivs)}')
         factors = self.factors
-        scaled = [float(s_derivs[0])]
-        for i in range(1, r):
-            scaled.append(float(s_derivs[i]) * factors[i])
+        if r == 1:      # the listed orders without a list: the same products, in the same order
+            scaled = (float(s_derivs[0]),)
+        elif r == 2:
+            scaled = (float(s_derivs[0]), float(s_derivs[1]) * factors[1])
+        elif r == 3:
+            scaled = (float(s_derivs[0]), float(s_derivs[1]) * factors[1], float(s_derivs[2]) * factors[2])
+        elif r == 4:
+            scaled = (float(s_derivs[0]), float(s_derivs[1]) * factors[1], float(s_derivs[2]) * factors[2],
+                      float(s_derivs[3]) * factors[3])
+        else:
+            scaled = [float(s_derivs[0])]
+            for i in range(1, r):
+                scaled.append(float(s_derivs[i]) * factors[i])
         for v in scaled:
             if not math.isfinite(v):
-                raise CommandError(f'sliding variable and its derivatives must be finite, got {scaled}')
+                raise CommandError(f'sliding variable and its derivatives must be finite, got {list(scaled)}')
         psi = _psi_explicit(r, scaled) if self._explicit else nested_surface(scaled, self.betas)
         return -self.alpha * _sgn(psi)

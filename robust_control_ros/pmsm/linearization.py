@@ -133,7 +133,14 @@ def decoupled_control(k, w1, w2, a1, a2, x3, x4):
     CommandError
         From :func:`B_matrix` when B is singular.
     """
-    (b11, _), (b21, b22) = B_matrix(k, x3, x4)
+    # B_matrix's entries and guard, written out: this runs at every sample
+    k1, k2 = k[0], k[1]
+    g = k1 * min(max(x3, -I_D_GUARD), I_D_GUARD) + k2
+    if not abs(g) >= DET_MARGIN * abs(k2):
+        B_matrix(k, x3, x4)     # raises, with the guard's message
+    b11 = k[5]
+    b21 = k1 * k[5] * x4
+    b22 = k[9] * g
     u1 = (w1 - a1) / b11
     u2 = (w2 - a2 - b21 * u1) / b22
     return u1, u2

@@ -306,6 +306,35 @@ class PmsmPlant:
         tau = float(tau)
         if not (tau > 0.0 and math.isfinite(tau)):
             raise CommandError(f'step length tau must be a positive finite number of seconds, got {tau}')
+        self.advance(u1, u2, tau)
+        return self._x.copy()
+
+    def measure(self):
+        """Sensor readings at the current time (θ with the optional uniform noise; i_d, i_q exact).
+
+        Returns
+        -------
+        PmsmMeasurement
+        """
+        return PmsmMeasurement(self._t, *self.readings())
+
+    def readings(self):
+        """(θ rad, i_d A, i_q A) of :meth:`measure` as a plain tuple (one loop period's reading, no record)."""
+        x = self._x
+        theta = float(x[0])
+        if self.theta_noise > 0.0:
+            theta += self._rng.uniform(-self.theta_noise, self.theta_noise)
+        return theta, float(x[2]), float(x[3])
+
+    def advance(self, u1, u2, tau):
+        """:meth:`step` for a caller that has checked its input: ``u1``, ``u2`` finite floats (V), ``tau`` a
+        positive finite float (s); returns nothing (no copy of the state).
+
+        Raises
+        ------
+        PlantDiverged
+            As :meth:`step`.
+        """
         if self.diverged:
             raise PlantDiverged(self._t, self._x)
         self._step_fn(self._x, u1, u2, self._t, tau, self.n_sub, self._k, self._J, self._lp)
@@ -315,16 +344,3 @@ class PmsmPlant:
                 and math.isfinite(x[0])):
             self.diverged = True
             raise PlantDiverged(self._t, x)
-        return x.copy()
-
-    def measure(self):
-        """Sensor readings at the current time (θ with the optional uniform noise; i_d, i_q exact).
-
-        Returns
-        -------
-        PmsmMeasurement
-        """
-        theta = float(self._x[0])
-        if self.theta_noise > 0.0:
-            theta += self._rng.uniform(-self.theta_noise, self.theta_noise)
-        return PmsmMeasurement(self._t, theta, float(self._x[2]), float(self._x[3]))

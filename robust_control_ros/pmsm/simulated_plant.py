@@ -34,6 +34,8 @@ class SimulatedPmsm:
         self.plant = build_plant(params, config)
         build_plant(params, config).step(SAFE, config['tau'])      # compile (numba) now, not in the first period
         self.period = config['tau']
+        tau = float(self.period)
+        self._tau = tau if tau > 0.0 and math.isfinite(tau) else None   # as step() takes it; None: step() refuses
         self.voltage_limit = config['voltage_limit']
         self._report = report
         self.reset_requested = False
@@ -41,6 +43,9 @@ class SimulatedPmsm:
     def check_command(self, command):
         """The voltages (u_d, u_q) as floats; CommandError for a non-finite one or one beyond the inverter's limit."""
         u_d, u_q = command
+        limit = self.voltage_limit
+        if math.isfinite(u_d) and math.isfinite(u_q) and abs(u_d) <= limit and abs(u_q) <= limit:
+            return (float(u_d), float(u_q))
         for name, value in (('u_d', u_d), ('u_q', u_q)):
             if not math.isfinite(value):
                 raise CommandError(f'commands.{name} = {value!r} is not finite')
@@ -61,8 +66,7 @@ class SimulatedPmsm:
         if reset:
             self.reset_requested = False
             self.plant.reset(self.config['x0'], 0.0)
-        m = self.plant.measure()
-        return (m.theta, m.i_d, m.i_q), reset
+        return self.plant.readings(), reset
 
     def step(self, command, stamp_ns):
         """Integrate [t_k, t_k + τ) with ``command`` held; the period's ``plant_state`` row.
@@ -72,17 +76,24 @@ class SimulatedPmsm:
         """
         plant = self.plant
         t = plant.t
-        x = plant.state
+        x0, x1, x2, x3 = plant._x.tolist()     # the true state at t_k, before the step moves it
         load = plant.load_torque(t)
         if plant.diverged:
             command = SAFE
         else:
             try:
-                plant.step(command, self.period)
+                checked = type(command) is tuple and len(command) == 2 and self._tau is not None
+                if checked:
+                    u_d, u_q = command
+                    checked = (type(u_d) is float and type(u_q) is float and math.isfinite(u_d)
+                               and math.isfinite(u_q))
+                if checked:
+                    plant.advance(u_d, u_q, self._tau)      # what step() does with such a command
+                else:
+                    plant.step(command, self.period)
             except PlantDiverged as exc:
                 self._report('plant_diverged', f'{exc}; call ~/reset to start again')
         if plant.diverged:  # parked at rest, the clock running on, until a reset
             plant.reset((0.0, 0.0, 0.0, 0.0), t + self.period)
             plant.diverged = True
-        return (stamp_ns * 1e-9, t, float(x[0]), float(x[1]), float(x[2]), float(x[3]), command[0], command[1],
-                load, 1.0 if plant.diverged else 0.0)
+        return (stamp_ns * 1e-9, t, x0, x1, x2, x3, command[0], command[1], load, 1.0 if plant.diverged else 0.0)

@@ -50,6 +50,7 @@ class SupervisedPmsmController:
         self.config = config
         self.law = build_controller(params, config)
         self.reference_config = reference_config
+        self._internal = reference_config['source'] == 'internal'     # fixed for the controller's life
         self.limits = reference_config['limits']
         self.trajectory = internal_reference(reference_config)
         self.tau = config['tau']
@@ -70,7 +71,7 @@ class SupervisedPmsmController:
     @property
     def internal(self):
         """The reference is the internal trajectory (not a stream on ``reference``)."""
-        return self.reference_config['source'] == 'internal'
+        return self._internal
 
     @property
     def wanted_joints(self):
@@ -166,12 +167,21 @@ class SupervisedPmsmController:
             self._fault(decision)
         if decision.engaged:
             self.law.reset()        # a new trajectory: the differentiators start from this sample
-        reference, fault = self._reference_for(stamp_ns, theta)
-        if fault is not None:
-            return self._refuse(stamp_ns, *fault, theta=theta)
-        if reference is None or not self.supervisor.active:  # idle or faulted
-            return SAFE, self._row(stamp_ns, _NAN, None, theta, SAFE, self.supervisor.fault or 'ok')
-        t_ref = round((stamp_ns * 1e-9 - self.supervisor.start_stamp_s) / self.tau) * self.tau
+        supervisor = self.supervisor
+        if self._internal:      # _reference_for's internal branch, its t_ref kept for the law
+            if supervisor.active:
+                t_ref = round((stamp_ns * 1e-9 - supervisor.start_stamp_s) / self.tau) * self.tau
+                reference = self.trajectory(t_ref)
+            else:
+                reference = None
+        else:
+            reference, fault = self._reference_for(stamp_ns, theta)
+            if fault is not None:
+                return self._refuse(stamp_ns, *fault, theta=theta)
+        if reference is None or not supervisor.active:  # idle or faulted
+            return SAFE, self._row(stamp_ns, _NAN, None, theta, SAFE, supervisor.fault or 'ok')
+        if not self._internal:
+            t_ref = round((stamp_ns * 1e-9 - supervisor.start_stamp_s) / self.tau) * self.tau
         try:
             command = self.law.update(t_ref, theta, currents, reference)
         except CommandError as exc:

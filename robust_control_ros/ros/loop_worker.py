@@ -11,7 +11,8 @@ falls behind for a moment never stalls the loop).  Each frame is its length (u32
 with one kind byte:
 
 * ``S`` samples: topic index (u8), sample count (u32), the first sample's stamp (i64 ns), then float64 values,
-  sample after sample (:data:`TOPICS` gives index -> topic and width);
+  sample after sample (:data:`TOPICS` gives index -> topic and width); batches that complete in the same tick
+  leave one per tick, in topic order, and before any later frame of another kind;
 * ``T`` tick timing: (deadline, wake, done) int64 ns triples, for the parent's :class:`LoopStats` mirror
   (every :data:`TIMING_EVERY_S`);
 * ``P`` a pickled tuple: ``('info', {...})`` the loop's wait policy, ``SCHED_FIFO`` and CPU; ``('fault', node,
@@ -22,6 +23,7 @@ Requests from the parent (``Connection.send`` on a second pipe): ``(id, node, me
 two ticks (the loop looks every :data:`REQUEST_POLL_TICKS` ticks), or ``None`` to end the loop.
 """
 import array
+import collections
 import ctypes
 import os
 import pickle
@@ -74,12 +76,27 @@ class FrameWriter:
         self.deferred = 0           # frames that had to wait for room in the pipe
 
     def __call__(self, body):
-        """Queue one frame and write what the pipe takes now."""
+        """Queue one frame and write what the pipe takes now.
+
+        With nothing waiting, the length and the body go to the pipe in one ``writev`` straight from the
+        caller's buffers (no copy here); only what the pipe does not take is kept for later.
+        """
+        head = FRAME_LENGTH.pack(len(body))
         if self._pending:
             self.deferred += 1
-        self._pending += FRAME_LENGTH.pack(len(body))
-        self._pending += body
-        self.drain()
+            self._pending += head
+            self._pending += body
+            self.drain()
+            return
+        try:
+            written = os.writev(self.fd, (head, body))
+        except BlockingIOError:
+            written = 0
+        if written < len(head):
+            self._pending += head[written:]
+            self._pending += body
+        elif written < len(head) + len(body):
+            self._pending += memoryview(body)[written - len(head):]
 
     def drain(self):
         """Write what the pipe takes now; True when nothing waits any more."""
@@ -182,7 +199,12 @@ def run_stepped(worker, clock, ticks, requests=None):
 
 
 class _ShippedStats(LoopStats):
-    """The loop's statistics, also kept as raw (deadline, wake, done) triples for the parent."""
+    """The loop's statistics as the loop process keeps them: raw (deadline, wake, done) triples for the parent.
+
+    The parent's :class:`LoopStats` mirror computes every figure from the triples (:func:`worker_main` ships
+    them every :data:`TIMING_EVERY_S`), so the loop process does not compute them a second time after each
+    tick: it keeps the triples and the loop's info (wait policy, ``SCHED_FIFO``, CPU, first deadline).
+    """
 
     def __init__(self, period_s):
         super().__init__(period_s)
@@ -198,8 +220,8 @@ class _ShippedStats(LoopStats):
         self.info['origin_ns'] = int(first_deadline_ns)
 
     def record(self, deadline_ns, wake_ns, done_ns):
+        """Keep one tick's times for the parent (whose mirror counts overruns; None here)."""
         self.pending.extend((deadline_ns, wake_ns, done_ns))
-        return super().record(deadline_ns, wake_ns, done_ns)
 
 
 class _Stop:
@@ -348,54 +370,96 @@ class LoopWorker:
         self.plant, self.controller, self.topics, self._read = cores.plant, cores.controller, cores.topics, cores.read
         self.safe = self._last_command = cores.safe
         self._many_rows = getattr(self.plant, 'many_rows', False)    # a CAN plant: its rows as they complete
+        self._has_extra = hasattr(self.controller, 'extra')         # the visual servo's tracker outputs
         self.nodes = {'plant': self.plant, 'controller': self.controller}
         self._index = {name: i for i, (name, _) in enumerate(self.topics)}
-        self._buffers = [array.array('d') for _ in self.topics]
+        # each topic's batch is built in place: the frame header, then sample after sample (float64)
+        self._widths = [int(width) for _, width in self.topics]
+        self._packs = [struct.Struct(f'<{width}d').pack for width in self._widths]
+        self._buffers = [bytearray(SAMPLES_HEADER.size) for _ in self.topics]
         self._counts = [0] * len(self.topics)
         self._first = [0] * len(self.topics)
+        self._full = False                  # a topic's batch is complete: framed at the end of the tick
+        self._ready = collections.deque()   # framed batches waiting for their tick
+        # with at least as many samples per batch as topics, the batches that complete in one tick go out one
+        # per tick (the same frames in the same order, a tick or three later) instead of all in one tick
+        self._spread = self.batch_size >= len(self.topics)
         self.stats = _ShippedStats(self.period_s)
         self._ticks = 0
         self._ros0 = None
         self.output_ns = 0                  # time spent in _send_ready and the pipe writes, ns
 
     # -- frames ----------------------------------------------------------------------------------------------
+    def _emit(self, body):
+        """Send a frame that is not a batch, after the batches framed before it (the stream keeps its order)."""
+        if self._ready:
+            self._send_framed()
+        self.send(body)
+
     def _report(self, node, key, text, error):
-        self.send(b'P' + pickle.dumps(('fault', node, key, text, error)))
+        self._emit(b'P' + pickle.dumps(('fault', node, key, text, error)))
 
     def _add(self, index, stamp_ns, values):
-        buffer = self._buffers[index]
-        if not self._counts[index]:
+        """Append one sample of topic ``index``: a tuple of the topic's width packed as float64, anything else as
+        ``array('d')`` would take it (a numpy array, an image's words, as it is in memory)."""
+        count = self._counts[index]
+        if not count:
             self._first[index] = stamp_ns
-        if hasattr(values, 'tobytes'):      # a numpy array (an image's words): as it is in memory
-            buffer.frombytes(values.tobytes())
+        if type(values) is tuple and len(values) == self._widths[index]:
+            self._buffers[index] += self._packs[index](*values)
+        elif hasattr(values, 'tobytes'):
+            self._buffers[index] += values.tobytes()
         else:
-            buffer.extend(values)
-        self._counts[index] += 1
+            self._buffers[index] += array.array('d', values).tobytes()
+        count += 1
+        self._counts[index] = count
+        if count >= self.batch_size:
+            self._full = True
 
-    def _send_batch(self, index):
-        self.send(SAMPLES_HEADER.pack(b'S', index, self._counts[index], self._first[index])
-                  + self._buffers[index].tobytes())
-        self._buffers[index] = array.array('d')
+    def _framed(self, index):
+        """The ``S`` frame of topic ``index``'s samples so far; the topic starts a new batch."""
+        buffer = self._buffers[index]
+        SAMPLES_HEADER.pack_into(buffer, 0, b'S', index, self._counts[index], self._first[index])
+        frame = bytes(buffer)
+        del buffer[SAMPLES_HEADER.size:]
         self._counts[index] = 0
+        return frame
+
+    def _send_framed(self):
+        ready = self._ready
+        while ready:
+            self.send(ready.popleft())
 
     def _send_ready(self):
-        """Send every topic's full batch (a pipe write each: a few microseconds, no publish here)."""
-        size = self.batch_size
-        for index, count in enumerate(self._counts):
-            if count >= size:
-                self._send_batch(index)
+        """Frame every topic's full batch; send one framed batch per tick (all of them without spreading).
+
+        A pipe write each: a few microseconds, no publish here.
+        """
+        ready = self._ready
+        if self._full:
+            self._full = False
+            size = self.batch_size
+            for index, count in enumerate(self._counts):
+                if count >= size:
+                    ready.append(self._framed(index))
+        if ready:
+            if self._spread and len(ready) <= len(self._counts):
+                self.send(ready.popleft())
+            else:
+                self._send_framed()
 
     def send_timing(self):
         """Ship the tick timing recorded since the last frame."""
         if len(self.stats.pending):
-            self.send(b'T' + self.stats.pending.tobytes())
+            self._emit(b'T' + self.stats.pending.tobytes())
             self.stats.pending = array.array('q')
 
     def flush(self):
         """Send every waiting sample and the timing (the end of the loop)."""
+        self._send_framed()
         for index, count in enumerate(self._counts):
             if count:
-                self._send_batch(index)
+                self.send(self._framed(index))
         self.send_timing()
 
     # -- requests --------------------------------------------------------------------------------------------
@@ -411,7 +475,7 @@ class LoopWorker:
             reply = ('reply', request_id, True, value)
         except Exception as exc:  # handed back to the callback that asked
             reply = ('reply', request_id, False, f'{type(exc).__name__}: {exc}')
-        self.send(b'P' + pickle.dumps(reply))
+        self._emit(b'P' + pickle.dumps(reply))
 
     # -- the tick --------------------------------------------------------------------------------------------
     def tick(self, k, deadline_ns):
@@ -420,32 +484,37 @@ class LoopWorker:
         if self._ros0 is None:
             self._ros0 = now + self.clock_offset_ns
             self._mono0 = now
-        self._ticks += 1
-        joints, measurement, reset, stamp = self._read(self._ros0 + (self._ticks - 1) * self.period_ns)
+        ticks = self._ticks
+        self._ticks = ticks + 1
+        joints, measurement, reset, stamp = self._read(self._ros0 + ticks * self.period_ns)
         if reset:
-            self.send(b'P' + pickle.dumps(('reset', 'plant')))
-        self._add(0, stamp, joints)
-        answer = self.controller.sample(stamp, measurement, now * 1e-9, now + self.clock_offset_ns)
-        for topic, values in getattr(self.controller, 'extra', ()):     # the visual servo's tracker outputs
-            self._add(self._index[topic], stamp, values)
+            self._emit(b'P' + pickle.dumps(('reset', 'plant')))
+        add = self._add
+        add(0, stamp, joints)
+        controller = self.controller
+        answer = controller.sample(stamp, measurement, now * 1e-9, now + self.clock_offset_ns)
+        if self._has_extra:
+            for topic, values in controller.extra:
+                add(self._index[topic], stamp, values)
         if answer is None:
             command = self._last_command
         else:
             command, row = answer
-            self._add(2, stamp, command)
-            self._add(3, stamp, row)
+            add(2, stamp, command)
+            add(3, stamp, row)
+        plant = self.plant
         try:
-            command = self.plant.check_command(command)
+            command = plant.check_command(command)
         except CommandError as exc:
             self._report('plant', 'rejected_command', f'{exc}; safe command applied', False)
             command = self.safe
         self._last_command = command
-        rows = self.plant.step(command, stamp)
+        rows = plant.step(command, stamp)
         if self._many_rows:
             for row in rows:
-                self._add(1, stamp, row)
+                add(1, stamp, row)
         else:
-            self._add(1, stamp, rows)
+            add(1, stamp, rows)
         started = time.monotonic_ns()
         self._send_ready()
         self._drain()
@@ -454,11 +523,11 @@ class LoopWorker:
     def send_status(self):
         """Ship what the cores report on /diagnostics besides faults (the RA-PKM's mode and prestress), and the
         loop's output cost."""
-        self.send(b'P' + pickle.dumps(('output', self.output_ns, self._ticks)))
+        self._emit(b'P' + pickle.dumps(('output', self.output_ns, self._ticks)))
         for role, core in self.nodes.items():
             status = getattr(core, 'status', None)
             if status is not None:
-                self.send(b'P' + pickle.dumps(('status', role, status())))
+                self._emit(b'P' + pickle.dumps(('status', role, status())))
 
 
 def _die_with_parent():
@@ -479,16 +548,20 @@ def worker_main(connection, frames, spec):
     writer = FrameWriter(frames)
     worker = LoopWorker(spec, writer)
     stop = _Stop()
-    state = {'polls': 0, 'announced': False, 'timing': time.monotonic()}
+    polls = 0
+    announced = False
+    timing = time.monotonic()
+    tick = worker.tick
 
     def on_tick(k, deadline_ns):
-        if not state['announced']:     # the wait policy, SCHED_FIFO and CPU are known once the loop runs
-            state['announced'] = True
+        nonlocal polls, announced, timing
+        if not announced:     # the wait policy, SCHED_FIFO and CPU are known once the loop runs
+            announced = True
             writer(b'P' + pickle.dumps(('info', dict(worker.stats.info))))
-        worker.tick(k, deadline_ns)
-        state['polls'] += 1
-        if state['polls'] >= REQUEST_POLL_TICKS:
-            state['polls'] = 0
+        tick(k, deadline_ns)
+        polls += 1
+        if polls >= REQUEST_POLL_TICKS:
+            polls = 0
             try:
                 while connection.poll():
                     request = connection.recv()
@@ -500,8 +573,8 @@ def worker_main(connection, frames, spec):
                 stop.flag = True
                 return
             now = time.monotonic()
-            if now - state['timing'] >= TIMING_EVERY_S:
-                state['timing'] = now
+            if now - timing >= TIMING_EVERY_S:
+                timing = now
                 worker.send_timing()
                 worker.send_status()
 

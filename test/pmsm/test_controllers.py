@@ -4,13 +4,16 @@ import math
 import numpy as np
 import pytest
 
+from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
+from robust_control_ros.pmsm import simulate
 from robust_control_ros.pmsm import linearization as lin
 from robust_control_ros.pmsm.controller_a import SchemeAController
 from robust_control_ros.pmsm.controller_b import SchemeBController
 from robust_control_ros.pmsm.params import default_motor_params, k_coeffs, load_gain_preset
 from robust_control_ros.pmsm.plant import rhs
 from robust_control_ros.pmsm.reference import cos_squared_reference
+from robust_control_ros.pmsm.scenarios import load_pmsm_scenario
 
 TAU = 1.25e-4
 P_NOM = default_motor_params()
@@ -198,3 +201,70 @@ def test_scheme_b_position_only_needs_no_current_measurement():
     with pytest.raises(CommandError):
         SchemeBController(P_NOM, 'scheme_b_recommended', TAU, observer_in_loop=False).update(0.0, 0.0, None,
                                                                                             REF(0.0))
+
+
+# ------------------------------------------------------------------ the compiled samples are the plain ones
+def _plain(controller):
+    controller._kernel = None       # every sample through the plain code
+    return controller
+
+
+def _log_bytes(log):
+    return b''.join(np.ascontiguousarray(getattr(log, name)).tobytes() for name in
+                    ('theta', 'omega', 'i_d', 'i_q', 'u_d', 'u_q', 'z', 'x2_hat', 'x3_hat', 'x4_hat', 'tl_hat'))
+
+
+@pytest.mark.skipif(not jit.COMPILED, reason='numba is not installed or disabled')
+@pytest.mark.parametrize('name, case', [('pmsm_s4', 'nominal'), ('pmsm_s4', '----'), ('pmsm_s1b', 'offset_0.05'),
+                                        ('pmsm_s6', 'a_measured_currents'), ('pmsm_s6', 'b_observer_in_loop'),
+                                        ('pmsm_s6c', 'observer_in_loop')])
+def test_the_compiled_sample_is_the_plain_code_to_the_bit(name, case):
+    """The closed loop with the compiled sample of scheme A or B and with the plain code: the same floats, bit for
+    bit, over 0.6 s at 8 kHz (the trajectory's start, the sliding mode, every sign branch of the laws)."""
+    scenario = load_pmsm_scenario(name)
+    runs = []
+    for compiled in (True, False):
+        plant, controller, reference, tau = simulate.build(scenario, case)
+        assert controller._kernel is not None, 'the scenario runs the compiled sample'
+        runs.append(simulate.simulate(plant, controller if compiled else _plain(controller), reference, tau, 0.6))
+    assert runs[0].t.size == runs[1].t.size > 0 and runs[0].stop_reason == runs[1].stop_reason
+    assert _log_bytes(runs[0]) == _log_bytes(runs[1])
+
+
+@pytest.mark.skipif(not jit.COMPILED, reason='numba is not installed or disabled')
+@pytest.mark.parametrize('make', [lambda p: SchemeAController(p, 'scheme_a_robust', 1.25e-4),
+                                  lambda p: SchemeBController(p, 'scheme_b_recommended', 1.25e-4, True),
+                                  lambda p: SchemeBController(p, 'scheme_b_recommended', 1.25e-4, False)])
+def test_the_compiled_sample_matches_on_random_states_and_refuses_as_the_plain_code(make):
+    """Random states and inputs (zeros included, for the sgn(0) branches): the same outputs, signals and next
+    state; a singular decoupling matrix raises the same CommandError from both, and neither state moves."""
+    params = default_motor_params()
+    rng = np.random.default_rng(3)
+    fast, plain = make(params), _plain(make(params))
+    for k in range(400):
+        ref = tuple(float(v) for v in rng.normal(0.0, [1.0, 10.0, 50.0, 200.0, 1000.0]))
+        theta = 0.0 if k % 7 == 0 else float(ref[0] + rng.normal(0.0, 1e-3))
+        currents = (0.0, 0.0) if k % 11 == 0 else tuple(float(v) for v in rng.normal(0.0, 2.0, 2))
+        if k % 50 == 0:
+            fast.reset()
+            plain.reset()
+        answers = []
+        for c in (fast, plain):
+            try:
+                answers.append((c.update(k * 1.25e-4, theta, currents, ref), tuple(c.signals)))
+            except CommandError as exc:
+                answers.append(('refused', str(exc)))
+        assert repr(answers[0]) == repr(answers[1]), k
+    for c in (fast, plain):     # k1 scaled so that B (and the observer's divisor) is singular at i_d = 3 A
+        k = list(c.k)
+        k[0] = -k[1] / 3.0
+        c.k = tuple(k)
+        if isinstance(c, SchemeBController):
+            c.observer.k = tuple(k)
+            c.observer.x3 = 3.0
+        if c is fast:
+            c._kernel = c._kernel_constants()
+        signals = c.signals
+        with pytest.raises(CommandError, match='singular'):
+            c.update(0.0, 0.0, (3.0, 0.5), (0.0,) * 5)
+        assert c.signals is signals

@@ -13,7 +13,7 @@ from robust_control_ros.pmsm import topics
 from robust_control_ros.pmsm.simulate import run
 from robust_control_ros.records import labelled_rows
 from robust_control_ros.ros.composed import ComposedLoop, JointStateBatch, SampleBatch, batch_size_for
-from robust_control_ros.ros.loop_worker import LoopWorker
+from robust_control_ros.ros.loop_worker import LoopWorker, samples_of
 from robust_control_ros.scenario import load_scenario
 
 T0_NS = 10**18
@@ -175,3 +175,35 @@ def test_the_loop_never_waits_for_a_reader_that_fell_behind_and_nothing_is_lost(
     reader.join(10.0)
     os.close(read_end)
     assert received == bodies
+
+
+def test_the_batches_that_complete_together_leave_one_per_tick_in_order_before_any_later_frame():
+    """All four topics complete their batch of 80 in the same tick: their frames leave one per tick, in topic
+    order, each with its 80 samples, and a frame sent meanwhile (a fault) waits until they are out."""
+    _, _, worker, frames, _ = _halves()
+    worker.controller.start()
+    sent_at = []
+    for k in range(80 + 1):
+        worker.tick(k, 0)
+        sent_at.append(len(frames))
+    assert sent_at[78] == 0 and sent_at[79] == 1 and sent_at[80] == 2, 'one batch frame per tick'
+    worker._report('plant', 'rejected_command', 'a fault between two batch frames', False)
+    kinds = [frame[:1] for frame in frames]
+    assert kinds == [b'S', b'S', b'S', b'S', b'P'], 'the queued batches first, then the fault'
+    indices = [samples_of(frame)[:2] for frame in frames[:4]]
+    assert indices == [(0, 80), (1, 80), (2, 80), (3, 80)]
+    worker.tick(81, 0)
+    worker.flush()
+    tail = [samples_of(frame)[:2] for frame in frames if frame[:1] == b'S'][4:]
+    assert tail == [(0, 2), (1, 2), (2, 2), (3, 2)], 'flush sends what waits, topic after topic'
+
+
+def test_a_batch_of_one_per_topic_leaves_in_the_tick_it_completes():
+    """With fewer samples per batch than topics (a 100 Hz loop) nothing waits: every tick's frames go out in it."""
+    scenario, loop, worker, frames, _ = _halves()
+    worker.batch_size = 1
+    worker._spread = worker.batch_size >= len(worker.topics)
+    worker.controller.start()
+    for k in range(3):
+        worker.tick(k, 0)
+        assert [samples_of(frame)[:2] for frame in frames] == [(i, 1) for i in range(4)] * (k + 1)
