@@ -1,21 +1,21 @@
-# Boom barrier: check values of the paper's evaluation, as stated by the specification
-# (shared/specs/boom_barrier.md, with its review reviews/boom_barrier_review.md taking precedence).
+# Boom barrier: the package's check values of the paper's evaluation (docs/evaluation.md), obtained with an
+# independent prototype of the same model (the paper hides its parameters and reports hardware results).
 # Read by robust_control_ros.barrier.evaluation.load_check_values(); the tests and
 # `robust-control evaluate barrier` compare the reproduced metrics with these numbers.
 #
 # Metric names are those of robust_control_ros.barrier.metrics.opening_metrics:
-#   nrmse_window   NRMSE (39) on {k: r_k > 0.01 max r}, normalised by ||r_I - mean(r_I)|| (§6.4, review Q7)
+#   nrmse_window   NRMSE (39) on {k: r_k > 0.01 max r}, normalised by ||r_I - mean(r_I)|| ((39) prints mean(r))
 #   nrmse_literal  the same on {k: r_k != 0}
 #   t_stop         s, first contact with the open stop
 #   impact_speed_bar  rad/s, bar speed at that contact
 #   speed_peaks    local maxima of omega_m with prominence >= 0.02 max r (1 = no oscillation)
 #   final_angle_deg   bar angle at the end of the run, deg
-# Controller keys: ff (FF only, K = 0), lmi_10_pi6, lmi_20_pi6, lmi_30_pi18 (LMI operating points of §5.6),
-# baseline (production PD (0.16, 0.02), review correction 7).
+# Controller keys: ff (FF only, K = 0), lmi_10_pi6, lmi_20_pi6, lmi_30_pi18 (LMI operating points of Fig. 10),
+# baseline (production PD (0.16, 0.02), frozen whatever the protocol returns).
 
-tolerance: 0.15       # relative, spec §8 item 8 ("scenario table §6.5 reproduced within ±15 %")
+tolerance: 0.15       # relative: the scenario table is reproduced within ±15 % (docs/evaluation.md)
 
-# spec §6.5 table (default OCP reference with theta <= theta_f)
+# scenario table (default OCP reference with theta <= theta_f)
 table:
   S0:
     ff: {nrmse_window: 0.324, nrmse_literal: 0.203, t_stop: 1.81, impact_speed_bar: 0.399}
@@ -90,19 +90,19 @@ table:
     lmi_30_pi18: {nrmse_window: 0.0552, speed_peaks: 9}   # "9 speed peaks: oscillates"
     baseline: {nrmse_window: 0.0467}
 
-# S0 only: the bias-corrected inverse (spec §6.1: FF 0.324 -> 0.034, K(10, pi/6) 0.0115 -> 0.0068;
-# review Check 6: 0.0338 / 0.0068) and the wrong-sign feedback K = [-3.385, -0.2677] (spec §5.1 and
-# §7 D1: NRMSE 1.50 window / 0.94 literal, the bar stalls at 36 deg; review Check 2: 1.495 / 0.940, 36.3 deg).
+# S0 only: the bias-corrected inverse (FF 0.324 -> 0.034, K(10, pi/6) 0.0115 -> 0.0068;
+# independent re-run: 0.0338 / 0.0068) and the wrong-sign feedback K = [-3.385, -0.2677] (b2 of (32) as
+# printed: NRMSE 1.50 window / 0.94 literal, the bar stalls at 36 deg; independent re-run: 1.495 / 0.940, 36.3 deg).
 s0_checks:
   S0:
     ff_bias: {nrmse_window: 0.034}
     lmi_10_pi6_bias: {nrmse_window: 0.0068}
     wrong_sign: {nrmse_window: 1.50, nrmse_literal: 0.94, final_angle_deg: 36.0}
 
-# spec §6.2 tuning protocol on S0 (review Check 6 and Q8: (0.16, 0.02) 0.04385, (0.08, 0.04) 0.04387;
+# baseline tuning protocol on S0 (docs/evaluation.md; independent re-run: (0.16, 0.02) 0.04385, (0.08, 0.04) 0.04387;
 # the grid's best pair (0.16, 0.04), NRMSE 0.0317, is rejected by criterion (iv) at 11.28 A > 11.0 A).
 baseline_protocol:
   tried: 42
   accepted: 3
-  winners: [[0.16, 0.02], [0.08, 0.04]]    # either is an acceptable outcome (spec §8 item 8)
+  winners: [[0.16, 0.02], [0.08, 0.04]]    # either is an acceptable outcome (package rule)
   winner_nrmse_window: 0.0439

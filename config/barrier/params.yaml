@@ -1,4 +1,4 @@
-# Boom barrier: the PROPOSED parameter set of spec boom_barrier.md §2.1 (a 4 m, 24 V DC,
+# Boom barrier: the package's PROPOSED parameter set (a 4 m, 24 V DC,
 # spring-balanced commercial barrier; the paper publishes no numbers).  Single source of these
 # values: robust_control_ros.barrier.params.default_barrier_params() reads this file.
 # SI units; motor-side quantities unless noted.  Arithmetic strings ("1/300", "pi/2") are allowed.
@@ -43,4 +43,4 @@ g: 9.81             # m/s^2
 theta_e: pi/4       # rad (bar), balance angle; fixes s0
 theta_f: pi/2       # rad (bar), open position = open end stop
 omega_eps: 1.0      # rad/s (motor), tanh smoothing of Coulomb friction in model-based design
-rho: 40.0           # rad/s, disk radius of the LMI pole region (spec §5.4)
+rho: 40.0           # rad/s, disk radius of the LMI pole region (package choice, 1/8 of pi/T)

@@ -1,4 +1,4 @@
-# The boom barrier's motor board behind its DBC file (issue 8; driver: spec boom_barrier.md §1.6).
+# The boom barrier's motor board behind its DBC file (driver: paper Sec. V-A, eq. (13); docs/interfaces.md).
 # Read by robust_control_ros.can.config.load_bus_config('barrier_board').  On the virtual bus the simulated
 # board of robust_control_ros.can.sim_board answers.  SI units, times in s.  PROPOSED values.
 can:

@@ -1,5 +1,5 @@
-# Three CiA 402 drives on the RA-PKM's actuated base joints (issue 8; mechanism and motors: spec ra_pkm.md
-# §1.2, config/ra_pkm/params.yaml).  Read by robust_control_ros.can.config.load_bus_config('ra_pkm_drives').
+# Three CiA 402 drives on the RA-PKM's actuated base joints (mechanism and motors:
+# config/ra_pkm/params.yaml).  Read by robust_control_ros.can.config.load_bus_config('ra_pkm_drives').
 # On the virtual bus the simulated drives of robust_control_ros.can.sim_drive answer; on hardware set
 # interface: socketcan, channel: can0 and the EDS/DCF of the real drives.  SI units, times in s.
 # Every value is PROPOSED (the chapter names no drives).

@@ -1,17 +1,17 @@
-# Boom barrier, scenario S0 of the paper's evaluation (spec boom_barrier.md §6.3): the nominal plant.
+# Boom barrier, scenario S0 of the paper's evaluation (docs/evaluation.md): the nominal plant.
 #
 # Every number of the experiment is here; S0avg and S1-S10 (barrier_S*.yaml) are written as differences
 # from this file (`extends: barrier_S0`).  The reference and feed-forward come from the nominal design
-# artifact (OCP of spec §4, eq. 27-30) and the gains from its (alpha, theta) = (20, pi/6) LMI point
-# (spec §5.6).  `robust-control run barrier_S0` runs it over ROS 2; `robust-control evaluate barrier`
-# runs S0-S10 in batch with all five controllers of spec §6.3.
+# artifact (OCP of paper Sec. VI-A, eq. 27-30) and the gains from its (alpha, theta) = (20, pi/6) LMI point
+# (Fig. 10).  `robust-control run barrier_S0` runs it over ROS 2; `robust-control evaluate barrier`
+# runs S0-S10 in batch with all five controllers of docs/evaluation.md.
 name: barrier_S0
 system: barrier
 namespace: /barrier
 description: S0 nominal switched plant (eq. 13), OCP reference, FL-PD with the LMI (20, pi/6) gains.
-duration: 5.0                 # s of plant time after the open request (500 periods of 10 ms, spec §6.1)
+duration: 5.0                 # s of plant time after the open request (500 periods of 10 ms)
 
-params:                       # nominal model (spec §2.1): the controller's model and the plant before mismatch
+params:                       # the package's parameter set: the controller's model and the plant before mismatch
   V_ac: 24.0                  # V rms, transformer secondary
   f_mains: 50.0               # Hz; T = 1/(2 f_mains) = 10 ms = PWM and control period
   V_D: 0.7                    # V, diode drop
@@ -43,7 +43,7 @@ params:                       # nominal model (spec §2.1): the controller's mod
 plant:
   model: barrier
   mode: switched              # the switched driver (eq. 13) is the "truth" of the evaluation
-  n_sub: 1000                 # sub-steps per period (10 us), spec §6.3
+  n_sub: 1000                 # sub-steps per period (10 us)
   mismatch: {J_scale: 1.0, fr_scale: 1.0}
   wind: {tau_w0: 0.0, tau_w1: 0.0, f_w: 0.5}   # N m at the bar (positive opposes opening), Hz
   restitution: 0.0            # plastic end stops
@@ -52,11 +52,11 @@ plant:
   command_timeout: 0.05       # s without a valid command -> duty 0 (safe output)
 
 controller:
-  kind: fl_pd                 # feedback-linearising PD, spec §6.1 (eq. 19, 24, 35)
+  kind: fl_pd                 # feedback-linearising PD, paper Sec. VI-B (eq. 19, 24, 35)
   design_point: {alpha_decay: 20, theta_sector: pi/6}   # gains of this LMI point of the design
   bias_correction: false      # paper-faithful: invert (14) as printed
   measurement_timeout: 0.05   # s without a measurement while opening -> duty 0, manoeuvre aborted
 
 reference:
-  kind: design                # OCP reference theta_m*, omega_m* and feed-forward u_ff (spec §4.5)
+  kind: design                # OCP reference theta_m*, omega_m* and feed-forward u_ff (paper Sec. VI-A)
   design: barrier/designs/nominal

@@ -1,5 +1,5 @@
-# Scenario S1 (spec §6.3): plant-only model mismatch, J_scale = 1.2, fr_scale = 1.2 (heavier, more friction).
-# J_scale multiplies J_a and J_mg, fr_scale b_mg, b_s and tau_c (spec §1.8); the controller keeps the nominal model.
+# Scenario S1 (docs/evaluation.md): plant-only model mismatch, J_scale = 1.2, fr_scale = 1.2 (heavier, more friction).
+# J_scale multiplies J_a and J_mg, fr_scale b_mg, b_s and tau_c; the controller keeps the nominal model.
 extends: barrier_S0
 name: barrier_S1
 description: S1 mismatch J_scale = 1.2, fr_scale = 1.2 (heavier, more friction), otherwise S0.

@@ -1,5 +1,5 @@
-# Scenario S2 (spec §6.3): plant-only model mismatch, J_scale = 0.8, fr_scale = 0.8 (lighter, less friction).
-# J_scale multiplies J_a and J_mg, fr_scale b_mg, b_s and tau_c (spec §1.8); the controller keeps the nominal model.
+# Scenario S2 (docs/evaluation.md): plant-only model mismatch, J_scale = 0.8, fr_scale = 0.8 (lighter, less friction).
+# J_scale multiplies J_a and J_mg, fr_scale b_mg, b_s and tau_c; the controller keeps the nominal model.
 extends: barrier_S0
 name: barrier_S2
 description: S2 mismatch J_scale = 0.8, fr_scale = 0.8 (lighter, less friction), otherwise S0.

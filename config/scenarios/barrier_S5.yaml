@@ -1,4 +1,4 @@
-# Scenario S5 (spec §6.3): head wind at the bar, tau_w = +10 + 5 sin(pi t) N m (opposes the opening).
+# Scenario S5 (docs/evaluation.md): head wind at the bar, tau_w = +10 + 5 sin(pi t) N m (opposes the opening).
 extends: barrier_S0
 name: barrier_S5
 description: S5 head wind tau_w = +10 + 5 sin(pi t) N m, otherwise S0.

@@ -1,4 +1,4 @@
-# Scenario S6 (spec §6.3): tail wind at the bar, tau_w = -10 + 5 sin(pi t) N m (helps the opening).
+# Scenario S6 (docs/evaluation.md): tail wind at the bar, tau_w = -10 + 5 sin(pi t) N m (helps the opening).
 extends: barrier_S0
 name: barrier_S6
 description: S6 tail wind tau_w = -10 + 5 sin(pi t) N m, otherwise S0.

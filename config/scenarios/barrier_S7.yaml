@@ -1,4 +1,4 @@
-# Scenario S7 (spec §6.3): the two conducting Graetz bridge diodes drop 2 V_D from v+ (spec §1.6).
+# Scenario S7 (docs/evaluation.md): the two conducting Graetz bridge diodes drop 2 V_D from v+ of (13).
 # A plant-only change: the controller and its design keep the nominal model (n_br = 0).
 extends: barrier_S0
 name: barrier_S7

@@ -1,4 +1,4 @@
-# Scenario S8 (spec §6.3): speed from the encoder position difference over the last period (omega_0 = 0)
+# Scenario S8 (docs/evaluation.md): speed from the encoder position difference over the last period (omega_0 = 0)
 # and a one-period actuation delay (delta computed at kT applied in period k+1, delta = 0 in period 0).
 extends: barrier_S0
 name: barrier_S8

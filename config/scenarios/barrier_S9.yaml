@@ -1,4 +1,4 @@
-# Scenario S9 (spec §6.3): the worst case, J -20 %, friction -20 %, tail wind -10 + 5 sin(pi t) N m,
+# Scenario S9 (docs/evaluation.md): the worst case, J -20 %, friction -20 %, tail wind -10 + 5 sin(pi t) N m,
 # encoder speed and a one-period actuation delay.
 extends: barrier_S0
 name: barrier_S9

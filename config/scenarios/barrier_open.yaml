@@ -1,8 +1,9 @@
 # Boom barrier: open the bar on the nominal switched-driver plant with the feedback-linearising PD.
 #
-# Every number of the experiment is here (spec boom_barrier.md §2.1 parameters, §1.8 disturbances and
-# sensing, §6.1 controller).  `robust-control run barrier_open` and `ros2 launch robust_control_ros
-# barrier.launch.py` both read this file.  Expressions such as "pi/2" or "1/300" are allowed for numbers.
+# Every number of the experiment is here (the package's parameter set, disturbances and sensing, the
+# controller of paper Sec. VI-B; docs/scenarios.md).  `robust-control run barrier_open` and
+# `ros2 launch robust_control_ros barrier.launch.py` both read this file.  Expressions such as "pi/2" or
+# "1/300" are allowed for numbers.
 name: barrier_open
 system: barrier
 namespace: /barrier
@@ -40,7 +41,7 @@ params:                       # nominal model: the controller's model, and the p
 
 plant:
   model: barrier
-  mode: switched              # switched (eq. 13) | paper_avg (eq. 14) | ideal_avg (spec §1.7)
+  mode: switched              # switched (eq. 13) | paper_avg (eq. 14) | ideal_avg (not in the paper)
   n_sub: 1000                 # sub-steps per period (10 us)
   mismatch: {J_scale: 1.0, fr_scale: 1.0}
   wind: {tau_w0: 0.0, tau_w1: 0.0, f_w: 0.5}   # N m at the bar (positive opposes opening), Hz
@@ -50,7 +51,7 @@ plant:
   command_timeout: 0.05       # s without a valid command -> duty 0 (safe output)
 
 controller:
-  kind: fl_pd                 # fl_pd (spec §6.1, eq. 19/24/35) | production_pd (spec §6.2)
+  kind: fl_pd                 # fl_pd (Sec. VI-B, eq. 19/24/35) | production_pd (Sec. VII)
   k_p: 6.8059                 # V/rad (motor side)
   k_d: 0.3257                 # V s/rad
   bias_correction: false

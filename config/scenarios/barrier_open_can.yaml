@@ -1,4 +1,4 @@
-# barrier_open through the CAN bridge (issue 8 part 3): barrier_controller -> can_bridge -> virtual CAN -> the
+# barrier_open through the CAN bridge (docs/interfaces.md): barrier_controller -> can_bridge -> virtual CAN -> the
 # DBC motor board (config/can/barrier_board.yaml, barrier_board.dbc) -> the same switched barrier plant.
 # The board samples at each command frame and drives the period with that frame's duty, so the duty computed
 # from the measurement of t_k drives [t_k+1, t_k+2): one period (10 ms) of delay against plant_simulator, whose

@@ -1,13 +1,13 @@
-# Estimator scenario S1 (spec estimators.md §5 S1 with review check 1): DC locked-rotor electrical
+# Estimator scenario S1 (package scenario after [BB] Sec. IV-B): DC locked-rotor electrical
 # identification of [BB] §IV-B, eq. (10)-(11).  The lab acquisition measures the terminal voltage, so
-# input_delay_samples = 0 (review: the spec's global default 1 fails S1).  Batch IV gives the pass values
-# (review: LS carries an errors-in-variables bias of L_a of about -0.5 %, informative); online RLS with
+# input_delay_samples = 0 (a global default of 1 fails S1).  Batch IV gives the pass values
+# (LS carries an errors-in-variables bias of L_a of about -0.5 %, informative); online RLS with
 # lambda = 1 and p0 = 1e3 must reproduce batch LS.  Schema: robust_control_ros/estimation/scenarios.py.
-# Reference values (review, 200 seeds): R +0.011 +- 0.010 % (max 0.035), L_a LS -0.50 +- 0.18 %, IV
+# Reference values (independent re-run, 200 seeds): R +0.011 +- 0.010 % (max 0.035), L_a LS -0.50 +- 0.18 %, IV
 # +0.03 +- 0.18 %, delay 0.1518 +- 0.0026 ms.
 system: estimation
 name: estimation_s1
-spec: "§5 S1; review check 1"
+spec: "[BB] Sec. IV-B, eq. (10)-(11), locked-rotor test; package scenario S1"
 description: DC locked rotor, R_a and L_a by IV on (11), delay diagnostic, online RLS vs batch
 expect: pass
 seeds: [0, 1, 2]
@@ -34,7 +34,7 @@ cases:
     experiment: {delay: 0.0}
   - name: delay_0.45ms
     experiment: {delay: 4.5e-4}
-  - name: global_default_d1       # review check 1 (H): the spec's global default d = 1 fails S1 ...
+  - name: global_default_d1       # a global default d = 1 fails S1 ...
     note: the measured voltage read with input_delay_samples = 1; the delay scan finds d = 0 again
     estimator: {input_delay_samples: 1}
     runs:
@@ -52,7 +52,7 @@ criteria:
   - {metric: online_vs_batch, run: online, param: R_a, ref: ls, le: 1.0e-3}
   - {metric: online_vs_batch, run: online, param: L_a, ref: ls, le: 1.0e-3}
   - {metric: selected_delay, run: iv, eq: 0}
-  # review check 1: with d = 1, R is off by about +0.46 % (outside the 0.3 % tolerance) and the delay
+  # with d = 1, R is off by about +0.46 % (outside the 0.3 % tolerance) and the delay
   # diagnostic collapses to about 0; the offline delay scan selects d = 0 and flags DELAY_MISMATCH
   - {metric: rel_error, run: ls_d1, param: R_a, ge: 0.003, cases: [global_default_d1]}
   - {metric: abs_error, run: ls_d1, param: delay, ge: 1.0e-4, cases: [global_default_d1]}

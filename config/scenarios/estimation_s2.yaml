@@ -1,12 +1,12 @@
-# Estimator scenario S2 (spec estimators.md §5 S2a/S2b with review check 2): the free gear-motor from
+# Estimator scenario S2 (package scenarios S2a/S2b after [BB] Sec. IV-B): the free gear-motor from
 # voltage to speed, [BB] eq. (12), b_mg and J_mg with k_t and R_a known.  Plain LS is biased by the noisy
 # speed regressor (J about -8 %, informative); IV (3 iterations, simulated-output instruments) and OE meet
-# the tolerances.  S2a-Q (review): speed from a 12-bit encoder differenced at 2 kHz, about 1.25 rad/s of
+# the tolerances.  S2a-Q: speed from a 12-bit encoder differenced at 2 kHz, about 1.25 rad/s of
 # MA(1) noise: LS J about -44 %, IV still consistent.  S2b: data with L_a = 4 mH, the first-order model's
 # structural bias (J +3.9 % IV, -2.6 % OE, -4.1 % LS).  Schema: robust_control_ros/estimation/scenarios.py.
 system: estimation
 name: estimation_s2
-spec: "§5 S2a, S2b; review check 2 (S2a-Q)"
+spec: "[BB] Sec. IV-B, eq. (12), free gear-motor test; package scenarios S2a, S2b, S2a-Q"
 description: DC mechanical (12), b_mg and J_mg by LS / IV / OE; encoder variant; second-order data
 expect: pass
 seeds: [0, 1, 2]
@@ -44,7 +44,7 @@ criteria:
   - {metric: rel_error, run: iv, param: J_mg, le: 0.06, cases: [S2a-Q]}
   - {metric: coverage, run: iv, param: J_mg, tol: 0.025, le: 1.0, cases: [S2a]}
   - {metric: std, run: oe, param: J_mg, gt: 0.0, cases: [S2a]}
-  # informative: the LS bias the review and the spec report (J about -8 % on S2a, -44 % with the encoder)
+  # informative: the LS bias of the prototype and the re-run (J about -8 % on S2a, -44 % with the encoder)
   - {metric: signed_rel_error, run: ls, param: J_mg, le: -0.05, cases: [S2a]}
   - {metric: signed_rel_error, run: ls, param: J_mg, le: -0.3, cases: [S2a-Q]}
   # S2b: any estimator, b within 1.5 %, J within 7 % (structural bias of the first-order model)

@@ -1,15 +1,15 @@
-# Estimator scenario S3 (spec estimators.md §5 S3, S3-F; review check 3): Mercorelli's 58 kW tram motor
+# Estimator scenario S3 (package scenarios S3, S3-F after [M]): Mercorelli's 58 kW tram motor
 # ([M] §1.8) at an imposed speed ramp, PI current control at 200 Hz with deliberately wrong decoupling
 # (L_c 1 mH, R_c 0.1 Ohm, Phi_c 0.15 Wb), i_q* = 100 A and a -30/+10 A d-axis injection.  Mode B
 # (decoupling_iv): RLS warm-up 0.2 s then recursive IV; flux observer (M-50c) at k_app = 2e-5 H and, as a
 # second instance, at the chapter's k_app = 2 H.  The sensor noise levels are known to the estimator (the
-# review's coupling gate).  Reference values (spec, 12 seeds): R +0.11 +- 0.25 % (max 0.67), L_d -0.04 +-
+# package's coupling gate).  Reference values (prototype, 12 seeds): R +0.11 +- 0.25 % (max 0.67), L_d -0.04 +-
 # 0.23 % (max 0.41), L_q < 0.01 %, Phi -0.007 +- 0.013 %; +-2 % by 0.83 / 0.66 / 0.20 s; ripple 0.022 % and
 # 2.3 %; plain RLS R +5.6 %, L_d -3.6 %.  S3-F: Mode A, the literal scheme, informative.
 # Schema: robust_control_ros/estimation/scenarios.py.
 system: estimation
 name: estimation_s3
-spec: "§5 S3, S3-F; review check 3"
+spec: "[M] decoupling parameter estimator, tram motor of [M] §1.8; package scenarios S3, S3-F"
 description: PMSM Mode B (coupling gain identified, RIV) with flux observer; robustness; Mode A (faithful)
 expect: pass
 seeds: [0]
@@ -58,7 +58,7 @@ cases:
     estimator: {memory_time: null}
     runs: [{name: online, kind: online}]
   - name: S3-F
-    note: Mode A at 2 % of nominal speed, noise-free (spec S3-F)
+    note: Mode A at 2 % of nominal speed, noise-free (package case S3-F)
     experiment: {speed: {final: 29.95, ramp_time: 1.5}, noise: {current: 0.0, speed: 0.0}}
     estimator: {pmsm: {method: mercorelli_faithful, recover: ie}, estimator: rls, noise: {current: null, speed: null}}
     runs: [{name: online, kind: online}]
@@ -80,7 +80,7 @@ criteria:
   - {metric: max_rel_error_after, run: online, param: L_d, t_from: 1.5, le: 0.02, cases: [nominal]}
   - {metric: max_rel_error_after, run: online, param: L_q, t_from: 1.5, le: 0.02, cases: [nominal]}
   - {metric: max_rel_error_after, run: online, param: R_s, t_from: 2.5, le: 0.02, cases: [guess_2mH, guess_0.4mH, memory_0.2s, memory_inf],
-     note: "variants: the spec's own sim reaches +-2 % at 2.2 s for the 0.4 mH guess, so the band starts at the 2.5 s deadline"}
+     note: "variants: the prototype sim reaches +-2 % at 2.2 s for the 0.4 mH guess, so the band starts at the 2.5 s deadline"}
   - {metric: max_rel_error_after, run: online, param: L_d, t_from: 2.5, le: 0.02, cases: [guess_2mH, guess_0.4mH, memory_0.2s, memory_inf]}
   - {metric: extra_flux_rel_error, run: online, k_app: 2.0, window: [3.0, 4.0], le: 0.003, cases: [nominal]}
   - {metric: extra_flux_ripple, run: online, k_app: 2.0, window: [3.0, 4.0], le: 0.04, cases: [nominal]}
@@ -90,14 +90,14 @@ criteria:
   - {metric: rel_error, run: batch, param: L_q, le: 0.003, cases: [nominal]}
   - {metric: rel_error, run: batch, param: Phi, le: 0.003, cases: [nominal]}
   - {metric: selected_delay, run: batch, eq: 1, cases: [nominal]}
-  # informative: plain RLS (no instruments) is biased by the closed-loop noise (spec: R +5.6 %, L_d -3.6 %)
+  # informative: plain RLS (no instruments) is biased by the closed-loop noise (prototype: R +5.6 %, L_d -3.6 %)
   - {metric: signed_rel_error, run: rls, param: R_s, window: [3.0, 4.0], ge: 0.03, cases: [nominal]}
   - {metric: signed_rel_error, run: rls, param: L_d, window: [3.0, 4.0], le: -0.02, cases: [nominal]}
   # S3-F (informative, Mode A)
   - {metric: rel_error, run: online, param: R_s, window: [3.0, 4.0], le: 0.03, cases: [S3-F]}
   - {metric: rel_error, run: online, param: L_d, window: [3.0, 4.0], le: 0.02, cases: [S3-F]}
   - {metric: published_out_of_bounds, run: online, param: R_s, bounds: [0.01, 1.0], le: 0, cases: [S3-F_nominal_speed]}
-  # informative (spec §6 M7): at nominal speed the literal bootstrapped scheme is far off in R (here about +40 %;
-  # the spec's simulation diverged), which is why Mode B is the default
+  # informative: at nominal speed the literal bootstrapped scheme is far off in R (here about +40 %;
+  # the prototype's simulation diverged), which is why Mode B is the default
   - {metric: signed_rel_error, run: online, param: R_s, window: [3.0, 4.0], ge: 0.1, cases: [S3-F_nominal_speed]}
   - {metric: published_out_of_bounds, run: online, param: L_d, bounds: [1.0e-4, 1.0e-2], le: 0, cases: [S3-F_nominal_speed]}

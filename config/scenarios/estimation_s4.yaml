@@ -1,11 +1,11 @@
-# Estimator scenario S4 (spec estimators.md §5 S4): the salient ch13 PMSM (the motor of the package's PMSM
+# Estimator scenario S4 (package scenario after [M]): the salient ch13 PMSM (the motor of the package's PMSM
 # plant, config/pmsm/params.yaml) under Mode B with isotropic: false.  8 kHz, PI at 150 Hz with wrong
 # decoupling values, i_q* = 3 A, i_d* alternating -2/+1 A.  The initial L_q guess equals L0 = 0.02 H
-# (review check 5 item 9; the coupling gate keeps gamma at standstill).  Reference values (spec, 7 seeds):
+# (the coupling gate keeps gamma at standstill).  Reference values (prototype, 7 seeds):
 # |R| <= 0.07 %, L_d -0.15 ... -0.32 %, L_q +0.08 ... +0.11 %, |Phi| <= 0.02 %.
 system: estimation
 name: estimation_s4
-spec: "§5 S4"
+spec: "[M] decoupling estimator on the salient PMSM of ch13; package scenario S4"
 description: salient PMSM (ch13 motor), Mode B with separate L_d and L_q, flux observer
 expect: pass
 seeds: [0, 1]

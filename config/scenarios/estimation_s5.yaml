@@ -1,12 +1,12 @@
-# Estimator scenario S5 (spec estimators.md §5 S5.1-S5.7 with review checks 4-5): negative and robustness
+# Estimator scenario S5 (package scenarios S5.1-S5.7): negative and robustness
 # tests.  Each case starts from S1 (DC locked rotor) or S3 (PMSM Mode B) with `from:` and changes what the
 # test is about; bad samples must be rejected and counted, estimates held and flagged, never corrupted.
-# S5.7 follows the review (check 4 and check 5 item 5): with the measured terminal voltage zero-current
+# S5.7: with the measured terminal voltage zero-current
 # intervals satisfy the model and must not be rejected; with the commanded voltage they must be.
 # Schema: robust_control_ros/estimation/scenarios.py.
 system: estimation
 name: estimation_s5
-spec: "§5 S5.1-S5.7; review checks 4, 5"
+spec: "package robustness scenarios S5.1-S5.7 on [BB] Sec. IV-B and [M] data"
 description: no excitation, constant voltage, NaN, dropped samples, saturation, misalignment, zero current
 expect: pass
 seeds: [0]
@@ -128,7 +128,7 @@ criteria:
   - {metric: selected_delay, run: batch, eq: 1, cases: [misaligned_s3]}
   - {metric: has_warning, run: batch, code: DELAY_MISMATCH, eq: 1, cases: [misaligned_s3]}
   - {metric: rel_error, run: batch, param: R_s, le: 0.015, cases: [misaligned_s3]}
-  # online with the wrong d: L_d about -20 % (batch R about -29 %, spec -30 %); the isotropy check flags it
+  # online with the wrong d: L_d about -20 % (batch R about -29 %, prototype -30 %); the isotropy check flags it
   - {metric: signed_rel_error, run: online, param: L_d, window: [3.0, 4.0], le: -0.1, cases: [misaligned_s3]}
   - {metric: has_warning, run: online, code: SALIENCY_OR_MODEL_MISMATCH, eq: 1, cases: [misaligned_s3]}
   # S5.7

@@ -1,5 +1,5 @@
-# Identification over ROS 2 (issue 7 part 4): the locked-rotor voltage steps of [BB] §IV-B (spec
-# estimators.md §3.1, §5 S1-like) on the rig simulator at 2 kHz, recorded into a bag.  The machine is
+# Identification over ROS 2: the locked-rotor voltage steps of [BB] Sec. IV-B (like
+# estimation_s1) on the rig simulator at 2 kHz, recorded into a bag.  The machine is
 # the nominal barrier of config/barrier/params.yaml with its gear-motor off by up to 20 % (the unknown
 # machine of the end-to-end test); `robust-control identify` fits R_a, L_a from the bag (IV on eq. 11),
 # the parameter_estimator node estimates them online (RLS).  Schema:
@@ -14,7 +14,7 @@ machine:
 rig:
   sample_time: 0.5e-3          # s, 20x the 100 Hz controller
   delay: 1.5e-4                # s, acquisition delay Delta
-  noise: {current: 0.02, voltage: 0.02}   # spec S1: the locked rotor's encoder reads 0
+  noise: {current: 0.02, voltage: 0.02}   # as S1: the locked rotor's encoder reads 0
   seed: 5
 excitation:
   kind: random_steps
@@ -23,7 +23,7 @@ excitation:
   duration: 1.0                # s
   seed: 5
 estimator: {plant_model: dc_locked_rotor}
-criteria:                      # spec S1 tolerances (IV), and the online RLS on the same data
+criteria:                      # S1 tolerances (IV), and the online RLS on the same data
   - {source: offline, param: R_a, le: 0.003}
   - {source: offline, param: L_a, le: 0.02}
   - {source: online, param: R_a, le: 0.003}

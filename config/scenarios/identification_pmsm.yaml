@@ -1,5 +1,5 @@
-# Identification over ROS 2 (issue 7 part 4): d-axis current injection on the package's PMSM
-# (spec estimators.md §1.7; the machine of config/pmsm/params.yaml behind plant_simulator, model pmsm).
+# Identification over ROS 2: d-axis current injection on the package's PMSM
+# ([M] decoupling estimator; the machine of config/pmsm/params.yaml behind plant_simulator, model pmsm).
 # excitation_source closes PI current loops with decoupling from a 10 % wrong model and a speed PI on a
 # ramp, and injects an i_d* square wave; `robust-control identify --plant pmsm` fits R_s, L_d, L_q (Mode B)
 # and the flux from the bag; parameter_estimator runs the decoupling estimator online.
@@ -23,7 +23,7 @@ excitation:
   load_torque: 2.0             # N m from t = 0 (sets i_q, which excites the coupling, L_q)
   seed: 0
 estimator: {plant_model: pmsm_dq, config: identification/pmsm_estimator.yaml}
-criteria:                      # spec S3-like tolerances; the plant publishes noise-free currents
+criteria:                      # S3-like tolerances; the plant publishes noise-free currents
   - {source: offline, param: R_s, le: 0.02}
   - {source: offline, param: L_d, le: 0.03}
   - {source: offline, param: L_q, le: 0.03}

@@ -1,5 +1,5 @@
-# Identification over ROS 2 (issue 7 part 4): the staircase of voltage steps on the free gear-motor
-# ([BB] Fig. 5 left; spec estimators.md §3.2, §5 S2-like) on the rig simulator at 2 kHz, boom uncoupled.
+# Identification over ROS 2: the staircase of voltage steps on the free gear-motor
+# ([BB] Sec. IV-B, Fig. 5 left; like estimation_s2) on the rig simulator at 2 kHz, boom uncoupled.
 # The same machine as identification_locked.  `robust-control identify` fits k_t (extension), b_mg, J_mg
 # and tau_c from the bag (IV on eq. 12); the parameter_estimator node runs the in-service regression
 # online (R_a, L_a, k_t).  Schema: robust_control_ros/identification/scenarios.py.
@@ -18,10 +18,10 @@ rig:
   seed: 5
 excitation:
   kind: staircase
-  levels: [4, 8, 12, 16, 20, 16, 12, 8, 4, 10, 18, 6]   # V, spec S2
+  levels: [4, 8, 12, 16, 20, 16, 12, 8, 4, 10, 18, 6]   # V, as S2
   dwell: 0.25                  # s per level (>= 4 tau_m)
 estimator: {plant_model: dc_motor_inservice}
-criteria:                      # spec S2b tolerances (second-order data: b 1.5 %, J 7 %); k_t, tau_c: extensions
+criteria:                      # S2b tolerances (second-order data: b 1.5 %, J 7 %); k_t, tau_c: extensions
   - {source: offline, param: k_t, le: 0.01}
   - {source: offline, param: b_mg, le: 0.35}     # with tau_c fitted too, b is weakly excited (std ~15 %)
   - {source: offline, param: J_mg, le: 0.07}

@@ -1,10 +1,10 @@
-# PMSM scenario S1 (spec pmsm_hosm.md §7.2; review check 5): scheme A with the chapter's gains
+# PMSM scenario S1 (package scenario after chapter Sec. 2.2.1, Fig. 2): scheme A with the chapter's gains
 # (alpha1 = 5, alpha2 = 3300, differentiator (49) 150/160/400), nominal plant, no load, 8 kHz.
 # Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s1').
-# Reference values (review, Euler, pre-update, N_s = 4): emax 2.82e-3 rad, erms 9.36e-4 rad, max|i_d| 6.2e-4 A.
+# Reference values (re-run, Euler, pre-update, N_s = 4): emax 2.82e-3 rad, erms 9.36e-4 rad, max|i_d| 6.2e-4 A.
 system: pmsm
 name: pmsm_s1
-spec: "§7.2 S1"
+spec: "chapter Sec. 2.2.1 (scheme A), Fig. 2, package scenario S1"
 description: scheme A, chapter gains, nominal plant, no load
 expect: pass
 duration: 4.0

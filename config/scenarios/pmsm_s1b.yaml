@@ -1,10 +1,10 @@
-# PMSM scenario S1b (spec pmsm_hosm.md §7.2).
+# PMSM scenario S1b (package scenario after chapter Sec. 2.2.1, Fig. 5).
 # Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s1b').
 # Scheme A, chapter gains, initial position offset theta(0) = 0.05 rad (differentiator z0(0) = s2(0) = 0.05):
-# finite-time convergence. Reference value (review): |e| <= 2.4e-3 rad after 1 s, |e| < 5e-3 after 0.62 s.
+# finite-time convergence. Reference value (independent re-run): |e| <= 2.4e-3 rad after 1 s, |e| < 5e-3 after 0.62 s.
 system: pmsm
 name: pmsm_s1b
-spec: "§7.2 S1b"
+spec: "chapter Sec. 2.2.1 (scheme A), Fig. 5 (finite-time convergence), package scenario S1b"
 description: scheme A, chapter gains, nominal plant, theta(0) = 0.05 rad
 expect: pass
 duration: 4.0

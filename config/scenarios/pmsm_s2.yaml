@@ -1,10 +1,10 @@
-# PMSM scenario S2 (spec pmsm_hosm.md §7.2; review ambiguity 7).
+# PMSM scenario S2 (package scenario after chapter Sec. 2.2.1, parameter uncertainty).
 # Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s2').
 # Scheme A, chapter gains, inductance and friction errors (dR, dLd, dLq, dB) = (0, ±0.25, ±0.25, ±0.2):
-# the four corners of §7.2. Reference value (review): worst emax 9.32e-3 rad (Euler).
+# four corners (+,+,+), (-,-,-), (+,-,+), (-,+,-). Reference value (independent re-run): worst emax 9.32e-3 rad (Euler).
 system: pmsm
 name: pmsm_s2
-spec: "§7.2 S2"
+spec: "chapter Sec. 2.2.1 (scheme A), Fig. 2 under parameter errors, package scenario S2"
 description: scheme A, chapter gains, L_d/L_q/B corners
 expect: pass
 duration: 4.0

@@ -1,10 +1,10 @@
-# PMSM scenario S3-a (spec pmsm_hosm.md §7.2).
+# PMSM scenario S3-a (package scenario after chapter Sec. 2.2.3, Fig. 11).
 # Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s3a').
 # Scheme A, chapter gains, 2 N m trapezoid load (on 1 s, off 3 s, 0.5 s ramps), NO feed-forward; the estimator
-# (65)/(66) runs alongside. Reference (review): emax 1.64e-2 rad, plateau bias 1.1e-3 N m, ripple 0.074 N m.
+# (65)/(66) runs alongside. Reference (independent re-run): emax 1.64e-2 rad, plateau bias 1.1e-3 N m, ripple 0.074 N m.
 system: pmsm
 name: pmsm_s3a
-spec: "§7.2 S3-a"
+spec: "chapter Sec. 2.2.3 (load torque), Fig. 11, package scenario S3-a"
 description: scheme A, chapter gains, 2 N m trapezoid load, feed-forward off
 expect: pass
 duration: 4.0

@@ -1,10 +1,10 @@
-# PMSM scenario S3-b (spec pmsm_hosm.md §7.2).
+# PMSM scenario S3-b (package scenario after chapter Sec. 2.2.3, Fig. 12).
 # Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s3b').
-# As S3-a with the load estimate fed forward (A20 - k3 T_l_hat / J, spec §5.3).
-# Reference (review): emax 2.7e-2 rad, plateau bias 1.3e-4 N m, ripple 0.074 N m.
+# As S3-a with the load estimate fed forward (A20 - k3 T_l_hat / J, estimator (62)-(66)).
+# Reference (independent re-run): emax 2.7e-2 rad, plateau bias 1.3e-4 N m, ripple 0.074 N m.
 system: pmsm
 name: pmsm_s3b
-spec: "§7.2 S3-b"
+spec: "chapter Sec. 2.2.3 (load torque), Fig. 12, package scenario S3-b"
 description: scheme A, chapter gains, 2 N m trapezoid load, feed-forward on
 expect: pass
 duration: 4.0

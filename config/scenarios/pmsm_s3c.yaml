@@ -1,10 +1,10 @@
-# PMSM scenario S3-c (spec pmsm_hosm.md §7.2).
+# PMSM scenario S3-c (package scenario after chapter Sec. 2.2.3, Fig. 6).
 # Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s3c').
 # Scheme A, chapter gains, 0.5 N m load step at 1.0 s, removed at 3.0 s (t_r = 0). Chapter Fig. 6: < 0.1 rad.
-# Reference value (review): emax 7.9e-2 rad.
+# Reference value (independent re-run): emax 7.9e-2 rad (chapter Fig. 6: < 0.1 rad).
 system: pmsm
 name: pmsm_s3c
-spec: "§7.2 S3-c"
+spec: "chapter Sec. 2.2.3 (load torque), Fig. 6, package scenario S3-c"
 description: scheme A, chapter gains, 0.5 N m load step
 expect: pass
 duration: 4.0

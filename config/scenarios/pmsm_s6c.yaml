@@ -1,11 +1,11 @@
-# PMSM scenario S6c (spec pmsm_hosm.md §7.2; spec §8 item 28).
+# PMSM scenario S6c (package scenario after chapter Sec. 2.2.2, the chapter's gains (55)-(58)).
 # Schema: robust_control_ros/pmsm/scenarios.py (module docstring); read with load_pmsm_scenario('pmsm_s6c').
 # EXPECTED FAILURE: scheme B with the chapter's gains (alpha2 = 50, lambda(56) = 2, 1.5, lambda(58) = 25, 25, 33, 500)
 # cannot dominate the ~1e5 rad/s^4 sampling residual of A2' at 8 kHz. Passes when the run fails (emax > 0.5 rad or
-# divergence). Reference (review): diverges at 0.06 s (0.04 s with the observer in the loop).
+# divergence). Reference (independent re-run): diverges at 0.06 s (0.04 s with the observer in the loop).
 system: pmsm
 name: pmsm_s6c
-spec: "§7.2 S6c"
+spec: "chapter Sec. 2.2.2 (scheme B, chapter gains), package scenario S6c"
 description: scheme B, chapter gains, nominal (expected failure)
 expect: failure
 duration: 4.0

@@ -1,12 +1,12 @@
-# RA-PKM scenario S1 (spec ra_pkm.md §6.2 S1; review: reproduced): decentralised PD, no measurement errors.
+# RA-PKM scenario S1 (after chapter Sec. 3.3; re-run independently): decentralised PD, no measurement errors.
 # Schema: robust_control_ros/ra_pkm/scenarios.py (module docstring); run with
 # robust_control_ros.ra_pkm.simulate.check('ra_pkm_s1').
-# CHECKED values (spec, review): max|e_a| 1.157 mrad, max EE error 0.2049 mm, max|c_i| 0.0117 N m,
-# max |c| 0.0149 N m, max null torque in motion 7.32e-4 N m at the true q (review E1: first order, from the
+# CHECKED values (prototype and independent re-run): max|e_a| 1.157 mrad, max EE error 0.2049 mm, max|c_i| 0.0117 N m,
+# max |c| 0.0149 N m, max null torque in motion 7.32e-4 N m at the true q (first order, from the
 # D term), rest torques 0.
 system: ra_pkm
 name: ra_pkm_s1
-spec: "§6.2 S1"
+spec: "chapter Sec. 3.3 (decentralised PD), package scenario S1"
 description: decentralised PD (12) on the triangle, no errors
 expect: pass
 duration: 8.0

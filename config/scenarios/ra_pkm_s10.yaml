@@ -1,11 +1,11 @@
-# RA-PKM scenario S10 (spec ra_pkm.md §6.2 S10 (optional), §3.6; review check 3): decentralised PD, the
+# RA-PKM scenario S10 (package scenario, optional; chapter Sec. 3.3): decentralised PD, the
 # plant's base joint B_3 is moved by (+0.5, -0.3) mm (the controller's model is not).  To first order this acts
 # like an encoder offset delta = q_a^IK,plant(x^d) - q_a^IK,model(x^d): rest torque -k_p N delta.
 # CHECKED values: rest torque (-0.00362, -0.00439, 0.00101) N m vs the linear (-0.00358, -0.00433, 0.00097),
 # 1.4 % apart.
 system: ra_pkm
 name: ra_pkm_s10
-spec: "§6.2 S10"
+spec: "chapter Sec. 3.3 (decentralised PD, base-geometry error), package scenario S10"
 description: decentralised PD with a base-geometry error of the plant
 expect: pass
 duration: 8.0

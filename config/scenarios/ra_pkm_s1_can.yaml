@@ -1,4 +1,4 @@
-# RA-PKM S1 through the CAN bridge (issue 8 part 3): ra_pkm_controller -> can_bridge -> virtual CAN -> three
+# RA-PKM S1 through the CAN bridge (docs/interfaces.md): ra_pkm_controller -> can_bridge -> virtual CAN -> three
 # simulated CiA 402 drives (config/can/ra_pkm_drives.yaml, CST) -> the RA-PKM plant of S1.
 #
 # SYNC rate 250 Hz (controller Ts = 4 ms): the highest rate at which the bridge runs on this 2-core VM without

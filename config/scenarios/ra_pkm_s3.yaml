@@ -1,16 +1,16 @@
-# RA-PKM scenario S3 with S3b, S3c and the energy comparison E (spec ra_pkm.md §6.2, §4.2; review checks 2, 3).
-# PD + antagonism filter c = R c_PD, R = A(A^T A)^-1 A^T built at the estimated configuration (§2.6).
+# RA-PKM scenario S3 with S3b, S3c and the energy comparison E (package scenarios after chapter Sec. 3.2-3.3, Table 1).
+# PD + antagonism filter c = R c_PD, R = A(A^T A)^-1 A^T built at the estimated configuration (LS kinematics).
 # Cases: af = S3 (offsets), pd = S2 (for the comparisons), af_command = S3c (corrected command form (17)-(18)),
-# af_unequal / af_command_unequal = S3c with unequal gains K_P = diag(10, 20, 5), K_D = diag(0.4, 0.8, 0.2)
-# (review E3), af_clean / pd_clean = S3b / S1 (no errors).
+# af_unequal / af_command_unequal = S3c with unequal gains K_P = diag(10, 20, 5), K_D = diag(0.4, 0.8, 0.2),
+# af_clean / pd_clean = S3b / S1 (no errors).
 # CHECKED values: rest |c| ~ 4e-15 (frictionless plant: c in range(A(q_hat)) and A^T(q) c = 0 force c = 0),
 # antagonistic part at the TRUE q 8.1e-5 N m in motion, 0 at q_hat; S3 - S2 EE difference 0.0065 mm; rest EE
 # error 0.169 mm; E_cu (0.159, 0.160, 0.160) W s vs S2 (4.516, 6.605, 0.734): every motor saves energy
-# (qualitative Table 1; ~96 % here, 36-66 % in the chapter: no friction, large offset, A-17); the sum of the
+# (qualitative Table 1; ~96 % here, 36-66 % in the chapter: no friction, large offset); the sum of the
 # mechanical work is unchanged (~0: rest to rest in a horizontal plane).  S3b - S1 EE difference 1.7e-8 m.
 system: ra_pkm
 name: ra_pkm_s3
-spec: "§6.2 S3, S3b, S3c, E"
+spec: "chapter Sec. 3.2-3.3 (antagonism filter), Table 1; package scenarios S3, S3b, S3c, E"
 description: PD + antagonism filter with offsets; command form; no-error twin; energy vs PD
 expect: pass
 duration: 8.0

@@ -1,4 +1,4 @@
-# RA-PKM scenario S4 (spec ra_pkm.md §6.2 S4, §4.5, §3.5; review checks 4, 5): computed-torque control in
+# RA-PKM scenario S4 (package scenario after chapter Sec. 4.4.3, 4.5): computed-torque control in
 # redundant coordinates (chapter (32) with the consistent acceleration v_c), pseudoinverse (27) with the
 # max-det pair, no errors.  The path crosses every pair singularity twice (t = 1.513, 5.609 / 3.942, 4.847 /
 # 2.276, 3.180 s); the model never changes, only the arithmetic pair of (27) does, 9 times.
@@ -6,7 +6,7 @@
 # torque change 8.2e-5 N m, chosen det(A1 A1^T) >= 0.051.  Case ctc_svd: rank-2 truncated SVD instead of (27).
 system: ra_pkm
 name: ra_pkm_s4
-spec: "§6.2 S4"
+spec: "chapter Sec. 4.4.3, 4.5 (CTC in redundant coordinates), package scenario S4"
 description: CTC in redundant coordinates through six pair-singularity crossings
 expect: pass
 duration: 8.0

@@ -1,10 +1,10 @@
-# RA-PKM scenario S5 (spec ra_pkm.md §6.2 S5, §5.1, A-16): CTC in redundant coordinates with encoder offsets.
+# RA-PKM scenario S5 (package scenario after chapter Sec. 4.5): CTC in redundant coordinates with encoder offsets.
 # A minimum-norm law outputs c in range(A(q_hat)); at rest A^T(q) c = 0 forces c = 0 in this rigid,
-# frictionless plant, so the chapter's non-zero CTC rest torques cannot be reproduced by offsets alone (A-16).
+# frictionless plant, so the chapter's non-zero CTC rest torques cannot be reproduced by offsets alone.
 # CHECKED values: rest |c| 5e-10 N m, rest EE error 0.169 mm, max EE error 1.180 mm.
 system: ra_pkm
 name: ra_pkm_s5
-spec: "§6.2 S5"
+spec: "chapter Sec. 4.5 (CTC with encoder offsets), package scenario S5"
 description: CTC in redundant coordinates with encoder offsets
 expect: pass
 duration: 8.0

@@ -1,4 +1,4 @@
-# RA-PKM scenario S6 and S6b (spec ra_pkm.md §6.2, §4.3, §3.4): CTC in MINIMAL coordinates q_2 = (q^1, q^2)
+# RA-PKM scenario S6 and S6b (after chapter Sec. 4.2, 4.5): CTC in MINIMAL coordinates q_2 = (q^1, q^2)
 # (chapter (20)), for comparison.  EXPECTED FAILURE: the model (6) is singular where the distal links 1 and 2
 # are parallel (t = 1.513 and 5.609 s on this path).  torque_limit is raised to 1e4 N m so that the
 # unsaturated behaviour shows.
@@ -8,7 +8,7 @@
 # the plant then leaves its workspace (1.397 s).  Required: failure or max |c| > 100 N m.
 system: ra_pkm
 name: ra_pkm_s6
-spec: "§6.2 S6, S6b"
+spec: "chapter Sec. 4.2, 4.5 (CTC in minimal coordinates), package scenarios S6, S6b"
 description: minimal-coordinate CTC across its parameterization singularities (expected failure)
 expect: failure
 duration: 8.0

@@ -1,11 +1,11 @@
-# RA-PKM scenario S7 (spec ra_pkm.md §6.2 S7, §4.4): augmented PD in redundant coordinates (chapter (28),
+# RA-PKM scenario S7 (package scenario after chapter Sec. 4.4.2): augmented PD in redundant coordinates (chapter (28),
 # second line), K_P = 10 N m/rad, K_D = 0.4 N m s/rad on the actuated coordinates.  Its feedback part equals
 # the AF-filtered decentralised PD (unit test in test/ra_pkm/test_laws.py), so APD = minimum-norm feedforward
 # + PD with antagonism filter.
 # CHECKED values: no errors, max EE error 0.0005 mm; offsets: rest torque -> 0, EE rest error 0.169 mm.
 system: ra_pkm
 name: ra_pkm_s7
-spec: "§6.2 S7"
+spec: "chapter Sec. 4.4.2 (augmented PD), package scenario S7"
 description: APD in redundant coordinates, without and with encoder offsets
 expect: pass
 duration: 8.0

@@ -1,14 +1,14 @@
-# Visual servo S1 (spec visual_servo.md §9 S1; review check 3): the main reference a faithful reproduction must pass.
+# Visual servo S1 (chapter Sec. 4, Fig. 6): the main reference a faithful reproduction must pass.
 # Chapter gains k1 = (7.65, 2.25, 1.75) V, k2 = (4.35, 1.98, 1.15) rad, alpha = 5, psi argument in rad, g_bar = 1;
 # plant RP (b = 0.05 V s/rad), ideal measurement phi = q, 50 frames/s ZOH, RK4 1 ms, w0 = -phi0.
 # Schema: robust_control_ros/visual_servo/scenarios.py (module docstring);
 # run with robust_control_ros.visual_servo.simulate.check('visual_servo_s1').
-# Spec results (sim): settle(1 deg) W1 (1.82, 2.16, 1.68) s, W2 (2.16, 2.22, 1.72) s; settle(0.1 deg) W1 (3.40, 3.62,
+# Ref (sim): settle(1 deg) W1 (1.82, 2.16, 1.68) s, W2 (2.16, 2.22, 1.72) s; settle(0.1 deg) W1 (3.40, 3.62,
 # 2.70), W2 (3.48, 3.36, 2.76) s; phi~(4.98) = (0.006, -0.012, 0.000) deg. The tip leaves the bottom of the image in
-# about 30 frames during the transients (review C2.3): counted (frames_outside), not a failure.
+# about 30 frames during the transients: counted (frames_outside), not a failure.
 system: visual_servo
 name: visual_servo_s1
-spec: "§9 S1"
+spec: "chapter Sec. 4, Fig. 6 (regulation), package scenario S1"
 description: chapter gains, plant RP, ideal phi, 50 Hz; set-points (-30,-30,-30) then (30,40,40) deg at 5 s
 expect: pass
 duration: 15.0

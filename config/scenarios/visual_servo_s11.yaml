@@ -1,10 +1,10 @@
-# Visual servo S11 (spec §9 S11): the real camera is rolled by 3 deg about its optical axis; the exact reconstruction
-# assumes 0. Informational. Spec/review: phi~ at the end (0, -0.75, -0.56) deg; true offset (1.59, -2.09, -3.97) deg.
+# Visual servo S11 (S1 variant): the real camera is rolled by 3 deg about its optical axis; the exact reconstruction
+# assumes 0. Informational. Ref / re-run: phi~ at the end (0, -0.75, -0.56) deg; true offset (1.59, -2.09, -3.97) deg.
 # Schema: robust_control_ros/visual_servo/scenarios.py (module docstring); run with
 # robust_control_ros.visual_servo.simulate.check('visual_servo_s11') (check_all for every case).
 system: visual_servo
 name: visual_servo_s11
-spec: "§9 S11"
+spec: "chapter Sec. 4 regulation, package variant S11 (camera roll 3 deg)"
 description: camera roll 3 deg in the plant, reconstruction assumes 0
 expect: informational
 duration: 15.0
@@ -20,5 +20,5 @@ plant: {camera_roll_deg: 3}
 measurement: {mode: exact}
 controller: {preset: chapter}
 criteria:
-  - {metric: err_end, window: [5, 15], near: [0, -0.75, -0.56], tol: 0.02, note: "spec/review, deg"}
-  - {metric: true_err_end, window: [5, 15], near: [1.59, -2.09, -3.97], tol: 0.02, note: "review, deg"}
+  - {metric: err_end, window: [5, 15], near: [0, -0.75, -0.56], tol: 0.02, note: "prototype / re-run, deg"}
+  - {metric: true_err_end, window: [5, 15], near: [1.59, -2.09, -3.97], tol: 0.02, note: "re-run, deg"}

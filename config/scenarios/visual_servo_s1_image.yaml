@@ -1,6 +1,6 @@
-# Visual servo S1 through the image path: render -> track -> exact reconstruction (the brief's image check).
+# Visual servo S1 through the image path: render -> track -> exact reconstruction (the image-path check).
 # The markers are 320x240 mono8 blobs (config/visual_servo/params.yaml markers); the tracker refuses frames where the
-# tip leaves the bottom of the frame (review C2.3: ~30 frames in S1) or touches the border, or the markers touch.
+# tip leaves the bottom of the frame (~30 frames in S1) or touches the border, or the markers touch.
 # On such a frame the reconstruction uses the elbow alone when it is seen (phi1, phi2 solved; phi3 extrapolated and
 # kept where the unseen tip would indeed be hidden) or holds the last phi, and re-acquires with a multi-start solve
 # ([OURS], see reconstruction.ExactReconstruction). Image path vs ideal S1: settle(1 deg) W1 (1.82, 2.20, 2.48) vs
@@ -10,7 +10,7 @@
 # robust_control_ros.visual_servo.simulate.check('visual_servo_s1_image') (check_all for every case).
 system: visual_servo
 name: visual_servo_s1_image
-spec: "§9 S1 via the image path (brief)"
+spec: "chapter Sec. 4, Fig. 6 (regulation), package scenario S1 via the image path"
 description: S1 measured through rendered images, blob tracking and the exact reconstruction
 expect: pass
 duration: 15.0

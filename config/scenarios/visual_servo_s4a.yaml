@@ -1,10 +1,10 @@
-# Visual servo S4a (spec §9 S4a; review C5.3): frame rate 30 Hz, RK4 with 20 equal sub-steps per frame, set-point
-# switch by frame index. Pass criteria "as S1", plus the spec's settle result.
+# Visual servo S4a (package variant S4a of S1): frame rate 30 Hz, RK4 with 20 equal sub-steps per frame, set-point
+# switch by frame index. Pass criteria "as S1", plus the prototype's settle result.
 # Schema: robust_control_ros/visual_servo/scenarios.py (module docstring); run with
 # robust_control_ros.visual_servo.simulate.check('visual_servo_s4a') (check_all for every case).
 system: visual_servo
 name: visual_servo_s4a
-spec: "§9 S4a"
+spec: "chapter Sec. 4 regulation, package variant S4a (30 frames/s)"
 description: S1 at 30 frames/s
 expect: pass
 duration: 15.0
@@ -31,5 +31,5 @@ criteria:
   - {metric: abs_err_end, window: [5, 15], le: 0.01, note: "phi~(14.98), deg"}
   - {metric: tau_end, window: [5, 15], near: [0, 0.01748, 0.01587], tol: 0.001, note: "= g_hat(phi_d), V"}
   - {metric: tau_end, window: [0, 5], near: [0, 0.04752, 0.04570], tol: 0.001, note: "W1 steady state, V"}
-  - {metric: settle, threshold_deg: 1.0, window: [0, 5], le: 2.6, note: "spec result settle(1 deg) <= 2.6 s (review 2.57)"}
+  - {metric: settle, threshold_deg: 1.0, window: [0, 5], le: 2.6, note: "ref settle(1 deg) <= 2.6 s (re-run 2.57)"}
   - {metric: settle, threshold_deg: 1.0, window: [5, 15], le: 2.6}

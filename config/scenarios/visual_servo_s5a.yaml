@@ -1,12 +1,13 @@
-# Visual servo S5a (spec §9 S5a, §6.3; review C4.1, C4.2): payload 0.05 kg at the tip in the plant, nominal controller
+# Visual servo S5a (package variant S5a of S1): payload 0.05 kg at the tip in the plant, nominal controller
 # (g_hat from Table 1 a4, a5). The loop settles at the shifted equilibrium psi1(phi~*) = g_hat(phi_d) - g_true(phi_d +
-# phi~*) (computed by lyapunov.static_offset), within the guaranteed bound of §6.3. Spec sim: phi~(4.98) = [0.005, -3.275, -0.629],
+# phi~*) (computed by lyapunov.static_offset), within the package's guaranteed bound
+# (lyapunov.static_offset). Prototype sim: phi~(4.98) = [0.005, -3.275, -0.629],
 # phi~(14.98) = [0, -3.639, -0.970] deg.
 # Schema: robust_control_ros/visual_servo/scenarios.py (module docstring); run with
 # robust_control_ros.visual_servo.simulate.check('visual_servo_s5a') (check_all for every case).
 system: visual_servo
 name: visual_servo_s5a
-spec: "§9 S5a"
+spec: "chapter Sec. 4 regulation, package variant S5a (payload 0.05 kg)"
 description: payload 0.05 kg in the plant, nominal controller
 expect: pass
 duration: 15.0
@@ -22,9 +23,9 @@ plant: {payload: 0.05}
 measurement: {mode: ideal}
 controller: {preset: chapter}
 criteria:
-  - {metric: static_offset_dev, window: [0, 5], le: 0.1, note: "within +-0.1 deg of the §6.3 static offset"}
+  - {metric: static_offset_dev, window: [0, 5], le: 0.1, note: "within +-0.1 deg of lyapunov.static_offset"}
   - {metric: static_offset_dev, window: [5, 15], le: 0.1}
-  - {metric: offset_bound_ratio, window: [0, 5], le: 1.0, note: "||phi~|| below the §6.3 bound"}
+  - {metric: offset_bound_ratio, window: [0, 5], le: 1.0, note: "||phi~|| below the static-offset bound"}
   - {metric: offset_bound_ratio, window: [5, 15], le: 1.0}
-  - {metric: err_end, window: [0, 5], near: [0.005, -3.275, -0.629], tol: 0.02, note: "spec sim, deg"}
+  - {metric: err_end, window: [0, 5], near: [0.005, -3.275, -0.629], tol: 0.02, note: "prototype sim, deg"}
   - {metric: err_end, window: [5, 15], near: [0, -3.639, -0.970], tol: 0.02}

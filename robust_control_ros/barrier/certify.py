@@ -4,12 +4,14 @@ The inverse (19) of the driver map is exact up to the mismatch Ψ of (18), (21);
 |Ψ| < 0.01001 for every normalised duty δ̃ ∈ [0, 1] and back-EMF e_a ∈ [0, V̂), which is the 1 %
 accuracy claimed by Proposition 1. The paper proves the bound with the Coq Interval tactic through
 Proposition 2 (the cubic (3a − a³)/2 approximates sin(πa/2) within 0.02002) and the parametrisation
-of spec §3.5. This module repeats both proofs with mpmath's interval arithmetic (``mpmath.iv``,
+of Sec. V-C (with e_a = V̂ cos s, see below). This module repeats both proofs with mpmath's interval
+arithmetic (``mpmath.iv``,
 outward rounding) over the whole domain, not over a grid, and returns what was established as a
 :class:`Certificate`.
 
 The symbol ``a`` is the dummy variable of Prop. 2 / Lemma 2 (δ̃ = (1 − a)/2), ``s`` the angle of the
-parametrisation e_a = V̂ cos s (spec §0, §3.5, §7 B4).
+parametrisation e_a = V̂ cos s of the proof of Lemma 1 (Sec. V-C; the printed e_a = V̂(1 − 2s/π) does not
+reproduce the printed Ψ̄, e_a = V̂ cos s does).
 """
 import math
 import time
@@ -67,7 +69,7 @@ def xi(a):
 
 
 def psi_bar(a, s):
-    """Ψ̄(a, s) = Ψ((1 − a)/2, V̂ cos s) in closed form (spec §3.5), float.
+    """Ψ̄(a, s) = Ψ((1 − a)/2, V̂ cos s) in closed form (proof of Lemma 1, Sec. V-C), float.
 
     Parameters
     ----------
@@ -83,7 +85,7 @@ def psi_bar(a, s):
     Notes
     -----
     Ψ̄ = ½ [sin(πa/2) − (sin(a s) − a s cos s)/(sin s − s cos s)], derived from (21) in
-    :func:`prove_psi_bar_bounds`. It equals the spec's form
+    :func:`prove_psi_bar_bounds`. It equals the form
     ½(sin(πa/2) − a − a(1 − a)[Φ(s) − Φ(as)]/[(1 − a) s Φ'(s)]) with Φ(s) = sin(s)/s. Loses accuracy
     to cancellation for s below ≈ 1e-3 (e/V̂ above 1 − 5e-7).
     """
@@ -141,7 +143,7 @@ def _iv_d2xi(a):
 # Proposition 2
 # ------------------------------------------------------------------------------------------------
 def prove_xi_bounds(lo=0.0, hi=0.02002, *, max_depth=40):
-    """Prove lo ≤ ξ(a) = sin(πa/2) − (3a − a³)/2 ≤ hi for every a ∈ [0, 1] (Prop. 2, spec §3.4).
+    """Prove lo ≤ ξ(a) = sin(πa/2) − (3a − a³)/2 ≤ hi for every a ∈ [0, 1] (Prop. 2, Sec. V-C).
 
     Parameters
     ----------
@@ -384,7 +386,7 @@ def psi_bar_enclosure(a, s):
     a : float
         In [−1, 1].
     s : float
-        In [0, π/2]; s = 0 gives the supremum ½ ξ(a) of spec §3.4 (e_a → V̂).
+        In [0, π/2]; s = 0 gives the supremum ½ ξ(a) of Ψ (e_a → V̂).
 
     Returns
     -------
@@ -410,7 +412,7 @@ def psi_bar_enclosure(a, s):
 
 
 def prove_lemma_1(bound=0.01001):
-    """Prove |Ψ(δ̃, e_a)| ≤ ½ max ξ < bound for every δ̃ ∈ [0, 1], e_a ∈ [0, V̂) (Lemma 1, spec §3.4).
+    """Prove |Ψ(δ̃, e_a)| ≤ ½ max ξ < bound for every δ̃ ∈ [0, 1], e_a ∈ [0, V̂) (Lemma 1, Sec. V-B).
 
     Parameters
     ----------
@@ -428,7 +430,8 @@ def prove_lemma_1(bound=0.01001):
     0 ≤ Ψ̄(a, s) ≤ ½ ξ(a) (:func:`prove_psi_bar_bounds`) and ξ(a) ≤ U < 2·bound
     (:func:`prove_xi_bounds` with hi = 2·bound) give 0 ≤ Ψ ≤ U/2 on δ̃ ∈ [0, ½]; the oddness of Ψ̄ in a
     (Lemma 2) gives −U/2 ≤ Ψ ≤ 0 on [½, 1]. The statement is about Ψ of (21) in exact arithmetic; a
-    float64 evaluation near e_a → V̂ differs by cancellation (spec §3.4, review correction 2).
+    float64 evaluation near e_a → V̂ differs by cancellation (float64 gives 0.0100086–0.0100088
+    for the exact supremum 0.0100085).
     """
     start = time.perf_counter()
     xi_part = prove_xi_bounds(0.0, 2.0 * bound)

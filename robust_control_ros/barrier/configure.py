@@ -33,7 +33,7 @@ CONTROLLER_NODE_KEYS = ('measurement_timeout',) + tuple(FOLLOWING_ERROR_DEFAULTS
 
 
 def resolve_plant(raw, field='plant'):
-    """Check the ``plant`` section and return it with typed values (spec §1.5–§1.8)."""
+    """Check the ``plant`` section and return it with typed values (plant (9), Sec. IV-A; driver (13)/(14))."""
     cv.section(raw, field, required=('model', 'mode', 'n_sub', 'mismatch', 'wind', 'restitution', 'sensing',
                                      'command_wait', 'command_timeout'), optional=('params_override',))
     cv.choice(raw['model'], f'{field}.model', ('barrier',))
@@ -75,7 +75,7 @@ def _params_override(raw, field):
 
 
 def plant_params(params, plant):
-    """The true plant's parameters: the model with the plant-only overrides, then the mismatch (spec §1.8)."""
+    """The true plant's parameters: the model with the plant-only overrides, then the mismatch (J_scale, fr_scale)."""
     override = plant.get('params_override') or {}
     if override:
         params = BarrierParams.from_mapping(dict(params.to_mapping(), **override), where='plant.params_override')

@@ -1,4 +1,4 @@
-"""Opening controllers of the barrier, run once per period t_k = kT (spec §6.1, §6.2).
+"""Opening controllers of the barrier, run once per period t_k = kT (Sec. VI-B and VII).
 
 Both are plain objects with ``update(t, measurement, ref) -> BarrierCommand``; they never touch the
 plant, so the same object drives the batch simulation and the ROS controller node.
@@ -26,7 +26,7 @@ class BarrierCommand:
     u : float
         Requested average voltage u = u_ff + u_fb before saturation, V (24), (35).
     u_s : float
-        Average voltage the driver is expected to deliver after saturation, V (spec §3.3).
+        Average voltage the driver is expected to deliver after saturation, V (inverse (19) with saturation).
     u_ff, u_fb : float
         Feed-forward and feedback parts of u, V.
     e_theta, e_omega : float
@@ -80,7 +80,7 @@ def _tracking_errors(t, measurement, ref):
 
 
 class FeedbackLinearisingPD:
-    """PD on the motor angle and speed errors through the inverse driver map (spec §6.1).
+    """PD on the motor angle and speed errors through the inverse driver map (24), (35), (19).
 
     Parameters
     ----------
@@ -92,7 +92,7 @@ class FeedbackLinearisingPD:
         Speed gain, V s/rad, finite and ≥ 0.
     bias_correction : bool
         If True, invert the real driver rather than (14): request u − c(e) from (19), where c(e) is
-        the bias of (14) of spec §1.7. Not in the paper; off for paper-faithful runs.
+        the bias of (14) (``driver.driver_bias``). Not in the paper; off for paper-faithful runs.
     where : str
         Prefix of the field names in error messages.
 
@@ -104,7 +104,8 @@ class FeedbackLinearisingPD:
     Notes
     -----
     u = u_ff + k_p e_θ + k_d e_ω (24), (35) with e = x* − x; positive gains are the stabilising sign
-    (spec §7 D1). (δ, u_s) = fl_inverse(u, k_t ω̂_m) (19), which also saturates u to the range the
+    (the −u_fb of (31); (32) as printed has the other sign). (δ, u_s) = fl_inverse(u, k_t ω̂_m) (19), which
+    also saturates u to the range the
     driver can deliver at the measured back-EMF.
     """
 
@@ -152,7 +153,7 @@ class FeedbackLinearisingPD:
 
 
 class ProductionPD:
-    """Model-free PD acting directly on the duty cycle: the "production" baseline (spec §6.2).
+    """Model-free PD acting directly on the duty cycle: the "production" baseline (Sec. VII).
 
     Parameters
     ----------
@@ -171,8 +172,8 @@ class ProductionPD:
     Notes
     -----
     δ = clip(k_pb e_θ + k_db e_ω, 0, 1) on the same reference and sensing as the proposed controller,
-    with no feed-forward and no feedback linearisation. The frozen baseline is (0.16, 0.02) (spec §6.2,
-    review correction 7).
+    with no feed-forward and no feedback linearisation. The frozen baseline is (0.16, 0.02), the result of
+    the package's tuning protocol (docs/evaluation.md).
     """
 
     def __init__(self, k_pb, k_db, *, where='controller'):

@@ -1,7 +1,7 @@
 """Design artifacts of the boom barrier: the paper's design procedure run once, saved, and deployed.
 
-``run_design`` solves the reference/feed-forward OCP (spec §4, eq. 27–30) and the PD-gain LMIs
-(spec §5, eq. 36/38) for one parameter set; ``save_design`` writes the result as a directory
+``run_design`` solves the reference/feed-forward OCP (Sec. VI-A, eq. 27–30) and the PD-gain LMIs
+(Sec. VI-C, eq. 36/38) for one parameter set; ``save_design`` writes the result as a directory
 that the controller node loads:
 
 ``design.json``
@@ -60,7 +60,7 @@ class BarrierDesign:
     params : BarrierParams
         The model the design was made for.
     reference : BarrierReference
-        θ_m*, ω_m*, u_ff on the period grid (spec §4.5 outputs).
+        θ_m*, ω_m*, u_ff on the period grid (the OCP solution).
     i_a : ndarray
         Planned armature current i_a*, A (for plots; not used by the controller).
     gains : list of dict
@@ -100,7 +100,7 @@ class BarrierDesign:
 
 
 def run_design(params, *, ocp_settings=None, lmi_settings=None, points=None, warm_start=None, log=None):
-    """Run the design procedure: OCP (spec §4) then one LMI design per (α, ϑ) point (spec §5).
+    """Run the design procedure: OCP (27) then one LMI design per (α, ϑ) point (36)/(38).
 
     Parameters
     ----------

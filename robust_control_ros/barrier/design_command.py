@@ -57,7 +57,7 @@ def gains_table(design):
 def run_design_command(params_file, out_dir, *, paper_variant=False, tradeoff=True, current_floor=None):
     """Design for the parameters in ``params_file`` (default: the nominal set) into ``out_dir``.
 
-    ``current_floor`` replaces the plan's soft current floor (fraction of i_aM, spec §4.3 item 4).
+    ``current_floor`` replaces the plan's soft current floor (fraction of i_aM, 0.05 in (26)).
     The paper's 0.05 leaves the controller 1 A of braking authority in the coasting phase, and the
     unidirectional driver has no other: a bar that decelerates less than planned (heavier, less
     friction, tail wind) then reaches the stop too fast.  0.075 keeps 1.5 A in reserve; see

@@ -1,10 +1,10 @@
 """Unidirectional phase-controlled driver: rectified supply, period-average voltage and its inverse.
 
 One PWM period is one half-wave of the rectified mains; the MOSFET is off first and on for the last
-δT of the half-wave (eq. 13, spec §1.6). The paper averages the terminal voltage over a period (14),
+δT of the half-wave (eq. 13, Sec. V-A). The paper averages the terminal voltage over a period (14),
 finds the invertible range of that map (15)-(16), normalises it (17)-(18), writes the normalised map
-in closed form (20)-(21) and inverts it (19); spec §3 adds the clamps that make the inverse total.
-Spec §1.7 adds the bias of (14) with respect to a driver whose current cannot flow once v+ < e_a.
+in closed form (20)-(21) and inverts it (19); this module adds the clamps that make the inverse total,
+and the bias of (14) with respect to a driver whose current cannot flow once v+ < e_a.
 
 All functions accept scalars or arrays (broadcast) and return a float for scalar input.
 """
@@ -12,8 +12,8 @@ import numpy as np
 
 from robust_control_ros.errors import CommandError
 
-#: Upper clamp of the back-EMF in the inverse, as a fraction of V̂ (spec §3.3): keeps the range
-#: ū_a,M − ū_a,m away from zero, where float64 cancellation destroys the inverse (spec §7 B5).
+#: Upper clamp of the back-EMF in the inverse, as a fraction of V̂ (package rule): keeps the range
+#: ū_a,M − ū_a,m away from zero, where float64 cancellation destroys the inverse ((15) needs e ∈ [0, V̂)).
 E_CLAMP = 1.0 - 1e-3
 
 
@@ -27,7 +27,9 @@ def _ratio(e, V_hat):
 
 
 def rectified_voltage(params, tau):
-    """Rectified mains voltage v+(τ) = max(0, V̂ |sin(πτ/T)| − n_br V_D), V (spec §1.6).
+    """Rectified mains voltage v+(τ) = max(0, V̂ |sin(πτ/T)| − n_br V_D), V (eq. 13).
+
+    n_br = 0 is the paper's ideal bridge.
 
     Parameters
     ----------
@@ -97,7 +99,7 @@ def normalised_voltage(delta_tilde, e, V_hat, closed_form=True):
         Peak supply voltage, V.
     closed_form : bool
         True: the closed form (20) with σ = π(1 − 2δ_m), q = tan πδ_m. False: the definition (17c)
-        through (14) and (16), which loses precision to cancellation as e → V̂ (spec §3.4).
+        through (14) and (16), which loses precision to cancellation as e → V̂.
     """
     dt = np.asarray(delta_tilde, dtype=float)
     dm = np.asarray(duty_min(e, V_hat))
@@ -127,17 +129,17 @@ def psi(delta_tilde, e, V_hat):
 
 
 def driver_bias(e, V_hat):
-    """Bias of (14) against a driver whose current stops once v+ < e_a, c(e) = e − ū_a,m(e), V (spec §1.7).
+    """Bias of (14) against a driver whose current stops once v+ < e_a, c(e) = e − ū_a,m(e), V (not in the paper).
 
     c(e) = (V̂/π)(p sin p + cos p − 1) with p = πδ_m(e) = arcsin(e/V̂): a δ-independent upward shift
-    of the true average on [δ_m, δ_M] in the limit L_a → 0, V_D → 0 (spec §7 B2).
+    of the true average on [δ_m, δ_M] in the limit L_a → 0, V_D → 0 ((14) integrates v+ also where v+ < e_a).
     """
     p = np.pi * np.asarray(duty_min(e, V_hat))
     return _out(V_hat / np.pi * (p * np.sin(p) + np.cos(p) - 1.0))
 
 
 def ideal_average_voltage(delta, e, V_hat):
-    """Period-average terminal voltage of the ideal-diode driver, ū_id(δ, e), V (spec §1.7).
+    """Period-average terminal voltage of the ideal-diode driver, ū_id(δ, e), V (not in the paper).
 
     ū_id = ū_a(clip(δ, δ_m, δ_M), e) + c(e): below δ_m no current flows and the terminal sits at
     e_a; above δ_M the extra on time falls where v+ < e_a and adds nothing.
@@ -154,7 +156,7 @@ def ideal_average_voltage(delta, e, V_hat):
 
 
 def fl_inverse(u, e_meas, V_hat):
-    """Duty cycle that makes the driver deliver the average voltage u: inverse (19) with saturation (spec §3.3).
+    """Duty cycle that makes the driver deliver the average voltage u: inverse (19) with saturation (Sec. V-B).
 
     Parameters
     ----------
@@ -181,7 +183,7 @@ def fl_inverse(u, e_meas, V_hat):
     Notes
     -----
     e_c = clip(e_meas, 0, (1 − 1e-3) V̂): a reverse-rotating motor is treated as e = 0, and near
-    e → V̂ the invertible range vanishes (spec §3.3, §7 B5). The arccos argument is clipped to
+    e → V̂ the invertible range vanishes ((15) needs e ∈ [0, V̂)). The arccos argument is clipped to
     [−1, 1] against rounding.
     """
     u = np.asarray(u, dtype=float)

@@ -1,11 +1,11 @@
-"""The paper's evaluation of the boom barrier in batch: scenarios S0–S10 × five controllers (spec §6.3–§6.5).
+"""The paper's evaluation of the boom barrier in batch: scenarios S0–S10 × five controllers (docs/evaluation.md).
 
 Every run is built by the code the ROS nodes use — :func:`configure.build_plant` for the plant,
 :func:`configure.controller_parts` for the control law and its reference, and
 :func:`simulate.simulate_opening` for the closed loop — so a cell of the table is what
 ``robust-control run`` of that scenario would record, without the transport.
 
-The controllers are frozen across scenarios (spec §6.2): one design artifact supplies the OCP
+The controllers are frozen across scenarios (docs/evaluation.md): one design artifact supplies the OCP
 reference, the feed-forward and the LMI gains; the scenarios vary the plant and the sensing only.
 """
 import csv
@@ -25,14 +25,15 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 from robust_control_ros.scenario import load_scenario
 
-#: Scenario ids in the row order of the spec §6.5 table; the files are ``config/scenarios/barrier_<id>.yaml``.
+#: Scenario ids in the row order of the scenario table of docs/evaluation.md; the files are
+#: ``config/scenarios/barrier_<id>.yaml``.
 SCENARIO_IDS = ('S0', 'S0avg', 'S1', 'S2', 'S3', 'S4', 'S5', 'S6', 'S7', 'S8', 'S10', 'S9')
-#: Scenario whose design artifact freezes the controllers of every scenario (spec §6.2).
+#: Scenario whose design artifact freezes the controllers of every scenario (docs/evaluation.md).
 NOMINAL_SCENARIO = 'S0'
-#: Relative tolerance of a reproduced check value (spec §8 item 8).
+#: Relative tolerance of a reproduced check value (package rule, docs/evaluation.md).
 CHECK_TOLERANCE = 0.15
-#: Frozen production baseline (k_pb 1/rad, k_db s/rad) of the §6.5 column, whatever a re-run of the
-#: tuning protocol returns (review correction 7).
+#: Frozen production baseline (k_pb 1/rad, k_db s/rad) of the scenario table, whatever a re-run of the
+#: tuning protocol returns (docs/evaluation.md).
 BASELINE_GAINS = (0.16, 0.02)
 CHECK_VALUES_FILE = ('barrier', 'check_values_6_5.yaml')
 
@@ -71,7 +72,7 @@ def _design_point(key, title, alpha_decay, theta_sector, bias_correction=False):
 
 
 def paper_controllers(baseline=BASELINE_GAINS):
-    """The five controllers of spec §6.3, in the column order of the §6.5 table.
+    """The five controllers of docs/evaluation.md, in the column order of its scenario table.
 
     Parameters
     ----------
@@ -82,7 +83,7 @@ def paper_controllers(baseline=BASELINE_GAINS):
     -------
     tuple of EvaluationController
         FF only (fl_pd with k_p = k_d = 0), LMI (10, π/6), LMI (20, π/6), LMI (30, π/18) (gains of
-        the design's operating points, spec §5.6), baseline production PD (spec §6.2).
+        the design's operating points, Fig. 10), baseline production PD (Sec. VII).
     """
     k_pb, k_db = baseline
     return (
@@ -96,23 +97,23 @@ def paper_controllers(baseline=BASELINE_GAINS):
 
 
 def s0_check_controllers(wrong_sign_gains=(3.385, 0.2677)):
-    """The S0-only checks: bias-corrected inverse (spec §6.1) and wrong-sign feedback (spec §5.1).
+    """The S0-only checks: bias-corrected inverse and wrong-sign feedback ((32) as printed).
 
     Parameters
     ----------
     wrong_sign_gains : (float, float)
         |K| of the wrong-sign design, V/rad and V s/rad: the LMI solved with b2 = +k_t/(R_a J_tot)
-        returns K = −[3.385, 0.2677] at (10, π/6) (spec §5.1).
+        returns K = −[3.385, 0.2677] at (10, π/6).
 
     Returns
     -------
     tuple of EvaluationController
         ``ff_bias`` (K = 0) and ``lmi_10_pi6_bias`` with ``bias_correction`` (request u − c(e) from
-        (19), c(e) of spec §1.7), and ``wrong_sign`` (K = −|K| through :class:`ErrorSignFlip`).
+        (19), c(e) of ``driver.driver_bias``), and ``wrong_sign`` (K = −|K| through :class:`ErrorSignFlip`).
 
     Notes
     -----
-    The control law refuses negative gains (they are never stabilising, spec §7 D1), so the
+    The control law refuses negative gains (they are never stabilising: (31) has −u_fb), so the
     wrong-sign loop runs the ordinary law with positive |K| on sign-flipped errors: u_ff + |K|(−e)
     is exactly u_ff + (−|K|) e, with the same feed-forward and the same measured back-EMF.
     """
@@ -128,7 +129,7 @@ def s0_check_controllers(wrong_sign_gains=(3.385, 0.2677)):
 
 
 class ErrorSignFlip:
-    """A control law run on sign-flipped tracking errors: the closed loop of the gain −K (spec §5.1).
+    """A control law run on sign-flipped tracking errors: the closed loop of the gain −K ((32) as printed).
 
     Parameters
     ----------
@@ -139,7 +140,7 @@ class ErrorSignFlip:
     -----
     The reference handed to the law is mirrored about the measurement, θ' = 2θ̂ − θ*, ω' = 2ω̂ − ω*,
     with u_ff unchanged, so the law sees e' = −e and requests u = u_ff − |K| e through the same
-    inverse (19) at the same measured back-EMF. Used only for the sign check of spec §5.1 / §7 D1.
+    inverse (19) at the same measured back-EMF. Used only for the sign check of (31)/(32).
     """
 
     def __init__(self, law):
@@ -256,7 +257,7 @@ def load_case(name, design=None, design_dir=None):
     A scenario that names a design artifact is checked against it by the loader (same parameter
     hash) and runs with its own artifact. A scenario with ``design: fresh`` runs with the frozen
     design: the controllers stay those of S0 and only the plant takes the scenario's parameters
-    (spec §6.2). Plant-only changes such as S7's n_br are ``plant.params_override`` entries.
+    (docs/evaluation.md). Plant-only changes such as S7's n_br are ``plant.params_override`` entries.
     """
     scenario = _load(name, design_dir)
     params = BarrierParams.from_mapping(scenario.sections['params'])
@@ -276,7 +277,7 @@ class EvaluationTable:
     controllers : tuple of EvaluationController
         Columns.
     metrics : dict
-        ``(scenario_id, controller_key) -> dict`` of spec §6.4 metrics
+        ``(scenario_id, controller_key) -> dict`` of opening metrics
         (see :func:`~robust_control_ros.barrier.metrics.opening_metrics`).
     logs : dict
         ``(scenario_id, controller_key) -> ClosedLoopLog`` (empty if not kept).
@@ -325,7 +326,7 @@ class EvaluationTable:
         return path
 
     def paper_layout(self):
-        """Markdown table in the layout of spec §6.5: NRMSE window (/ literal on S0, S0avg); FF impacts."""
+        """Markdown table in the layout of docs/evaluation.md: NRMSE window (/ literal on S0, S0avg); FF impacts."""
         head = '| scenario | ' + ' | '.join(c.title for c in self.controllers) + ' |'
         lines = [head, '|' + '---|' * (len(self.controllers) + 1)]
         for s in self.scenarios:
@@ -362,7 +363,7 @@ def _paper_cell(m, literal):
 
 
 def evaluate_scenarios(names=None, controllers=None, *, design_dir=None, keep_logs=True, progress=None):
-    """Run every (scenario, controller) pair and collect the spec §6.4 metrics.
+    """Run every (scenario, controller) pair and collect the opening metrics (:mod:`.metrics`).
 
     Parameters
     ----------
@@ -419,7 +420,7 @@ class CheckResult:
     scenario, controller, metric : str
         Cell and metric name (as in :func:`opening_metrics`).
     expected : float
-        Spec value.
+        Expected (check) value.
     measured : float or None
         Reproduced value (None if the metric is undefined, e.g. no stop contact).
     rel_error : float or None
@@ -438,7 +439,7 @@ class CheckResult:
 
 
 def load_check_values(path=None):
-    """The check values of spec §6.5, §6.1, §5.1 and §6.2 (``config/barrier/check_values_6_5.yaml``).
+    """The package's check values: scenario table, S0 checks, baseline (``config/barrier/check_values_6_5.yaml``).
 
     Returns
     -------
@@ -460,10 +461,10 @@ def compare_with_check_values(table, expected=None, rel_tol=None):
     ----------
     table : EvaluationTable
     expected : dict, optional
-        ``scenario -> controller key -> metric -> value``; default the §6.5 table of
+        ``scenario -> controller key -> metric -> value``; default the scenario table of
         :func:`load_check_values`. Cells absent from ``table`` are skipped.
     rel_tol : float, optional
-        Accepted |relative error|; default the file's tolerance, 0.15 (spec §8 item 8).
+        Accepted |relative error|; default the file's tolerance, 0.15 (docs/evaluation.md).
 
     Returns
     -------
@@ -492,7 +493,7 @@ def compare_with_check_values(table, expected=None, rel_tol=None):
 
 def comparison_markdown(results, rel_tol=CHECK_TOLERANCE):
     """Markdown table of check results, pass/fail at ±``rel_tol``."""
-    lines = [f'| scenario | controller | metric | spec | reproduced | rel. error | ±{rel_tol:.0%} |', '|' + '---|' * 7]
+    lines = [f'| scenario | controller | metric | value | reproduced | rel. error | ±{rel_tol:.0%} |', '|' + '---|' * 7]
     for r in results:
         lines.append(f'| {r.scenario} | {r.controller} | {r.metric} | {r.expected:g} | '
                      f'{format_cell(r.measured, "{:.4g}")} | {format_cell(r.rel_error, "{:+.1%}")} | '
@@ -501,7 +502,8 @@ def comparison_markdown(results, rel_tol=CHECK_TOLERANCE):
 
 
 def impact_safety(table):
-    """Cells of the proposed controllers whose first open-stop contact exceeds 0.05 rad/s (spec §6.4).
+    """Cells of the proposed controllers whose first open-stop contact exceeds 0.05 rad/s (safety target,
+    docs/evaluation.md).
 
     Returns
     -------

@@ -143,7 +143,7 @@ def plot_sweep(result, path):
     Notes
     -----
     A plant on which the bar never touches the open stop counts as impact speed 0. The impact panel
-    marks the PROPOSED safety target 0.05 rad/s (spec §6.4).
+    marks the PROPOSED safety target 0.05 rad/s (docs/evaluation.md).
     """
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12.0, 3.8), dpi=110)

@@ -1,4 +1,4 @@
-"""PD gains of the tracking-error feedback by LMIs: pole region and L2 gain (paper eq. 31-38, spec §5).
+"""PD gains of the tracking-error feedback by LMIs: pole region and L2 gain (paper eq. 31-38, Sec. VI-B/C).
 
 The error between the optimal trajectory and the plant obeys the reduced model (34) once the fast
 electrical mode is neglected (32). The gain K = [k_p, k_d] of u_fb = K e (35) is the solution of the
@@ -8,7 +8,7 @@ gain γ from the mismatch torque w to the speed error (37). Remark 2 / (38) adds
 polytope of (a22, b2).
 
 The LMIs are written block by block with cvxpy, in the paper's notation, and solved with CLARABEL.
-Every solution is re-checked independently of the solver (Proposition 3, spec §5.5) before it is
+Every solution is re-checked independently of the solver (Proposition 3) before it is
 returned; a design that does not pass is refused with :class:`LmiDesignError`.
 """
 import math
@@ -27,7 +27,7 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
-#: Robust variants of spec §5.3.
+#: Robust variants: ``paper`` is (38) (Remark 2), ``full`` imposes (36b)-(36e) at every vertex.
 ROBUST_VARIANTS = ('none', 'paper', 'full')
 
 #: Solver statuses that may be accepted (the second only with ``prop3.accept_inaccurate``).
@@ -63,7 +63,7 @@ class LmiDesignError(RuntimeError):
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
 class ErrorModel:
-    """Reduced tracking-error model ė = A e + B u_fb + E w, z = C e (34), (37); spec §5.1.
+    """Reduced tracking-error model ė = A e + B u_fb + E w, z = C e (34), (37); Sec. VI-B.
 
     Attributes
     ----------
@@ -78,7 +78,7 @@ class ErrorModel:
     a22 : float
         −(k_t² + b̄ R_a)/(R_a J_tot), 1/s.
     b2 : float
-        −k_t/(R_a J_tot) (sign of spec §7 D1), rad/(s² V).
+        −k_t/(R_a J_tot) (the −u_fb of (31)), rad/(s² V).
     E2 : float
         1/J_tot, 1/(kg m²).
     """
@@ -119,15 +119,15 @@ def _input_matrix(b2):
 
 
 def error_model(params, *, printed_input_sign=False):
-    """Reduced error model (34) of the barrier at the nominal damping b̄ = b_tot(θ_e) (spec §5.1).
+    """Reduced error model (34) of the barrier at the nominal damping b̄ = b_tot(θ_e).
 
     Parameters
     ----------
     params : BarrierParams
     printed_input_sign : bool
         False (default): b2 = −k_t/(R_a J_tot), the sign that follows from x̃ = x* − x and
-        u = u_ff + u_fb (31), (34) (spec §7 D1). True: b2 = +k_t/(R_a J_tot), what (32) as printed
-        implies; only for the sign test of §5.1, whose gains destabilise the real loop.
+        u = u_ff + u_fb (31), (34). True: b2 = +k_t/(R_a J_tot), what (32) as printed
+        implies; only for the wrong-sign test, whose gains destabilise the real loop.
 
     Returns
     -------
@@ -136,8 +136,9 @@ def error_model(params, *, printed_input_sign=False):
     Notes
     -----
     With L_a = 0, (31) gives x̃1 = −(u_fb + k_t x̃3)/R_a, hence a22 = −(k_t² + b̄ R_a)/(R_a J_tot)
-    (the sign of (34) and Remark 1, not the "k_t² − b R_a" of (33), spec §7 D2). The model is linear
-    only because b_tot(θ) is frozen at b̄; the ±20 % polytope of (38) covers its range (§7 A8).
+    (the sign of (34) and Remark 1, not the "k_t² − b R_a" of (33)). The model is linear
+    only because b_tot(θ) is frozen at b̄; the ±20 % polytope of (38) covers its range
+    (b_tot −35 %…+0.4 % around b̄, a22 −3.7 %…0 %).
     """
     R_a, k_t, J = params.R_a, params.k_t, params.J_tot
     a22 = -(k_t ** 2 + params.b_bar * R_a) / (R_a * J)
@@ -151,7 +152,7 @@ def error_model(params, *, printed_input_sign=False):
 # settings
 # ------------------------------------------------------------------------------------------------
 class OperatingPoint(NamedTuple):
-    """A design point (α, ϑ) of §6: decay rate in rad/s, sector half-angle in rad.
+    """A design point (α, ϑ) of Fig. 10 / Sec. VII: decay rate in rad/s, sector half-angle in rad.
 
     A tuple, so ``for alpha_decay, theta_sector in settings.operating_points`` works.
     """
@@ -175,19 +176,20 @@ class LmiSettings:
     Attributes
     ----------
     strictness_margin : float
-        ε_s: every strict LMI F ≺ 0 is imposed as F ⪯ −ε_s I (§5.2).
+        ε_s: every strict LMI F ≺ 0 is imposed as F ⪯ −ε_s I.
     robust : str
-        Default robust variant, one of :data:`ROBUST_VARIANTS` (§5.3).
+        Default robust variant, one of :data:`ROBUST_VARIANTS`.
     a22_spread, b2_spread : float
         Relative half-widths of the polytope of Remark 2 (0.2 = ±20 %).
     scaling_enabled : bool
-        Solve for e = S ẽ and w̃ = w / disturbance_scaling (§5.4); K and γ are mapped back.
+        Solve for e = S ẽ and w̃ = w / disturbance_scaling (conditioning only); K and γ are mapped back.
     state_scaling : tuple of float
         Diagonal of S.
     disturbance_scaling : float
         Factor on the disturbance input matrix E.
     accept_inaccurate : bool
-        Accept the status ``optimal_inaccurate`` when every Prop-3 check passes (review corr. 5).
+        Accept the status ``optimal_inaccurate`` when every Prop-3 check passes (CLARABEL returns it
+        at (36, π/18), where the solution is correct).
     lmi_residual_tol : float
         An LMI block F passes when λ_max(F) ≤ lmi_residual_tol · max(1, ‖F‖₂).
     region_tol : float
@@ -195,7 +197,7 @@ class LmiSettings:
     hinf_tol : float
         Relative slack of ‖T_wz‖∞ ≤ γ.
     operating_points : tuple of OperatingPoint
-        The design points of §6, in file order.
+        The design points (Fig. 10, Sec. VII), in file order.
     tradeoff : tuple of TradeoffGrid
     """
 
@@ -313,7 +315,7 @@ def default_lmi_settings():
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Prop3Check:
-    """One check of Proposition 3 (spec §5.5): ``value`` must satisfy ``value <sense> limit``.
+    """One check of Proposition 3: ``value`` must satisfy ``value <sense> limit``.
 
     ``sense`` is ``'<='``, ``'<'`` or ``'>='``; ``excess`` is the violation (≤ 0 when passed).
     """
@@ -347,7 +349,7 @@ class PdDesign:
     alpha_decay, theta_sector, rho : float
         Pole region: Re s < −α (rad/s), damping ≥ cos ϑ (ϑ in rad), |s| < ρ (rad/s).
     robust : str
-        Robust variant used (§5.3).
+        Robust variant used.
     status : str
         Solver status (``optimal`` or ``optimal_inaccurate``).
     solve_time_s : float
@@ -355,7 +357,7 @@ class PdDesign:
     closed_loop_poles : ndarray
         Eigenvalues of A + B K (nominal model), rad/s.
     hinf_norm : float
-        True H∞ norm of (A + BK, E, C) on the nominal model (closed form of §5.5 item 4).
+        True H∞ norm of (A + BK, E, C) on the nominal model (closed form E2/(−(a22 + b2 k_d))).
     checks : tuple of Prop3Check
         Every check that was run; all passed.
     """
@@ -392,7 +394,7 @@ def design_pd_gains(params, alpha_decay, theta_sector, *, settings=None, robust=
     Parameters
     ----------
     params : BarrierParams
-        Plant parameters; ``params.rho`` is the disk radius of the pole region (spec §5.4).
+        Plant parameters; ``params.rho`` is the disk radius of the pole region (package choice, 40 rad/s).
     alpha_decay : float
         Decay rate α ≥ 0 of (36b), rad/s; must be below ρ.
     theta_sector : float
@@ -401,7 +403,7 @@ def design_pd_gains(params, alpha_decay, theta_sector, *, settings=None, robust=
         Defaults to :func:`default_lmi_settings`.
     robust : {'none', 'paper', 'full'}, optional
         'none': (36) only. 'paper': (36) plus vertex stability (38) — Remark 2. 'full': (36b)-(36e) at
-        every vertex with a common (W, X) (spec §5.3). Defaults to ``settings.robust``.
+        every vertex with a common (W, X). Defaults to ``settings.robust``.
     model : ErrorModel, optional
         Error model to design for; defaults to :func:`error_model` of ``params``.
 
@@ -413,7 +415,7 @@ def design_pd_gains(params, alpha_decay, theta_sector, *, settings=None, robust=
     ------
     ConfigError
         Naming ``alpha_decay`` (outside [0, ρ): the region is empty), ``theta_sector`` (outside
-        (0, π/2]: ϑ = 0 makes the strict sector LMI infeasible, spec §7 D6) or ``robust``.
+        (0, π/2]: ϑ = 0 makes the strict sector LMI infeasible) or ``robust``.
     LmiDesignError
         When the solver returns no usable solution or a Proposition-3 check fails.
 
@@ -421,7 +423,7 @@ def design_pd_gains(params, alpha_decay, theta_sector, *, settings=None, robust=
     -----
     The constraints are those of :func:`_lmi_blocks`, each imposed as F ⪯ −ε_s I. The formula printed
     as (36c) is the conic sector and the one printed as (36d) the disk; the paper's prose swaps the two
-    names (spec §7 D4). K = X W⁻¹. After the solve, :func:`_prop3_checks` recomputes from the returned
+    names. K = X W⁻¹. After the solve, :func:`_prop3_checks` recomputes from the returned
     numbers: the largest eigenvalue of every LMI block, the poles against the region, Hurwitz stability
     of the four vertices and the true H∞ norm against γ (closed form and Hamiltonian bisection); for
     'full' the region and the norm are checked at every vertex too. The vertex stability check runs
@@ -498,7 +500,7 @@ def _checked_theta(theta_sector):
 
 
 def _scaling(settings):
-    """S and the disturbance factor of §5.4 (identity and 1 when scaling is off)."""
+    """S and the disturbance factor of the optional conditioning (identity and 1 when scaling is off)."""
     if not settings.scaling_enabled:
         return np.eye(2), 1.0
     return np.diag(settings.state_scaling), settings.disturbance_scaling
@@ -548,7 +550,7 @@ def _region_blocks(M, W, E, C, gamma, alpha, theta, rho):
 
 
 def _prop3_checks(blocks, model, K, gamma, alpha, theta, rho, robust, settings):
-    """Every check of spec §5.5 on the returned solution, as a list of :class:`Prop3Check`."""
+    """Every check of Proposition 3 on the returned solution, as a list of :class:`Prop3Check`."""
     checks = []
     for label, F in blocks.items():
         value = np.asarray(F.value, dtype=float)
@@ -602,7 +604,7 @@ def hinf_norm_closed_form(model, K):
     -----
     The transfer function w → e_ω is E2 s / (s² + c s + ω0²) with c = −(a22 + b2 k_d) and
     ω0² = −b2 k_p. Its modulus E2 / sqrt((ω0²/ω − ω)² + c²) peaks at ω = ω0 with E2/c, whatever the
-    damping (spec §5.5 item 4).
+    damping.
     """
     k_p, k_d = np.ravel(K)
     c = -(model.a22 + model.b2 * k_d)
@@ -663,7 +665,7 @@ def hinf_norm_numerical(A_cl, E, C, rel_tol=1e-10):
 # sweeps and derived analyses
 # ------------------------------------------------------------------------------------------------
 def operating_point_designs(params, *, settings=None, robust=None):
-    """Certified designs of the §6 operating points of the settings, in their order (list of PdDesign)."""
+    """Certified designs of the operating points (Fig. 10) of the settings, in their order (list of PdDesign)."""
     settings = default_lmi_settings() if settings is None else settings
     return [design_pd_gains(params, alpha, theta, settings=settings, robust=robust)
             for alpha, theta in settings.operating_points]
@@ -707,7 +709,7 @@ def tradeoff_curve(params, theta_sector, alphas, *, settings=None, robust=None, 
 def tradeoff_curves(params, *, settings=None, robust=None):
     """Every trade-off curve of the settings (Fig. 10): ``{theta_sector: [PdDesign or None, ...]}``.
 
-    The α grids are those of ``settings.tradeoff`` (the §5.6 tables); see :func:`tradeoff_curve`.
+    The α grids are those of ``settings.tradeoff`` (docs/evaluation.md, Fig. 10); see :func:`tradeoff_curve`.
     """
     settings = default_lmi_settings() if settings is None else settings
     return {grid.theta_sector: tradeoff_curve(params, grid.theta_sector, grid.alpha_decay, settings=settings,
@@ -716,7 +718,7 @@ def tradeoff_curves(params, *, settings=None, robust=None):
 
 
 def max_feasible_alpha_decay(params, theta_sector, *, lo, hi, tol=1e-3, settings=None, robust=None):
-    """Largest α in [lo, hi] with a certified design, by bisection (feasibility limit of §5.3).
+    """Largest α in [lo, hi] with a certified design, by bisection (feasibility limit of the ``full`` variant).
 
     Parameters
     ----------
@@ -763,7 +765,7 @@ def max_feasible_alpha_decay(params, theta_sector, *, lo, hi, tol=1e-3, settings
 
 @dataclass(frozen=True)
 class DiscreteMargins:
-    """Sampled-data sanity figures of a PD gain (spec §5.6, review correction 14).
+    """Sampled-data sanity figures of a PD gain (not in the paper).
 
     Attributes
     ----------
@@ -781,7 +783,7 @@ class DiscreteMargins:
 
 
 def discrete_margins(params, K, T=None):
-    """Spectral radii and delayed-loop gain margin of u = K e at the sampling period T (spec §5.6).
+    """Spectral radii and delayed-loop gain margin of u = K e at the sampling period T.
 
     Parameters
     ----------
@@ -800,7 +802,7 @@ def discrete_margins(params, K, T=None):
     Ad, Bd are the zero-order-hold discretisation of (A, B) of (34). With a one-sample delay the
     state is [e_k, u_k] and u_{k+1} = κ K e_k. The gain margin is found by scanning κ away from 1
     (factor 1.02) until the stability of the delayed loop changes, then bisecting; it is above 1 when
-    the loop is stable at κ = 1. Why it matters: large-α designs lose margin to the delay (§6.5).
+    the loop is stable at κ = 1. Why it matters: large-α designs lose margin to the delay (S8-S10, docs/evaluation.md).
     """
     T = params.T if T is None else cv.number(T, 'T', lo=0.0, lo_open=True, unit='s')
     K = np.atleast_2d(np.asarray(K, dtype=float))
@@ -859,7 +861,7 @@ def plot_tradeoff(curves, path, *, highlight=()):
     Notes
     -----
     The certified bound γ* rises with α while the true H∞ norm falls: the price of a faster decay is
-    paid in the certificate (and in delay robustness, §5.6), not in the nominal disturbance gain.
+    paid in the certificate (and in delay robustness, :func:`discrete_margins`), not in the nominal disturbance gain.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure

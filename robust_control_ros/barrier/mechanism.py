@@ -1,8 +1,9 @@
 """Bar, lever and spring-damper strut: geometry, potential energy, load torque and damping.
 
-Energy-consistent form of the paper's (4)-(8) (spec §1.3-§1.4): the load torque is the derivative of
-the potential energy, which fixes the sign of the spring term printed in (4b) (spec §7 A1), and the
-strut damper acts through the moment arm squared (spec §7 A2).
+Energy-consistent form of the paper's (4)-(8) (Sec. III-B, III-C): the load torque is the derivative of
+the potential energy, which fixes the sign of the spring term printed in (4b) (the printed sign is a
+negative-stiffness spring), and the strut damper acts through the moment arm squared (b(θ) printed in (4a)
+has units N s and changes sign).
 
 Every function is vectorised over the angle argument and takes the parameter set first (any object
 with the fields of :class:`~robust_control_ros.barrier.params.BarrierParams`).
@@ -16,12 +17,12 @@ def _out(x):
 
 
 def enclosed_angle(p, theta_bar):
-    """Angle at the hinge between lever tip and strut anchor, γ(θ) = β − φ + π − θ, rad (spec §1.3)."""
+    """Angle at the hinge between lever tip and strut anchor, γ(θ) = β − φ + π − θ, rad (Sec. III-B, Fig. 3)."""
     return p.beta - p.phi + np.pi - np.asarray(theta_bar, dtype=float)
 
 
 def strut_geometry(p, theta_bar):
-    """Strut length l_s(θ) (m) and signed moment arm h(θ) (m) of spec §1.3.
+    """Strut length l_s(θ) (m) and signed moment arm h(θ) (m) of (4).
 
     Parameters
     ----------
@@ -45,12 +46,12 @@ def strut_geometry(p, theta_bar):
 
 
 def strut_length(p, theta_bar):
-    """Strut length l_s(θ), m (spec §1.3)."""
+    """Strut length l_s(θ), m (4)."""
     return strut_geometry(p, theta_bar)[0]
 
 
 def moment_arm(p, theta_bar):
-    """Signed moment arm h(θ) = l_ℓ d sin γ / l_s = ds/dθ, m (spec §1.3).
+    """Signed moment arm h(θ) = l_ℓ d sin γ / l_s = ds/dθ, m (4).
 
     Negative on [0, π/2] for the PROPOSED geometry, so a compressed spring assists opening.
     """
@@ -58,12 +59,12 @@ def moment_arm(p, theta_bar):
 
 
 def spring_compression(p, theta_bar):
-    """Spring compression s(θ) = l_s0 − l_s(θ) + s0, m; positive when compressed (spec §1.3)."""
+    """Spring compression s(θ) = l_s0 − l_s(θ) + s0, m; positive when compressed (4)."""
     return _out(p.l_s0 - np.asarray(strut_length(p, theta_bar)) + p.s0)
 
 
 def potential_energy(p, theta_bar):
-    """Potential energy V(θ) = ½ k_s s² + ½ g m_a l_a sin θ, J (spec §1.3).
+    """Potential energy V(θ) = ½ k_s s² + ½ g m_a l_a sin θ, J (its derivative is τ_r of (4b), corrected).
 
     The load torque :func:`load_torque` is its derivative; that identity is what fixes the sign of
     the spring term of (4b).
@@ -83,7 +84,7 @@ def load_torque(p, theta_bar):
 
 
 def load_stiffness(p, theta_bar):
-    """Slope dτ_r/dθ, N m/rad (spec §2.3(a): positive at θ_e means a stable balance).
+    """Slope dτ_r/dθ, N m/rad (positive at θ_e means a stable balance).
 
     Notes
     -----
@@ -98,7 +99,7 @@ def load_stiffness(p, theta_bar):
 
 
 def bar_damping(p, theta_bar):
-    """Strut damping seen at the bar b(θ) = b_s h(θ)², N m s/rad (4a, corrected, spec §7 A2)."""
+    """Strut damping seen at the bar b(θ) = b_s h(θ)², N m s/rad (4a, corrected)."""
     h = np.asarray(moment_arm(p, theta_bar))
     return _out(p.b_s * h ** 2)
 
@@ -131,7 +132,7 @@ def motor_side_load_torque(p, theta_m, omega_m, tau_w=0.0):
     Notes
     -----
     The Coulomb term is left out because sgn ω_m is undefined at rest: the plant resolves it with
-    Karnopp stick-slip logic (spec §1.8), model-based design with tanh(ω_m/ω_ε).
+    Karnopp stick-slip logic, model-based design with tanh(ω_m/ω_ε).
     """
     theta_bar = p.N_g * np.asarray(theta_m, dtype=float)
     tau_bar = np.asarray(load_torque(p, theta_bar)) + np.asarray(tau_w, dtype=float)

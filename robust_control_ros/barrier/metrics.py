@@ -1,4 +1,5 @@
-"""Figures of merit of one opening manoeuvre (spec §6.4, review Q7, Q9 and correction 12).
+"""Figures of merit of one opening manoeuvre (NRMSE (39) of Sec. VII and the package's metrics,
+docs/evaluation.md).
 
 Everything is computed from per-period samples k = 0 … N−1 at t_k = kT and returned as plain Python
 values (float, int, bool or None), so a result serialises to JSON as is.
@@ -8,15 +9,16 @@ import math
 import numpy as np
 from scipy.signal import find_peaks
 
-#: Fraction of the open angle π/2 that counts as "open" for t99 (spec §6.4).
+#: Fraction of the open angle π/2 that counts as "open" for t99.
 OPEN_FRACTION = 0.99
 #: PROPOSED safety target on the bar speed at the open stop, rad/s (≤ 0.2 m/s at a 4 m tip).
 IMPACT_SPEED_LIMIT = 0.05
-#: Motion window of the NRMSE: samples where r_k exceeds this fraction of max r (spec §7 D5).
+#: Motion window of the NRMSE: samples where r_k exceeds this fraction of max r (r_i ≠ 0 in (39) is ill-defined
+#: when the reference creeps at 0.1 % of its peak).
 WINDOW_FRACTION = 0.01
 #: "Non-zero" threshold of the literal NRMSE index set, relative to max r.
 LITERAL_FRACTION = 1e-12
-#: Prominence of a counted speed peak, relative to max r (spec §6.4, oscillation).
+#: Prominence of a counted speed peak, relative to max r (oscillation count).
 PEAK_PROMINENCE = 0.02
 
 
@@ -24,7 +26,7 @@ def nrmse(r, y, index):
     """Normalised RMS tracking error ‖r_I − y_I‖₂ / ‖r_I − mean(r_I)‖₂ of (39) on the index set I.
 
     Returns None when I is empty or r is constant on it. The centring uses mean(r_I), not the
-    mean over all samples as the paper writes (review Q7, correction 12: that would be ≈ 25 % lower).
+    mean over all samples as (39) writes (package rule: that would be ≈ 25 % lower).
     """
     r_i = np.asarray(r, dtype=float)[index]
     y_i = np.asarray(y, dtype=float)[index]
@@ -46,7 +48,7 @@ def _fraction(mask):
 
 
 def opening_metrics(t, omega_true, omega_ref, theta_bar, i_mean, i_max, delta, impact, params):
-    """Metrics of one opening (spec §6.4).
+    """Metrics of one opening (docs/evaluation.md, docs/scenarios.md).
 
     Parameters
     ----------
@@ -72,7 +74,7 @@ def opening_metrics(t, omega_true, omega_ref, theta_bar, i_mean, i_max, delta, i
     dict
         ``nrmse_window`` (I = {r_k > 0.01 max r}), ``nrmse_literal`` (I = {|r_k| > 1e-12 max r});
         ``t99`` (first t_k with θ ≥ 0.99 π/2, s); ``t_stop`` (time of the first open-stop contact at
-        sub-step resolution, s, review Q9); ``impact_speed_bar`` (rad/s), ``impact_tip_speed`` (m/s),
+        sub-step resolution, s); ``impact_speed_bar`` (rad/s), ``impact_tip_speed`` (m/s),
         ``impact_ok`` (True when there was no impact or it was ≤ 0.05 rad/s); ``max_current_mean``,
         ``max_current_inst`` (A); ``speed_peaks`` (local maxima of ω_m with prominence ≥ 0.02 max r;
         1 = no oscillation); ``final_angle_deg``; ``max_e_a`` (V); ``frac_delta_0``,

@@ -1,8 +1,8 @@
-"""Physical parameters of the boom barrier (spec §2.1) and the quantities derived from them.
+"""Physical parameters of the boom barrier (the package's parameter set) and the quantities derived from them.
 
 The numbers themselves live in ``config/barrier/params.yaml``; this module only says what each one
 means, in which unit, which range is physically acceptable, and how the derived quantities follow
-(spec §1.3-§1.4, §2.1).  Every accepted range is listed in :data:`PARAMETER_RANGES`.
+((4)-(8)).  Every accepted range is listed in :data:`PARAMETER_RANGES`.
 """
 import math
 from dataclasses import asdict, dataclass, fields, replace
@@ -51,7 +51,7 @@ PARAMETER_RANGES = {
 
 @dataclass(frozen=True)
 class BarrierParams:
-    """Parameter set of the barrier model (spec §2.1; paper Table I).
+    """Parameter set of the barrier model (paper Table I; the values are the package's, the paper hides them).
 
     All values in SI units; motor-side quantities unless the name says bar.
 
@@ -81,7 +81,7 @@ class BarrierParams:
         Bar length (m) and mass (kg); the bar is an ideal rod, J_a = m_a l_a^2 / 3.
     k_s, l_s0, l_l, d, phi, beta, b_s : float
         Spring stiffness (N/m), free strut length (m), lever (m), hinge-anchor distance (m), lever angle
-        on the bar (rad), anchor direction (rad) and strut damper (N s/m), spec §1.3.
+        on the bar (rad), anchor direction (rad) and strut damper (N s/m), Sec. III-B.
     g : float
         Gravity, m/s^2.
     theta_e : float
@@ -91,7 +91,7 @@ class BarrierParams:
     omega_eps : float
         Speed scale of the smooth Coulomb model tanh(omega/omega_eps) used by model-based design, rad/s.
     rho : float
-        Disk radius of the LMI pole region (spec §5.4), rad/s.
+        Disk radius of the LMI pole region (package choice), rad/s.
 
     Notes
     -----
@@ -161,7 +161,7 @@ class BarrierParams:
 
     @cached_property
     def s0(self):
-        """Spring pre-compression that balances gravity at θ_e (spec §2.1), m.
+        """Spring pre-compression that balances gravity at θ_e, m.
 
         Notes
         -----
@@ -172,7 +172,7 @@ class BarrierParams:
 
     @property
     def b_bar(self):
-        """Nominal motor-side damping b_tot(θ_e) used by the linear design (spec §7 A8), N m s/rad."""
+        """Nominal motor-side damping b_tot(θ_e) used by the linear design ((34) is constant), N m s/rad."""
         return float(mechanism.total_damping(self, self.theta_e))
 
     # ----------------------------------------------------------------- construction
@@ -211,7 +211,7 @@ class BarrierParams:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def with_mismatch(self, J_scale=1.0, fr_scale=1.0):
-        """Parameters of a plant that differs from the nominal model (spec §1.8).
+        """Parameters of a plant that differs from the nominal model (J_scale, fr_scale).
 
         Parameters
         ----------
@@ -293,5 +293,5 @@ def load_barrier_params(path, where=None):
 
 
 def default_barrier_params():
-    """The PROPOSED parameter set of spec §2.1, read from ``config/barrier/params.yaml``."""
+    """The PROPOSED parameter set of the package, read from ``config/barrier/params.yaml``."""
     return load_barrier_params(config_path('barrier', 'params.yaml'), where='params')

@@ -2,9 +2,9 @@
 
 One call of :meth:`BarrierPlant.step` integrates one PWM / control period [kT, (k+1)T) with the duty
 cycle held. The driver is either the switched circuit of eq. (13) (``mode='switched'``, the "truth"
-of the evaluation), the paper's period average (14) (``'paper_avg'``) or the ideal-diode average of
-spec §1.7 (``'ideal_avg'``). Friction is Karnopp stick-slip and the end stops are plastic by default
-(spec §1.8).
+of the evaluation), the paper's period average (14) (``'paper_avg'``) or the ideal-diode average
+(``'ideal_avg'``, not in the paper). Friction is Karnopp stick-slip and the end stops are plastic by default
+(package rules, not in the paper).
 
 The per-period integrator is one function written in the subset of Python that numba compiles; the
 ``'python'`` backend runs the very same source uncompiled, as a slow reference for unit tests.
@@ -27,9 +27,9 @@ SPEED_SENSORS = ('ideal', 'enc')
 DEFAULT_N_SUB = {'switched': 1000, 'paper_avg': 100, 'ideal_avg': 100}
 CONTACTS = (None, 'closed', 'open')
 
-#: Speed below which the motor counts as at rest for the Karnopp friction logic, rad/s (spec §1.8).
+#: Speed below which the motor counts as at rest for the Karnopp friction logic, rad/s.
 KARNOPP_EPS = 1e-9
-#: Bar angle of the open end stop, rad (spec §1.5: 0 ≤ θ ≤ π/2).
+#: Bar angle of the open end stop, rad (0 ≤ θ ≤ π/2).
 THETA_OPEN_STOP = 0.5 * math.pi
 
 _FREE, _CLOSED, _OPEN = 0, 1, 2
@@ -65,7 +65,7 @@ class BarrierState:
 @dataclass(frozen=True)
 class Impact:
     """Contact with the open stop: time (s, sub-step resolution), bar speed just before it (rad/s) and the
-    corresponding tip speed l_a ω (m/s) (spec §1.8, §6.4)."""
+    corresponding tip speed l_a ω (m/s) (docs/evaluation.md)."""
 
     t: float
     omega_bar: float
@@ -111,14 +111,14 @@ def _integrate_period(x, P, vplus, delta, mode, t0, out):
     Fixed sub-step h = T/n_sub (n_sub = len(vplus)); ``vplus[j]`` is v+ at the midpoint of sub-step j.
     Writes ``out = [mean i, max i, mean u_a, hit flag, hit time, motor speed at hit]``.
 
-    Per sub-step (spec §1.6 steps 1-3):
+    Per sub-step:
 
     1. e = k_t ω; driving voltage u_d from the gate at the sub-step midpoint (switched) or the
-       period-average voltage (14) / ideal average (spec §1.7) re-evaluated with the current e.
+       period-average voltage (14) / ideal average re-evaluated with the current e.
     2. Exact exponential current update with u_d, e frozen, projected on i ≥ 0; in the switched mode
        a zero current stays zero while u_d ≤ e (the terminal floats at e).
-    3. Semi-implicit Euler of the mechanics with Karnopp friction and the end stops of spec §1.8
-       (review correction 10 for a restitution e_r > 0).
+    3. Semi-implicit Euler of the mechanics with Karnopp friction and the end stops; with a restitution
+       e_r > 0 the bar bounces and enters contact only once |ω_m| ≤ ε_ω at the stop.
     """
     R_a = P[_R_A]
     k_t = P[_K_T]
@@ -275,24 +275,24 @@ _integrate_period_nb = jit.kernel(_integrate_period, fastmath=False) if jit.numb
 
 
 class BarrierPlant:
-    """Simulated boom barrier, stepped once per PWM period (spec §1.5-§1.9).
+    """Simulated boom barrier, stepped once per PWM period (plant (9), driver (13)/(14)).
 
     Parameters
     ----------
     params : BarrierParams
         The plant's true parameters (apply a mismatch with :meth:`BarrierParams.with_mismatch`).
     mode : {'switched', 'paper_avg', 'ideal_avg'}
-        Driver model: switched circuit (13), paper's average (14), or ideal-diode average (spec §1.7).
+        Driver model: switched circuit (13), paper's average (14), or ideal-diode average (not in the paper).
     n_sub : int, optional
         Sub-steps per period, in [1, 100000]; default 1000 for 'switched', 100 for the averages.
     wind : (float, float, float)
         (τ_w0 [N m], τ_w1 [N m], f_w [Hz]): τ_w(t) = τ_w0 + τ_w1 sin(2π f_w t) at the bar, positive
-        opposing opening (spec §1.8). Torques in [-1000, 1000] N m, f_w in [0, 50] Hz.
+        opposing opening. Torques in [-1000, 1000] N m, f_w in [0, 50] Hz.
     restitution : float
         End-stop restitution e_r ∈ [0, 0.3]; 0 (default) is a plastic stop.
     speed_meas : {'ideal', 'enc'}
         Speed sensing: the true ω_m, or the encoder position difference over the last period with
-        ω̂_0 = 0 (spec §1.8, review correction 11).
+        ω̂_0 = 0.
     cpr : int, optional
         Encoder counts per motor revolution in [1, 1e7]; the angle is quantised as
         floor(θ_m cpr / 2π) 2π / cpr. None = exact angle.
@@ -366,7 +366,7 @@ class BarrierPlant:
 
     # ------------------------------------------------------------------ state
     def reset(self, *, theta_m=0.0, omega_m=0.0, i_a=0.0):
-        """Back to t = 0, by default with no current and the bar at rest on the closed stop (spec §1.5).
+        """Back to t = 0, by default with no current and the bar at rest on the closed stop.
 
         Parameters
         ----------
@@ -420,7 +420,7 @@ class BarrierPlant:
         return math.floor(theta_m / step) * step
 
     def measure(self):
-        """Sensed angle and speed at t (spec §1.8 sensing options).
+        """Sensed angle and speed at t (sensing options).
 
         Returns
         -------

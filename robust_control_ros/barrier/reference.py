@@ -1,7 +1,7 @@
 """Reference motion and feed-forward of the opening manoeuvre, on the controller's period grid.
 
 The controller needs, at each t_k = kT, the motor angle θ_m*, the motor speed r = ω_m* and the
-feed-forward average voltage u_ff (spec §4.5 outputs, §6.1). The OCP of spec §4 is one way to make
+feed-forward average voltage u_ff (Sec. VI-A, (24)). The OCP (27) is one way to make
 them; :meth:`BarrierReference.rest_to_rest` is a simpler one built from a quintic and the inverse of
 the averaged model.
 """
@@ -15,7 +15,7 @@ from robust_control_ros.barrier import driver, mechanism
 from robust_control_ros.errors import CommandError, ConfigError
 
 FEEDFORWARDS = ('inverse_model', 'none')
-#: Margin of the voltage band of the feed-forward, as a fraction of its width (spec §4.3 item 3).
+#: Margin of the voltage band of the feed-forward, as a fraction of its width (μ of (26)).
 VOLTAGE_MARGIN = 0.05
 
 
@@ -139,8 +139,8 @@ class BarrierReference:
 
             i* = (J_tot dω_m*/dt + b_tot(θ*) ω_m* + τ_r(θ*) N_g/η + τ_c tanh(ω_m*/ω_ε)) / k_t
 
-        (smooth Coulomb as in the OCP, spec §4.1) and u* = R_a i* + k_t ω_m*, clipped to the band
-        [ū_a,m + μ, ū_a,M − μ], μ = 0.05 (ū_a,M − ū_a,m), at e = k_t ω_m* (spec §4.3): the
+        (smooth Coulomb as in the OCP) and u* = R_a i* + k_t ω_m*, clipped to the band
+        [ū_a,m + μ, ū_a,M − μ], μ = 0.05 (ū_a,M − ū_a,m), at e = k_t ω_m* (26): the
         feed-forward never asks for a voltage the driver cannot give.
         """
         t_move = cv.number(t_move, 'reference.t_move', lo=0.0, hi=600.0, lo_open=True, unit='s')
@@ -173,7 +173,7 @@ class BarrierReference:
 
     @classmethod
     def from_ocp(cls, result):
-        """The paper's reference and feed-forward from a solved OCP (spec §4.5, §6.1; paper Sec. VI-A).
+        """The paper's reference and feed-forward from a solved OCP (paper Sec. VI-A).
 
         Parameters
         ----------
@@ -184,13 +184,13 @@ class BarrierReference:
         -------
         BarrierReference
             On the OCP grid t_k = k T_s, k = 0…N: r = x3* (speed reference), θ_m* = x2* (for the PD
-            position error) and u_ff = u* (the node value, not the period mean of §4.5).
+            position error) and u_ff = u* (the node value, not the period mean).
         """
         return cls(result.t, result.theta_m, result.omega_m, result.u)
 
 
 def feedforward_band_clip(u, e, V_hat, margin=VOLTAGE_MARGIN):
-    """Clip u to the driver's band tightened by ``margin`` of its width, V (spec §4.3 item 3).
+    """Clip u to the driver's band tightened by ``margin`` of its width, V (μ of (26)).
 
     Parameters
     ----------

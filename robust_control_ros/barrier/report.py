@@ -1,7 +1,7 @@
 """Results of a boom-barrier opening: per-period arrays, the summary metrics, and the plots.
 
 Works on plain arrays, whether they come from a bag of a ROS run or from batch simulation, so
-both paths report the same figures (spec §6.4).
+both paths report the same figures (docs/evaluation.md).
 """
 import textwrap
 from dataclasses import dataclass
@@ -100,7 +100,7 @@ def opening_record_from_rows(plant_rows, controller_rows, duration, period):
 
 
 def opening_summary(record, params):
-    """Spec §6.4 metrics of an opening, plus how many periods lacked a controller record."""
+    """Metrics of an opening (:mod:`.metrics`), plus how many periods lacked a controller record."""
     impact = record.impact
     if impact is not None and not np.isfinite(impact.tip_speed):
         impact = Impact(t=impact.t, omega_bar=impact.omega_bar, tip_speed=params.l_a * impact.omega_bar)

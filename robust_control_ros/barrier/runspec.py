@@ -25,7 +25,7 @@ def progress_text(scenario, row):
 
 
 def summarise(scenario, out_dir, bag, summary):
-    """Opening metrics (spec §6.4), the verdict and plots of a recorded run, added to ``summary``.
+    """Opening metrics (docs/scenarios.md), the verdict and plots of a recorded run, added to ``summary``.
 
     ``criteria`` are those of :func:`robust_control_ros.barrier.report.opening_criteria` (the opening completed,
     no controller fault, stop impact, current within the rating); ``passed`` is their conjunction.

@@ -1,6 +1,6 @@
 """Closed-loop opening without ROS: the same plant, controller and reference objects the nodes use.
 
-One controller update per period at t_k = kT (spec §6.1): measure, sample the reference, compute δ_k,
+One controller update per period at t_k = kT (Sec. VI-B): measure, sample the reference, compute δ_k,
 integrate the period. Used for batch scenario runs and for the tests of the mathematics.
 """
 from dataclasses import dataclass
@@ -59,7 +59,7 @@ class ClosedLoopLog:
     params: object
 
     def metrics(self):
-        """The figures of merit of spec §6.4, see :func:`~robust_control_ros.barrier.metrics.opening_metrics`."""
+        """The figures of merit, see :func:`~robust_control_ros.barrier.metrics.opening_metrics`."""
         return opening_metrics(self.t, self.omega_m, self.omega_ref, self.theta_bar, self.i_mean, self.i_max,
                                self.delta, self.impact, self.params)
 
@@ -80,7 +80,7 @@ def simulate_opening(plant, controller, reference, duration=5.0):
     reference : BarrierReference
         Sampled at each period start (held beyond its end).
     duration : float
-        Simulated time, s; round(duration/T) periods are run (500 for the 5 s of spec §6.1).
+        Simulated time, s; round(duration/T) periods are run (500 for the 5 s of the paper's OCP horizon).
 
     Returns
     -------

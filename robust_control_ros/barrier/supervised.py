@@ -5,7 +5,7 @@ One object answers each measurement (motor angle and speed) with the duty and th
 from its topics, the composed loop (:mod:`robust_control_ros.ros.loop_worker`) from the plant directly.
 
 An opening starts with :meth:`SupervisedBarrierController.open` at the next admitted measurement and runs for
-``reference.duration`` s of measurement time, then the duty returns to 0 (spec §6.1 step 5).  The supervisor
+``reference.duration`` s of measurement time, then the duty returns to 0.  The supervisor
 (:class:`robust_control_ros.supervision.ControlSupervisor`) refuses repeated, old and impossible stamps and aborts
 an opening on a gap, a lost input or a following error.
 """

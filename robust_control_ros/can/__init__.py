@@ -1,4 +1,4 @@
-"""CAN hardware access (issue 8): CiA 402 drives through canopen, a DBC-described board through cantools,
+"""CAN hardware access: CiA 402 drives through canopen, a DBC-described board through cantools,
 simulated devices on python-can's virtual bus, and the pure core of the ``can_bridge`` node.
 
 Modules: :mod:`.config` (bus configuration YAML), :mod:`.scaling` (drive units <-> SI), :mod:`.objects`

@@ -1,4 +1,4 @@
-"""SYNC-rate benchmark of the CAN bridge: three simulated CiA 402 drives on the virtual bus (issue 8 part 5).
+"""SYNC-rate benchmark of the CAN bridge: three simulated CiA 402 drives on the virtual bus (docs/performance.md).
 
 For each SYNC rate the bridge runs ``seconds`` of cycles paced by the wall clock (sleep to each period's
 deadline, no busy wait), with a PD command computed from each feedback, and counts

@@ -1,6 +1,6 @@
 """Pure core of the ``can_bridge`` node: lifecycle, one SYNC cycle, commands in SI, feedback in SI, faults.
 
-The lifecycle follows ros2_control's hardware interfaces (and the issue): :meth:`CanBridge.configure` opens
+The lifecycle follows ros2_control's hardware interfaces: :meth:`CanBridge.configure` opens
 the bus, reads the EDS files, configures and maps every drive over SDO and starts NMT; :meth:`activate`
 enables operation; :meth:`deactivate` quick-stops; :meth:`cleanup` returns the drives to NMT PRE-OPERATIONAL
 and closes the bus.  In between, a fixed-rate loop calls :meth:`cycle` once per control period::

@@ -1,6 +1,6 @@
 """The duty / speed / current board profile, described by a DBC file and coded with cantools.
 
-A low-cost motor board (the boom barrier's unidirectional driver, spec boom_barrier.md §1.6) does not speak
+A low-cost motor board (the boom barrier's unidirectional driver, paper Sec. V-A) does not speak
 CANopen: its vendor publishes a DBC file. This profile needs two messages of that file:
 
 * a **command** (master → board) with the signals ``DUTY`` (δ ∈ [0, 1], the on-fraction of one PWM period,
@@ -9,8 +9,8 @@ CANopen: its vendor publishes a DBC file. This profile needs two messages of tha
   period), the status bits ``READY``, ``ENABLED``, ``FAULT``, ``OVERCURRENT`` and ``COUNTER`` (the counter of
   the command it answers, so the master can tell a fresh reply from a stale one).
 
-The spec's measurement is (θ_m, ω_m) at each period start; the board adds i_a and the status. θ_m is not in
-the brief's list (δ, ω_m, i_a, status) but the controller and ``<ns>/joint_states`` need the motor angle, so
+The controller's measurement is (θ_m, ω_m) at each period start; the board adds i_a and the status. A minimal
+board would carry only δ, ω_m, i_a and the status, but the controller and ``<ns>/joint_states`` need the motor angle, so
 the feedback carries it (a 24-bit encoder count, 2π/4096 rad each).
 
 ``config/can/barrier_board.dbc`` is the file for the barrier's driver.

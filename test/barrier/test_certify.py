@@ -1,4 +1,4 @@
-"""Spec §3.4-§3.5 (paper Prop. 2, Lemma 1, Lemma 2): interval proofs and the algebra they rest on."""
+"""Paper Sec. V-B/V-C (Prop. 2, Lemma 1, Lemma 2): interval proofs and the algebra they rest on."""
 import math
 
 import numpy as np
@@ -21,7 +21,7 @@ def test_prop2_xi_bounds_proved_on_all_of_0_1():
 
 
 def test_prop2_tight_bound_proved_and_false_bounds_refused():
-    # spec §3.4: max xi = 0.0200170 at a = 0.442846
+    # Prop. 2: max xi = 0.0200170 at a = 0.442846 (below 0.02002)
     assert certify.prove_xi_bounds(0.0, 0.0200171).proved
     below_max = certify.prove_xi_bounds(0.0, 0.0200169, max_depth=30)
     assert not below_max.proved and 'box' in below_max.failure
@@ -93,7 +93,7 @@ def test_psi_bar_series_decomposition_encloses_eq_21():
 
 
 def test_psi_bar_supremum_is_the_s_to_0_limit():
-    # spec §3.4: Psi_M(a) = xi(a)/2, reached as e -> V_hat (s -> 0)
+    # Psi_M(a) = xi(a)/2, reached as e -> V_hat (s -> 0)
     for a in (0.1, 0.442846, 0.8):
         lo, hi = certify.psi_bar_enclosure(a, 0.0)
         assert lo <= 0.5 * certify.xi(a) <= hi
@@ -111,7 +111,7 @@ def test_psi_bar_non_increasing_in_s_and_non_negative():
 
 
 def test_psi_grid_section_3_4_within_proved_bound():
-    """Numerical evidence on the spec grid e/V <= 1 - 1e-6 (float64): below the proved bound."""
+    """Numerical evidence on a grid e/V <= 1 - 1e-6 (float64): below the proved bound."""
     bound = certify.prove_lemma_1().upper_bound
     e = V_HAT * np.linspace(0.0, 1.0 - 1e-6, 401)
     d = np.linspace(0.0, 1.0, 801)

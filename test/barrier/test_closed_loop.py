@@ -1,4 +1,4 @@
-"""Closed-loop opening without ROS (spec §6.1-§6.5): the objects the nodes use, run in batch."""
+"""Closed-loop opening without ROS (Sec. VI-B, VII; docs/evaluation.md): the objects the nodes use, run in batch."""
 import math
 
 import numpy as np
@@ -11,7 +11,7 @@ from robust_control_ros.barrier.reference import BarrierReference
 from robust_control_ros.barrier.simulate import simulate_opening
 
 HALF_PI = 0.5 * math.pi
-K_20 = dict(k_p=6.8059, k_d=0.3257)       # LMI design (alpha, theta) = (20, pi/6), spec §5.6
+K_20 = dict(k_p=6.8059, k_d=0.3257)       # LMI design (alpha, theta) = (20, pi/6), Fig. 10
 
 
 @pytest.fixture(scope='module')

@@ -1,4 +1,4 @@
-"""Controllers of spec §6.1 (feedback-linearising PD, eq. 19/24/35) and §6.2 (production PD)."""
+"""Controllers: feedback-linearising PD (eq. 19/24/35) and the production PD baseline (Sec. VII)."""
 import json
 import math
 

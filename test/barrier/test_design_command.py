@@ -20,7 +20,7 @@ def test_design_command_writes_artifact_and_plots(designed):
     design = load_design(designed)
     assert design.ocp['status'] == 'Solve_Succeeded'
     assert len(design.reference) == 501
-    # spec §5.6 operating points, within 1 %
+    # operating points of Fig. 10, within 1 % of the package's check values
     for (alpha, theta), gains in {(10.0, np.pi / 6): (3.3853, 0.2677), (20.0, np.pi / 6): (6.8059, 0.3257),
                                   (30.0, np.pi / 18): (8.7627, 0.4203)}.items():
         assert design.gains_for(alpha, theta) == pytest.approx(gains, rel=0.01)

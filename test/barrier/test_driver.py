@@ -1,6 +1,6 @@
-"""Spec §1.6-§1.7 and §3 (eq. 13-21): driver average, extreme points, normalisation, inverse.
+"""Paper Sec. V (eq. 13-21) and the ideal-diode average: driver average, extreme points, normalisation, inverse.
 
-Tolerances follow the review's float64-aware corrections 1, 2 and 13.
+Tolerances are float64-aware: cancellation near e -> V_hat limits the identities there.
 """
 import math
 
@@ -58,7 +58,7 @@ def test_extreme_points_section_3_1(e, u_m, u_M):
 @pytest.mark.parametrize('e, c', [(5, 0.117), (10, 0.472), (15, 1.073), (17.5, 1.471), (20, 1.937),
                                   (21.66, 2.286), (25, 3.092)])
 def test_driver_bias_values_section_1_7(e, c):
-    # review check 3 gives the third decimal
+    # the third decimal of c(e) (exact quadrature)
     assert drv.driver_bias(e, 33.94) == pytest.approx(c, abs=1.5e-3)
     assert drv.driver_bias(e, 33.94) == pytest.approx(e - drv.voltage_min(e, 33.94), abs=1e-12)
 
@@ -74,7 +74,7 @@ def test_ideal_average_matches_quadrature_of_ideal_switch_section_1_7():
 
 
 def test_normalisation_identities_section_3_2():
-    # review correction 1: e/V_hat in [0, 0.999] x delta_tilde in [0, 1], tolerance 1e-10
+    # e/V_hat in [0, 0.999] x delta_tilde in [0, 1], tolerance 1e-10
     e = np.linspace(0.0, 0.999, 401)[:, None] * V_HAT
     dt = np.linspace(0.0, 1.0, 401)[None, :]
     u_def = drv.normalised_voltage(dt, e, V_HAT, closed_form=False)
@@ -94,7 +94,7 @@ def test_normalisation_identities_section_3_2():
 
 
 def test_psi_bound_lemma_1_section_3_4_and_8_item_4():
-    # the 4001 x 4001 grid of §3.4 with e/V_hat up to 1 - 1e-6, in row blocks
+    # the 4001 x 4001 grid with e/V_hat up to 1 - 1e-6, in row blocks
     ratios = np.linspace(0.0, 1.0 - 1e-6, 4001)
     dt = np.linspace(0.0, 1.0, 4001)[None, :]
     peak, anti_max, low_min = 0.0, 0.0, 0.0
@@ -105,7 +105,7 @@ def test_psi_bound_lemma_1_section_3_4_and_8_item_4():
         anti_max = max(anti_max, float(np.max(np.abs(psi + psi[:, ::-1]))))
         low_min = min(low_min, float(np.min(psi[:, dt[0] <= 0.5])))
     assert 0.01000 <= peak <= 0.01001
-    # review correction 1: float64 cancellation near e -> V_hat limits the identities to ~5e-7 there
+    # float64 cancellation near e -> V_hat limits the identities to ~5e-7 there
     assert anti_max < 1e-6
     assert low_min >= -1e-6
 
@@ -119,7 +119,7 @@ def test_prop_1_random_round_trip_section_3_4():
     delta, u_s = drv.fl_inverse(u, e, V_HAT)
     err = np.abs(drv.averaged_voltage(delta, e, V_HAT) - u) / (u_M - u_m)
     assert np.max(err) <= 0.01001
-    assert np.max(err) > 0.009      # the bound is nearly attained (review: 0.0099-0.01001)
+    assert np.max(err) > 0.009      # the bound is nearly attained (0.0099-0.01001 on random samples)
     np.testing.assert_array_equal(u_s, u)
 
 
@@ -138,7 +138,7 @@ def test_fl_inverse_range_and_saturation_section_8_item_5():
     # saturated below -> delta_m, above -> delta_M
     np.testing.assert_allclose(delta[u <= u_m], dm[u <= u_m], atol=1e-12)
     np.testing.assert_allclose(delta[u >= u_M], dM[u >= u_M], atol=1e-7)
-    # round trip within 1.001 % of the range on the clamped domain (review correction 13)
+    # round trip within 1.001 % of the range on the clamped domain e <= (1 - 1e-3) V_hat
     err = np.abs(drv.averaged_voltage(delta, e, V_HAT) - u_s) / (u_M - u_m)
     assert np.max(err) <= 0.01001
     # monotone in u at fixed e

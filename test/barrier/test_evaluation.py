@@ -1,4 +1,5 @@
-"""The paper's evaluation of the boom barrier (spec §6.1–§6.5, §5.1, §8 item 8; review Check 6, corr. 7, 11).
+"""The paper's evaluation of the boom barrier (Sec. VII; docs/evaluation.md: scenario table,
+S0 checks, baseline, ±15 % tolerance).
 
 Every cell runs the plant, controller and reference code of the nodes on the nominal design artifact
 (config/barrier/designs/nominal). Whole file ≈ 15 s on two cores.
@@ -39,7 +40,7 @@ def s0_checks():
 
 
 # ------------------------------------------------------------------------------------------- scenario files
-PLANT_CHANGES = {                      # spec §6.3: what each scenario changes with respect to S0
+PLANT_CHANGES = {                      # docs/evaluation.md: what each scenario changes with respect to S0
     'S0avg': {'mode': 'paper_avg'},
     'S1': {'mismatch': {'J_scale': 1.2, 'fr_scale': 1.2}},
     'S2': {'mismatch': {'J_scale': 0.8, 'fr_scale': 0.8}},
@@ -65,7 +66,7 @@ def test_scenario_s0_is_nominal_with_design_reference_and_lmi_20_gains():
     assert point == {'alpha_decay': 20.0, 'theta_sector': pytest.approx(math.pi / 6)}
     law, reference, design = configure.controller_parts(BarrierParams.from_mapping(s0.sections['params']),
                                                         s0.sections, s0.duration)
-    assert (law.k_p, law.k_d) == pytest.approx((6.8059, 0.3257), rel=1e-3)   # spec §5.6, (20, π/6)
+    assert (law.k_p, law.k_d) == pytest.approx((6.8059, 0.3257), rel=1e-3)   # Fig. 10, (20, π/6)
     assert len(reference) == 501
 
 
@@ -79,18 +80,18 @@ def test_scenario_file_differs_from_s0_only_by_its_section_6_3_change(scenario):
     assert other['params'] == s0['params']
 
 
-# ------------------------------------------------------------------------------------------- table §6.5
+# ------------------------------------------------------------------------------------------- scenario table
 @pytest.mark.parametrize('scenario,controller', TABLE_CELLS, ids=[f'{s}-{c}' for s, c in TABLE_CELLS])
 def test_table_6_5_cell_within_15_percent(table, scenario, controller):
     results = compare_with_check_values(table, {scenario: {controller: CHECK_VALUES['table'][scenario][controller]}},
                                         TOLERANCE)
     assert len(results) == len(CHECK_VALUES['table'][scenario][controller])
     for r in results:
-        assert r.passed, f'{scenario}/{controller} {r.metric}: {r.measured} vs spec {r.expected} ({r.rel_error})'
+        assert r.passed, f'{scenario}/{controller} {r.metric}: {r.measured} vs {r.expected} ({r.rel_error})'
 
 
 def test_feedforward_only_slams_into_the_stop_in_every_switched_scenario(table):
-    """Spec §6.5: on the real driver the bias of (14) makes the FF-only bar run ahead into the stop."""
+    """On the real driver the bias of (14) makes the FF-only bar run ahead into the stop."""
     for scenario in table.scenarios:
         m = table.cell(scenario, 'ff')
         if scenario == 'S0avg':
@@ -100,17 +101,17 @@ def test_feedforward_only_slams_into_the_stop_in_every_switched_scenario(table):
 
 
 def test_proposed_controllers_meet_the_impact_target_in_s0_to_s10(table):
-    """PROPOSED safety target (spec §6.4): the LMI controllers never reach the open stop faster than 0.05 rad/s."""
+    """Safety target (docs/evaluation.md): the LMI controllers never reach the open stop faster than 0.05 rad/s."""
     assert impact_safety(table) == []
     for scenario in table.scenarios:
         for key in ('lmi_10_pi6', 'lmi_20_pi6', 'lmi_30_pi18'):
             m = table.cell(scenario, key)
             assert m['impact_speed_bar'] is None or m['impact_speed_bar'] <= IMPACT_SPEED_LIMIT
-            assert m['t99'] is not None and abs(m['t99'] - 2.24) <= 0.03     # 2.23-2.25 s, spec §6.5
+            assert m['t99'] is not None and abs(m['t99'] - 2.24) <= 0.03     # 2.23-2.25 s
 
 
 def test_only_lmi_30_oscillates_and_only_under_s9(table):
-    """Spec §6.5: with delays the larger alpha design oscillates; in S9 only LMI (30, π/18) does."""
+    """With delays the larger alpha design oscillates; in S9 only LMI (30, π/18) does."""
     for scenario in table.scenarios:
         for c in table.controllers:
             peaks = table.cell(scenario, c.key)['speed_peaks']
@@ -136,7 +137,7 @@ def test_bias_corrected_inverse_section_6_1(s0_checks, table):
 
 
 def test_wrong_sign_feedback_fails_section_5_1(s0_checks):
-    """K = [−3.385, −0.2677] (b2 of the printed (32)): NRMSE 1.50 / 0.94, the bar stalls at 36° (spec §5.1)."""
+    """K = [−3.385, −0.2677] (b2 of the printed (32)): NRMSE 1.50 / 0.94, the bar stalls at 36°."""
     expected = {'S0': {'wrong_sign': CHECK_VALUES['s0_checks']['S0']['wrong_sign']}}
     results = compare_with_check_values(s0_checks, expected, TOLERANCE)
     assert len(results) == 3 and all(r.passed for r in results), results
@@ -161,7 +162,7 @@ def test_error_sign_flip_is_the_law_with_negated_gains():
     assert (command.delta, command.u_s) == pytest.approx((delta, u_s), rel=1e-12)
 
 
-# ------------------------------------------------------------------------------------------- baseline §6.2
+# ------------------------------------------------------------------------------------------- baseline
 def test_baseline_tuning_protocol_section_6_2():
     tuning = tune_baseline()
     expected = CHECK_VALUES['baseline_protocol']
@@ -169,9 +170,9 @@ def test_baseline_tuning_protocol_section_6_2():
     assert len(tuning.accepted) == expected['accepted']
     assert [tuning.winner.k_pb, tuning.winner.k_db] in expected['winners']
     assert tuning.winner.metrics['nrmse_window'] == pytest.approx(expected['winner_nrmse_window'], rel=TOLERANCE)
-    assert tuning.reference_t99 == pytest.approx(2.24, abs=0.03)          # spec §4.6
+    assert tuning.reference_t99 == pytest.approx(2.24, abs=0.03)          # OCP t99
     by_pair = {(t.k_pb, t.k_db): t for t in tuning.trials}
-    # review Q8: the grid's best tracker (0.16, 0.04) is rejected by the current criterion (iv) alone
+    # the grid's best tracker (0.16, 0.04) is rejected by the current criterion (iv) alone
     best = by_pair[(0.16, 0.04)]
     assert [r.split(':')[0] for r in best.rejections] == ['(iv)']
     assert best.metrics['nrmse_window'] < tuning.winner.metrics['nrmse_window']

@@ -1,6 +1,7 @@
-"""Spec §5 (paper eq. 31-38): error model, LMI design of the PD gains, Prop-3 checks, Fig. 10.
+"""Paper Sec. VI-B/C (eq. 31-38): error model, LMI design of the PD gains, Prop-3 checks, Fig. 10.
 
-Check values from spec §5.1-§5.6 with the review's corrections 5, 6 and 14.
+Check values: the package's LMI tables (k_p is not unique at alpha = 0), the optimal_inaccurate rule and the
+delayed-loop gain margins by bisection.
 """
 import math
 from dataclasses import replace
@@ -14,7 +15,7 @@ from robust_control_ros.errors import ConfigError
 
 PI_6, PI_18 = math.pi / 6, math.pi / 18
 
-# spec §5.6: alpha -> (gamma*, true Hinf, k_p, k_d, poles)
+# alpha -> (gamma*, true Hinf, k_p, k_d, poles)
 TABLE_PI_6 = {
     4: (42.348, 36.78, 1.3486, 0.2325, (-4.89, -38.41)),
     8: (45.044, 34.19, 2.7047, 0.2560, (-10.42, -36.15)),
@@ -60,7 +61,7 @@ def raw_curves(p, settings):
 
 @pytest.fixture(scope='module')
 def curves(raw_curves, settings):
-    """Both trade-off curves on the §5.6 grids of the settings file: {theta: {alpha: design}}."""
+    """Both trade-off curves on the alpha grids of the settings file: {theta: {alpha: design}}."""
     return {round(g.theta_sector, 12): dict(zip(g.alpha_decay, raw_curves[g.theta_sector])) for g in settings.tradeoff}
 
 
@@ -68,7 +69,7 @@ def _sorted_poles(poles):
     return sorted(np.asarray(poles, dtype=complex), key=lambda z: (round(z.real, 6), z.imag))
 
 
-# ------------------------------------------------------------------------------------------------ §5.1
+# ------------------------------------------------------------------------------------------------ error model (34)
 def test_error_model_section_5_1_signs_and_numbers(p):
     m = lmi.error_model(p)
     assert m.a22 == pytest.approx(-10.906, rel=1e-4)
@@ -94,7 +95,7 @@ def test_error_model_vertices_are_plus_minus_20_percent(p, settings):
     np.testing.assert_allclose(b2s, sorted([1.2 * m.b2, 0.8 * m.b2]))
 
 
-# ------------------------------------------------------------------------------------------------ §5.6
+# ------------------------------------------------------------------------------------------------ trade-off (Fig. 10)
 @pytest.mark.parametrize('theta, table', [(PI_6, TABLE_PI_6), (PI_18, TABLE_PI_18)], ids=['pi_6', 'pi_18'])
 def test_tradeoff_tables_section_5_6_within_1_percent(curves, theta, table):
     curve = curves[round(theta, 12)]
@@ -111,7 +112,7 @@ def test_tradeoff_tables_section_5_6_within_1_percent(curves, theta, table):
 
 @pytest.mark.parametrize('theta', [PI_6, PI_18], ids=['pi_6', 'pi_18'])
 def test_tradeoff_alpha_zero_only_k_d_and_gamma(curves, theta):
-    # review correction 6: k_p is not unique at alpha = 0
+    # k_p is not unique at alpha = 0
     d = curves[round(theta, 12)][0]
     assert d.k_d == pytest.approx(0.2089, rel=0.01)
     assert 39.81 <= d.gamma <= 39.83
@@ -136,13 +137,13 @@ def test_narrow_sector_curve_lies_above_wide_one(curves):
 
 
 def test_k_p_saturates_at_rho_squared_over_b2(p, curves):
-    # spec §5.6: for alpha >= 36 (pi/6) omega_n = rho, k_p = rho^2/|b2| = 11.48
+    # for alpha >= 36 (pi/6) omega_n = rho, k_p = rho^2/|b2| = 11.48
     m = lmi.error_model(p)
     for alpha in (36, 38):
         assert curves[round(PI_6, 12)][alpha].k_p == pytest.approx(p.rho ** 2 / abs(m.b2), rel=1e-3)
 
 
-# ------------------------------------------------------------------------------------------------ §6 points
+# ------------------------------------------------------------------------------------------------ operating points
 def test_operating_points_section_6(p, settings):
     designs = lmi.operating_point_designs(p, settings=settings)
     expected = [((10.0, PI_6), (3.385, 0.2677)), ((20.0, PI_6), (6.806, 0.3257)), ((30.0, PI_18), (8.763, 0.4203))]
@@ -158,7 +159,7 @@ def test_optional_operating_point_20_pi_18(p, settings):
     np.testing.assert_allclose(d.K, [[5.859, 0.3494]], rtol=1e-3)
 
 
-# ------------------------------------------------------------------------------------------------ §5.5
+# ------------------------------------------------------------------------------------------------ Proposition 3
 def test_prop3_checks_at_20_pi_6(p, settings):
     d = lmi.design_pd_gains(p, 20.0, PI_6, settings=settings)
     assert all(c.passed for c in d.checks)
@@ -166,7 +167,7 @@ def test_prop3_checks_at_20_pi_6(p, settings):
     assert {'decay', 'disk', 'damping', 'vertices hurwitz', 'hinf closed form', 'hinf numerical'} <= names
     assert {f'lmi (38) vertex {j}' for j in (1, 2, 3, 4)} <= names
     assert {'lmi (36a) W > 0', 'lmi (36b) decay', 'lmi (36c) sector', 'lmi (36d) disk', 'lmi (36e) L2 gain'} <= names
-    # review Check 4: poles -28.145 +- 12.498j, |lambda| = 30.80, zeta = 0.914, Hinf = 28.29
+    # poles -28.145 +- 12.498j, |lambda| = 30.80, zeta = 0.914, Hinf = 28.29
     poles = d.closed_loop_poles
     np.testing.assert_allclose(sorted(poles.real), [-28.145, -28.145], atol=2e-3)
     np.testing.assert_allclose(sorted(np.abs(poles.imag)), [12.498, 12.498], atol=2e-3)
@@ -174,7 +175,7 @@ def test_prop3_checks_at_20_pi_6(p, settings):
     assert np.min(-poles.real / np.abs(poles)) == pytest.approx(0.914, abs=1e-3)
     assert d.hinf_norm == pytest.approx(28.29, abs=0.01)
     assert d.check('hinf numerical').value == pytest.approx(d.hinf_norm, rel=1e-8)
-    # the decay, disk and L2-gain LMIs are active (at the margin -eps_s), the sector is not (review Check 4)
+    # the decay, disk and L2-gain LMIs are active (at the margin -eps_s), the sector is not
     for label in ('(36b) decay', '(36d) disk', '(36e) L2 gain'):
         assert -1e-5 < d.check(f'lmi {label}').value < 0.0
     assert d.check('lmi (36c) sector').value < -1e-4
@@ -227,7 +228,7 @@ def test_hinf_numerical_agrees_with_closed_form_section_5_5(p):
     assert lmi.hinf_norm_numerical(m.closed_loop(np.array([[-1.0, 0.2]])), m.E, m.C) == math.inf
 
 
-# ------------------------------------------------------------------------------------------------ §5.3
+# ------------------------------------------------------------------------------------------------ robust variants (38)
 def test_paper_robust_variant_38_is_inactive(p, settings):
     for alpha, theta in ((4.0, PI_6), (20.0, PI_6), (36.0, PI_6), (24.0, PI_18)):
         nominal = lmi.design_pd_gains(p, alpha, theta, settings=settings, robust='none')
@@ -267,7 +268,7 @@ def test_wrong_sign_b_gives_negative_gains_D1(p, settings):
     assert np.max(np.linalg.eigvals(true.closed_loop(d.K)).real) > 0.0
 
 
-# ------------------------------------------------------------------------------------------------ §5.6 discrete
+# ------------------------------------------------------------------------------------------------ sampled-data margins
 @pytest.mark.parametrize('K, radius, radius_delayed, margin', [
     ((3.385, 0.2677), 0.873, 0.875, 2.65),
     ((6.806, 0.3257), 0.715, 0.757, 2.06),

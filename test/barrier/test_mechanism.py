@@ -1,4 +1,4 @@
-"""Spec §1.3-§1.4, §1.10 item 1, §2.2 and §2.3(a): mechanism geometry, energy and derived values."""
+"""Paper (4)-(8) (Sec. III-B/C): mechanism geometry, energy, derived values and the stable balance."""
 import math
 
 import numpy as np
@@ -13,7 +13,7 @@ def p():
     return default_barrier_params()
 
 
-# §2.2 mechanism table: theta [deg], l_s [m], h [m], s [m], tau_r [N m], b [N m s/rad], b_tot [N m s/rad]
+# mechanism table: theta [deg], l_s [m], h [m], s [m], tau_r [N m], b [N m s/rad], b_tot [N m s/rad]
 TABLE_2_2 = [
     (0, 0.21918, -0.06844, 0.12712, -12.778, 14.051, 4.7304e-4),
     (15, 0.23994, -0.08841, 0.10635, -27.328, 23.448, 6.2219e-4),
@@ -50,7 +50,7 @@ def test_mechanism_table_section_2_2(p, row):
 
 
 def test_energy_consistency_section_1_10_item_1(p):
-    # review correction 4: interior central differences on 2001 points of [0, pi/2]
+    # interior central differences on 2001 points of [0, pi/2]
     theta = np.linspace(0.0, 0.5 * math.pi, 2001)
     V = mech.potential_energy(p, theta)
     dV = (V[2:] - V[:-2]) / (2.0 * (theta[1] - theta[0]))
@@ -97,7 +97,7 @@ def test_equilibrium_section_2_3a(p):
 def test_static_load_below_coulomb_friction_section_2_2(p):
     closed = abs(mech.motor_side_load_torque(p, 0.0, 0.0))
     opened = abs(mech.motor_side_load_torque(p, 0.5 * math.pi / p.N_g, 0.0))
-    assert closed == pytest.approx(0.06085, abs=5e-6)   # review check 5
+    assert closed == pytest.approx(0.06085, abs=5e-6)   # motor-side static load
     assert opened == pytest.approx(0.07338, abs=5e-6)
     assert max(closed, opened) < p.tau_c
 

@@ -1,4 +1,4 @@
-"""Metrics of spec §6.4 with review Q7 (mean over the index set), Q9 (sub-step t_stop), correction 12."""
+"""Opening metrics: NRMSE (39) centred on mean(r_I), t_stop at sub-step resolution, t99, impacts."""
 import json
 import math
 
@@ -34,7 +34,7 @@ def test_nrmse_definition_eq_39():
     r = np.array([0.0, 1.0, 2.0, 3.0])
     index = r > 0
     assert nrmse(r, r, index) == 0.0
-    # y = mean(r_I) on I gives exactly 1 when the centring uses mean(r_I) (review Q7)
+    # y = mean(r_I) on I gives exactly 1 when the centring uses mean(r_I)
     y = np.where(index, r[index].mean(), 0.0)
     assert nrmse(r, y, index) == pytest.approx(1.0, rel=1e-12)
     assert nrmse(r, y, np.zeros(4, bool)) is None

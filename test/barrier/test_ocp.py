@@ -1,6 +1,6 @@
-"""Reference / feed-forward OCP (spec §4, paper eq. 27-30): settings, model, check values of §4.6, warm start.
+"""Reference / feed-forward OCP (paper eq. 27-30): settings, model, check values, warm start.
 
-Each variant is solved once per session (module fixtures); the compiled NLP library is built once into a
+Each variant is solved once per test run (module fixtures); the compiled NLP library is built once into a
 temporary cache directory, so the compile-and-cache path itself is exercised on every run.
 """
 import copy
@@ -20,7 +20,7 @@ from robust_control_ros.barrier.reference import BarrierReference
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
-T99_TOL = 0.03          # s, spec §4.6 tolerance for re-implementations
+T99_TOL = 0.03          # s, the package's t99 tolerance
 PEAK_REL = 0.01         # peak values ± 1 %
 
 
@@ -202,12 +202,12 @@ def test_default_variant_check_values_section_4_6(default_sol, p):
     assert r.e_a.max() / p.V_hat == pytest.approx(0.638, rel=PEAK_REL)
     assert r.u.min() == pytest.approx(1.10, rel=PEAK_REL)
     assert r.u.max() == pytest.approx(23.67, rel=PEAK_REL)
-    assert r.u[0] == pytest.approx(9.14, rel=PEAK_REL)              # §7 C7: u_0 is free
+    assert r.u[0] == pytest.approx(9.14, rel=PEAK_REL)              # u_0 is free
     assert r.omega_m[-1] == pytest.approx(0.29, abs=0.01)
     assert r.i_a[-1] == pytest.approx(1.349, rel=PEAK_REL)
 
 
-# t [s]: θ [rad], ω_m [rad/s], i_a [A], u [V]  (spec §4.6 sample of the default solution)
+# t [s]: θ [rad], ω_m [rad/s], i_a [A], u [V]  (sample of the default solution)
 SAMPLE_TABLE = [
     (0.00, 0.0, 0.0, 0.0, 9.139), (0.05, 0.0044, 53.35, 10.00, 11.73), (0.10, 0.0177, 105.4, 10.00, 15.38),
     (0.20, 0.0696, 205.2, 9.73, 22.13), (0.30, 0.1502, 269.3, 5.23, 23.01), (0.50, 0.3462, 307.4, 2.65, 23.63),

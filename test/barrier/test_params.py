@@ -1,4 +1,4 @@
-"""Spec §2.1 parameter set: loading, strict validation, derived values and the §1.8 mismatch."""
+"""The package's parameter set: loading, strict validation, derived values and the J/friction mismatch."""
 import math
 
 import pytest

@@ -1,4 +1,4 @@
-"""Plant simulator, spec §1.5-§1.10 and §8 items 2-3: driver modes, staircase check values, current
+"""Plant simulator (paper (9), (13), (14)): driver modes, staircase check values, current
 positivity and flyback braking, Karnopp friction, end stops, sensing options, backends, bad input."""
 import math
 from dataclasses import replace
@@ -20,7 +20,7 @@ def p():
 
 
 def staircase_speeds(plant):
-    """ω_m at t = 0.49 / 0.99 / 1.49 s of the δ = 0.45 / 0.55 / 0.65 staircase (0.5 s each, §1.10 item 2)."""
+    """ω_m at t = 0.49 / 0.99 / 1.49 s of the δ = 0.45 / 0.55 / 0.65 staircase (0.5 s each)."""
     speeds = []
     for k in range(150):
         if k in (49, 99, 149):
@@ -70,7 +70,7 @@ def test_peak_current_about_three_times_mean_section_1_10_item_3(p):
 
 @pytest.mark.parametrize('mode, average', [('paper_avg', 'averaged_voltage'), ('ideal_avg', 'ideal_average_voltage')])
 def test_averaged_modes_apply_their_average_with_current_back_emf_section_1_7(p, mode, average):
-    # review Q1: e_a is re-evaluated at every sub-step, so the period's mean terminal voltage lies
+    # e_a is re-evaluated at every sub-step, so the period's mean terminal voltage lies
     # between the averages at the back-EMF of the period start and of the period end
     from robust_control_ros.barrier import driver
     plant = BarrierPlant(p, mode=mode)

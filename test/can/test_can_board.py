@@ -1,4 +1,4 @@
-"""The DBC board on the bus: enabling, the counter echo, and the faults of issue 8 part 4 for a board."""
+"""The DBC board on the bus: enabling, the counter echo, and the faults of docs/faults.md (CAN) for a board."""
 import can
 import pytest
 

@@ -201,7 +201,7 @@ def test_the_barrier_plant_plugs_into_the_board(channel):
 
 
 def test_the_ra_pkm_plant_plugs_in_behind_three_drives(channel):
-    """Three drives = the three actuated joints of one RA-PKM (spec ra_pkm.md §3.6 plant, as it is): a joint
+    """Three drives = the three actuated joints of one RA-PKM (the RA-PKM plant as it is): a joint
     PD holds the start pose plus small offsets; the rebuilt delayed, quantised loop agrees to rounding."""
     from robust_control_ros.ra_pkm.params import load_mechanism_params
     from robust_control_ros.ra_pkm.plant import RaPkmPlant

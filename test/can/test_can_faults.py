@@ -1,4 +1,4 @@
-"""Every fault of issue 8 part 4 on the virtual bus: the bridge stops commanding the device (quick stop),
+"""Every CAN fault of docs/faults.md on the virtual bus: the bridge stops commanding the device (quick stop),
 reports it, keeps the others safe (held with on_fault: stop_all, still commanded with isolate) and recovers
 only on an explicit request."""
 import can
