@@ -184,6 +184,36 @@ def controller_faults(rows, codes, names=None):
     return seen
 
 
+def foreign_publishers(loop_statistics):
+    """Messages the nodes refused because a publisher other than their expected one sent them.
+
+    Parameters
+    ----------
+    loop_statistics : dict
+        :func:`node_loop_statistics` of a run: status name -> {key: value}; a node that refused messages on a
+        stream reports ``<stream>.refused`` (count) and ``<stream>.refused_from`` (who, with counts).
+
+    Returns
+    -------
+    dict
+        ``{status: {stream: {'refused': n, 'from': text}}}`` for every stream with refusals; empty if none.
+    """
+    found = {}
+    for status, values in (loop_statistics or {}).items():
+        for key, value in values.items():
+            if not key.endswith('.refused'):
+                continue
+            try:
+                count = int(float(value))
+            except (TypeError, ValueError):
+                continue
+            if count > 0:
+                stream = key[:-len('.refused')]
+                found.setdefault(status, {})[stream] = {'refused': count,
+                                                        'from': str(values.get(f'{stream}.refused_from', '?'))}
+    return found
+
+
 def latched_faults(system, rows):
     """Latched supervisor faults of a run of ``system`` in its ``controller_state`` rows, as ``{name: rows}``.
 

@@ -17,8 +17,9 @@ def runner_verdict(summary, duration, *, interrupted=False, elapsed=None):
     Parameters
     ----------
     summary : dict
-        One case's run summary after the system's summariser: ``error``, ``recording`` and ``controller_faults``
-        (name -> rows) are read if present, ``passed`` and ``verdict_reason`` (the reasons, ``'; '``-joined) set.
+        One case's run summary after the system's summariser: ``error``, ``recording``, ``controller_faults``
+        (name -> rows) and ``foreign_publishers`` (:func:`robust_control_ros.records.foreign_publishers`) are read
+        if present, ``passed`` and ``verdict_reason`` (the reasons, ``'; '``-joined) set.
     duration : float
         The scenario's duration, s of plant time.
     interrupted : bool
@@ -44,6 +45,11 @@ def runner_verdict(summary, duration, *, interrupted=False, elapsed=None):
     if faults:
         named = ', '.join(f'{name} ({rows} rows)' for name, rows in faults.items())
         reasons.append(f'latched controller faults: {named}')
+    foreign = summary.get('foreign_publishers') or {}
+    if foreign:     # another node commanded or fed this run: whatever it shows, it is not this controller's result
+        named = ', '.join(f'{status} {stream}: {entry["refused"]} from {entry["from"]}'
+                          for status, streams in foreign.items() for stream, entry in streams.items())
+        reasons.append(f'messages of foreign publishers refused: {named}')
     if not reasons and 'passed' not in summary:
         reasons.append('no verdict was reached')
     if reasons:

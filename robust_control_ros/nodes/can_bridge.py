@@ -27,6 +27,12 @@ code, fault and its detail, held, missed cycles, bad frames; ERROR while faulted
 the bus (``can_bridge: bus``: controller state, error frames and counters, send failures, SYNC → feedback
 latency, loop timing, late commands).
 
+The commands are taken from one publisher only (:class:`robust_control_ros.source_lock.SourceLock`), as in the
+plant simulator: the scenario's controller as the ROS graph names it, else the first publisher to send.  Any other
+publisher's command is dropped unread (never written to a device, never the reply a cycle waits for), counted
+(``commands.refused``, ``fault.foreign_commands`` on the bus status) and reported as a WARN naming it.
+``~/reset`` and ``~/recover`` free the lock, and so does the publisher taken leaving the graph.
+
 Services: ``~/reset`` (std_srvs/Trigger: the simulated plant back to its initial state, t = 0),
 ``~/recover`` (Trigger: clear the fault of the device named by the parameter ``recover.device``, or of every
 device when it is empty — the only way out of a fault).  With ``can.simulate`` the run-time parameter
@@ -48,7 +54,8 @@ from robust_control_ros.can.fault_injection import FAULT_INJECTIONS, inject_faul
 from robust_control_ros.ros.can_loop import bus_config_for
 from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import to_multiarray
-from robust_control_ros.ros.diagnostics import ERROR, OK, WARN, DiagnosticsReporter, LEVEL_BYTES
+from robust_control_ros.ros.diagnostics import (ERROR, OK, WARN, DiagnosticsReporter, LEVEL_BYTES,
+                                                locked_subscription, scenario_peers)
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.parameters import ParameterSpec
@@ -171,8 +178,10 @@ class CanBridgeNode(LifecycleNode):
         # created after it slowed a lock-step loop's replies)
         open_services(self, ((Trigger, '~/reset', self.on_reset),
                              (Trigger, '~/recover', self.on_recover)), hold=composed is not None)
+        self.source_lock = None
         if composed is None:
-            self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS)
+            self.source_lock = locked_subscription(self, self.diagnostics, Float64MultiArray, 'commands',
+                                                   self.on_command, CONTROL_QOS, scenario_peers(self, scenario))
 
     # -- lifecycle ---------------------------------------------------------------------------------------------
     def on_configure(self, state):
@@ -398,6 +407,7 @@ class CanBridgeNode(LifecycleNode):
                                          if self.simulate else 'no simulated plant (can.simulate is false)')
             return response
         response.message = self.model.reset()
+        self.source_lock.reset()         # the commands' publisher is chosen anew (a restarted controller)
         self._stamps.clear()
         self._late_commands = 0          # a reset starts the experiment: warm-up lateness is not counted in it
         self.diagnostics.set_value('late_commands', 0)
@@ -411,6 +421,7 @@ class CanBridgeNode(LifecycleNode):
             response.success, response.message = False, 'not configured: nothing to recover'
             return response
         name = self._recover_device or None
+        self.source_lock.reset()
         try:
             recovered = self.bridge.recover(name)
         except ConfigError as exc:

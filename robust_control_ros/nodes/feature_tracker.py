@@ -29,7 +29,7 @@ from std_srvs.srv import Trigger
 from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import CommandError
 from robust_control_ros.ros.conversions import from_joint_state, from_multiarray, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import DiagnosticsReporter, locked_subscription, scenario_peers
 from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
@@ -82,15 +82,15 @@ class FeatureTracker(Node):
         self.camera = camera_of(values)
         source = self.config['input']
         self.diagnostics = DiagnosticsReporter(self, 'tracker')
+        self.source_lock = None
         if composed is None:
             self.phi_pub = self.create_publisher(JointState, 'phi', PUBLISH_QOS)
             self.feature_pub = self.create_publisher(Float64MultiArray, 'features', PUBLISH_QOS)
-            if source == 'image':
-                self.create_subscription(Image, 'image', self.on_image, CONTROL_QOS)
-            elif source == 'features':
-                self.create_subscription(Float64MultiArray, 'camera_features', self.on_features, CONTROL_QOS)
-            else:
-                self.create_subscription(JointState, 'joint_states', self.on_joints, CONTROL_QOS)
+            msg_type, topic, callback = {'image': (Image, 'image', self.on_image),
+                                         'features': (Float64MultiArray, 'camera_features', self.on_features)
+                                         }.get(source, (JointState, 'joint_states', self.on_joints))
+            self.source_lock = locked_subscription(self, self.diagnostics, msg_type, topic, callback, CONTROL_QOS,
+                                                   scenario_peers(self, scenario))
         else:
             composed.joint_batch(self, 'phi', list(topics.PHI_NAMES) + [topics.STATUS_NAME])
             composed.batch(self, 'features', topics.FEATURE_LABELS)
@@ -126,6 +126,8 @@ class FeatureTracker(Node):
             spare.camera.features(q0, spare.geometry)))
 
     def on_reset(self, request, response):
+        if self.source_lock is not None:        # the input's publisher is chosen anew
+            self.source_lock.reset()
         if self.composed is not None:
             try:
                 self.composed.call('controller', 'reset_tracker')

@@ -17,6 +17,12 @@ A rejected command (non-finite, wrong size, out of range) is
 replaced by the model's safe command at once, and no valid command within
 ``plant.command_timeout`` gives the safe command too (zero duty, zero voltage).
 
+The commands are taken from one publisher only (:class:`robust_control_ros.source_lock.SourceLock`): the
+scenario's controller as the ROS graph names it, else the first publisher to send.  A message of any other
+publisher is dropped before anything else (never applied, never counted as the reply the loop waits for),
+counted (``commands.refused``, ``fault.foreign_commands``) and reported as a WARN naming the publisher.
+``~/reset`` frees the lock, and so does the publisher taken leaving the graph (a restarted controller).
+
 The work a flood of commands can cause is bounded: the subscription takes each message as its serialised
 bytes and keeps only the newest; the loop decodes one message per period, the one it applies.  A flood
 costs the take and a short callback per message, not a deserialisation, a decode and a fault report each.
@@ -29,7 +35,7 @@ from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
 from robust_control_ros.errors import CommandError, ConfigError
-from robust_control_ros.ros.diagnostics import DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import DiagnosticsReporter, locked_subscription, scenario_peers
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
@@ -90,8 +96,11 @@ class PlantSimulator(Node):
         # the model is built (its integrator compiled); the services go before the commands subscription: with
         # the events executor, parameter services created after it slowed the lock-step loop's replies
         open_services(self, hold=composed is not None)
+        self.source_lock = None
         if composed is None:
-            self.create_subscription(Float64MultiArray, 'commands', self.on_command, CONTROL_QOS, raw=True)
+            self.source_lock = locked_subscription(self, self.diagnostics, Float64MultiArray, 'commands',
+                                                   self.on_command, CONTROL_QOS, scenario_peers(self, scenario),
+                                                   raw=True)
         else:
             composed.attach('plant', self.diagnostics, on_reset=self.restart_counts)
 
@@ -111,7 +120,8 @@ class PlantSimulator(Node):
         self.get_logger().info(f'{self.model.describe()} at {1.0 / self.period:.0f} Hz, scenario {scenario.name}')
 
     def on_command(self, data):
-        """Keep the newest command message as it came (serialised); :meth:`_take_command` decodes it."""
+        """Keep the newest command message of the publisher taken as it came (serialised); :meth:`_take_command`
+        decodes it.  Another publisher's never gets here (the lock counts it)."""
         if not self._fresh and self._published_ns is not None:
             self.reply_latency.add(time.monotonic_ns() - self._published_ns)
         self._pending = data
@@ -143,7 +153,10 @@ class PlantSimulator(Node):
 
     def restart_counts(self):
         """Count late replies from here on: a model calls this when ``~/reset`` starts a new experiment, so the
-        replies that came late while the nodes were still matching over DDS (warm-up) are not the experiment's."""
+        replies that came late while the nodes were still matching over DDS (warm-up) are not the experiment's.
+        The commands' publisher is chosen anew (a controller restarted since has another GID)."""
+        if self.source_lock is not None:
+            self.source_lock.reset()
         self._late_commands = 0
         self.diagnostics.set_value('late_commands', 0)
 

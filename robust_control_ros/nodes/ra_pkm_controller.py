@@ -46,7 +46,8 @@ from robust_control_ros.ra_pkm.configure import resolve_controller, resolve_refe
 from robust_control_ros.ra_pkm.supervised import SAFE, SupervisedRaPkmController
 from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import (ERROR, WARN, DiagnosticsReporter, locked_subscription,
+                                                scenario_peers)
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
@@ -84,10 +85,12 @@ class RaPkmController(Node):
         self.composed = composed
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+        self.source_lock = None
         if composed is None:
             self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
             self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
-            self.create_subscription(JointState, 'joint_states', self.on_measurement, CONTROL_QOS)
+            self.source_lock = locked_subscription(self, self.diagnostics, JointState, 'joint_states',
+                                                   self.on_measurement, CONTROL_QOS, scenario_peers(self, scenario))
         else:
             composed.batch(self, 'commands', topics.COMMAND_LABELS)
             composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
@@ -148,6 +151,8 @@ class RaPkmController(Node):
 
     # -- services ---------------------------------------------------------------------------------------------
     def on_start(self, request, response):
+        if self.source_lock is not None:     # a new run: the measurements' publisher is chosen anew
+            self.source_lock.reset()
         try:
             response.success, response.message = self._core('start')
         except (TimeoutError, RuntimeError) as exc:

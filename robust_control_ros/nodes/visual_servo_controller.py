@@ -36,7 +36,8 @@ from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros import config_values as cv
 from robust_control_ros.ros.composed import call_core
 from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import ERROR, WARN, DiagnosticsReporter
+from robust_control_ros.ros.diagnostics import (ERROR, WARN, DiagnosticsReporter, locked_subscription,
+                                                scenario_peers)
 from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
@@ -96,10 +97,12 @@ class VisualServoController(Node):
         self.Ts = self.tau = self.supervised.Ts
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
+        self.source_lock = None
         if composed is None:
             self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
             self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
-            self.create_subscription(JointState, 'phi', self.on_phi, CONTROL_QOS)
+            self.source_lock = locked_subscription(self, self.diagnostics, JointState, 'phi',
+                                                   self.on_phi, CONTROL_QOS, scenario_peers(self, scenario))
         else:
             composed.batch(self, 'commands', topics.COMMAND_LABELS)
             composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
@@ -150,6 +153,8 @@ class VisualServoController(Node):
 
     # -- services ----------------------------------------------------------------------------------------------
     def on_start(self, request, response):
+        if self.source_lock is not None:     # a new run: the measurements' publisher is chosen anew
+            self.source_lock.reset()
         try:
             response.success, response.message = self._core('start')
         except (TimeoutError, RuntimeError) as exc:

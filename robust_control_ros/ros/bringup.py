@@ -32,7 +32,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robust_control_ros.records import (labelled_rows, latched_faults, missing_periods, multiarray_rows,
-                                        node_loop_statistics, realtime_block)
+                                        node_loop_statistics, realtime_block, foreign_publishers)
 from robust_control_ros import systems
 from robust_control_ros.bags import read_bag
 from robust_control_ros.errors import ConfigError
@@ -796,6 +796,9 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
     if bag is not None:
         summary['messages'] = {topic: len(items) for topic, items in bag.items()}
         summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
+        foreign = foreign_publishers(summary['loop_statistics'])
+        if foreign:
+            summary['foreign_publishers'] = foreign
         summary['realtime'] = realtime_block(summary['loop_statistics'], scenario.execution)
         summary['recording'] = missing_periods(bag.get(f'{ns}/plant_state', []), t_start)
         summary = _system_summary(scenario, out_dir, bag, summary)

@@ -4,12 +4,14 @@ Every node says on ``/diagnostics`` how well it keeps its period, whether its in
 and which bad inputs it refused (ARCHITECTURE.md, "Timing" and "Safety and bad input"), so a user
 sees in ``rqt_runtime_monitor`` or a bag what the log alone would bury.
 """
+import inspect
 import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from robust_control_ros.errors import ConfigError
+from robust_control_ros.source_lock import SourceLock
 
 OK = 0
 WARN = 1
@@ -74,8 +76,9 @@ class DiagnosticsReporter:
     published as KeyValues: ``<loop>.<stat>`` for every :meth:`add_loop` (see
     :meth:`LoopStats.snapshot <robust_control_ros.ros.timing.LoopStats.snapshot>`),
     ``<watchdog>.stale`` / ``.trips`` / ``.age_s`` for every :meth:`add_watchdog`,
-    ``fault.<key>`` (cumulative count) and ``last_fault`` for faults, and every
-    :meth:`set_value`.
+    ``fault.<key>`` (cumulative count) and ``last_fault`` for faults, the values of every
+    :meth:`add_source_lock` (``<stream>.publisher``, ``.refused``, ``.refused_from``, ...; WARN once it has
+    refused a message), and every :meth:`set_value`.
     """
 
     def __init__(self, node, name, *, period_s=1.0, hardware_id='', now_fn=time.monotonic,
@@ -94,6 +97,7 @@ class DiagnosticsReporter:
         self._log_throttle_s = float(log_throttle_s)
         self._loops = {}
         self._watchdogs = []
+        self._locks = []
         self._values = {}
         self._fault_counts = {}
         self._last_fault = ''
@@ -115,6 +119,12 @@ class DiagnosticsReporter:
         self._watchdogs.append(watchdog)
         self._was_stale[id(watchdog)] = False
         self._trips_at_report[id(watchdog)] = watchdog.trips
+
+    def add_source_lock(self, lock):
+        """Report a :class:`~robust_control_ros.source_lock.SourceLock`: its values, ``fault.foreign_<name>`` (the
+        messages refused in all) and, once it has refused one, a WARN naming the foreign publishers in every report
+        (the refusals of the period, else those since the start)."""
+        self._locks.append(lock)
 
     def set_value(self, key, value):
         """Publish ``key = value`` in every following report (numbers formatted by :func:`format_value`)."""
@@ -189,6 +199,20 @@ class DiagnosticsReporter:
             values.append(KeyValue(key=f'{wd.name}.stale', value=format_value(stale)))
             values.append(KeyValue(key=f'{wd.name}.trips', value=format_value(wd.trips)))
             values.append(KeyValue(key=f'{wd.name}.age_s', value=format_value(wd.age(now))))
+        for lock in self._locks:
+            report = lock.report()
+            for warn, text in report.notices:
+                if warn:        # rclpy refuses one call site that logs at two severities: one line each
+                    self._node.get_logger().warning(text)
+                else:
+                    self._node.get_logger().info(text)
+            if lock.refused_total:
+                self._fault_counts[f'foreign_{lock.name}'] = lock.refused_total
+            if report.new_refusals:
+                self._last_fault = report.message
+            if report.message and level < WARN:
+                level, message = WARN, report.message
+            values.extend(KeyValue(key=k, value=format_value(v)) for k, v in report.values.items())
         for key, count in sorted(self._fault_counts.items()):
             values.append(KeyValue(key=f'fault.{key}', value=format_value(count)))
         if self._fault_counts:
@@ -224,3 +248,69 @@ class DiagnosticsReporter:
         """Remove the timer and the publisher from the node."""
         self._node.destroy_timer(self._timer)
         self._node.destroy_publisher(self._publisher)
+
+
+def message_gid(info):
+    """The publisher GID (bytes) in rclpy's ``MessageInfo``, or None where the middleware gives none."""
+    gid = (info or {}).get('publisher_gid')
+    return None if not gid else bytes(gid['data'])
+
+
+def scenario_peers(node, scenario):
+    """The names of ``scenario``'s nodes other than ``node``: the publishers its inputs are expected from."""
+    return [name for name in scenario.nodes if name != node.get_name()]
+
+
+def locked_subscription(node, reporter, msg_type, topic, callback, qos, expected_nodes, *, raw=False):
+    """Subscribe ``callback`` to ``topic`` through a :class:`~robust_control_ros.source_lock.SourceLock`.
+
+    ``callback(msg)`` gets the messages of the publisher the lock takes only; the others are counted by the lock,
+    which ``reporter`` reports (:meth:`DiagnosticsReporter.add_source_lock`).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Owns the subscription; asks the ROS graph for the topic's publishers (``get_publishers_info_by_topic``).
+    reporter : DiagnosticsReporter
+        Publishes the lock's figures.
+    msg_type, topic, callback, qos, raw
+        As for ``Node.create_subscription``; a relative ``topic`` is resolved in the node's namespace.  The lock is
+        named as ``topic`` in the reports (``commands.refused``, ``fault.foreign_commands``).
+    expected_nodes : iterable of str
+        Names of the nodes expected to publish it, in ``node``'s namespace (e.g. ``['barrier_controller']``).
+
+    Returns
+    -------
+    robust_control_ros.source_lock.SourceLock
+    """
+    stream = node.resolve_topic_name(topic)
+    namespace = node.get_namespace().rstrip('/')
+    expected = [f'{namespace}/{n}' for n in expected_nodes]
+
+    def graph():
+        return [(f'{i.node_namespace.rstrip("/")}/{i.node_name}', bytes(i.endpoint_gid))
+                for i in node.get_publishers_info_by_topic(stream)]
+
+    lock = SourceLock(topic.rsplit('/', 1)[-1], stream, expected, graph)
+    reporter.add_source_lock(lock)
+    node.create_subscription(msg_type, topic, _LockedCallback(lock, callback), qos, raw=raw)
+    return lock
+
+
+class _LockedCallback:
+    """A subscription callback that takes the message and its ``MessageInfo`` and passes on the lock's messages.
+
+    rclpy hands the ``MessageInfo`` to a callback whose signature takes two arguments.  Its plain executor calls
+    ``callback(msg, info)``; the events executor of rclpy 9.1 calls ``callback((msg, info))``: both are taken.
+    """
+    __signature__ = inspect.Signature([inspect.Parameter('msg', inspect.Parameter.POSITIONAL_ONLY),
+                                       inspect.Parameter('info', inspect.Parameter.POSITIONAL_ONLY)])
+
+    def __init__(self, lock, callback):
+        self._admit = lock.admit
+        self._callback = callback
+
+    def __call__(self, *args):
+        msg, info = args if len(args) == 2 else args[0]
+        if self._admit(message_gid(info)):
+            self._callback(msg)

@@ -10,7 +10,12 @@ A node offers its services only once it can answer them: it is created with ``st
 and calls :func:`open_services` as the last step of its ``__init__``, after every warm-up (a compiled kernel
 loaded or compiled, a spare copy of the controller run once).  A service that is listed is then answered as soon
 as the executor spins, instead of a call timing out while the node is still being built.
+
+Every node warns once at start when any host on the network can reach it: discovery not kept to this host and no
+DDS Security (:func:`open_discovery_warning`).  The nodes then take their input streams from one expected publisher
+only (:mod:`robust_control_ros.source_lock`), which is defence in depth, not access control.
 """
+import os
 import signal
 import sys
 import threading
@@ -47,6 +52,47 @@ class StopToken:
 
     def wait(self, timeout):
         return self._event.wait(timeout)
+
+
+#: ``ROS_AUTOMATIC_DISCOVERY_RANGE`` values that keep discovery on this host.
+HOST_ONLY_RANGES = ('LOCALHOST', 'OFF')
+
+
+def open_discovery_warning(environ=None):
+    """The warning a node logs at start when others on the network can publish to it, or None.
+
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment (default ``os.environ``).
+
+    Returns
+    -------
+    str or None
+        One line naming the variables, when discovery is not kept to the host (``ROS_AUTOMATIC_DISCOVERY_RANGE`` is
+        set to neither ``LOCALHOST`` nor ``OFF``, or it is unset and ``ROS_LOCALHOST_ONLY`` is not ``1``) and
+        ``ROS_SECURITY_ENABLE`` is not ``true``; None otherwise.
+    """
+    env = os.environ if environ is None else environ
+    discovery = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').strip().upper()
+    localhost_only = env.get('ROS_LOCALHOST_ONLY', '').strip()
+    security = env.get('ROS_SECURITY_ENABLE', '').strip().lower()
+    # the range, where it is set, is what the middleware obeys; ROS_LOCALHOST_ONLY only where it is not
+    host_only = discovery in HOST_ONLY_RANGES if discovery else localhost_only == '1'
+    if host_only or security == 'true':
+        return None
+    return (f'any host on the network can publish to this node: ROS_AUTOMATIC_DISCOVERY_RANGE='
+            f'{discovery or "(unset)"}, ROS_LOCALHOST_ONLY={localhost_only or "(unset)"}, ROS_SECURITY_ENABLE='
+            f'{security or "(unset)"}; set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, or enable DDS Security '
+            f'(SROS2) on a network (each input is still taken from one publisher only)')
+
+
+def warn_open_discovery(node, environ=None):
+    """Log :func:`open_discovery_warning` on ``node``'s logger once, if there is one; return it (or None)."""
+    text = open_discovery_warning(environ)
+    if text is not None:
+        node.get_logger().warning(text)
+    return text
 
 
 #: Keyword arguments of ``rclpy.node.Node`` for a node that opens its services with :func:`open_services`.
@@ -107,6 +153,7 @@ def run_node(node_factory, args=None):
         except ConfigError as exc:
             print(f'[{_name_of(node_factory)}] configuration error: {exc}', file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
+        warn_open_discovery(node)
         executor = make_executor()
         executor.add_node(node)
         for hosted in getattr(node, 'hosted_nodes', ()):

@@ -344,10 +344,11 @@ def test_pmsm_following_error_faults_to_zero_voltage_until_a_new_start(start_nod
 
 
 @pytest.mark.slow
-def test_foreign_voltage_commands_during_a_pmsm_run_fault_the_controller(env, tmp_path):
+def test_foreign_voltage_commands_during_a_pmsm_run_are_refused_and_fail_the_run(env, tmp_path):
     """68 valid-looking voltage commands from a foreign node 1 s into `robust-control run pmsm_s1` made the rotor
-    run away (emax 12.8 rad) while the controller stayed active with fault 0.  Now the following-error window
-    faults the controller to zero voltage, the run's controller_state shows it and its verdict is FAIL."""
+    run away (emax 12.8 rad) while the controller stayed active with fault 0.  Now the plant takes commands from
+    its controller only: the foreign ones are refused and counted (the rotor stays on track), and the run's
+    verdict is FAIL, naming them: another node commanded the plant."""
     out = tmp_path / 'run'
     inject = ("msg = to_multiarray([0.0, 60.0], pmsm_topics.COMMAND_LABELS)\n"
               "for _ in range(68):\n    foreign.publish(msg); time.sleep(0.0015)")
@@ -355,13 +356,12 @@ def test_foreign_voltage_commands_during_a_pmsm_run_fault_the_controller(env, tm
     summary = run_scenario(load_scenario('pmsm_s1'), out, progress=False, env=env)
     _watcher_result(watcher)
     rows = labelled_rows(read_bag(summary['bag'], ['/pmsm/controller_state'])['/pmsm/controller_state'])
-    faulted = [i for i, r in enumerate(rows) if PMSM_FAULT[r['fault']] == 'following_error']
     errors = np.abs([r['e'] for r in rows if r['active'] == 1.0])
-    assert faulted, f'no following-error fault (largest tracking error {errors.max():.3g} rad)'
-    after = rows[faulted[0]:]
-    assert all(r['active'] == 0.0 and r['u_d'] == 0.0 and r['u_q'] == 0.0 for r in after)
-    assert summary['passed'] is False and summary['controller_faults'].get('following_error', 0) > 0
-    assert 'latched controller faults: following_error' in summary['verdict_reason']
+    assert errors.max() < 0.05, f'the foreign commands reached the rotor: tracking error {errors.max():.3g} rad'
+    plant = summary['loop_statistics']['plant_simulator: plant']
+    assert float(plant['commands.refused']) > 0 and 'supervision_test_watcher' in plant['commands.refused_from']
+    assert summary['passed'] is False
+    assert 'messages of foreign publishers refused: plant_simulator: plant commands:' in summary['verdict_reason']
 
 
 def test_pmsm_controller_refuses_copies_stamp_zero_and_future_stamps(start_node, probe):
