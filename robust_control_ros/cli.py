@@ -9,6 +9,7 @@
     robust-control scenarios                       list the scenarios shipped in config/scenarios
     robust-control bag info|record|play|repair     ros2 bag for pip-only installs (robust-control bag --help)
     robust-control keystore create|enclave DIR     DDS Security keystores, SROS2 layout (docs/security.md)
+    robust-control soak SCENARIO --minutes N       keep a run up for N minutes: RSS and loop statistics per process
 
 Exit status of ``run``: 0 verdict PASS, 1 the run failed, 2 configuration error, 3 verdict FAIL, 130
 interrupted (``robust-control run --help``, docs/scenarios.md).
@@ -107,6 +108,8 @@ def _parser():
     add_bag_parser(sub)
     from robust_control_ros.keystore_command import add_keystore_parser
     add_keystore_parser(sub)
+    from robust_control_ros.soak_command import add_soak_parser
+    add_soak_parser(sub)
     return parser
 
 
@@ -133,6 +136,9 @@ def main(argv=None):
         if args.command == 'bag':
             from robust_control_ros.bag_command import main as bag_main
             return bag_main(args)
+        if args.command == 'soak':
+            from robust_control_ros.soak_command import main as soak_main
+            return soak_main(args)
         if args.command == 'keystore':
             from robust_control_ros.keystore_command import main as keystore_main
             return keystore_main(args)
