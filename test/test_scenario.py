@@ -28,7 +28,7 @@ def test_demo_scenario_resolves_expressions():
 
 
 def test_demo_scenario_uses_the_nominal_parameter_file():
-    """The demo runs the spec §2.1 set; config/barrier/params.yaml holds the same numbers."""
+    """The demo runs the package's proposed parameter set; config/barrier/params.yaml holds the same numbers."""
     scenario = load_scenario('barrier_open')
     assert scenario.sections['params'] == pytest.approx(default_barrier_params().to_mapping())
 

@@ -17,8 +17,8 @@ experiment at the chapter's 8 kHz.  A topic loop between processes cannot carry 
       command_timeout: 0.5      # no valid command for this long -> zero voltage at the plant, s
       measurement_timeout: 0.5  # no measurement for this long -> zero voltage from the controller, s
 
-The plant keeps the scenario's RK4 sub-step (n_sub grows with τ, spec §1.6), the load profile and the case's
-parameter errors; the controller gets the nominal motor, the preset, and the cos² reference of §7.1 as its
+The plant keeps the scenario's RK4 sub-step (n_sub grows with τ, the package's plant rule), the load profile and the
+case's parameter errors; the controller gets the nominal motor, the preset, and the package's cos² reference as its
 internal trajectory.  The node parameters are flat dotted names (``plant.load.T_L``); :func:`build_plant` and
 :func:`build_controller` turn them back into the objects :mod:`robust_control_ros.pmsm.simulate` uses, so
 the nodes and the batch runs share one construction.
@@ -47,10 +47,10 @@ DEFAULT_ROS_TAU = 1.0e-3
 DEFAULT_VOLTAGE_LIMIT = 1000.0
 #: Following-error supervision of the controller (:mod:`robust_control_ros.supervision`): |θ − θ_ref| may exceed
 #: this window (rad) for this long (s) before the controller faults to zero voltage.  The chapter's runs stay
-#: below 2e-2 rad (S1–S3 at 8 kHz, spec §7); a runaway or a diverging law leaves the window within ms.
+#: below 2e-2 rad (S1–S3 at 8 kHz, docs/scenarios.md); a runaway or a diverging law leaves the window within ms.
 FOLLOWING_ERROR_WINDOW = 0.5
 FOLLOWING_ERROR_TIME = 0.05
-#: Reference sources of the controller: the §7.1 trajectory inside the node, or samples on ``reference``.
+#: Reference sources of the controller: the cos² trajectory inside the node, or samples on ``reference``.
 REFERENCE_SOURCES = ('internal', 'topic')
 
 
@@ -152,7 +152,7 @@ def resolve_plant(plant):
 
 
 def build_plant(params, plant):
-    """:class:`PmsmPlant` of the plant simulator: the nominal motor with the case's errors (§1.5)."""
+    """:class:`PmsmPlant` of the plant simulator: the nominal motor with the case's errors (chapter Sec. 2.2.1)."""
     from robust_control_ros.pmsm.simulate import load_profile
     d = plant['delta']
     p_true = perturbed(motor_params(params), d['R'], d['Ld'], d['Lq'], d['B'])
@@ -200,12 +200,12 @@ def build_controller(params, controller):
 
 
 def needs_currents(controller):
-    """True if the law uses measured currents: scheme A always, scheme B only without the observer (§5.2)."""
+    """True if the law uses measured currents: scheme A always, scheme B only without the observer ((60)–(61))."""
     return controller['scheme'] == 'A' or not controller['observer_in_loop']
 
 
 def resolve_reference(reference):
-    """Checked reference section: source, the §7.1 trajectory and the limits every sample must respect.
+    """Checked reference section: source, the cos² trajectory and the limits every sample must respect.
 
     Raises
     ------

@@ -1,10 +1,10 @@
 """Scheme A: linearising MIMO HOSM position controller, 1-sliding on i_d and 3-sliding on θ
-(spec §2.4, §3.4, §3.5; chapter section 2.2.1, (34)–(50)).
+(chapter Sec. 2.2.1, (34)–(50)).
 
 One sample: the second-order Levant differentiator (49) on s2 = θ − θ_ref supplies (z0, z1, z2) ≈ (s2, ṡ2, s̈2)
 and the speed x̂2 = z1 + θ̇_ref; w1 = −α1 sgn(i_d − i_dref) (47), w2 = the r = 3 nested law (48)/(50), optionally
-time-scaled (§3.3); the voltages u = B0⁻¹(−A0 + w) (43) are held over the coming period. The object never
-touches the plant, so the same instance drives the batch simulation and a ROS node.
+time-scaled (after Levant & Michael 2009); the voltages u = B0⁻¹(−A0 + w) (43) are held over the coming period.
+The object never touches the plant, so the same instance drives the batch simulation and a ROS node.
 """
 import math
 from typing import NamedTuple
@@ -24,7 +24,7 @@ DISCRETIZATIONS = ('euler', 'taylor')
 
 
 class SchemeASignals(NamedTuple):
-    """Internal signals of the last scheme-A sample, for logging (spec §9).
+    """Internal signals of the last scheme-A sample, for logging.
 
     Attributes
     ----------
@@ -177,29 +177,30 @@ class SchemeAController:
     Parameters
     ----------
     params_nom : MotorParams
-        Nominal motor; the controller, differentiator and estimator never see the true parameters (§1.5).
+        Nominal motor; the controller, differentiator and estimator never see the true parameters.
     gains : GainPreset or str
         A scheme-A preset of ``config/pmsm/gains.yaml`` or its name: ``'scheme_a_chapter'`` (α1 = 5,
         α2 = 3300, λ = 150/160/400) or ``'scheme_a_robust'`` (α2 = 10⁶ *total*, λc = 6.7168,
-        λ = 251.98/2121.3/2.2·10⁶). ``alpha2_total`` is α_b·λc³ (review C9).
+        λ = 251.98/2121.3/2.2·10⁶). ``alpha2_total`` is the total gain α_b·λc³.
     tau : float
         Sampling period, s (125 µs in the reference scenarios).
     tl_comp : bool
-        Feed the load-torque estimate forward: A20 → A20 − k3·T̃_l/J (§5.3, S3-b). Creates a
+        Feed the load-torque estimate forward: A20 → A20 − k3·T̃_l/J (the package's use of (62), S3-b). Creates a
         :class:`TorqueEstimator` if none is given.
     torque_estimator : TorqueEstimator, optional
         Estimator run alongside (S3-a logs T̃_l without feeding it forward).
     i_dref : float
         d-current reference, A (0: no reluctance torque, (34)).
     discretization : {'euler', 'taylor'}
-        Discretisation of the differentiators (§4.4); Euler is the chapter-like default.
+        Discretisation of the differentiators; Euler is the chapter-like default.
 
     Notes
     -----
-    Discrete algorithm of §3.5 with the *pre-update* differentiator state (review C10; all §7.2 figures
-    use it). The speed in A0 is the differentiated one, x̂2 = z1 + θ̇_ref — using the measured speed would
-    be worse (review check 5): the currents are measured, the speed is not. The first sample initialises
-    the differentiator with z0 = s2, z1 = z2 = 0 (plant and reference at rest).
+    The package's discrete algorithm, with the *pre-update* differentiator state (the package's rule; all
+    scenario figures use it). The speed in A0 is the differentiated one, x̂2 = z1 + θ̇_ref — using the
+    measured speed would be worse (3·10⁻² rad instead of 2.8·10⁻³ rad in S1): the currents are measured,
+    the speed is not. The first sample initialises the differentiator with z0 = s2, z1 = z2 = 0 (plant and
+    reference at rest).
     """
 
     def __init__(self, params_nom, gains, tau, tl_comp=False, *, torque_estimator=None, i_dref=0.0,

@@ -1,13 +1,13 @@
 """Scheme B: dynamic-extension HOSM position controller with continuous voltages, 2-sliding on i_d and
-4-sliding on θ, optionally driven by the position-only observer (spec §2.5, §3.4, §3.5, §5.2; chapter
-section 2.2.2, (51)–(61)).
+4-sliding on θ, optionally driven by the position-only observer (chapter Sec. 2.2.2,
+(51)–(61)).
 
 The voltage rates u̇ = B0(X)⁻¹[−A0'(X, u, t) + w] (54) are the control; the voltages u are integrated at
 the sampling rate, so the applied u_d, u_q are continuous (piecewise linear between samples). A first-order
 differentiator (56) on s1 and a third-order one (58) on s2 supply the derivatives for the nested laws (55),
 (57) and the observer (61).
 
-Limits (spec §10, review C1): a model inversion of a stiff sixth-order chain — no robustness to R or L
+Limits: a model inversion of a stiff sixth-order chain — no robustness to R or L
 errors, and no load above ≈ 0.04 N·m with the recommended gains. The chapter's gains (α2 = 50) diverge at 8 kHz.
 """
 import math
@@ -26,7 +26,7 @@ from robust_control_ros.pmsm.observer import CurrentObserver
 
 
 class SchemeBSignals(NamedTuple):
-    """Internal signals of the last scheme-B sample, for logging (spec §9).
+    """Internal signals of the last scheme-B sample, for logging.
 
     Attributes
     ----------
@@ -236,16 +236,16 @@ class SchemeBController:
         Sampling period, s.
     observer_in_loop : bool
         True: position sensor only — s1 = x̃3(k−1) − i_dref and X = (x̃2, x̃3, x̃4) in A0', B0 (S6-b,
-        §5.2 interpretation of the chapter's "position sensor only"). False: s1 and X from the measured
+        the package's reading of the chapter's "position sensor only"). False: s1 and X from the measured
         currents, the observer runs in parallel (S6-a).
     i_dref : float
         d-current reference, A.
     discretization : {'euler', 'taylor'}
-        Discretisation of both differentiators (§4.4).
+        Discretisation of both differentiators.
 
     Notes
     -----
-    One sample in the order of §3.5 (pre-update differentiator states, review C10); the initial
+    One sample in the package's order (pre-update differentiator states, the package's rule); the initial
     voltages are u(0) = 0 (motor at rest). The first sample initialises z02 = s2, z01 = s1 and every
     higher z to 0.
     """

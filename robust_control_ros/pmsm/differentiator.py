@@ -1,4 +1,4 @@
-"""Levant's arbitrary-order robust exact differentiator, recursive form (chapter eq. (20); spec §4.1–§4.4).
+"""Levant's arbitrary-order robust exact differentiator, recursive form (chapter eq. (20)).
 
 The sliding laws need s, ṡ, …, s⁽ʳ⁻¹⁾ but only s is measured; this differentiator gives them with finite-time
 convergence when f⁽ⁿ⁾ is L-Lipschitz, and with the optimal accuracy orders ε^{(n+1−i)/(n+1)} under noise
@@ -10,16 +10,16 @@ import math
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError, ConfigError
 
-#: Levant's 2003 coefficients c_0 … c_5 (spec §4.3), used for the recommended gains.
+#: Levant's 2003 coefficients c_0 … c_5, used for the recommended gains.
 LEVANT_2003 = (1.1, 1.5, 2.0, 3.0, 5.0, 8.0)
-#: Levant's 2005 and later coefficients (spec §4.3); they differ from 2003 from c_2 on.
+#: Levant's 2005 and later coefficients; they differ from 2003 from c_2 on.
 LEVANT_2005 = (1.1, 1.5, 3.0, 5.0, 8.0, 12.0)
 
 DISCRETIZATIONS = ('euler', 'taylor')
 
 
 def lambdas_from_L(n, L, coeffs=LEVANT_2003):
-    """Absolute gains λ_0 … λ_n of an order-n differentiator for a Lipschitz constant L (spec §4.1, §4.3).
+    """Absolute gains λ_0 … λ_n of an order-n differentiator for a Lipschitz constant L (chapter (20); L-scaled).
 
     Parameters
     ----------
@@ -45,7 +45,7 @@ def lambdas_from_L(n, L, coeffs=LEVANT_2003):
     Notes
     -----
     Reading Levant's "λ0 = 1.1, λ1 = 1.5, …" as the chapter's λ_0 (first line) instead fails completely on
-    the §4.5 test signal (review check 4); the index reversal is essential.
+    the S7 test signal (errors of 26 … 2.6·10⁴ instead of 10⁻⁹ … 0.6); the index reversal is essential.
     """
     if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < len(coeffs):
         raise ConfigError('n', f'differentiator order must be an integer in [0, {len(coeffs) - 1}], got {n!r}')
@@ -54,7 +54,7 @@ def lambdas_from_L(n, L, coeffs=LEVANT_2003):
 
 
 class LevantDifferentiator:
-    """Order-n recursive robust exact differentiator with absolute gains λ_0 … λ_n (spec §4.1, §4.4).
+    """Order-n recursive robust exact differentiator with absolute gains λ_0 … λ_n (chapter (20)).
 
     ::
 
@@ -71,7 +71,7 @@ class LevantDifferentiator:
     discretization : {'euler', 'taylor'}
         ``'euler'`` (default, chapter-like): z_i ← z_i + τ v_i. ``'taylor'`` (Livne & Levant 2014):
         z_i ← z_i + τ v_i + Σ_{l=2}^{n−i} τ^l/l! z_{i+l}, which removes the O(τ) lag of the intermediate
-        z_i that explicit Euler has (§4.4). z_n is updated the same way in both.
+        z_i that explicit Euler has (Livne & Levant 2014). z_n is updated the same way in both.
     z0 : float or sequence of n + 1 floats, optional
         Initial state: a scalar sets z_0 (higher z = 0); default all zero.
 
@@ -83,8 +83,8 @@ class LevantDifferentiator:
     Notes
     -----
     All v_i are computed from the old state and the current sample f_k, then every z_i is advanced
-    (spec §4.4), i.e. ``.z`` after :meth:`update` at t_k is the estimate at t_{k+1}. The control laws use the
-    state *before* the update at t_k (review C10), which is exactly the output of a Simulink forward-Euler
+    (explicit Euler), i.e. ``.z`` after :meth:`update` at t_k is the estimate at t_{k+1}. The control laws use the
+    state *before* the update at t_k (the package's rule), which is exactly the output of a Simulink forward-Euler
     integrator.
     """
 
@@ -136,7 +136,7 @@ class LevantDifferentiator:
         self._z = list(z)
 
     def update(self, f, tau):
-        """Advance the state by one sample of f over the step τ (spec §4.4).
+        """Advance the state by one sample of f over the step τ.
 
         Parameters
         ----------

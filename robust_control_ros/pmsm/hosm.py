@@ -1,17 +1,17 @@
-"""Levant's nested r-sliding controllers (chapter eqs. (8)–(10), corrected; spec §3.1–§3.3).
+"""Levant's nested r-sliding controllers (chapter eqs. (8)–(10), corrected).
 
 For a chain s⁽ʳ⁾ = a + b·u with |a| ≤ C and 0 < K_m ≤ b ≤ K_M, u = −α sgn ψ_{r−1,r}(s, ṡ, …, s⁽ʳ⁻¹⁾) drives
 s, ṡ, …, s⁽ʳ⁻¹⁾ to zero in finite time once α is large enough; sampled at step τ the accuracy is
-|s| ≈ μ α τ^r (spec §3.5). Conventions: sgn(0) = 0, fractional powers of |x|.
+|s| ≈ μ α τ^r (Levant's accuracy of r-sliding under sampling). Conventions: sgn(0) = 0, fractional powers of |x|.
 
 The explicit laws for r = 1 … 4 are written with ``math`` on Python floats because they run at every
-controller sample; :func:`nested_surface` also implements the general recursion of §3.1 for any r.
+controller sample; :func:`nested_surface` also implements the general recursion of (9) for any r.
 """
 import math
 
 from robust_control_ros.errors import CommandError, ConfigError
 
-#: Levant's β_1 … β_{r−1} of the listed controllers (spec §3.2; chapter eq. (10)).
+#: Levant's β_1 … β_{r−1} of the listed controllers (chapter eq. (10)).
 NESTED_BETAS = {1: (), 2: (1.0,), 3: (1.0, 2.0), 4: (0.5, 1.0, 3.0)}
 
 
@@ -45,7 +45,7 @@ def _check_order(r):
 
 
 def nested_surface(s_derivs, betas, p=None):
-    """ψ_{r−1,r}(s, ṡ, …, s⁽ʳ⁻¹⁾) of the general nested r-sliding recursion (spec §3.1, chapter eq. (9) corrected).
+    """ψ_{r−1,r}(s, ṡ, …, s⁽ʳ⁻¹⁾) of the general nested r-sliding recursion (chapter eq. (9) corrected).
 
     Parameters
     ----------
@@ -64,8 +64,9 @@ def nested_surface(s_derivs, betas, p=None):
     Notes
     -----
     N_{i,r} = (Σ_{j<i} |s⁽ʲ⁾|^{p/(r−j)})^{(r−i)/p} and ψ_{i,r} = s⁽ⁱ⁾ + β_i N_{i,r} sgn ψ_{i−1,r}. The chapter's
-    (9) has a spurious minus on N_{1,r}, writes s⁽ʳ⁾ for s⁽ⁱ⁾ and leaves p undefined (spec §8 item 6).
-    Weights r, r−1, …, 1 of s, ṡ, … make ψ homogeneous, so the law is invariant to the time scaling of §3.3.
+    (9) has a spurious minus on N_{1,r}, writes s⁽ʳ⁾ for s⁽ⁱ⁾ and leaves p undefined.
+    Weights r, r−1, …, 1 of s, ṡ, … make ψ homogeneous, so the law is invariant to the time scaling of
+    :func:`nested_scaled`.
     """
     r = len(betas) + 1
     d = _derivatives(r, s_derivs)
@@ -81,7 +82,7 @@ def nested_surface(s_derivs, betas, p=None):
 
 
 def _psi_explicit(r, s):
-    """ψ_{r−1,r} of the listed laws, r = 1 … 4 (spec §3.2), on floats ``s``."""
+    """ψ_{r−1,r} of the listed laws, r = 1 … 4 (chapter (10)), on floats ``s``."""
     if r == 1:
         return s[0]
     a0 = abs(s[0])
@@ -99,7 +100,7 @@ def _psi_explicit(r, s):
 
 
 def nested(r, s_derivs, alpha, betas=None):
-    """Control u = −α sgn ψ_{r−1,r}(s, …, s⁽ʳ⁻¹⁾) of the nested r-sliding law (spec §3.1–§3.2, chapter eqs. (8), (10)).
+    """Control u = −α sgn ψ_{r−1,r}(s, …, s⁽ʳ⁻¹⁾) of the nested r-sliding law (chapter eqs. (8), (10)).
 
     Parameters
     ----------
@@ -128,9 +129,9 @@ def nested(r, s_derivs, alpha, betas=None):
 
     Notes
     -----
-    r = 1 … 4 with default β's use the explicit formulas of §3.2 (with the chapter's r = 4 typos fixed: the
-    first term is s⃛, and the inner root has s̈⁶, §8 item 7); these agree with :func:`nested_surface`. The
-    r = 2 law is the nested 2-sliding controller, not super-twisting (§8 item 8).
+    r = 1 … 4 with default β's use the explicit formulas of (10) (with the chapter's r = 4 typos fixed: the
+    first term is s⃛, and the inner root has s̈⁶); these agree with :func:`nested_surface`. The
+    r = 2 law is the nested 2-sliding controller, not super-twisting (as the chapter claims after (10)); that is (15).
     """
     _check_order(r)
     if not alpha > 0.0:
@@ -148,7 +149,7 @@ def nested(r, s_derivs, alpha, betas=None):
 
 
 def nested_scaled(r, s_derivs, alpha_total, lam_c, betas=None):
-    """Time-scaled nested r-sliding law u = −α sgn ψ_{r−1,r}(s, ṡ/λc, …, s⁽ʳ⁻¹⁾/λc^{r−1}) (spec §3.3; review C9).
+    """Time-scaled nested r-sliding law u = −α sgn ψ_{r−1,r}(s, ṡ/λc, …, s⁽ʳ⁻¹⁾/λc^{r−1}) (after Levant & Michael 2009).
 
     Parameters
     ----------

@@ -1,10 +1,10 @@
-"""Input–output linearisation of the PMSM dq model (spec §2.2–§2.6; chapter (35)–(43), (51)–(54)).
+"""Input–output linearisation of the PMSM dq model (chapter (35)–(43), (51)–(54)).
 
 Outputs s1 = i_d − i_dref (relative degree 1) and s2 = θ − θ_ref (relative degree 3). Scheme A inverts
 [ṡ1, s⃛2] = A(x) + B(x)·u; scheme B (dynamic extension) inverts [s̈1, s2⁽⁴⁾] = A'(x, u) + B(x)·u̇ with the
 same decoupling matrix B. Everything here is plain float arithmetic on the chapter's coefficients k1…k10
 (32) so that one controller sample stays cheap; the coefficients are always the *nominal* ones — the
-mismatch to the true plant is what the sliding-mode terms w1, w2 have to dominate (§2.4, (45)).
+mismatch to the true plant is what the sliding-mode terms w1, w2 have to dominate ((45)).
 
 The coefficient tuple ``k`` used throughout is ``(k1, …, k10)`` in the chapter's order, as returned by
 :func:`coefficients`.
@@ -14,9 +14,9 @@ import math
 from robust_control_ros.errors import CommandError
 from robust_control_ros.pmsm.params import k_coeffs
 
-#: Current used in the invertibility guard of B22 (§2.3): the motor's current limit, A.
+#: Current used in the invertibility guard of B22 (the package's rule, after (40)): the motor's current limit, A.
 I_D_GUARD = 6.0
-#: det B is refused when |k1·x3 + k2| falls below this fraction of k2 (§2.3).
+#: det B is refused when |k1·x3 + k2| falls below this fraction of k2 (the package's rule).
 DET_MARGIN = 0.1
 
 
@@ -31,7 +31,7 @@ def coefficients(params):
     Returns
     -------
     tuple of float
-        (k1, …, k10) as in spec §1.2: k1 = P(L_d − L_q)/J, k2 = Pψ_f/J, k3 = −B/J, k4 = −R/L_d,
+        (k1, …, k10) as in chapter (32): k1 = P(L_d − L_q)/J, k2 = Pψ_f/J, k3 = −B/J, k4 = −R/L_d,
         k5 = P L_q/L_d, k6 = 1/L_d, k7 = −Pψ_f/L_q, k8 = −P L_d/L_q, k9 = −R/L_q, k10 = 1/L_q.
 
     Notes
@@ -56,7 +56,7 @@ def A1(k, x2, x3, x4):
 
 
 def A2(k, x2, x3, x4):
-    """Drift of s⃛2 = A2 + B21·u1 + B22·u2 − θ⃛_ref (37), rad/s³ (chapter's k3 → k4 repaired, §8 item 13).
+    """Drift of s⃛2 = A2 + B21·u1 + B22·u2 − θ⃛_ref (37), rad/s³ (chapter's k3 → k4 repaired).
 
     Parameters
     ----------
@@ -67,8 +67,8 @@ def A2(k, x2, x3, x4):
 
     Notes
     -----
-    The true plant adds −(k3·T_l + Ṫ_l)/J (§2.6): the load is a disturbance for w2 unless it is fed
-    forward from the estimator of §5.3.
+    The true plant adds −(k3·T_l + Ṫ_l)/J (derived from (33)): the load is a disturbance for w2 unless it is fed
+    forward from the estimator of (62)–(66).
     """
     k1, k2, k3, k4, k5, _, k7, k8, k9, _ = k
     g = k1 * x3 + k2
@@ -94,7 +94,7 @@ def B_matrix(k, x3, x4):
     Raises
     ------
     CommandError
-        If B is (close to) singular: |k1·x̄3 + k2| < 0.1·|k2| with x̄3 = clip(x3, ±6 A) (§2.3 guard).
+        If B is (close to) singular: |k1·x̄3 + k2| < 0.1·|k2| with x̄3 = clip(x3, ±6 A) (the package's guard).
         With the chapter's data the singular current i_d = −ψ_f/(L_d − L_q) = −14.45 A lies outside
         the envelope, so this only fires for a grossly wrong state estimate.
     """
@@ -126,7 +126,7 @@ def decoupled_control(k, w1, w2, a1, a2, x3, x4):
     -------
     (float, float)
         u1 = (w1 − a1)/B11, u2 = (w2 − a2 − B21·u1)/B22 — voltages (V) in scheme A, voltage rates (V/s)
-        in scheme B. B is lower triangular, so forward substitution is the exact inverse of §2.3.
+        in scheme B. B is lower triangular, so forward substitution is the exact inverse of (40).
 
     Raises
     ------
@@ -147,7 +147,7 @@ def decoupled_control(k, w1, w2, a1, a2, x3, x4):
 
 
 def xi_terms(k, x2, x3, x4, u1, u2):
-    """Load-free state derivatives (ξ2, ξ3, ξ4) = (Ω̇ + T_l/J, i̇_d, i̇_q) of (33) (§2.5).
+    """Load-free state derivatives (ξ2, ξ3, ξ4) = (Ω̇ + T_l/J, i̇_d, i̇_q) of (33) (dynamic extension, (51)).
 
     Parameters
     ----------
@@ -180,7 +180,7 @@ def A1p(k, x2, x3, x4, u1, u2):
     Notes
     -----
     A1' = k4 ξ3 + k5 ξ2 x4 + k5 x2 ξ4: the time derivative of A1 along the load-free model; the chapter's
-    printed form is correct (§2.5).
+    printed form is correct.
     """
     xi2, xi3, xi4 = xi_terms(k, x2, x3, x4, u1, u2)
     return k[3] * xi3 + k[4] * (xi2 * x4 + x2 * xi4)
@@ -200,9 +200,9 @@ def A2p(k, x2, x3, x4, u1, u2):
 
     Notes
     -----
-    Structured form of §2.5 (sympy-verified in the spec; the chapter's printed A2' is garbled, §8 item 17).
+    Structured Lie derivative (checked with sympy and by finite differences; the chapter's printed A2' (51) is garbled).
     It evaluates the back-EMF-rate term with the load-free acceleration ξ2, so a load adds about
-    −k2·k7·T_l/J ≈ 2.25·10⁷·T_l rad/s⁴ to s2⁽⁴⁾ (review C1): scheme B cannot carry loads above ≈ 0.04 N·m.
+    −k2·k7·T_l/J ≈ 2.25·10⁷·T_l rad/s⁴ to s2⁽⁴⁾: scheme B cannot carry loads above ≈ 0.04 N·m.
     """
     k1, k2, k3, k4, k5, _, k7, k8, k9, _ = k
     xi2, xi3, xi4 = xi_terms(k, x2, x3, x4, u1, u2)
@@ -213,7 +213,7 @@ def A2p(k, x2, x3, x4, u1, u2):
 
 
 Bp_matrix = B_matrix
-"""Decoupling matrix of the dynamic extension: B' = B (§2.5)."""
+"""Decoupling matrix of the dynamic extension: B' = B ((51), (53))."""
 
 
 def all_finite(*values):

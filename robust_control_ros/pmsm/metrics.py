@@ -1,4 +1,4 @@
-"""Figures of merit of the PMSM scenarios (spec §7.1, §7.2) computed from a closed-loop log.
+"""Figures of merit of the PMSM scenarios (docs/scenarios.md) computed from a closed-loop log.
 
 Tracking error e_k = θ(t_k) − θ_ref(t_k) at the controller samples; emax over all samples, erms over
 t ≥ 0.5 s; observer errors over t ≥ 0.5 s; torque-estimate error on the load plateau t ∈ (1.75, 3.0) s.
@@ -9,9 +9,9 @@ import numpy as np
 
 from robust_control_ros.criteria import CriterionResult
 
-#: Start of the window of erms and of the observer errors (§7.1), s.
+#: Start of the window of erms and of the observer errors (from 0.5 s, the package's rule), s.
 T_STEADY = 0.5
-#: Default plateau window of the torque-estimate errors (§7.2 S3), s.
+#: Default plateau window of the torque-estimate errors (scenario S3), s.
 PLATEAU = (1.75, 3.0)
 
 #: Metric names usable in scenario criteria, with their units.
@@ -99,7 +99,7 @@ def evaluate(log, criteria):
     Returns
     -------
     list of robust_control_ros.criteria.CriterionResult
-        A diverged run fails each criterion not marked ``or_diverged`` (spec §7.1, §7.2 "expected failure").
+        A diverged run fails each criterion not marked ``or_diverged`` (docs/scenarios.md, "expected failure").
         A metric that is NaN on a finished run fails.
     """
     results = []

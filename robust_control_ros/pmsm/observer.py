@@ -1,13 +1,13 @@
-"""Speed and dq-current observer from the position alone (spec §5.1–§5.2; chapter (59)–(61), (63)–(64)).
+"""Speed and dq-current observer from the position alone (chapter (59)–(61), (63)–(64)).
 
 The speed is the differentiated position, x̃2 = ṡ2 + θ̇_ref (59); the currents follow by inverting the
 i_d equation and the torque balance of (33) with the load ignored (60):
 
     x̃3 = [ṡ1 − k5 x̃4 x̃2 − k6 u1 + ẋ3ref] / k4,     x̃4 = [s̈2 − k3 x̃2 + θ̈_ref] / (k1 x̃3 + k2)
 
-(chapter prints k6·u2: typo, §8 item 12), solved by one Jacobi step per sample (61). It needs a continuous
+(chapter prints k6·u2: typo), solved by one Jacobi step per sample (61). It needs a continuous
 u1 and ṡ1, i.e. the dynamic extension of scheme B; under a load x̃4 is biased by −T_l/(P[(L_d − L_q)x3 + ψ_f])
-(§5.2 limitations), and it has no robustness to R or L errors (it is a model inversion).
+(a limitation of the chapter's observer), and it has no robustness to R or L errors (it is a model inversion).
 """
 import math
 
@@ -21,7 +21,7 @@ def speed_estimate(z1, theta_ref_dot):
 
 
 def acceleration_estimate(z2, theta_ref_ddot):
-    """dx̃2/dt = s̈2 + θ̈_ref (64, dot restored §8 item 23), rad/s², with s̈2 from a differentiator (z2)."""
+    """dx̃2/dt = s̈2 + θ̈_ref (64, dot restored), rad/s², with s̈2 from a differentiator (z2)."""
     return z2 + theta_ref_ddot
 
 
@@ -33,7 +33,7 @@ class CurrentObserver:
     params_nom : MotorParams
         Nominal motor.
     x3_0, x4_0 : float
-        Initial estimates x̃3, x̃4, A (0 for a motor at rest, §3.5).
+        Initial estimates x̃3, x̃4, A (0 for a motor at rest).
 
     Attributes
     ----------
@@ -42,7 +42,7 @@ class CurrentObserver:
 
     Notes
     -----
-    One iteration per sample suffices: the map's contraction factor is ≈ 2·10⁻⁴·|x2 x4| (§5.2), so
+    One iteration per sample suffices: the map's contraction factor is ≈ 2·10⁻⁴·|x2 x4|, so
     the estimates converge to the fixed point of (60) as the differentiator outputs settle.
     """
 

@@ -1,5 +1,5 @@
-"""PMSM parameters (spec §1.3), the state-space coefficients k1…k10 of chapter eq. (32), parameter
-mismatch (§1.5) and the named controller gain presets (§3.4, §4.3).
+"""PMSM parameters (chapter Sec. 2.2.1, 2.2.2), the state-space coefficients k1…k10 of chapter eq. (32), parameter
+mismatch (Sec. 2.2.1) and the named controller gain presets (chapter (47)–(58) and re-tuned sets).
 
 The numbers live in ``config/pmsm/params.yaml`` and ``config/pmsm/gains.yaml``; this module says what
 each one means, in which unit, which range is accepted, and how the coefficients follow from them.
@@ -30,18 +30,18 @@ PARAMETER_RANGES = {
 #: Accepted relative parameter change of :func:`perturbed`: p_true = p_nom (1 + δ), δ in [-0.9, 10].
 RELATIVE_CHANGE_RANGE = (-0.9, 10.0)
 
-#: Closed-loop orders (r1 on s1 = i_d − i_dref, r2 on s2 = θ − θ_ref) of each scheme (spec §2.1, §2.5).
+#: Closed-loop orders (r1 on s1 = i_d − i_dref, r2 on s2 = θ − θ_ref) of each scheme (chapter (34)–(37), (51)).
 SCHEME_ORDERS = {'A': (1, 3), 'B': (2, 4)}
 
 
 @dataclass(frozen=True)
 class MotorParams:
-    """Electrical and mechanical parameters of the dq model (spec §1.1–§1.3; chapter eqs. (25)–(28)).
+    """Electrical and mechanical parameters of the dq model (chapter eqs. (25)–(28)).
 
     Attributes
     ----------
     P : int
-        Pole pairs; electrical speed ω_e = P Ω, θ_e = P θ (spec §8 item 1).
+        Pole pairs; electrical speed ω_e = P Ω, θ_e = P θ (the chapter's text after (28) has them inverted).
     R : float
         Stator resistance, Ω.
     Ld, Lq : float
@@ -106,7 +106,7 @@ class MotorParams:
 
     @property
     def i_d_singular(self):
-        """d-current at which the decoupling matrix of eq. (40) is singular, −ψ_f/(L_d − L_q), A (spec §2.3).
+        """d-current at which the decoupling matrix of eq. (40) is singular, −ψ_f/(L_d − L_q), A.
 
         ``-inf`` for a non-salient motor (L_d = L_q), which is never singular.
         """
@@ -121,7 +121,7 @@ def _checked_values(mapping, where):
 
 
 def k_coeffs(p):
-    """State-space coefficients of chapter eq. (32), in the chapter's numbering (spec §1.2).
+    """State-space coefficients of chapter eq. (32), in the chapter's numbering.
 
     Parameters
     ----------
@@ -137,7 +137,7 @@ def k_coeffs(p):
 
     Notes
     -----
-    Keeping the chapter's numbering lets every formula of §2 (A1, A2, B, A1', A2') be held against the
+    Keeping the chapter's numbering lets every formula of (35)–(54) (A1, A2, B, A1', A2') be held against the
     chapter line by line. With J = 0.0037 the values are 19.135, 276.49, −0.91892, −122.22, 0.37778,
     37.037, −300.88, −23.824, −970.59, 294.12.
     """
@@ -157,7 +157,7 @@ def k_coeffs(p):
 
 
 def perturbed(p, dR=0.0, dLd=0.0, dLq=0.0, dB=0.0):
-    """Parameters of a "true" plant that differs from the nominal model by relative changes (spec §1.5).
+    """Parameters of a "true" plant that differs from the nominal model by relative changes (chapter Sec. 2.2.1).
 
     Parameters
     ----------
@@ -226,13 +226,13 @@ def load_motor_params(path, variant=None, where=None):
 
 
 def default_motor_params(variant=None):
-    """The chapter's simulation motor of spec §1.3 (J = 0.0037 kg·m²), read from ``config/pmsm/params.yaml``.
+    """The chapter's simulation motor (Sec. 2.2.2, J = 0.0037 kg·m²), read from ``config/pmsm/params.yaml``.
 
     Parameters
     ----------
     variant : {None, 'J_small', 'equal_inductances'}
-        ``'J_small'``: the chapter's §2.2.1 inertia J = 0.00037 kg·m²; ``'equal_inductances'``:
-        L_q = L_d = 0.027 H (§8 item 4).
+        ``'J_small'``: the chapter's Sec. 2.2.1 inertia J = 0.00037 kg·m²; ``'equal_inductances'``:
+        L_q = L_d = 0.027 H (the printed L_q equals B's value).
     """
     return load_motor_params(config_path('pmsm', 'params.yaml'), variant=variant, where='params')
 
@@ -240,7 +240,7 @@ def default_motor_params(variant=None):
 # ---------------------------------------------------------------------------------------------- gains
 @dataclass(frozen=True)
 class GainPreset:
-    """One named set of controller and differentiator gains (spec §3.4, §4.3; review C9).
+    """One named set of controller and differentiator gains (chapter (47)–(58); re-tuned sets).
 
     Attributes
     ----------
@@ -250,7 +250,7 @@ class GainPreset:
         Total relay gain (A/s for r1 = 1, A/s² for r1 = 2) and time-scaling factor of the i_d channel.
     alpha2_total, lam_c2 : float
         Total relay gain (rad/s^r2) and time-scaling factor of the position channel;
-        ``alpha2_total = alpha_base · lam_c2**r2`` (§3.3).
+        ``alpha2_total = alpha_base · lam_c2**r2`` (total gain of the time-scaled law).
     diff_s2_lambdas : tuple of float
         λ0 … λn of the differentiator on s2 (n = r2 − 1).
     diff_s1_lambdas : tuple of float or None
@@ -343,7 +343,7 @@ def gain_preset_names(path=None):
 
 
 def load_gain_preset(name, path=None):
-    """One named gain preset (spec §3.4, §4.3, §7.2).
+    """One named gain preset (``config/pmsm/gains.yaml``).
 
     Parameters
     ----------

@@ -1,8 +1,9 @@
-"""dq PMSM simulator: chapter eq. (33) integrated with fixed-step RK4 under a zero-order-held voltage (spec §1.6).
+"""dq PMSM simulator: chapter eq. (33) integrated with fixed-step RK4 under a zero-order-held voltage.
 
 State x = [θ, Ω, i_d, i_q] (mechanical angle rad, mechanical speed rad/s, currents A), input u = [u_d, u_q] (V),
-load torque T_l(t) (N·m, §1.4). The per-step integrator is one function written in the subset of Python that
-numba compiles; the ``'python'`` backend runs the very same source uncompiled, as a reference.
+load torque T_l(t) (N·m, the package's trapezoid/step profiles). The per-step integrator is one function
+written in the subset of Python that numba compiles; the ``'python'`` backend runs the very same source
+uncompiled, as a reference.
 """
 import math
 from dataclasses import dataclass
@@ -16,13 +17,13 @@ from robust_control_ros.pmsm.params import MotorParams, k_coeffs
 
 
 
-#: Divergence thresholds of spec §7.1: the run is stopped when |Ω| or |i_d|, |i_q| exceed these.
+#: Divergence thresholds (the package's rule): the run is stopped when |Ω| or |i_d|, |i_q| exceed these.
 OMEGA_DIVERGED = 1.0e5
 CURRENT_DIVERGED = 1.0e5
 
 
 class PlantDiverged(RuntimeError):
-    """The simulated state became non-finite or left the §7.1 envelope (|Ω| > 10⁵ rad/s or |i| > 10⁵ A).
+    """The simulated state became non-finite or left the envelope (|Ω| > 10⁵ rad/s or |i| > 10⁵ A).
 
     Attributes
     ----------
@@ -40,7 +41,7 @@ class PlantDiverged(RuntimeError):
 
 # ------------------------------------------------------------------------------------------- loads
 class TrapezoidLoad:
-    """Load torque T_L·min(ramp_up, ramp_down) of spec §1.4, N·m.
+    """Load torque T_L·min(ramp_up, ramp_down), N·m (the package's profile).
 
     Parameters
     ----------
@@ -54,7 +55,8 @@ class TrapezoidLoad:
     Notes
     -----
     The chapter gives only magnitudes (2 N·m in Fig. 11, ≈ 0.5 N·m in the experiment). The ramps keep
-    the load's contribution to s⃛2, −(k3 T_l + Ṫ_l)/J, below the scheme-A gain α2 = 3300 (§1.4).
+    the load's contribution to s⃛2, −(k3 T_l + Ṫ_l)/J, below the scheme-A gain α2 = 3300
+    (J = 0.0037 kg·m²: 497 and 1081 rad/s³).
     """
 
     def __init__(self, T_L=2.0, t_on=1.0, t_off=3.0, t_r=0.5):
@@ -88,14 +90,14 @@ class NoLoad(TrapezoidLoad):
 
 
 class StepLoad(TrapezoidLoad):
-    """Load step T_L on [t_on, t_off), zero elsewhere (spec §1.4 step variant: 0.5 N·m; scenario S3-c)."""
+    """Load step T_L on [t_on, t_off), zero elsewhere (the package's step variant: 0.5 N·m; scenario S3-c)."""
 
     def __init__(self, T_L=0.5, t_on=1.0, t_off=3.0):
         super().__init__(T_L=T_L, t_on=t_on, t_off=t_off, t_r=0.0)
 
 
 def _load_torque(t, lp):
-    """T_l(t) of spec §1.4 for the profile ``lp = (T_L, t_on, t_off, t_r)``, N·m."""
+    """T_l(t) of :class:`TrapezoidLoad` for the profile ``lp = (T_L, t_on, t_off, t_r)``, N·m."""
     T_L = lp[0]
     t_on = lp[1]
     t_off = lp[2]
@@ -119,7 +121,7 @@ def _derivs(x2, x3, x4, u1, u2, T_l, k, J):
 
 
 def rhs(x, u, T_l, k, J):
-    """ẋ of the dq model, chapter eq. (33) (spec §1.2).
+    """ẋ of the dq model, chapter eq. (33).
 
     Parameters
     ----------
@@ -147,7 +149,7 @@ def rhs(x, u, T_l, k, J):
 def _integrate_step(x, u1, u2, t0, tau, n_sub, k, J, lp):
     """Advance ``x = [θ, Ω, i_d, i_q]`` in place over [t0, t0 + τ) with (u1, u2) held: RK4, h = τ/n_sub.
 
-    T_l is evaluated at the RK stage times (t, t + h/2, t + h) (spec §1.6).
+    T_l is evaluated at the RK stage times (t, t + h/2, t + h).
     """
     h = tau / n_sub
     x1 = x[0]
@@ -199,9 +201,9 @@ class PmsmPlant:
     Parameters
     ----------
     params : MotorParams
-        True plant parameters (use :func:`~robust_control_ros.pmsm.params.perturbed` for mismatch, §1.5).
+        True plant parameters (use :func:`~robust_control_ros.pmsm.params.perturbed` for mismatch).
     n_sub : int
-        RK4 sub-steps per control step, 1 … 1000 (default 4, §1.6: h|λ| ≈ 0.06 at the stiffest corner).
+        RK4 sub-steps per control step, 1 … 1000 (default 4: h|λ| ≈ 0.06 at the stiffest corner).
     load : TrapezoidLoad, optional
         :class:`NoLoad` (default), :class:`TrapezoidLoad` or :class:`StepLoad`.
     backend : {'numba', 'python'}
@@ -212,7 +214,7 @@ class PmsmPlant:
         Initial time, s.
     theta_noise : float
         Half-width ε of a uniform encoder noise added by :meth:`measure`, rad (0: ideal sensor, as in
-        every acceptance scenario; §1.6).
+        every acceptance scenario).
     seed : int, optional
         Seed of that noise.
 
@@ -223,7 +225,7 @@ class PmsmPlant:
 
     Notes
     -----
-    Divergence (§7.1): after every :meth:`step` the state is checked; a non-finite state, |Ω| > 10⁵ rad/s
+    Divergence (the package's rule): after every :meth:`step` the state is checked; a non-finite state, |Ω| > 10⁵ rad/s
     or |i_d|, |i_q| > 10⁵ A raises :class:`PlantDiverged` (the state is left at the diverged value and
     :attr:`diverged` becomes True; further steps raise again). Expected-failure scenarios catch it.
     """
@@ -238,7 +240,7 @@ class PmsmPlant:
         self.load = NoLoad() if load is None else load
         if not isinstance(self.load, TrapezoidLoad):
             raise ConfigError('load', 'must be NoLoad, TrapezoidLoad or StepLoad (the integrator evaluates the '
-                                      f'§1.4 profile itself), got {type(self.load).__name__}')
+                                      f'trapezoid or step profile itself), got {type(self.load).__name__}')
         self._lp = self.load.profile()
         self._k = k_coeffs(params)
         self._J = float(params.J)
@@ -273,7 +275,7 @@ class PmsmPlant:
         return float(self.load(self._t if t is None else t))
 
     def step(self, u, tau):
-        """Hold u = (u_d, u_q) over [t, t + τ) and integrate (spec §1.6).
+        """Hold u = (u_d, u_q) over [t, t + τ) and integrate (RK4, ``n_sub`` steps).
 
         Parameters
         ----------
@@ -293,7 +295,7 @@ class PmsmPlant:
             For a voltage vector that is not 2 finite numbers, or a non-positive / non-finite τ; the state is
             not touched.
         PlantDiverged
-            When the new state leaves the §7.1 envelope (see the class notes).
+            When the new state leaves the envelope (see the class notes).
         """
         try:
             u1, u2 = u

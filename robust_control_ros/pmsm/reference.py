@@ -1,4 +1,4 @@
-"""Position reference of the PMSM scenarios: θ_ref(t) = A (1 − cos ωt)² and its first four derivatives (spec §7.1).
+"""Position reference of the PMSM scenarios: θ_ref(t) = A (1 − cos ωt)² and its first four derivatives.
 
 The chapter gives no reference; this one starts at rest with θ̇, θ̈, θ⃛ = 0 (so the plant at rest is on the
 sliding manifold), reverses at t = π/ω, and is smooth to any order, which the 3- and 4-sliding laws need
@@ -14,7 +14,7 @@ from robust_control_ros.errors import CommandError
 
 
 def cos_squared_reference(A=0.5 * math.pi, omega=math.pi):
-    """Reference generator t ↦ (θ, θ̇, θ̈, θ⃛, θ⁽⁴⁾) of spec §7.1.
+    """Reference generator t ↦ (θ, θ̇, θ̈, θ⃛, θ⁽⁴⁾) of the package's scenarios.
 
     Parameters
     ----------
@@ -78,9 +78,9 @@ class ReferenceLimits:
     """What a reference sample may ask of the motor before the controller refuses it.
 
     The HOSM law only follows a reference whose derivatives it can dominate: the sampling residual of
-    §3.6, (τ/2)|k2 k7 Ω̇|, must stay below α2, and a step in θ_ref hits the 3-sliding law as an impulse in
-    its highest derivative (a voltage spike, not a motion).  The defaults keep the §7.1 trajectory
-    (12.8 rad/s, 62 rad/s², 266 rad/s³) well inside and stop anything near the §10 envelope (failure at
+    the voltage hold, (τ/2)|k2 k7 Ω̇|, must stay below α2, and a step in θ_ref hits the 3-sliding law as an impulse in
+    its highest derivative (a voltage spike, not a motion).  The defaults keep the scenarios' trajectory
+    (12.8 rad/s, 62 rad/s², 266 rad/s³) well inside and stop anything near the measured envelope (failure at
     |θ̈| ≈ 1100 rad/s²).
 
     Attributes

@@ -13,7 +13,7 @@ from robust_control_ros.plots import FigureWriter
 from robust_control_ros.pmsm import metrics
 from robust_control_ros.pmsm.simulate import PmsmLog
 
-#: Plots of :func:`plot_run`, after the chapter's figures (§6): file -> what it shows.
+#: Plots of :func:`plot_run`, after the chapter's Figs. 2–12: file -> what it shows.
 PLOTS = {
     'tracking.png': 'reference and position; tracking error',
     'voltages.png': 'u_d, u_q',

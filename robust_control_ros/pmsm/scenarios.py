@@ -1,4 +1,4 @@
-"""PMSM reference scenarios S1–S6c of spec §7.2 as data: ``config/scenarios/pmsm_s1.yaml`` … ``pmsm_s6c.yaml``.
+"""PMSM reference scenarios S1–S6c (docs/scenarios.md) as data: ``config/scenarios/pmsm_s1.yaml`` … ``pmsm_s6c.yaml``.
 
 S7 and S8 (the differentiator and the nested laws alone, ``system: pmsm_unit``) are read by
 :mod:`robust_control_ros.pmsm.unit_scenarios`.
@@ -8,11 +8,11 @@ File schema (every key is checked; an unknown key is an error, numbers may be ar
     system: pmsm                       # required, marks the file for this loader
     name: pmsm_s1                      # required, = file stem
     description: text                  # optional
-    spec: "§7.2 S1"                    # optional, where the scenario comes from
+    spec: "chapter Sec. 2.2.1, S1"     # optional, where the scenario comes from
     expect: pass | failure             # what the criteria document (failure: S5, S6c)
     duration: 4.0                      # s
-    tau: 1.25e-4                       # controller period, s (spec §7.1: 8 kHz)
-    n_sub: 4                           # RK4 sub-steps per period (§1.6)
+    tau: 1.25e-4                       # controller period, s (chapter: 8 kHz)
+    n_sub: 4                           # RK4 sub-steps per period
     motor: {variant: J_small}          # optional; variant of config/pmsm/params.yaml (default J = 0.0037)
     x0: [0.05, 0, 0, 0]                # optional initial [θ, Ω, i_d, i_q]
     reference: {A: pi/2, omega: pi}    # θ_ref = A (1 − cos ωt)²
@@ -20,13 +20,13 @@ File schema (every key is checked; an unknown key is an error, numbers may be ar
     controller:
       scheme: A | B
       gains: scheme_a_chapter          # preset of config/pmsm/gains.yaml
-      tl_comp: false                   # scheme A: feed T̃_l forward (§5.3)
+      tl_comp: false                   # scheme A: feed T̃_l forward (after (62))
       torque_estimator: true           # scheme A: run the (65)/(66) estimator and log T̃_l
-      observer_in_loop: true           # scheme B (§5.2)
-      discretization: euler | taylor   # differentiators (§4.4)
+      observer_in_loop: true           # scheme B ((60)–(61))
+      discretization: euler | taylor   # differentiators
     cases:                             # one closed-loop run per entry
       - name: nominal
-        delta: {R: 0, Ld: 0, Lq: 0, B: 0}   # relative plant-parameter errors (§1.5), all optional
+        delta: {R: 0, Ld: 0, Lq: 0, B: 0}   # relative plant-parameter errors (Sec. 2.2.1), all optional
         observer_in_loop: false             # optional per-case controller override (scheme B)
     ros: {tau: 1.0e-3, gains: scheme_a_1khz}   # optional: how it runs over ROS 2 (robust_control_ros.pmsm.configure)
     criteria:                          # pass criteria, each checked on every case
@@ -35,7 +35,7 @@ File schema (every key is checked; an unknown key is an error, numbers may be ar
         window: [1.75, 3.0]            # optional time window, s (metrics that take one)
         or_diverged: false             # true: a diverged run passes this criterion (expected failures)
 
-A diverged run (non-finite state, |Ω| or |i| > 10⁵, or an unusable control, §7.1) fails every criterion
+A diverged run (non-finite state, |Ω| or |i| > 10⁵, or an unusable control) fails every criterion
 not marked ``or_diverged``.
 """
 from dataclasses import dataclass
@@ -58,7 +58,7 @@ _TOP_OPTIONAL = ('description', 'spec', 'n_sub', 'motor', 'x0', 'ros')
 
 @dataclass(frozen=True)
 class PmsmCase:
-    """One run of a scenario: relative plant-parameter errors (§1.5) and an optional controller override."""
+    """One run of a scenario: relative plant-parameter errors (Sec. 2.2.1) and an optional controller override."""
 
     name: str
     dR: float = 0.0

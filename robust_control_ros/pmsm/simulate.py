@@ -1,9 +1,9 @@
-"""Closed-loop PMSM runs without ROS: the plant, reference and controller objects a node uses (spec §7.1).
+"""Closed-loop PMSM runs without ROS: the plant, reference and controller objects a node uses (docs/scenarios.md).
 
 One controller sample per period t_k = kτ: measure, sample the reference, compute (u_d, u_q), hold them
-over [t_k, t_{k+1}) while the plant integrates (RK4, n_sub sub-steps, §1.6). Every signal is logged at
-the samples (spec §9: t, θ, θ_ref, Ω, i_d, i_q, u_d, u_q, the differentiator state, x̃2, x̃3, x̃4, T_l, T̃_l).
-A run stops early when the plant diverges (§7.1) or the controller refuses to compute (singular decoupling).
+over [t_k, t_{k+1}) while the plant integrates (RK4, n_sub sub-steps). Every signal is logged at
+the samples (t, θ, θ_ref, Ω, i_d, i_q, u_d, u_q, the differentiator state, x̃2, x̃3, x̃4, T_l, T̃_l).
+A run stops early when the plant diverges or the controller refuses to compute (singular decoupling).
 """
 from dataclasses import dataclass
 
@@ -70,7 +70,7 @@ class PmsmLog:
 
 
 def load_profile(spec):
-    """Load-torque object of §1.4 from a scenario's ``load`` mapping."""
+    """Load-torque object (trapezoid or step) from a scenario's ``load`` mapping."""
     kind = spec['kind']
     if kind == 'none':
         return NoLoad()
@@ -102,7 +102,7 @@ def build(scenario, case=None, *, tau=None, gains=None):
     p_nom = default_motor_params(scenario.motor_variant)
     p_true = perturbed(p_nom, case.dR, case.dLd, case.dLq, case.dB)
     tau = scenario.tau if tau is None else tau
-    # a slower controller keeps the plant's integration step: n_sub grows with tau (§1.6)
+    # a slower controller keeps the plant's integration step: n_sub grows with tau
     n_sub = max(scenario.n_sub, int(round(scenario.n_sub * tau / scenario.tau)))
     plant = PmsmPlant(p_true, n_sub=n_sub, load=load_profile(scenario.load), x0=scenario.x0)
     c = scenario.controller
@@ -180,7 +180,7 @@ def simulate(plant, controller, reference, tau, duration):
 
 
 def run(scenario, case=None, *, tau=None, gains=None, duration=None):
-    """Simulate one case of a scenario at its rate (spec §7.1: τ = 125 µs, RK4 with N_s = 4).
+    """Simulate one case of a scenario at its rate (default τ = 125 µs, RK4 with N_s = 4).
 
     Parameters
     ----------

@@ -2,8 +2,8 @@
 
 One object per plant simulator (:mod:`robust_control_ros.ros.pmsm_plant` adapts it to topics; the composed loop
 calls it directly).  Each period the motor model of :class:`robust_control_ros.pmsm.plant.PmsmPlant` integrates
-the held voltages with ``plant.n_sub`` RK4 sub-steps (spec §1.6).  A reset request takes effect at the next
-measurement: back to ``plant.x0`` with the plant time and the load profile at 0.  A diverged model (§7.1) is
+the held voltages with ``plant.n_sub`` RK4 sub-steps.  A reset request takes effect at the next
+measurement: back to ``plant.x0`` with the plant time and the load profile at 0.  A diverged model is
 parked at rest, its clock running on, until the next reset.
 """
 import math

@@ -7,7 +7,7 @@ decisions, and the tests drive it in-process.
 
 What it decides (docs/interfaces.md, "Controller supervision"):
 
-* the start gate: ``start`` arms the chapter's cos² trajectory (spec §7.1) from the next admitted measurement;
+* the start gate: ``start`` arms the package's cos² trajectory from the next admitted measurement;
   with a reference stream the law engages when a sample comes within ``reference.max_step`` of the motor;
 * the trajectory time from the measurement's stamp, t_ref = round((stamp − start stamp)/τ)·τ, so a late or
   early tick never shifts the trajectory and a stall never makes it jump ahead;
@@ -29,7 +29,7 @@ SAFE = (0.0, 0.0)
 
 
 class SupervisedPmsmController:
-    """Scheme A or B (chapter §2.2) behind the start gate, the reference checks and the supervisor.
+    """Scheme A or B (chapter Sec. 2.2.1, 2.2.2) behind the start gate, the reference checks and the supervisor.
 
     Parameters
     ----------

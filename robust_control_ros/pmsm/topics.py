@@ -7,7 +7,7 @@ Vectors travel as labelled std_msgs/Float64MultiArray (one layout dimension, com
 #: sensor_msgs/JointState on ``<ns>/joint_states``, one message per sample: the encoder angle θ of the rotor
 #: (rad, mechanical) and the two current channels i_d, i_q (A, from the phase currents) as entries of their
 #: own whose ``position`` holds the value; velocity and effort are sent empty (a position sensor only,
-#: chapter §2.2.2).  Angle and currents travel together because they belong to one sample: on two topics the
+#: chapter Sec. 2.2.2).  Angle and currents travel together because they belong to one sample: on two topics the
 #: controller had to pair them, and at 1 kHz in rclpy that extra callback per sample cost a third of the samples.
 JOINT_NAMES = ('rotor', 'current_d', 'current_q')
 
@@ -16,15 +16,15 @@ COMMAND_LABELS = ('u_d', 'u_q')
 
 #: ``<ns>/plant_state`` (simulator ground truth, one per period, after it was integrated): the measurement
 #: stamp (s) of t_k, plant time t_k (s), the true state at t_k, the voltages applied over [t_k, t_k + τ),
-#: the load torque at t_k (N m), and 1 once the plant diverged (§7.1; the plant then stays at rest, voltage 0).
+#: the load torque at t_k (N m), and 1 once the plant diverged (the plant then stays at rest, voltage 0).
 PLANT_STATE_LABELS = ('stamp', 't', 'theta', 'omega', 'i_d', 'i_q', 'u_d', 'u_q', 'T_l', 'diverged')
 
 #: ``<ns>/controller_state``: one per answered measurement — what a user plots. ``stamp`` of that measurement
 #: (s), trajectory time ``t_ref`` (s, NaN while idle), ``active`` (1 while a trajectory runs), the reference, the
 #: measured angle and the tracking error e = θ − θ_ref (rad), the voltages sent (V), ``fault`` (0 ok; codes of
 #: :data:`FAULT_CODES`), then the controller's estimates at that sample (NaN where its scheme has none):
-#: differentiator speed x̃2 (rad/s), observed currents x̃3, x̃4 (A, scheme B, §5.2), load torque T̃_l (N m,
-#: §5.3), and the pre-update differentiator state z0 … z3 on s2 (rad, rad/s, …).
+#: differentiator speed x̃2 (rad/s), observed currents x̃3, x̃4 (A, scheme B, (61)), load torque T̃_l (N m,
+#: (62)–(66)), and the pre-update differentiator state z0 … z3 on s2 (rad, rad/s, …).
 CONTROLLER_STATE_LABELS = ('stamp', 't_ref', 'active', 'theta_ref', 'dtheta_ref', 'theta', 'e', 'u_d', 'u_q',
                            'fault', 'speed_est', 'i_d_est', 'i_q_est', 'load_torque_est', 'z0', 'z1', 'z2', 'z3')
 

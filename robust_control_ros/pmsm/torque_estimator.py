@@ -1,15 +1,16 @@
-"""On-line load-torque estimate from position and current measurements (spec §5.3; chapter (62)–(66)).
+"""On-line load-torque estimate from position and current measurements (chapter Sec. 2.2.3, (62)–(66)).
 
 T̃_l = P[(L_d − L_q) i_d + ψ_f] i_q − B x̃2 − J x̃̇2 (62)/(66): the torque balance (28) solved for T_l with the
 speed x̃2 = z1 + θ̇_ref and acceleration x̃̇2 = z2 + θ̈_ref from a dedicated second-order Levant differentiator
-(65) on s2 = θ − θ_ref (chapter gains 130, 150, 500; a separate instance from the controller's (49), §8 item 24).
+(65) on s2 = θ − θ_ref (chapter gains 130, 150, 500; a separate instance from the controller's (49), though the
+chapter reuses (58)'s symbols).
 """
 import math
 
 from robust_control_ros.errors import CommandError
 from robust_control_ros.pmsm.differentiator import LevantDifferentiator
 
-#: Differentiator gains λ0, λ1, λ2 of (65) (chapter, sign of the last line restored, §8 item 11).
+#: Differentiator gains λ0, λ1, λ2 of (65) (chapter, sign of the last line restored).
 CHAPTER_LAMBDAS = (130.0, 150.0, 500.0)
 
 
@@ -23,15 +24,15 @@ class TorqueEstimator:
     lambdas : sequence of 3 float
         Gains of the second-order differentiator (65).
     discretization : {'euler', 'taylor'}
-        Discretisation of that differentiator (§4.4).
+        Discretisation of that differentiator.
 
     Notes
     -----
-    The estimate at sample k uses the *pre-update* differentiator state (review C10), i.e. the
+    The estimate at sample k uses the *pre-update* differentiator state (the package's rule), i.e. the
     state before s2(t_k) is fed in, so that :meth:`value` and :meth:`advance` can be separated: a
     controller first reads T̃_l for its feed-forward, and advances the differentiator only once its
     own output has been computed without error. The first call of :meth:`advance` (or of
-    :meth:`value` on an unstarted estimator) initialises z0 = s2, z1 = z2 = 0 (motor and reference at rest, §3.5).
+    :meth:`value` on an unstarted estimator) initialises z0 = s2, z1 = z2 = 0 (motor and reference at rest).
     """
 
     def __init__(self, params_nom, lambdas=CHAPTER_LAMBDAS, discretization='euler'):

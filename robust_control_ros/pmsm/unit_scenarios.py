@@ -1,4 +1,4 @@
-"""Scenarios S7 and S8 of spec pmsm_hosm.md §7.2: the differentiator and the nested laws alone, with their criteria.
+"""Scenarios S7 and S8 (docs/scenarios.md): the differentiator and the nested laws alone, with their criteria.
 
 S1–S6c are closed loops around the motor (:mod:`robust_control_ros.pmsm.scenarios`); S7 and S8 check the two
 building blocks on signals whose derivatives are known exactly, so that an error in either shows up before it
@@ -7,16 +7,16 @@ batch only: ``robust-control scenarios`` lists them, ``robust-control run`` says
 cases and pass criteria:
 
 * **S7** (``kind: differentiator``): Levant's robust exact differentiator of order n = 1, 2, 3, Euler and
-  Taylor discretisation (spec §4.4), on f = sin ωt with L = ω^(n+1) and the Levant-2003 gains of §4.3.  Every
-  pre-update error max|z_i − f⁽ⁱ⁾| over the window must lie within ``table_factor`` of the §4.5 table, all errors
-  must have settled (below 10× their final max) before ``converge_before``; with uniform noise |η| ≤ ε every
-  error must stay within ``factor``·L^(i/(n+1))·ε^((n+1−i)/(n+1)) (the accuracy of Levant 2003, Theorem 5,
-  with the constant of review C5), and max|z_0 − f| must exceed :data:`NOISE_REACH`·ε (the noise did reach
-  the estimate, so the bound is not met trivially).
-* **S8** (``kind: chain``): the nested r-sliding law (chapter eq. 7–10, with the corrected r = 4 law of spec
-  §3.2) or its time-scaled form (§3.3) on s⁽ʳ⁾ = u, u held over each step of τ and the chain integrated
+  Taylor discretisation (Livne & Levant 2014), on f = sin ωt with L = ω^(n+1) and the Levant-2003 gains.  Every
+  pre-update error max|z_i − f⁽ⁱ⁾| over the window must lie within ``table_factor`` of the package's accuracy table
+  (``pmsm_s7.yaml``), all errors must have settled (below 10× their final max) before ``converge_before``; with
+  uniform noise |η| ≤ ε every error must stay within ``factor``·L^(i/(n+1))·ε^((n+1−i)/(n+1)) (the accuracy of
+  Levant 2003, Theorem 5, with the package's constant 6 and a fixed seed), and max|z_0 − f| must exceed
+  :data:`NOISE_REACH`·ε (the noise did reach the estimate, so the bound is not met trivially).
+* **S8** (``kind: chain``): the nested r-sliding law (chapter eq. 7–10, with the corrected r = 4 law of
+  (10)) or its time-scaled form (Levant & Michael 2009) on s⁽ʳ⁾ = u, u held over each step of τ and the chain integrated
   exactly.  The final |s| (max over the last quarter) must be ≤ 3·μ·α·τ^r (the accuracy of r-sliding under
-  sampling, §3.1), α the total gain; where a case gives ``converge_within``, |s| must be below 10× its final
+  sampling), α the total gain; where a case gives ``converge_within``, |s| must be below 10× its final
   value from then on, and final |s| < 10⁻³ |s(0)| (it converged, not merely stayed put).
 
 :func:`evaluate` returns one :class:`Verdict` per criterion; ``python -m robust_control_ros.pmsm.unit_scenarios
@@ -76,9 +76,9 @@ def differentiator_errors(n, discretization, tau, duration, omega, eps=0.0, seed
     t : ndarray, shape (K,)
         Sample times, s.
     err : ndarray, shape (K, n + 1)
-        |z_i(t_k) − f⁽ⁱ⁾(t_k)| before the update with sample k (the §4.5 convention).
+        |z_i(t_k) − f⁽ⁱ⁾(t_k)| before the update with sample k (the accuracy table's convention).
     L : float
-        The Lipschitz constant ω^(n+1) of f⁽ⁿ⁾ the gains were scaled for (§4.3).
+        The Lipschitz constant ω^(n+1) of f⁽ⁿ⁾ the gains were scaled for.
     """
     L = omega ** (n + 1)
     diff = LevantDifferentiator(n, lambdas_from_L(n, L), discretization)
@@ -226,7 +226,7 @@ def _s7_verdicts(sc):
         f = acc['table_factor']
         for i, (got, table) in enumerate(zip(final, c['table'])):
             ratio = float(got / table)
-            out.append(Verdict(case, f'z{i} max error / §4.5 table {table:.2g}, in [1/{f:g}, {f:g}]', ratio, f,
+            out.append(Verdict(case, f'z{i} max error / table {table:.2g}, in [1/{f:g}, {f:g}]', ratio, f,
                                1.0 / f <= ratio <= f))
         settle = settling_time(t, err, final)
         limit = acc['converge_before']

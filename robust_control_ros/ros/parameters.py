@@ -71,7 +71,7 @@ class ParameterSpec:
         integers (a YAML ``2`` for ``2.0``); a list must not be empty (its element type would be
         unknown).
     description : str
-        What the parameter means and, where it helps, the equation or spec section it comes from.
+        What the parameter means and, where it helps, the equation or docs/ page it comes from.
     unit : str, optional
         Physical unit, e.g. ``'Ohm'``, ``'s'``, ``'rad/s'``.
     min, max : int or float, optional
@@ -84,7 +84,7 @@ class ParameterSpec:
     Raises
     ------
     ConfigError
-        If the spec is inconsistent (unsupported type, ``min > max``, default out of range).
+        If this specification is inconsistent (unsupported type, ``min > max``, default out of range).
 
     Notes
     -----

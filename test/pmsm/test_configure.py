@@ -61,7 +61,7 @@ def test_internal_reference_must_respect_the_limits():
     values = unflatten(load_scenario('pmsm_s1').node_parameters()['pmsm_hosm_controller'], 'reference')
     configure.resolve_reference(values)
     with pytest.raises(ConfigError, match='reference.max_acceleration'):
-        configure.resolve_reference(dict(values, max_acceleration=50.0))  # the §7.1 trajectory peaks at 62 rad/s²
+        configure.resolve_reference(dict(values, max_acceleration=50.0))  # the cos² trajectory peaks at 62 rad/s²
 
 
 def test_internal_reference_holds_at_rest_after_its_duration():

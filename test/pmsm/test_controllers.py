@@ -1,4 +1,4 @@
-"""Linearisation (spec §2.2–§2.5) and the scheme-A/B controller objects (§3.5): algebra and contracts."""
+"""Linearisation (chapter (35)–(54)) and the scheme-A/B controller objects: algebra and contracts."""
 import math
 
 import numpy as np
@@ -171,7 +171,7 @@ def test_scheme_a_uses_differentiated_speed_and_total_gain_section_3_5():
     ctrl = SchemeAController(P_NOM, 'scheme_a_robust', TAU)
     _drive(ctrl, 20, theta0=0.02)
     sg = ctrl.signals
-    assert abs(sg.w2) == pytest.approx(1.0e6)           # α2 is the total gain (review C9)
+    assert abs(sg.w2) == pytest.approx(1.0e6)           # α2 is the total gain (package rule)
     assert abs(sg.w1) in (0.0, 5.0)
     assert sg.x2_hat == pytest.approx(sg.z1 + REF(19 * TAU)[1])
 

@@ -1,4 +1,4 @@
-"""Levant's robust exact differentiator: scenario S7 (spec pmsm_hosm.md §4.3–§4.5, §7.2; review C5)."""
+"""Levant's robust exact differentiator: scenario S7 (chapter (20); docs/scenarios.md)."""
 import math
 
 import numpy as np
@@ -22,7 +22,7 @@ def s7_verdicts():
 
 @pytest.mark.parametrize('case', ACCURACY_CASES)
 def test_S7_accuracy_within_2x_of_table_and_convergence_before_1_5_s(s7_verdicts, case):
-    """config/scenarios/pmsm_s7.yaml: every z_i within 2x of the §4.5 table, settled before 1.5 s."""
+    """config/scenarios/pmsm_s7.yaml: every z_i within 2x of the package's accuracy table, settled before 1.5 s."""
     mine = [v for v in s7_verdicts if v.case == case]
     n = int(case[1])
     assert len(mine) == n + 2                     # n + 1 table entries and the settling time
@@ -30,7 +30,7 @@ def test_S7_accuracy_within_2x_of_table_and_convergence_before_1_5_s(s7_verdicts
 
 
 def test_S7_noise_bound(s7_verdicts):
-    """max|z_i − f^(i)| ≤ 6·L^(i/(n+1))·ε^((n+1−i)/(n+1)) with uniform noise |η| ≤ ε, fixed seed (review C5),
+    """max|z_i − f^(i)| ≤ 6·L^(i/(n+1))·ε^((n+1−i)/(n+1)) with uniform noise |η| ≤ ε, fixed seed (package rule),
     for n = 1, 2, 3, both discretisations, ε = 1e-4 and 1e-3."""
     noisy = [v for v in s7_verdicts if '-eps' in v.case]
     assert len(noisy) == 24                       # the bound, and that the noise did reach z_0 (> 0.1 eps)

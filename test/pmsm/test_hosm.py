@@ -1,4 +1,4 @@
-"""Nested r-sliding controllers on pure integrator chains: scenario S8 (spec pmsm_hosm.md §3.1–§3.3, §7.2)."""
+"""Nested r-sliding controllers on pure integrator chains: scenario S8 (chapter (8)–(10); docs/scenarios.md)."""
 import dataclasses
 import math
 
@@ -39,14 +39,14 @@ def test_S8_pure_chain_accuracy_and_convergence(s8_verdicts, case):
     assert all(v.passed for v in mine), [v for v in mine if not v.passed]
 
 
-#: spec §7.2 S8, prototype column: final |s| and convergence time (s)
+#: S8 figures of an independent prototype implementation: final |s| and convergence time (s)
 S8_PROTOTYPE = {'r1': (6.3e-4, None), 'r2': (7.8e-8, 0.21), 'r3': (7.4e-9, 0.67), 'r4': (8.7e-14, 1.95),
                 'r4_scaled': (1.2e-9, 0.15)}
 
 
 @pytest.mark.parametrize('case', list(S8_PROTOTYPE))
 def test_S8_figures_of_the_prototype(s8_verdicts, case):
-    """The spec's prototype figures to their printed digits (3 %), and convergence times within 0.01 s; the
+    """The prototype's figures to their printed digits (3 %), and convergence times within 0.01 s; the
     time-scaled r = 4 settles at 1.78e-9 against the prototype's 1.2e-9 (a factor 1.5, inside its bound of
     7.3e-9; the cause of the difference is not pinned down), checked within a factor 2."""
     final, t_conv = S8_PROTOTYPE[case]

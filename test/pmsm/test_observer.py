@@ -1,4 +1,4 @@
-"""Current observer (spec §5.2, chapter (60)–(61)) and load-torque estimator (§5.3, (62)–(66))."""
+"""Current observer (chapter (60)–(61)) and load-torque estimator (chapter (62)–(66))."""
 import math
 
 import numpy as np
@@ -22,7 +22,7 @@ def test_jacobi_recursion_converges_to_true_currents_eq61(x2, x3, x4, u1):
     s1_dot = K[3] * x3 + K[4] * x2 * x4 + K[5] * u1
     s2_ddot = (K[0] * x3 + K[1]) * x4 + K[2] * x2
     obs = CurrentObserver(P_NOM)
-    for _ in range(12):    # contraction ≈ 2e-4·|x2 x4| per step (§5.2)
+    for _ in range(12):    # contraction ≈ 2e-4·|x2 x4| per step
         est = obs.step(s1_dot, s2_ddot, x2, u1, 0.0)
     assert est == pytest.approx((x3, x4), abs=1e-9)
 
@@ -66,8 +66,8 @@ def test_torque_estimate_tracks_a_load_step_eq66():
         plant.step((0.0, 8.0), TAU)
     times, err = np.array(times), np.array(t_hat) - np.array(t_true)
     late = times > 1.0
-    assert abs(np.mean(err[late])) <= 0.02     # §7.2 S3 plateau bias bound
-    assert np.max(np.abs(err[late])) <= 0.15   # §7.2 S3 plateau ripple bound
+    assert abs(np.mean(err[late])) <= 0.02     # S3 plateau bias bound
+    assert np.max(np.abs(err[late])) <= 0.15   # S3 plateau ripple bound
     assert plant.state[1] > 1.0                # the motor did turn against the load
 
 

@@ -1,4 +1,4 @@
-"""Motor parameters, coefficients k1…k10 and gain presets (spec pmsm_hosm.md §1.2, §1.3, §1.5, §3.4, §4.3)."""
+"""Motor parameters, coefficients k1…k10 and gain presets (chapter (32), Sec. 2.2.1, 2.2.2)."""
 import math
 
 import pytest
@@ -8,7 +8,7 @@ from robust_control_ros.pmsm.differentiator import lambdas_from_L
 from robust_control_ros.pmsm.params import (MotorParams, default_motor_params, gain_preset_from_mapping,
                                             gain_preset_names, k_coeffs, load_gain_preset, perturbed)
 
-# spec §1.2 table (5 significant digits), J = 0.0037 and J = 0.00037
+# k1…k10 of chapter (32) (5 significant digits), J = 0.0037 and J = 0.00037
 K_TABLE_J_DEFAULT = [19.135, 276.49, -0.91892, -122.22, 0.37778, 37.037, -300.88, -23.824, -970.59, 294.12]
 K_TABLE_J_SMALL = [191.35, 2764.9, -9.1892, -122.22, 0.37778, 37.037, -300.88, -23.824, -970.59, 294.12]
 

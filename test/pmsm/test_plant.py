@@ -1,4 +1,4 @@
-"""dq plant, load profiles and reference (spec pmsm_hosm.md §1.1–§1.6, §7.1)."""
+"""dq plant, load profiles and reference (chapter (25)–(33); docs/scenarios.md)."""
 import math
 
 import numpy as np
@@ -75,7 +75,7 @@ def test_spec_1_6_rk4_matches_dop853_with_held_voltage_and_ramped_load():
 
 
 def test_spec_1_6_backends_and_substeps_agree():
-    p = perturbed(default_motor_params(), dR=0.5, dLq=-0.25)     # stiffest corner of §1.6
+    p = perturbed(default_motor_params(), dR=0.5, dLq=-0.25)     # stiffest corner (h|λ| ≈ 0.06)
     u_seq = np.random.default_rng(0).uniform(-30, 30, (400, 2))
     runs = {}
     for backend, n_sub in (('numba', 4), ('python', 4), ('numba', 20)):

@@ -1,7 +1,7 @@
 """What a 1 kHz loop (the rate a ROS 2 topic loop sustains) does to scheme A, and the time-scaled re-tune.
 
 The chapter samples at 8 kHz. At τ = 1 ms its gains lose S1's accuracy (the discretisation residual of
-the 3-sliding law grows with τ³); the §3.3 time-scaled preset `scheme_a_1khz` (α_base = 3300, λc = 1.5)
+the 3-sliding law grows with τ³); the time-scaled preset `scheme_a_1khz` (α_base = 3300, λc = 1.5)
 restores S1 and S3-a at 1 kHz. Figures for docs/performance.md.
 """
 import pytest

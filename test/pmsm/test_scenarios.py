@@ -1,4 +1,4 @@
-"""PMSM reference scenarios S1–S6c (spec §7.2, corrected by the review): files, loader, closed-loop runs."""
+"""PMSM reference scenarios S1–S6c (docs/scenarios.md): files, loader, closed-loop runs."""
 import copy
 
 import numpy as np
@@ -9,7 +9,7 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.pmsm import metrics, simulate
 from robust_control_ros.pmsm.scenarios import SCENARIO_NAMES, load_pmsm_scenario, pmsm_scenario_from_mapping
 
-# The §7.2 pass criteria, (metric, op) -> limit: the files must carry exactly these (never looser).
+# The package's pass criteria, (metric, op) -> limit: the files must carry exactly these (never looser).
 SPEC_CRITERIA = {
     'pmsm_s1': {('emax', 'le'): 1e-2, ('erms', 'le'): 3e-3, ('id_max', 'le'): 5e-3},
     'pmsm_s1b': {('emax', 'le'): 1e-2},
@@ -88,7 +88,7 @@ def test_unknown_scenario_name_is_a_config_error():
         load_pmsm_scenario('pmsm_s99')
 
 
-# ------------------------------------------------------------------------------ closed-loop runs (§7.2)
+# ------------------------------------------------------------------------------ closed-loop runs
 def _cases(*names):
     return [pytest.param(n, c.name, id=f'{n}-{c.name}') for n in names for c in load_pmsm_scenario(n).cases]
 
@@ -105,7 +105,7 @@ def _check(name, case):
 def test_S1_scheme_A_chapter_gains_nominal():
     sc, log = _check('pmsm_s1', 'nominal')
     assert not log.diverged and log.t.size == int(round(sc.duration / sc.tau))
-    # the review reproduces 2.8e-3 rad / 9.4e-4 rad; ±15 % implementation spread (C6) → a factor-2 band
+    # two independent implementations give 2.8e-3 rad / 9.4e-4 rad; ±15 % implementation spread → a factor-2 band
     assert 1.4e-3 <= metrics.metric_value(log, 'emax') <= 5.6e-3
 
 
