@@ -2,13 +2,13 @@
 
 Each measurement on ``joint_states`` is answered at once with a duty on ``commands`` and a record
 of the update on ``controller_state``.  The loop is paced by the measurements, not by a timer of
-its own: on the machine the controller is synchronised with the rectified mains (spec §0), and the
+its own: on the machine the controller is synchronised with the rectified mains, and the
 plant — simulator or drive — is that clock here.  A free-running timer would beat against it and
 hand some duties to the wrong period.
 
 An opening starts on the ``~/open`` service (std_srvs/Trigger) and runs for ``reference.duration``
-seconds of measurement time, after which the duty returns to 0 (spec §6.1 step 5).  ``~/close``
-aborts an opening (duty 0; the closing manoeuvre itself is not modelled, spec §0).  While idle the
+seconds of measurement time, after which the duty returns to 0 (docs/scenarios.md).  ``~/close``
+aborts an opening (duty 0; the closing manoeuvre itself is not modelled).  While idle the
 controller answers every measurement with duty 0, so the command stream stays alive for the
 plant's watchdog.
 

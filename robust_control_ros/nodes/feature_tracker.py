@@ -1,10 +1,10 @@
-"""feature_tracker: the markers in each camera frame, their pixel coordinates and the joint image angles φ (§4.4).
+"""feature_tracker: the markers in each camera frame, their pixel coordinates and the joint image angles φ.
 
 Each frame on ``image`` (sensor_msgs/Image, mono8) is thresholded, its blobs labelled and their coverage-weighted
 centroids taken (sub-pixel); the larger blob is the elbow marker, the smaller the tip.  From the two centroids φ
 is reconstructed (``tracker.mode``: ``exact`` Gauss–Newton on the full camera model, seeded at frame 0 with the
-known q(0), review C2.1; or the chapter-like ``affine``).  With ``tracker.input`` ``features`` the marker
-positions come ready on ``camera_features``; with ``joints`` (mode ``ideal``) φ = q is read from ``joint_states``,
+known q(0), the package's seed since the chapter gives none; or the chapter-like ``affine``).  With
+``tracker.input`` ``features`` the marker positions come ready on ``camera_features``; with ``joints`` (mode ``ideal``) φ = q is read from ``joint_states``,
 bypassing the camera.
 
 Out, one message each per frame, stamped with the frame's stamp: ``features`` (the marker pixel coordinates, the

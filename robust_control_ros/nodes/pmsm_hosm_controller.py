@@ -1,20 +1,21 @@
-"""pmsm_hosm_controller: PMSM position control by high-order sliding modes (spec pmsm_hosm.md §2–§5).
+"""pmsm_hosm_controller: PMSM position control by high-order sliding modes (chapter Sec. 2.2).
 
 Each measurement on ``joint_states`` (the encoder angle θ) is answered at once with the stator voltages on
-``commands``; the loop is paced by the plant, as the PWM carrier paces a drive.  Scheme A (chapter §2.2.1)
+``commands``; the loop is paced by the plant, as the PWM carrier paces a drive.  Scheme A (chapter Sec. 2.2.1)
 also uses the measured currents that come in the same message; scheme B with the observer in the loop
-(§2.2.2, §5.2) needs the angle only.  What the controller estimates — speed from
-the differentiator, observed currents, the load torque (§5.3) — goes out on ``state_estimate``, the
+(chapter Sec. 2.2.2) needs the angle only.  What the controller estimates — speed from
+the differentiator, observed currents, the load torque (chapter Sec. 2.2.3) — goes out on ``state_estimate``, the
 reference, error and voltages on ``controller_state``, one message each per sample.
 
 Reference (``reference.source``):
 
-* ``internal`` — the cos² trajectory of spec §7.1 (``reference.A``, ``reference.omega``), started by the
+* ``internal`` — the cos² trajectory of the PMSM scenarios (docs/scenarios.md; ``reference.A``,
+  ``reference.omega``), started by the
   ``~/start`` service (std_srvs/Trigger) at the next measurement; after ``reference.duration`` it holds
   the last position at rest.  ``~/stop`` returns to idle.
 * ``topic`` — samples (θ, θ̇, θ̈, θ⃛, θ⁽⁴⁾) on ``reference``; the controller engages when a sample is
   within ``reference.max_step`` of the measured position and carries the newest sample forward to each
-  measurement (Taylor, §3 needs the derivatives, not only θ).
+  measurement (the Taylor discretisation needs the derivatives, not only θ).
 
 The safe output is zero voltage.  It is sent while idle (so the plant's command watchdog stays fed), and
 instead of the law for a measurement that is not finite (or lacks the currents the scheme needs), a

@@ -1,10 +1,10 @@
-"""ra_pkm_controller: control of the redundantly actuated 3-RRR parallel robot (spec ra_pkm.md §2.6, §4).
+"""ra_pkm_controller: control of the redundantly actuated 3-RRR parallel robot (chapter Sec. 4).
 
 Each measurement on ``joint_states`` (the three actuated angles and rates) is answered at once with the motor
-torques on ``commands``: the configuration estimate of §2.6, then the law of ``controller.mode`` — ``pd``
-(decentralised PD, §4.1), ``pd_af`` (PD + antagonism filter, §4.2), ``apd`` (§4.4), ``ctc`` (computed torque in
-redundant coordinates with the max-det pair of (27), §4.5) or ``ctc_minimal`` (§4.3, for comparison).  The mode
-may be changed at run time (``ros2 param set /ra_pkm/ra_pkm_controller controller.mode ctc``): the torque
+torques on ``commands``: the configuration estimate (robust_control_ros/ra_pkm/estimation.py), then the law of
+``controller.mode`` — ``pd`` (decentralised PD, chapter (12)), ``pd_af`` (PD + antagonism filter, (15)–(18)),
+``apd`` ((28)), ``ctc`` (computed torque in redundant coordinates, (32), with the max-det pair of (27)) or
+``ctc_minimal`` ((20), for comparison).  The mode may be changed at run time (``ros2 param set /ra_pkm/ra_pkm_controller controller.mode ctc``): the torque
 difference is faded out over ``controller.switch_time``, so there is no torque jump.  ``controller.torque_limit``
 (always enforced) may be changed too; the other settings are fixed at start-up.
 
@@ -12,7 +12,7 @@ difference is faded out over ``controller.switch_time``, so there is no torque j
 limit, the antagonistic (null-space) torque η̂η̂ᵀc and its norm — the prestress — and the pair used by (27);
 /diagnostics reports the prestress, the EE error and the mode with the loop statistics.
 
-The EE reference (``reference.*``: the triangle of §6.1 or a setpoint) starts with ``~/start`` at the next
+The EE reference (``reference.*``: the chapter's triangle, Fig. 4, or a setpoint) starts with ``~/start`` at the next
 measurement; ``~/stop`` returns to idle.  The safe output is zero torque: sent while idle, and for a measurement
 the controller refuses (non-finite, wrong size, angles that fit no closed configuration — a working-mode flip
 or an encoder fault — or a configuration next to a singularity; the law's state is not touched); the next

@@ -1,5 +1,5 @@
 """visual_servo_controller: the passivity-based image-space regulator, law (15) with the filter (18), at the camera
-rate (spec §6).
+rate.
 
 Each φ on ``phi`` (sensor_msgs/JointState from the feature tracker, one per camera frame) is answered at once with
 a command on ``commands`` (the joint torques and a brake flag); the loop is paced by the camera.  The law measures

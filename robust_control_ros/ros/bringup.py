@@ -486,8 +486,8 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
                                               log_dir, env, extra_args=enclave.get(name, ())))
         if live_port is not None:
             from robust_control_ros.ros.live_view import live_view_command
-            processes.append(_NodeProcess('live_view', None, ns, None, log_dir, env,
-                                          command=live_view_command(ns, live_port) + list(enclave.get('live_view', ()))))
+            live = live_view_command(ns, live_port) + list(enclave.get('live_view', ()))
+            processes.append(_NodeProcess('live_view', None, ns, None, log_dir, env, command=live))
             _say(True, f'live view: ws://127.0.0.1:{live_port} (Foxglove; layouts in config/foxglove/)')
         if scenario.execution == 'composed':
             cpu_guard.enter_context(OffTheLoopCpu())      # the recorder beside the loop, never on its CPU

@@ -1,10 +1,10 @@
 """The PMSM behind the plant simulator's topics (:mod:`robust_control_ros.nodes.plant_simulator`).
 
 Each period the motor model of :class:`robust_control_ros.pmsm.plant.PmsmPlant` integrates the held
-voltages with ``plant.n_sub`` RK4 sub-steps (spec §1.6; the scenarios keep the 31.25 µs sub-step of the
+voltages with ``plant.n_sub`` RK4 sub-steps (the scenarios keep the 31.25 µs sub-step of the
 8 kHz runs).  The plant's time and load profile start at 0 when the node starts and again on ``~/reset``
 (std_srvs/Trigger: back to ``plant.x0`` at the next period), so an experiment can put the load where its
-scenario wants it relative to the trajectory.  A diverged model (§7.1) is reported and parked at rest.
+scenario wants it relative to the trajectory.  A diverged model is reported and parked at rest.
 The model itself is :class:`robust_control_ros.pmsm.simulated_plant.SimulatedPmsm` (no rclpy).
 """
 from sensor_msgs.msg import JointState

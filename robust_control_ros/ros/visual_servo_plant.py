@@ -47,7 +47,7 @@ def camera_info(params, stamp):
 
 
 class VisualServoPlantModel:
-    """Arm (spec §3) and camera (§4.2); command (τ1, τ2, τ3 in V, brake), safe command: brakes on, no torque."""
+    """Arm and camera (robust_control_ros/visual_servo/plant.py, camera.py); command (τ1, τ2, τ3 in V, brake), safe command: brakes on, no torque."""
 
     safe_command = SAFE
     #: stamps in plant time: frame times stay exact when a round trip takes longer than a frame
