@@ -4,9 +4,10 @@ Each measurement on ``joint_states`` (the three actuated angles and rates) is an
 torques on ``commands``: the configuration estimate (robust_control_ros/ra_pkm/estimation.py), then the law of
 ``controller.mode`` — ``pd`` (decentralised PD, chapter (12)), ``pd_af`` (PD + antagonism filter, (15)–(18)),
 ``apd`` ((28)), ``ctc`` (computed torque in redundant coordinates, (32), with the max-det pair of (27)) or
-``ctc_minimal`` ((20), for comparison).  The mode may be changed at run time (``ros2 param set /ra_pkm/ra_pkm_controller controller.mode ctc``): the torque
-difference is faded out over ``controller.switch_time``, so there is no torque jump.  ``controller.torque_limit``
-(always enforced) may be changed too; the other settings are fixed at start-up.
+``ctc_minimal`` ((20), for comparison).  The mode may be changed at run time
+(``ros2 param set /ra_pkm/ra_pkm_controller controller.mode ctc``): the torque difference is faded out over
+``controller.switch_time``, so there is no torque jump.  ``controller.torque_limit`` (always enforced) may be
+changed too; the other settings are fixed at start-up.
 
 ``controller_state`` carries, per sample, the EE estimate and its error, the torques before and after the
 limit, the antagonistic (null-space) torque η̂η̂ᵀc and its norm — the prestress — and the pair used by (27);
