@@ -1,4 +1,4 @@
-"""`robust-control soak` end to end: a short soak of barrier_open over DDS on this host (domain 67).
+"""`robust-control soak` end to end: a short soak of barrier_open over DDS on this host (domain 82).
 
 The soak keeps the nodes up, opens the barrier again after each opening, samples every process and folds the
 nodes' /diagnostics into windows; these tests check that all of that happened, not how fast.
@@ -14,7 +14,7 @@ import time
 import pytest
 
 #: This test's DDS domain (no other test uses it).
-DOMAIN_ID = '67'
+DOMAIN_ID = '82'
 
 
 @pytest.fixture
