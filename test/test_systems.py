@@ -57,6 +57,8 @@ def test_the_old_registries_are_the_registry():
     assert scenario_params.NODE_DEFAULT_SCENARIOS == systems.node_default_scenarios()
     assert bringup.RUN_OUTPUTS == systems.run_outputs()
     assert set(systems.can_models()) == {'barrier', 'ra_pkm'}
+    from robust_control_ros.nodes import plant_simulator
+    assert plant_simulator.MODELS == systems.plant_models()
     assert can_bridge_models.can_model.__module__ == 'robust_control_ros.ros.can_bridge_models'
 
 

@@ -27,13 +27,13 @@ The work a flood of commands can cause is bounded: the subscription takes each m
 bytes and keeps only the newest; the loop decodes one message per period, the one it applies.  A flood
 costs the take and a short callback per message, not a deserialisation, a decode and a fault report each.
 """
-import importlib
 import time
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 
+from robust_control_ros import systems
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter, locked_subscription, scenario_peers
 from robust_control_ros.ros.latency import LatencyWindow
@@ -45,24 +45,18 @@ from robust_control_ros.ros.watchdog import InputWatchdog
 from robust_control_ros.scenario import COMPOSED_SYSTEMS
 
 
-#: ``plant.model`` -> the class behind it ("module:Class"), imported only when chosen.  A model holds
-#: ``period``, ``command_wait``, ``command_timeout``, ``safe_command``, optionally ``plant_clock``, and
-#: ``describe()``, ``decode_command(msg)`` (CommandError for a bad one), ``publish_measurement(stamp_ns)``,
-#: ``step(command, stamp_ns)``; it creates its own publishers and services on the node it is given.
-MODELS = {
-    'barrier': 'robust_control_ros.ros.barrier_plant:BarrierPlantModel',
-    'pmsm': 'robust_control_ros.ros.pmsm_plant:PmsmPlantModel',
-    'ra_pkm': 'robust_control_ros.ros.ra_pkm_plant:RaPkmPlantModel',
-    'visual_servo': 'robust_control_ros.ros.visual_servo_plant:VisualServoPlantModel',
-    'dc_rig': 'robust_control_ros.ros.rig_plant:RigPlantModel',
-}
+#: ``plant.model`` -> the class behind it ("module:Class", from the registry of systems), imported only when
+#: chosen.  A model holds ``period``, ``command_wait``, ``command_timeout``, ``safe_command``, optionally
+#: ``plant_clock``, and ``describe()``, ``decode_command(msg)`` (CommandError for a bad one),
+#: ``publish_measurement(stamp_ns)``, ``step(command, stamp_ns)`` (:class:`robust_control_ros.systems.PlantModel`);
+#: it creates its own publishers and services on the node it is given.
+MODELS = systems.plant_models()
 
 
 def _model_class(name):
     if name not in MODELS:
         raise ConfigError('plant.model', f'unsupported model {name!r} (available: {", ".join(MODELS)})')
-    module, cls = MODELS[name].split(':')
-    return getattr(importlib.import_module(module), cls)
+    return systems.resolve(MODELS[name])
 
 
 class PlantSimulator(Node):
