@@ -4,7 +4,7 @@
                                                    run a scenario over ROS 2, record a bag, report
     robust-control design barrier --out DIR        OCP reference/feed-forward + LMI gains -> design artifact
     robust-control evaluate barrier --out DIR      the paper's scenarios S0-S10 in batch, table and plots
-    robust-control sweep barrier --n 200 --out DIR random plants: proposed vs baseline
+    robust-control sweep SYSTEM --out DIR          robustness campaign on Dask (docs/campaigns.md)
     robust-control bench [--json]                  measure loop timing, latency and compute time
     robust-control scenarios                       list the scenarios shipped in config/scenarios
     robust-control bag info|record|play|repair     ros2 bag for pip-only installs (robust-control bag --help)
@@ -85,13 +85,8 @@ def _parser():
                                                'docs/evaluation.md) in batch mode')
     evaluate.add_argument('system', choices=['barrier'])
     evaluate.add_argument('--out', type=Path, required=True)
-    sweep = sub.add_parser('sweep', help='robustness sweep over random plants (proposed vs baseline)')
-    sweep.add_argument('system', choices=['barrier'])
-    sweep.add_argument('--n', type=int, default=200, help='number of random plants (default 200)')
-    sweep.add_argument('--seed', type=int, default=0)
-    sweep.add_argument('--out', type=Path, required=True)
-    sweep.add_argument('--design', type=Path, default=None,
-                       help='design artifact to run (default: the one scenario S0 names)')
+    from robust_control_ros.campaign_command import add_sweep_parser
+    add_sweep_parser(sub)
     identify = sub.add_parser('identify', help='identify plant parameters from recorded experiments (bags)')
     identify.add_argument('bags', nargs='+', type=Path, metavar='BAG',
                           help='bag directories (barrier: the locked-rotor and the staircase run)')
@@ -143,8 +138,8 @@ def main(argv=None):
             from robust_control_ros.keystore_command import main as keystore_main
             return keystore_main(args)
         if args.command == 'sweep':
-            from robust_control_ros.barrier.sweep import run_sweep_command
-            return run_sweep_command(args.n, args.out, args.seed, design_dir=args.design)
+            from robust_control_ros.campaign_command import main as sweep_main
+            return sweep_main(args)
     except ConfigError as exc:
         print(f'robust-control: configuration error: {exc}', file=sys.stderr)
         return EXIT_CONFIG_ERROR

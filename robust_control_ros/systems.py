@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Protocol, Sequence, Tuple, runtime_checkable
 
 __all__ = ['System', 'SYSTEMS', 'system', 'ros_systems', 'own_schema_systems', 'composed_systems',
-           'batch_only_systems', 'plant_models', 'can_models', 'node_default_scenarios', 'run_outputs',
+           'batch_only_systems', 'campaign_systems', 'plant_models', 'can_models', 'node_default_scenarios', 'run_outputs',
            'resolve', 'Configure', 'Runspec', 'PlantModel', 'CanModel']
 
 
@@ -101,6 +101,9 @@ class System:
         Node executable -> the scenario it takes its defaults from when started alone (``ros2 run``).
     outputs : tuple of str
         Files a run of the system writes into ``--out`` besides the common ones (plots, records).
+    campaign : bool
+        ``robust-control sweep <name>`` runs robustness campaigns of it (:mod:`robust_control_ros.campaigns`,
+        a shipped campaign file in ``config/campaigns/<name>.yaml``).
     """
 
     name: str
@@ -113,6 +116,7 @@ class System:
     can_model: Optional[str] = None
     node_defaults: Mapping[str, str] = field(default_factory=dict)
     outputs: Tuple[str, ...] = ()
+    campaign: bool = False
 
 
 #: Every system, in the order the documentation lists them.
@@ -121,27 +125,27 @@ SYSTEMS = (
            plant_models={'barrier': 'robust_control_ros.ros.barrier_plant:BarrierPlantModel'},
            can_model='robust_control_ros.ros.can_bridge_models:BarrierCanModel',
            node_defaults={'plant_simulator': 'barrier_open', 'barrier_controller': 'barrier_open'},
-           outputs=('design', 'angle.png', 'speed.png', 'current.png', 'duty.png')),
+           outputs=('design', 'angle.png', 'speed.png', 'current.png', 'duty.png'), campaign=True),
     System('pmsm', composed=True, loader='robust_control_ros.pmsm.scenarios:load_pmsm_scenario',
            plant_models={'pmsm': 'robust_control_ros.ros.pmsm_plant:PmsmPlantModel'},
            node_defaults={'pmsm_hosm_controller': 'pmsm_s1'},
-           outputs=('tracking.png', 'voltages.png', 'currents.png', 'load_torque.png')),
+           outputs=('tracking.png', 'voltages.png', 'currents.png', 'load_torque.png'), campaign=True),
     System('ra_pkm', composed=True, loader='robust_control_ros.ra_pkm.scenarios:load_ra_pkm_scenario',
            plant_models={'ra_pkm': 'robust_control_ros.ros.ra_pkm_plant:RaPkmPlantModel'},
            can_model='robust_control_ros.ros.can_bridge_models:RaPkmCanModel',
            node_defaults={'ra_pkm_controller': 'ra_pkm_s1', 'can_bridge': 'ra_pkm_s1_can'},
            outputs=('torques.png', 'ee_error.png', 'prestress.png', 'ee_path.png', 'prestress_cases.png',
-                    'records.npz')),
+                    'records.npz'), campaign=True),
     System('visual_servo', composed=True,
            loader='robust_control_ros.visual_servo.scenarios:load_visual_servo_scenario',
            plant_models={'visual_servo': 'robust_control_ros.ros.visual_servo_plant:VisualServoPlantModel'},
            node_defaults={'feature_tracker': 'visual_servo_s1', 'visual_servo_controller': 'visual_servo_s1'},
-           outputs=('image_trajectories.png', 'phi_error.png', 'torques.png', 'lyapunov.png')),
+           outputs=('image_trajectories.png', 'phi_error.png', 'torques.png', 'lyapunov.png'), campaign=True),
     System('identification', loader='robust_control_ros.identification.scenarios:load_identification_scenario',
            plant_models={'dc_rig': 'robust_control_ros.ros.rig_plant:RigPlantModel'},
            node_defaults={'excitation_source': 'identification_locked'}),
     System('estimation', ros=False, loader='robust_control_ros.estimation.scenarios:load_estimation_scenario',
-           batch_call="robust_control_ros.estimation.simulate.check('estimation_s1')"),
+           batch_call="robust_control_ros.estimation.simulate.check('estimation_s1')", campaign=True),
     System('pmsm_unit', ros=False, loader='robust_control_ros.pmsm.unit_scenarios:load_unit_scenario',
            batch_call='python -m robust_control_ros.pmsm.unit_scenarios pmsm_s7 pmsm_s8'),
 )
@@ -199,6 +203,11 @@ def node_default_scenarios():
         for node, scenario in s.node_defaults.items():
             defaults.setdefault(node, scenario)
     return defaults
+
+
+def campaign_systems():
+    """Names of the systems with robustness campaigns (``robust-control sweep <name>``)."""
+    return tuple(s.name for s in SYSTEMS if s.campaign)
 
 
 def run_outputs():
