@@ -41,6 +41,21 @@ def patient_scenario(name, tmp_path, **changes):
     return path
 
 
+def start_run_until_recording(args, env, timeout_s=90.0):
+    """``robust-control <args>`` as a process, returned once it says it records (its stderr up to then too)."""
+    process = subprocess.Popen([sys.executable, '-m', 'robust_control_ros.cli', *args], env=env,
+                               stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + timeout_s
+    seen = ''
+    while time.monotonic() < deadline:
+        line = process.stderr.readline()
+        seen += line
+        if 'recording to' in line or not line:
+            break
+    assert 'recording to' in seen, seen
+    return process, seen
+
+
 class NodeProcess:
     """A node executable in its own process; output captured for assertions."""
 

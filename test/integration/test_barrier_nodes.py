@@ -22,6 +22,8 @@ from robust_control_ros.bags import read_bag
 from robust_control_ros.ros.bringup import run_scenario
 from robust_control_ros.scenario import load_scenario
 
+from .conftest import start_run_until_recording
+
 PLANT = 'robust_control_ros.nodes.plant_simulator'
 CONTROLLER = 'robust_control_ros.nodes.barrier_controller'
 
@@ -312,17 +314,7 @@ def test_a_run_whose_experiment_never_begins_fails_with_what_it_waited_for(ros_e
 def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
     """SIGINT to `robust-control run`: exit 130, the bag reads back, no period missing before the signal."""
     out = tmp_path / 'run'
-    process = subprocess.Popen([sys.executable, '-m', 'robust_control_ros.cli', 'run', 'barrier_open',
-                                '--out', str(out)], env=ros_env, stderr=subprocess.PIPE, stdout=subprocess.PIPE,
-                               text=True)
-    deadline = time.monotonic() + 90
-    seen = ''
-    while time.monotonic() < deadline:
-        line = process.stderr.readline()
-        seen += line
-        if 'recording to' in line or not line:
-            break
-    assert 'recording to' in seen, seen
+    process, _ = start_run_until_recording(['run', 'barrier_open', '--out', str(out)], ros_env)
     time.sleep(1.5)
     process.send_signal(signal.SIGINT)
     out_text, err_text = process.communicate(timeout=60)

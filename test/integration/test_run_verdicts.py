@@ -11,7 +11,7 @@ import yaml
 from robust_control_ros.ros import bringup
 from robust_control_ros.scenario import load_scenario
 
-from .conftest import NodeProcess
+from .conftest import NodeProcess, start_run_until_recording
 
 #: This file's own domain (the 50-59 range of test/integration), away from the node tests running beside it.
 DOMAIN_ID = '56'
@@ -190,18 +190,8 @@ def test_two_quick_ctrl_c_close_the_bag_without_a_traceback(own_domain, tmp_path
 
     from robust_control_ros.bags import read_bag
     out = tmp_path / 'run'
-    process = subprocess.Popen([sys.executable, '-m', 'robust_control_ros.cli', 'run', 'barrier_open',
-                                '--out', str(out)], env=own_domain, stderr=subprocess.PIPE,
-                               stdout=subprocess.PIPE, text=True)
+    process, _ = start_run_until_recording(['run', 'barrier_open', '--out', str(out)], own_domain, timeout_s=120)
     try:
-        deadline = time.monotonic() + 120
-        seen = ''
-        while time.monotonic() < deadline:
-            line = process.stderr.readline()
-            seen += line
-            if 'recording to' in line or not line:
-                break
-        assert 'recording to' in seen, seen
         time.sleep(1.0)
         process.send_signal(signal.SIGINT)
         time.sleep(0.05)
