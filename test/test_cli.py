@@ -219,3 +219,16 @@ def test_a_node_process_carries_its_enclave_arguments(tmp_path):
                            env=None, extra_args=('--ros-args', '--enclave', '/barrier/probe'))
     process.stop()
     assert process.process.args[-3:] == ['--ros-args', '--enclave', '/barrier/probe']
+
+
+def test_run_with_live_on_a_port_in_use_is_refused_before_anything_starts(tmp_path):
+    import socket
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = _cli('run', 'barrier_open', '--live', str(port), '--out', str(tmp_path / 'out'))
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert result.stderr.strip() == (f'robust-control: configuration error: --live: 127.0.0.1:{port} is in use '
+                                     f'(another live view?); give another port, e.g. --live {port + 1}')
+    assert not (tmp_path / 'out').exists()
