@@ -1,4 +1,4 @@
-# Parameter estimator (spec estimators.md §4.2 with the corrections of reviews/estimators_review.md):
+# Parameter estimator (robust_control_ros/estimation/, the package's settings):
 # defaults of every estimator setting, per plant model.  Read by
 # robust_control_ros.estimation.config.estimator_config(plant_model, overrides); a scenario or a node
 # gives only what differs.  SI units.  `null` means "not set / no limit".
@@ -26,17 +26,17 @@ common:
 
 # [BB] §IV-B electrical test, eq. (10)-(11): R_a, L_a (and the acquisition delay) under a locked rotor.
 dc_locked_rotor:
-  input_delay_samples: 0       # the acquisition measures the terminal voltage (review check 1)
+  input_delay_samples: 0       # the acquisition measures the terminal voltage
   estimator: rls               # online; offline default below
-  offline: {estimator: iv}     # review check 1: IV removes the errors-in-variables bias of L_a
-  p0: 1.0e3                    # review check 1: the sparse Delta-u column needs a weak prior
+  offline: {estimator: iv}     # IV removes the errors-in-variables bias of L_a
+  p0: 1.0e3                    # the sparse Delta-u column needs a weak prior
   trace_max: 1.0e4             # above n p0, so that the bound does not bite at the start
   memory_time: null
   scale: {current: 5.0, voltage: 12.0}
   initial: {R0: 3.0, L0: 6.0e-3}
   limits: {u_sat: null, i_clip: null, i_min: null, u_start: null, omega_lock: 1.0}
   voltage_source: measured     # measured | commanded (the zero-current rule applies to commanded only)
-  min_transitions: 2           # input steps |du| > 5 % U_n per PE window (spec §4.6)
+  min_transitions: 2           # input steps |du| > 5 % U_n per PE window (estimation/persistency.py)
 
 # [BB] §IV-B mechanical test, eq. (12): b_mg, J_mg of the free gear-motor from voltage to speed.
 dc_mechanical:
@@ -46,7 +46,7 @@ dc_mechanical:
   p0: 1.0e3
   trace_max: 1.0e4
   memory_time: null
-  pe: {window: 0.5}            # review check 5 item 6: >= 2 dwells of the 0.25 s staircase
+  pe: {window: 0.5}            # >= 2 dwells of the 0.25 s staircase
   scale: {voltage: 12.0, speed: 100.0}
   initial: {b0: 1.0e-3, J0: 1.0e-4}
   known: {k_t: null, k_t_std: 0.0, R_a: null, R_a_std: 0.0}
@@ -54,9 +54,9 @@ dc_mechanical:
   limits: {u_sat: null, i_clip: null, i_min: null, u_start: null, omega_stick: 1.0}
   voltage_source: measured
   iv_iterations: 3
-  b_share_min: 0.05            # spec §3.2: warn when b R / (b R + k_t^2) is below this
+  b_share_min: 0.05            # warn when b R / (b R + k_t^2) is below this
 
-# Extension of spec §3.2 (dc_motor_inservice, experimental): R_a, L_a and k_t from a running motor.
+# Extension of the DC-motor identification (dc_motor_inservice, experimental): R_a, L_a and k_t from a running motor.
 dc_motor_inservice:
   input_delay_samples: 0
   estimator: rls
@@ -70,9 +70,9 @@ dc_motor_inservice:
   voltage_source: measured
   iv_iterations: 3
 
-# [M] decoupling estimator, spec §1.6 Mode B (default) and Mode A.
+# [M] decoupling estimator, Mode B (default) and Mode A.
 pmsm_dq:
-  input_delay_samples: 1       # the voltages are the controller's commands (review check 1)
+  input_delay_samples: 1       # the voltages are the controller's commands
   estimator: riv               # Mode B: RLS during the warm-up, then recursive IV
   scale: {current: 100.0, voltage: 100.0, coupling: 1.5e5}
   initial: {R0: 0.12, L0: 1.0e-3, Lq0: null, Phi0: 0.12}
@@ -84,8 +84,8 @@ pmsm_dq:
     isotropy_tol: 0.10
     els: false                 # Mode A: extended-LS noise term (first-order noise model, [M] eq. 23)
     recover: zoh               # zoh | ie (Mode A in [M] uses ie)
-    iv_lag: 2                  # review check 3: 3 for a speed differenced from an encoder
-    coupling_kc: 20.0          # review check 3: coupling gate factor k_c
+    iv_lag: 2                  # 3 for a speed differenced from an encoder
+    coupling_kc: 20.0          # coupling gate factor k_c
   flux:
     k_app: null                # H; null = from bandwidth_at_nominal_hz
     bandwidth_at_nominal_hz: 6.0

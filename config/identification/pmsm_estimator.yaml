@@ -1,4 +1,4 @@
-# Online decoupling estimator (spec estimators.md §1.6 Mode B) for the injection run of
+# Online decoupling estimator ([M], Mode B) for the injection run of
 # config/scenarios/identification_pmsm.yaml: overrides of config/estimation/estimator.yaml (pmsm_dq).
 # The machine of config/pmsm/params.yaml is salient (L_d = 27 mH, L_q = 3.4 mH): the anisotropic model.
 known: {pole_pairs: 3}

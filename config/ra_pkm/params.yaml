@@ -1,12 +1,12 @@
-# Planar 3-RRR RA-PKM with a point end-effector (spec ra_pkm.md §1.2).  SI units; angles in rad.
+# Planar 3-RRR RA-PKM with a point end-effector (chapter Sec. 2).  SI units; angles in rad.
 # Single source of these values: robust_control_ros.ra_pkm.params.load_mechanism_params() reads this file.
-# Arithmetic strings ("0.4/sqrt(3)", "210*pi/180") are allowed.  Values marked PROPOSED are the spec's own
-# choices, not the chapter's (the chapter's figures were lost, spec A-1).
+# Arithmetic strings ("0.4/sqrt(3)", "210*pi/180") are allowed.  Values marked PROPOSED are the package's own
+# choices, not the chapter's (the chapter prints no mechanism data).
 # Check values with these numbers: at x = 0, q = (-0.43171784, 1.66267726, -2.52611294, 1.91063324 x3) rad,
-# M_x = 0.175875 I_2 kg, limb block of G = [[3.57333e-3, 4.4667e-4], [4.4667e-4, 8.9333e-4]] kg m^2 (§3.1).
+# M_x = 0.175875 I_2 kg, limb block of G = [[3.57333e-3, 4.4667e-4], [4.4667e-4, 8.9333e-4]] kg m^2.
 
 mechanism:
-  base_side: 0.400                  # m, side L_B of the equilateral base triangle (chapter §3.3)
+  base_side: 0.400                  # m, side L_B of the equilateral base triangle (chapter Sec. 3.3)
   # PROPOSED placement and numbering: B_i = (L_B/sqrt(3)) e(angle_i), centroid at the origin:
   # B_1 = (-0.2, -0.11547), B_2 = (0.2, -0.11547), B_3 = (0, 0.23094) m
   base_angles: ["210*pi/180", "330*pi/180", "90*pi/180"]
@@ -26,14 +26,14 @@ mechanism:
   coulomb_velocity: 0.05            # rad/s, PROPOSED scale of the smooth Coulomb law f_c tanh(qdot/v_c)
   gravity: [0.0, 0.0]               # m/s^2, PROPOSED: gravity normal to the plane (no generalized gravity)
 
-# Energy proxy (spec §6.1): i = c/k_t, copper loss R_a i^2 (direct drive, gear ratio 1 PROPOSED).
+# Energy proxy (the package's, docs/scenarios.md): i = c/k_t, copper loss R_a i^2 (direct drive, gear ratio 1 PROPOSED).
 motor:
   R_a: 0.611                        # Ohm, PROPOSED: Maxon RE30 24 V winding (catalogue value, from memory)
   k_t: 25.9e-3                      # N m/A, PROPOSED: same source
 
 # Overrides of mechanism:, selected by load_mechanism_params(variant=...).
 variants:
-  rotor_inertia:                    # PROPOSED option of §1.2: RE30 rotor inertia on every base joint
+  rotor_inertia:                    # PROPOSED option: RE30 rotor inertia on every base joint
     J_m: 3.35e-6
   segment_mass_0134:                # the other reading of "weight of one arm (134 g)" (A-13): doubles inertias
     m1: 0.134

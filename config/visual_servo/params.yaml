@@ -1,15 +1,15 @@
-# Visual-servo simulator: reference plant RP, arm geometry, camera, markers (spec visual_servo.md §3, §4).
+# Visual-servo simulator: reference plant RP, arm geometry, camera, markers.
 # Single source of these values: robust_control_ros.visual_servo.params reads this file.
-# The chapter gives NO robot or camera-pose data (§0, §11). Every value marked PROPOSED is ours ([OURS] in the
-# spec); only the gravity amplitudes (Table 1 a_phi4, a_phi5) and the camera intrinsics are the chapter's.
+# The chapter gives NO robot or camera-pose data. Every value marked PROPOSED is the package's own;
+# only the gravity amplitudes (Table 1 a_phi4, a_phi5) and the camera intrinsics are the chapter's.
 # Numbers may be arithmetic strings ("pi/2").
 
-# Reference plant RP in V-units (§3.4): torque tau in V (the chapter identifies its model with voltage input).
-# This V-unit table is normative; the SI "physical story" of §3.4 reproduces it only to 0.6 % (review R1.1).
-# Base parameters (§3.2): M11 = pi1 + pi2 c2^2 + pi3 c23^2 + 2 pi4 c2 c23 + Jr1, M22 = pi5 + 2 pi4 c3 + Jr2,
+# Reference plant RP in V-units: torque tau in V (the chapter identifies its model with voltage input).
+# This V-unit table is normative; the SI "physical story" reproduces it only to 0.6 %.
+# Base parameters: M11 = pi1 + pi2 c2^2 + pi3 c23^2 + 2 pi4 c2 c23 + Jr1, M22 = pi5 + 2 pi4 c3 + Jr2,
 # M23 = pi6 + pi4 c3, M33 = pi6 + Jr3, g = [0; pi7 c2 + pi8 c23; pi8 c23].
 # Check values at q = (10, -100, -110) deg: M11 = 0.0334262, M22 = 0.0301923, M23 = 0.0005212, M33 = 0.0135,
-# g = (0, -0.0795194, -0.0791547) V; eig M over all q in [0.01322, 0.04095] V s^2/rad (§3.3).
+# g = (0, -0.0795194, -0.0791547) V; eig M over all q in [0.01322, 0.04095] V s^2/rad.
 arm:
   pi1: 0.00214     # V s^2/rad, I1 + I2a + I3a                         PROPOSED
   pi2: 0.00506     # V s^2/rad, I2t - I2a + m2 lc2^2 + m3 l2^2         PROPOSED
@@ -26,7 +26,7 @@ arm:
   b2: 0.05         # V s/rad                                            PROPOSED
   b3: 0.05         # V s/rad                                            PROPOSED
 
-# Geometry (§3.1) and the constants of the payload variant (§3.4).
+# Geometry and the constants of the payload variant.
 geometry:
   d1: 0.20         # m, shoulder height above the base point           PROPOSED
   l2: 0.15         # m, shoulder to elbow                               PROPOSED
@@ -34,9 +34,9 @@ geometry:
   K_u: 2.0124      # N m/V, actuator gain (converts a payload in kg to V-units)  PROPOSED
   g0: 9.81         # m/s^2
 
-# Fixed camera (eye-to-hand), eq. (8) read as in §4.2: camera axes c1 = +Y, c2 = +Z, c3 = +X; lens centre at
+# Fixed camera (eye-to-hand), eq. (8) read as: camera axes c1 = +Y, c2 = +Z, c3 = +X; lens centre at
 # robot (D, Y0, Z0); (y, z) = alpha lambda/(lambda - X3) R2(theta) (X1, X2) px from the principal point;
-# pixel column u = u0 + y, row v = v0 - z. The principal point sits on a pixel centre (review C5.1).
+# pixel column u = u0 + y, row v = v0 - z. The principal point sits on a pixel centre (the package's convention).
 # Check values: base B = (0, -101.2) px, shoulder S = (0, -9.2) px; calibration pose (90, 0, 0) deg gives
 # E = (69.0, -9.2), T = (138.0, -9.2) px.
 camera:

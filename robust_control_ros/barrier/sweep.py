@@ -1,4 +1,4 @@
-"""Robustness sweep: the frozen controllers on random barriers (spec §6.3 mismatch, widened to a population).
+"""Robustness sweep: the frozen controllers on random barriers (the S-scenarios' mismatch, docs/evaluation.md, widened to a population).
 
 Each random plant is S0's switched plant with the inertia (J_scale), the friction (fr_scale), the
 torque constant k_t and the armature resistance R_a each drawn uniformly within ±20 % of nominal,
@@ -40,7 +40,7 @@ class SweepPlant:
     Attributes
     ----------
     J_scale, fr_scale : float
-        Inertia and friction multipliers (spec §1.8 mismatch).
+        Inertia and friction multipliers (the plant mismatch of the scenarios, docs/scenarios.md).
     k_t_scale, R_a_scale : float
         Multipliers of the plant's torque constant and armature resistance.
     tau_w0 : float
@@ -100,7 +100,7 @@ class SweepResult:
     plants : tuple of SweepPlant
     controllers : tuple of EvaluationController
     metrics : dict
-        ``controller key -> list`` of spec §6.4 metric dicts, one per plant.
+        ``controller key -> list`` of opening metric dicts (docs/evaluation.md), one per plant.
     seed : int
     wall_time_s : float
         Wall time of the sweep, s.
