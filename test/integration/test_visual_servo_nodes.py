@@ -199,16 +199,13 @@ class _Loop:
         names, position = self.phis[key]
         return dict(zip(names, position)), state, command
 
-    def phi(self, values, status):
-        """Publish φ directly (as a tracker would); return (controller_state row, command)."""
-        stamp = self._next_stamp()
+    def publish_phi(self, stamp, values, status):
+        """Publish φ directly, as a tracker would (but from this probe: another publisher than the tracker)."""
         msg = JointState()
         msg.header.stamp = ns_to_stamp(stamp)
         msg.name = list(topics.PHI_NAMES) + [topics.STATUS_NAME]
         msg.position = [float(v) for v in values] + [float(status)]
-        n = len(self.commands)
         self.phi_pub.publish(msg)
-        return self._answer(stamp // 1000, n)
 
     def count(self, node, key):
         return int(self.diagnostics.value(node, f'fault.{key}') or 0)
@@ -308,12 +305,18 @@ def test_unreadable_image_gives_the_safe_output(loop):
     _assert_law(*loop.frame(GOOD))
 
 
-def test_non_finite_phi_is_refused_and_the_law_recovers(loop):
-    for values, status in (([0.1, math.nan, 0.2], 0.0), ([math.inf, 0.0, 0.0], 1.0), (Q0, 9.0)):
-        state, command = loop.phi(values, status)
-        _assert_safe(state, command, 'rejected_phi')
-    state, command = loop.phi(Q0, 0.0)
-    assert state['fault'] == 0.0 and not np.allclose(command, G_HAT_W1)
+def test_phi_from_another_publisher_than_the_tracker_is_refused_and_the_law_goes_on(loop):
+    """φ from this probe (not the scenario's feature_tracker, which the controller locked onto) is never answered,
+    finite or not; it is counted (``fault.foreign_phi``) and the law goes on from the tracker's frames.  (How the
+    controller treats a non-finite φ of its tracker: test/visual_servo/test_supervised.py.)"""
+    foreign = []
+    for values, status in (([0.1, math.nan, 0.2], 0.0), (Q0, 0.0)):
+        stamp = loop._next_stamp()
+        foreign.append(stamp // 1000)
+        loop.publish_phi(stamp, values, status)
+        _assert_law(*loop.frame(GOOD))          # frames keep coming: the watchdog never sees a gap
+    assert not [key for key in foreign if key in loop.states], 'a foreign φ was answered'
+    assert loop.spin_until(lambda: loop.count('visual_servo_controller', 'foreign_phi') >= 1, timeout=5.0)
 
 
 def test_stale_phi_holds_the_brakes_until_a_new_start(loop):
@@ -380,7 +383,7 @@ def test_set_point_changes_at_run_time(loop):
 def test_refusals_are_counted_on_diagnostics_and_the_nodes_stop_cleanly(loop):
     wanted = {('feature_tracker', 'no_marker'), ('feature_tracker', 'merged'), ('feature_tracker', 'bad_input'),
               ('feature_tracker', 'border'), ('visual_servo_controller', 'lost_feature'),
-              ('visual_servo_controller', 'rejected_phi'), ('visual_servo_controller', 'rejected_reference')}
+              ('visual_servo_controller', 'foreign_phi'), ('visual_servo_controller', 'rejected_reference')}
     assert loop.spin_until(lambda: all(loop.count(n, k) >= 1 for n, k in wanted), timeout=5.0), \
         {(n, k): loop.count(n, k) for n, k in wanted}
     assert loop.diagnostics.worst_level('feature_tracker') >= 1
