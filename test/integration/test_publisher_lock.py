@@ -200,6 +200,12 @@ node = rclpy.create_node('intruder')
 pub = node.create_publisher(Float64MultiArray, '/barrier/commands', 10)
 msg = Float64MultiArray(data=[0.9])
 print('ready', flush=True)
+# from the moment the run's controller commands the plant on (a writer that comes before it and sends first is
+# taken until the graph shows the controller: docs/security.md, "What is not protected")
+def controller_up():
+    return any(i.node_name == 'barrier_controller' for i in node.get_publishers_info_by_topic('/barrier/commands'))
+while not controller_up():
+    rclpy.spin_once(node, timeout_sec=0.05)
 while True:
     pub.publish(msg)
     rclpy.spin_once(node, timeout_sec=0.02)
@@ -208,9 +214,9 @@ while True:
 
 @pytest.mark.slow
 def test_a_run_with_a_foreign_commander_says_so_in_its_summary(ros_env, ros_context, tmp_path):
-    """`barrier_open` with a foreign node sending duty 0.9 the whole run: the plant refuses every one of them (each
-    duty applied is one the controller commanded), and summary.json carries the refusals in the plant's status: how
-    many, from whom, and a WARN level."""
+    """`barrier_open` with a foreign node sending duty 0.9 from the moment the controller is up: the plant refuses
+    every one of them (each duty applied is one the controller commanded), summary.json carries the refusals in the
+    plant's status (how many, from whom, a WARN level) and the run fails its verdict."""
     intruder = subprocess.Popen([sys.executable, '-c', INTRUDER], env=ros_env, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
     try:
