@@ -14,7 +14,8 @@ and admits the messages of one writer only:
   lists it (a controller that restarted has a new GID: the old one must be gone first).
 
 Every refused message is counted per foreign GID; :meth:`SourceLock.report` says what to publish on
-``/diagnostics``.  The lock never imports rclpy: the node hands it a ``graph`` function (docs/faults.md,
+``/diagnostics``, naming each publisher as the graph names it at report time (a writer's endpoint is often
+discovered before its node's name: it is named as soon as the graph knows it).  The lock never imports rclpy: the node hands it a ``graph`` function (docs/faults.md,
 "foreign publisher").
 """
 import time
@@ -68,7 +69,8 @@ class SourceLock:
         first writer whose message arrives.
     graph : callable, optional
         ``graph() -> iterable of (node_name, gid_bytes)``: the stream's publishers as the ROS graph knows them now
-        (fully qualified node names).  None: no graph, first come first taken, never released but by reset.
+        (fully qualified node names; None for a writer whose node the graph has not named yet, which counts as
+        not listed until it is).  None: no graph, first come first taken, never released but by reset.
     graph_interval_s : float, optional
         The graph is asked at most this often, s (default 0.1), and only for a GID it does not list or lists as a
         writer of an expected node (a successor of the writer taken): a flood from a known foreign writer costs a
@@ -166,10 +168,11 @@ class SourceLock:
 
         A publisher taken as the first to send is looked up in the graph here (at the reporting rate), so that it
         is named, and known as an expected one if it is one."""
-        if self._owner is not None and not self._verified:
-            # taken before the graph named it: name it now, and know it is an expected one if it is
+        unnamed = [gid for gid in self._refused if gid not in self._names]
+        if (self._owner is not None and not self._verified) or unnamed:
+            # taken, or refused, before the graph named it: name it now (and know an expected one for what it is)
             self._ask_graph()
-            if self._listed.get(self._owner) in self.expected:
+            if self._owner is not None and self._listed.get(self._owner) in self.expected:
                 self._verified = True
         new = self._refused_total - self._reported_total
         self._reported_total = self._refused_total
@@ -202,7 +205,8 @@ class SourceLock:
         if self._asked_at is not None and now - self._asked_at < self._graph_interval_s:
             return
         self._asked_at = now
-        self._listed = {bytes(gid): str(node) for node, gid in self._graph()}
+        # a writer the graph lists before it knows its node's name (None) counts as not listed yet
+        self._listed = {bytes(gid): str(node) for node, gid in self._graph() if node is not None}
         self._names.update(self._listed)
         if self._owner is not None and self._owner in self._listed:
             self._owner_listed = True

@@ -160,3 +160,26 @@ def test_a_publisher_taken_before_the_graph_named_it_is_named_at_the_next_report
     clock.t += 1.0
     assert not lock.admit(B)                  # the owner is known as the expected one now: B cannot displace it
     assert lock.report().values['commands.switched'] == 0
+
+
+def test_a_foreign_publisher_the_graph_could_not_name_yet_is_named_when_it_can():
+    graph, clock = Graph((CONTROLLER, A), (None, C)), Clock()   # C's endpoint known, its node's name not yet
+    lock = _lock(graph, clock)
+    assert lock.admit(A)
+    assert [lock.admit(C) for _ in range(3)] == [False] * 3
+    assert lock.report().values['commands.refused_from'] == f'{describe_gid(C)}: 3'
+    graph.publishers = [(CONTROLLER, A), ('/intruder', C)]
+    clock.t += 1.0
+    report = lock.report()                   # named at report time, though C sent nothing since
+    assert report.values['commands.refused_from'] == '/intruder: 3'
+    assert '/intruder' in report.message
+
+
+def test_an_expected_publisher_not_named_yet_is_taken_first_and_then_known():
+    graph, clock = Graph((None, A)), Clock()
+    lock = _lock(graph, clock)
+    assert lock.admit(A) and lock.owner_name == describe_gid(A)   # no expected writer listed: the first to send
+    graph.publishers = [(CONTROLLER, A), (None, B)]
+    clock.t += 1.0
+    assert lock.report().values['commands.publisher'] == CONTROLLER
+    assert not lock.admit(B)                  # the owner is verified now: an unnamed writer cannot displace it

@@ -21,6 +21,8 @@ LEVEL_BYTES = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: Diag
 
 #: Diagnostics topic; absolute so that a node in a namespace still reports to the aggregator.
 DIAGNOSTICS_TOPIC = '/diagnostics'
+#: The node name the ROS graph gives an endpoint whose node it has not discovered yet.
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'
 
 
 def format_value(value):
@@ -288,7 +290,8 @@ def locked_subscription(node, reporter, msg_type, topic, callback, qos, expected
     expected = [f'{namespace}/{n}' for n in expected_nodes]
 
     def graph():
-        return [(f'{i.node_namespace.rstrip("/")}/{i.node_name}', bytes(i.endpoint_gid))
+        return [(None if i.node_name == UNKNOWN_NODE_NAME else f'{i.node_namespace.rstrip("/")}/{i.node_name}',
+                 bytes(i.endpoint_gid))
                 for i in node.get_publishers_info_by_topic(stream)]
 
     lock = SourceLock(topic.rsplit('/', 1)[-1], stream, expected, graph)

@@ -192,8 +192,6 @@ def test_a_foreign_command_publisher_is_refused_by_the_can_bridge(start_node, pr
 
 
 #: A foreign node beside a run: duty 0.9 on /barrier/commands at 50 Hz until killed; ``ready`` once matched.
-#: How the ROS graph names a node whose name has not been discovered yet.
-UNKNOWN_NODE = '_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'
 
 INTRUDER = """
 import rclpy
@@ -231,10 +229,10 @@ def test_a_run_with_a_foreign_commander_says_so_in_its_summary(ros_env, ros_cont
     plant = summary['loop_statistics']['plant_simulator: plant']
     assert plant['commands.publisher'] == '/barrier/barrier_controller'
     assert plant['commands.refused'] > 0 and plant['fault.foreign_commands'] == plant['commands.refused']
-    # named as the graph names the intruder: on a loaded machine its name may not have been discovered yet
+    # named once the graph knows the intruder's name (on a loaded machine its endpoint comes first)
     who, _, count = plant['commands.refused_from'].rpartition(': ')
     assert int(count) == int(plant['commands.refused']), plant['commands.refused_from']
-    assert who in ('/intruder', UNKNOWN_NODE), who
+    assert who == '/intruder', who
     assert plant['level'] == WARN_LEVEL and who in plant['message'], plant['message']
     # every duty the plant applied is one the controller commanded (or the safe 0), never the foreign 0.9
     bag = read_bag(summary['bag'], ['/barrier/plant_state', '/barrier/controller_state'])
