@@ -29,7 +29,7 @@ _TYPE_TEXT = {'bool': 'a boolean', 'int': 'an integer', 'float': 'a number', 'st
               'float[]': 'a list of numbers', 'str[]': 'a list of strings'}
 
 
-def _kind_of(value):
+def kind_of(value):
     """Parameter kind of a Python value: 'bool', 'int', 'float', 'str' or one of those + '[]'."""
     if isinstance(value, bool):
         return 'bool'
@@ -102,7 +102,7 @@ class ParameterSpec:
     read_only: bool = False
 
     def __post_init__(self):
-        kind = _kind_of(self.default)
+        kind = kind_of(self.default)
         if kind not in _TYPE_TEXT:
             raise ConfigError(self.name, f'default {self.default!r} has an unsupported type {kind} '
                                          f'(use bool, int, float, str or a non-empty list of one)')
@@ -121,7 +121,7 @@ class ParameterSpec:
     @property
     def kind(self):
         """'bool', 'int', 'float', 'str', or one of those followed by '[]' for a list."""
-        return _kind_of(self.default)
+        return kind_of(self.default)
 
     def accepted(self):
         """Text of the accepted values, e.g. ``'a finite number in [0.01, 10] Ohm'``."""
@@ -145,7 +145,7 @@ class ParameterSpec:
 
     def coerce(self, value):
         """Return ``value`` in the parameter's type where that loses nothing (int -> float)."""
-        kind, got = self.kind, _kind_of(value)
+        kind, got = self.kind, kind_of(value)
         if kind == 'float' and got == 'int':
             return float(value)
         if kind == 'float[]' and got in ('int[]', 'float[]'):
@@ -167,7 +167,7 @@ class ParameterSpec:
         str or None
         """
         kind = self.kind
-        got = _kind_of(value)
+        got = kind_of(value)
         compatible = (got == kind or (kind == 'float' and got == 'int')
                       or (kind == 'float[]' and got == 'int[]') or (kind.endswith('[]') and got == '[]'))
         if not compatible:

@@ -10,7 +10,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from robust_control_ros import config_values as cv
 from robust_control_ros import systems
 from robust_control_ros.errors import ConfigError
-from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters, parameter_overrides
+from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters, kind_of, parameter_overrides
 from robust_control_ros.scenario import load_scenario
 
 DEFAULT_SCENARIO = systems.DEFAULT_SCENARIO
@@ -86,14 +86,11 @@ def scenario_spec(key, value, constraint, read_only=False):
     A constraint the default does not meet (a field matched by name only) is dropped.
     """
     description = f'scenario entry {key}'
-    plain = ParameterSpec(key, value, description=description, read_only=read_only)
-    if not constraint:
-        return plain
-    kind = constraint['kind']
+    kind = constraint['kind'] if constraint else None
     extra = {}
     if kind == 'choice' and isinstance(value, str):
         extra = {'choices': constraint['choices']}
-    elif kind in ('float', 'int') and plain.kind in ('float', 'int'):
+    elif kind in ('float', 'int') and kind_of(value) in ('float', 'int'):
         lo, hi = constraint['lo'], constraint['hi']
         extra = {'unit': constraint['unit'], 'min': None if constraint['lo_open'] else lo,
                  'max': None if constraint['hi_open'] else hi}
@@ -101,9 +98,9 @@ def scenario_spec(key, value, constraint, read_only=False):
                   f'< {hi:g}' if constraint['hi_open'] and hi is not None else '']
         if any(bounds):
             extra['description'] = f'{description}; must be {" and ".join(b for b in bounds if b)}'
-    if not extra:
-        return plain
-    try:
-        return ParameterSpec(key, value, **{'description': description, 'read_only': read_only, **extra})
-    except ConfigError:
-        return plain
+    if extra:
+        try:
+            return ParameterSpec(key, value, **{'description': description, 'read_only': read_only, **extra})
+        except ConfigError:
+            pass                                 # the default does not meet it: a field matched by name only
+    return ParameterSpec(key, value, description=description, read_only=read_only)
