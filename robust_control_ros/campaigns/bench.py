@@ -14,8 +14,9 @@ import time
 
 __all__ = ['DEFAULT_SAMPLES', 'measure', 'run_bench', 'main']
 
-#: Samples timed per system (about 10-30 s of work on one core each).
-DEFAULT_SAMPLES = {'barrier': 60, 'pmsm': 12, 'ra_pkm': 40, 'visual_servo': 40, 'estimation': 10}
+#: Samples timed per system (about 2-20 s of work on one core each, idle): an even number of the campaign's
+#: chunks, so that two workers share them evenly (PMSM once had 12 samples = 3 chunks of 4: 2 workers ≤ 1.5×).
+DEFAULT_SAMPLES = {'barrier': 60, 'pmsm': 48, 'ra_pkm': 40, 'visual_servo': 40, 'estimation': 10}
 
 
 def _warm(document):

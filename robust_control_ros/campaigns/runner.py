@@ -79,7 +79,7 @@ def _client(workers, scheduler):
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError('--scheduler', f'cannot reach a Dask scheduler at {scheduler}: {exc}') from None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=':0',
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address='127.0.0.1:0',
                            silence_logs=40)
     return Client(cluster), cluster
 

@@ -104,6 +104,21 @@ def test_small_campaign_on_a_local_cluster_of_two_processes(tmp_path, capsys):
                                     '--fail-under', rate))[0] == 0
 
 
+def test_the_embedded_cluster_serves_the_dashboard_it_prints_on_this_host_only():
+    import urllib.request
+    from urllib.parse import urlparse
+    from robust_control_ros.campaigns.runner import _client, _dashboard
+    client, local = _client(1, None)
+    try:
+        link = _dashboard(client)
+        assert urlparse(link).hostname == '127.0.0.1', link
+        with urllib.request.urlopen(link, timeout=60) as page:   # /status, served by bokeh
+            assert page.status == 200 and b'<html' in page.read(4096).lower()
+    finally:
+        client.close()
+        local.close()
+
+
 @pytest.fixture(scope='module')
 def cluster():
     """A LocalCluster of two worker processes that the resumed campaign reaches by its address."""
