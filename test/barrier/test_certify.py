@@ -34,7 +34,7 @@ def test_prop2_negative_lower_bound_needs_no_endpoint_argument():
     assert cert.proved and -0.001 <= cert.lower_bound < 0.0
 
 
-def test_xi_maximum_section_3_4_numerical():
+def test_xi_maximum_of_prop_2():
     a = np.linspace(0.0, 1.0, 2_000_001)
     values = certify.xi(a)
     k = int(np.argmax(values))
@@ -64,7 +64,7 @@ def test_lemma_1_refuses_a_bound_below_the_supremum():
 
 
 # ------------------------------------------------------------------------------------------------ algebra
-def test_psi_bar_closed_form_equals_eq_21_section_3_5():
+def test_psi_bar_closed_form_equals_eq_21():
     """Step 1 of the proof: Psi((1 - a)/2, V cos s) from (21) equals the closed form, both halves."""
     a = np.linspace(-1.0, 1.0, 81)
     s = np.linspace(0.02, 0.5 * math.pi, 80)
@@ -73,7 +73,7 @@ def test_psi_bar_closed_form_equals_eq_21_section_3_5():
     np.testing.assert_allclose(certify.psi_bar(A, S), from_21, atol=1e-10, rtol=0)
 
 
-def test_psi_bar_matches_spec_phi_form_section_3_5():
+def test_psi_bar_matches_the_phi_form_of_the_lemma_1_proof():
     phi = lambda t: np.sin(t) / t                       # noqa: E731
     dphi = lambda t: (t * np.cos(t) - np.sin(t)) / t ** 2   # noqa: E731
     a = np.linspace(0.01, 0.99, 50)
@@ -110,7 +110,7 @@ def test_psi_bar_non_increasing_in_s_and_non_negative():
     assert np.all(values <= 0.5 * certify.xi(a)[None, :] + 1e-13)
 
 
-def test_psi_grid_section_3_4_within_proved_bound():
+def test_psi_grid_within_the_lemma_1_bound():
     """Numerical evidence on a grid e/V <= 1 - 1e-6 (float64): below the proved bound."""
     bound = certify.prove_lemma_1().upper_bound
     e = V_HAT * np.linspace(0.0, 1.0 - 1e-6, 401)

@@ -47,7 +47,7 @@ def test_log_is_on_the_period_grid(p, ref):
     assert log.theta_m[0] == 0.0 and log.i_mean[0] > 0.0
 
 
-def test_feedforward_only_runs_ahead_on_the_real_driver_section_6_5(p, ref):
+def test_feedforward_only_runs_ahead_on_the_real_driver(p, ref):
     ff = FeedbackLinearisingPD(p, 0.0, 0.0)
     on_model = simulate_opening(BarrierPlant(p, mode='paper_avg'), ff, ref).metrics()
     on_switched = simulate_opening(BarrierPlant(p), ff, ref).metrics()
@@ -61,7 +61,7 @@ def test_feedforward_only_runs_ahead_on_the_real_driver_section_6_5(p, ref):
     assert corrected['nrmse_window'] < 0.5 * on_switched['nrmse_window']
 
 
-def test_production_pd_baseline_ends_short_of_the_stop_section_6_5(p, ref):
+def test_production_pd_baseline_ends_short_of_the_stop(p, ref):
     m = simulate_opening(BarrierPlant(p), ProductionPD(0.16, 0.02), ref).metrics()
     assert m['t99'] is not None
     assert m['t_stop'] is None                            # proportional-only position action

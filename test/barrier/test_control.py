@@ -19,7 +19,7 @@ def p():
     return default_barrier_params()
 
 
-def test_fl_pd_law_section_6_1(p):
+def test_fl_pd_law_of_eqs_24_and_35(p):
     ctl = FeedbackLinearisingPD(p, k_p=6.8059, k_d=0.3257)
     ref = ReferenceSample(1.0, 150.0, 200.0, 12.0)
     meas = BarrierMeasurement(149.0, 195.0)
@@ -36,7 +36,7 @@ def test_fl_pd_law_section_6_1(p):
     assert abs(drv.averaged_voltage(cmd.delta, e, p.V_hat) - cmd.u) <= 0.01001 * width
 
 
-def test_fl_pd_saturates_section_3_3(p):
+def test_fl_pd_saturates_through_the_inverse_eq_19(p):
     ctl = FeedbackLinearisingPD(p, k_p=6.8059, k_d=0.3257)
     e = p.k_t * 100.0
     high = ctl.update(0.0, BarrierMeasurement(0.0, 100.0), ReferenceSample(0.0, 50.0, 100.0, 20.0))
@@ -48,7 +48,7 @@ def test_fl_pd_saturates_section_3_3(p):
     assert low.delta == pytest.approx(drv.duty_min(e, p.V_hat), abs=1e-12)
 
 
-def test_fl_pd_bias_correction_section_6_1(p):
+def test_fl_pd_bias_correction(p):
     plain = FeedbackLinearisingPD(p, 6.8059, 0.3257)
     corrected = FeedbackLinearisingPD(p, 6.8059, 0.3257, bias_correction=True)
     ref, meas = ReferenceSample(0.0, 100.0, 250.0, 20.0), BarrierMeasurement(100.0, 250.0)
@@ -67,7 +67,7 @@ def test_fl_pd_accepts_a_reference_object(p):
     assert ctl.update(1.0, meas, ref) == ctl.update(1.0, meas, ref.sample(1.0))
 
 
-def test_production_pd_section_6_2(p):
+def test_production_pd_acts_on_the_duty_cycle(p):
     ctl = ProductionPD(k_pb=0.16, k_db=0.02)
     cmd = ctl.update(0.0, BarrierMeasurement(100.0, 200.0), ReferenceSample(0.0, 101.0, 210.0, 99.0))
     assert cmd.delta == pytest.approx(0.16 * 1.0 + 0.02 * 10.0)

@@ -19,7 +19,7 @@ def p():
     return default_barrier_params()
 
 
-def test_rectified_voltage_section_1_6(p):
+def test_rectified_voltage_of_eq_13b(p):
     assert drv.rectified_voltage(p, 0.0) == 0.0
     assert drv.rectified_voltage(p, 0.5 * p.T) == pytest.approx(p.V_hat, rel=1e-12)
     tau = np.linspace(0.0, p.T, 101)
@@ -42,7 +42,7 @@ def test_averaged_voltage_eq_14_is_period_mean():
 
 @pytest.mark.parametrize('e, u_m, u_M', [(0.0, 0.0, 21.608), (10.0, 9.528, 22.080), (17.5, 16.029, 23.078),
                                          (20.0, 18.063, 23.544), (25.0, 21.908, 24.700), (30.0, 25.398, 26.209)])
-def test_extreme_points_section_3_1(e, u_m, u_M):
+def test_extreme_points_eqs_15_16(e, u_m, u_M):
     V = 33.941
     assert drv.voltage_min(e, V) == pytest.approx(u_m, abs=5e-4)
     assert drv.voltage_max(e, V) == pytest.approx(u_M, abs=5e-4)
@@ -57,13 +57,13 @@ def test_extreme_points_section_3_1(e, u_m, u_M):
 
 @pytest.mark.parametrize('e, c', [(5, 0.117), (10, 0.472), (15, 1.073), (17.5, 1.471), (20, 1.937),
                                   (21.66, 2.286), (25, 3.092)])
-def test_driver_bias_values_section_1_7(e, c):
+def test_driver_bias_of_the_ideal_diode_average(e, c):
     # the third decimal of c(e) (exact quadrature)
     assert drv.driver_bias(e, 33.94) == pytest.approx(c, abs=1.5e-3)
     assert drv.driver_bias(e, 33.94) == pytest.approx(e - drv.voltage_min(e, 33.94), abs=1e-12)
 
 
-def test_ideal_average_matches_quadrature_of_ideal_switch_section_1_7():
+def test_ideal_average_matches_quadrature_of_ideal_switch():
     # L_a -> 0, V_D -> 0: current only where v+ > e inside the on window; terminal at e elsewhere
     tau = (np.arange(400000) + 0.5) / 400000
     for e in (3.0, 12.0, 21.0):
@@ -73,7 +73,7 @@ def test_ideal_average_matches_quadrature_of_ideal_switch_section_1_7():
             assert drv.ideal_average_voltage(delta, e, V_HAT) == pytest.approx(ua.mean(), abs=2e-4)
 
 
-def test_normalisation_identities_section_3_2():
+def test_normalisation_identities_eqs_17_to_21():
     # e/V_hat in [0, 0.999] x delta_tilde in [0, 1], tolerance 1e-10
     e = np.linspace(0.0, 0.999, 401)[:, None] * V_HAT
     dt = np.linspace(0.0, 1.0, 401)[None, :]
@@ -93,7 +93,7 @@ def test_normalisation_identities_section_3_2():
     assert np.min(psi[:, dt[0] <= 0.5]) >= -1e-10
 
 
-def test_psi_bound_lemma_1_section_3_4_and_8_item_4():
+def test_psi_bound_of_lemma_1_and_antisymmetry_of_lemma_2():
     # the 4001 x 4001 grid with e/V_hat up to 1 - 1e-6, in row blocks
     ratios = np.linspace(0.0, 1.0 - 1e-6, 4001)
     dt = np.linspace(0.0, 1.0, 4001)[None, :]
@@ -110,7 +110,7 @@ def test_psi_bound_lemma_1_section_3_4_and_8_item_4():
     assert low_min >= -1e-6
 
 
-def test_prop_1_random_round_trip_section_3_4():
+def test_prop_1_random_round_trip():
     rng = np.random.default_rng(1)
     n = 200000
     e = rng.uniform(0.0, 1.0 - 1e-3, n) * V_HAT
@@ -123,7 +123,7 @@ def test_prop_1_random_round_trip_section_3_4():
     np.testing.assert_array_equal(u_s, u)
 
 
-def test_fl_inverse_range_and_saturation_section_8_item_5():
+def test_fl_inverse_eq_19_range_and_saturation():
     rng = np.random.default_rng(2)
     n = 50000
     e = rng.uniform(0.0, 1.0 - 1e-3, n) * V_HAT
@@ -146,7 +146,7 @@ def test_fl_inverse_range_and_saturation_section_8_item_5():
     assert np.all(np.diff(d_line) >= 0.0)
 
 
-def test_fl_inverse_clamps_back_emf_section_3_3():
+def test_fl_inverse_clamps_back_emf():
     # negative back-EMF (pushed backwards) is treated as 0; e >= V_hat as (1 - 1e-3) V_hat
     assert drv.fl_inverse(10.0, -5.0, V_HAT) == drv.fl_inverse(10.0, 0.0, V_HAT)
     e_c = (1.0 - 1e-3) * V_HAT

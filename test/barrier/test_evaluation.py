@@ -71,7 +71,7 @@ def test_scenario_s0_is_nominal_with_design_reference_and_lmi_20_gains():
 
 
 @pytest.mark.parametrize('scenario', [s for s in SCENARIO_IDS if s != 'S0'])
-def test_scenario_file_differs_from_s0_only_by_its_section_6_3_change(scenario):
+def test_scenario_file_differs_from_s0_only_by_its_plant_change(scenario):
     s0 = load_scenario('barrier_S0').sections
     other = load_scenario(f'barrier_{scenario}').sections
     expected_plant = dict(s0['plant'], **PLANT_CHANGES[scenario])
@@ -125,7 +125,7 @@ def test_lmi_beats_the_baseline_nominally_by_3_8_to_5_1(table):
 
 
 # ------------------------------------------------------------------------------------------- S0 checks
-def test_bias_corrected_inverse_section_6_1(s0_checks, table):
+def test_bias_corrected_inverse_on_s0(s0_checks, table):
     for controller, values in CHECK_VALUES['s0_checks']['S0'].items():
         if controller == 'wrong_sign':
             continue
@@ -136,7 +136,7 @@ def test_bias_corrected_inverse_section_6_1(s0_checks, table):
     assert s0_checks.cell('S0', 'lmi_10_pi6_bias')['nrmse_window'] < table.cell('S0', 'lmi_10_pi6')['nrmse_window']
 
 
-def test_wrong_sign_feedback_fails_section_5_1(s0_checks):
+def test_wrong_sign_feedback_of_the_printed_eq_32_fails(s0_checks):
     """K = [−3.385, −0.2677] (b2 of the printed (32)): NRMSE 1.50 / 0.94, the bar stalls at 36°."""
     expected = {'S0': {'wrong_sign': CHECK_VALUES['s0_checks']['S0']['wrong_sign']}}
     results = compare_with_check_values(s0_checks, expected, TOLERANCE)
@@ -163,7 +163,7 @@ def test_error_sign_flip_is_the_law_with_negated_gains():
 
 
 # ------------------------------------------------------------------------------------------- baseline
-def test_baseline_tuning_protocol_section_6_2():
+def test_baseline_tuning_protocol():
     tuning = tune_baseline()
     expected = CHECK_VALUES['baseline_protocol']
     assert len(tuning.trials) == len(KP_GRID) * len(KD_GRID) == expected['tried']

@@ -70,7 +70,7 @@ def _sorted_poles(poles):
 
 
 # ------------------------------------------------------------------------------------------------ error model (34)
-def test_error_model_section_5_1_signs_and_numbers(p):
+def test_error_model_eq_34_signs_and_numbers(p):
     m = lmi.error_model(p)
     assert m.a22 == pytest.approx(-10.906, rel=1e-4)
     assert m.b2 == pytest.approx(-139.345, rel=1e-5)
@@ -97,7 +97,7 @@ def test_error_model_vertices_are_plus_minus_20_percent(p, settings):
 
 # ------------------------------------------------------------------------------------------------ trade-off (Fig. 10)
 @pytest.mark.parametrize('theta, table', [(PI_6, TABLE_PI_6), (PI_18, TABLE_PI_18)], ids=['pi_6', 'pi_18'])
-def test_tradeoff_tables_section_5_6_within_1_percent(curves, theta, table):
+def test_tradeoff_curves_of_fig_10_within_1_percent(curves, theta, table):
     curve = curves[round(theta, 12)]
     for alpha, (gamma, hinf, k_p, k_d, poles) in table.items():
         d = curve[alpha]
@@ -144,7 +144,7 @@ def test_k_p_saturates_at_rho_squared_over_b2(p, curves):
 
 
 # ------------------------------------------------------------------------------------------------ operating points
-def test_operating_points_section_6(p, settings):
+def test_operating_points_of_fig_10(p, settings):
     designs = lmi.operating_point_designs(p, settings=settings)
     expected = [((10.0, PI_6), (3.385, 0.2677)), ((20.0, PI_6), (6.806, 0.3257)), ((30.0, PI_18), (8.763, 0.4203))]
     assert len(designs) == len(expected)
@@ -191,7 +191,7 @@ def test_prop3_refuses_design_failing_a_region_check(p, settings):
     assert info.value.excess == pytest.approx(-28.145 + 30.0, abs=0.01)
 
 
-def test_prop3_status_rule_of_review_correction_5(p, settings):
+def test_prop_3_check_accepts_optimal_inaccurate_only_when_allowed(p, settings):
     # unscaled, CLARABEL returns optimal_inaccurate at (36, pi/18): accepted after the checks,
     # refused when inaccurate statuses are not accepted
     unscaled = replace(settings, scaling_enabled=False)
@@ -203,7 +203,7 @@ def test_prop3_status_rule_of_review_correction_5(p, settings):
     assert info.value.check == 'status' and info.value.status == 'optimal_inaccurate'
 
 
-def test_state_scaling_gives_identical_gains_section_5_4(p, settings):
+def test_state_scaling_gives_identical_gains(p, settings):
     unscaled = replace(settings, scaling_enabled=False)
     for alpha, theta in ((10.0, PI_6), (20.0, PI_6), (30.0, PI_18)):
         a = lmi.design_pd_gains(p, alpha, theta, settings=settings)
@@ -212,7 +212,7 @@ def test_state_scaling_gives_identical_gains_section_5_4(p, settings):
         assert a.gamma == pytest.approx(b.gamma, rel=1e-4)
 
 
-def test_hinf_numerical_agrees_with_closed_form_section_5_5(p):
+def test_hinf_numerical_agrees_with_closed_form(p):
     m = lmi.error_model(p)
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -237,7 +237,7 @@ def test_paper_robust_variant_38_is_inactive(p, settings):
         assert paper.gamma == pytest.approx(nominal.gamma, rel=1e-4)
 
 
-def test_full_robust_variant_section_5_3(p, settings):
+def test_full_robust_variant_of_eq_38(p, settings):
     d = lmi.design_pd_gains(p, 10.0, PI_6, settings=settings, robust='full')
     assert d.gamma == pytest.approx(83.58, rel=1e-3)
     np.testing.assert_allclose(d.K, [[2.941, 0.2227]], rtol=1e-3)
@@ -275,7 +275,7 @@ def test_wrong_sign_b_gives_negative_gains_D1(p, settings):
     ((8.763, 0.4203), 0.755, 0.800, 1.60),
     ((11.48, 0.467), None, None, 1.39),
 ], ids=['L10', 'L20', 'L30', 'rho_limited'])
-def test_discrete_margins_section_5_6_review_14(p, K, radius, radius_delayed, margin):
+def test_discrete_margins_with_one_sample_delay(p, K, radius, radius_delayed, margin):
     m = lmi.discrete_margins(p, K)
     if radius is not None:
         assert m.spectral_radius == pytest.approx(radius, abs=1e-3)
@@ -298,7 +298,7 @@ def test_discrete_margins_of_destabilising_gain(p):
     (float('nan'), PI_6, 'alpha_decay'), (10.0, 0.0, 'theta_sector'), (10.0, -0.1, 'theta_sector'),
     (10.0, 1.6, 'theta_sector'),
 ])
-def test_infeasible_inputs_raise_config_error_section_5_2(p, settings, alpha, theta, field):
+def test_infeasible_inputs_raise_config_error(p, settings, alpha, theta, field):
     with pytest.raises(ConfigError) as info:
         lmi.design_pd_gains(p, alpha, theta, settings=settings)
     assert info.value.field == field
@@ -317,7 +317,7 @@ def _raw_section():
     return yaml.safe_load(config_path('barrier', 'design.yaml').read_text())['lmi']
 
 
-def test_settings_file_holds_the_spec_values(settings):
+def test_settings_file_holds_the_design_values(settings):
     assert settings.strictness_margin == 1e-7
     assert settings.robust == 'paper'
     assert (settings.a22_spread, settings.b2_spread) == (0.2, 0.2)

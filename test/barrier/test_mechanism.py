@@ -25,7 +25,7 @@ TABLE_2_2 = [
 ]
 
 
-def test_derived_values_section_2_2(p):
+def test_derived_values(p):
     assert p.J_tot == pytest.approx(6.2794e-4, abs=5e-9)
     assert p.J_a == pytest.approx(32.0)
     assert p.J_a * p.N_g ** 2 / p.eta == pytest.approx(5.0794e-4, abs=5e-9)
@@ -37,7 +37,7 @@ def test_derived_values_section_2_2(p):
 
 
 @pytest.mark.parametrize('row', TABLE_2_2, ids=[f'{r[0]}deg' for r in TABLE_2_2])
-def test_mechanism_table_section_2_2(p, row):
+def test_mechanism_table(p, row):
     deg, l_s, h, s, tau_r, b, b_tot = row
     th = math.radians(deg)
     # every printed digit: half a unit of the last printed decimal
@@ -49,7 +49,7 @@ def test_mechanism_table_section_2_2(p, row):
     assert mech.total_damping(p, th) == pytest.approx(b_tot, abs=5e-9)
 
 
-def test_energy_consistency_section_1_10_item_1(p):
+def test_load_torque_is_the_derivative_of_the_potential_energy(p):
     # interior central differences on 2001 points of [0, pi/2]
     theta = np.linspace(0.0, 0.5 * math.pi, 2001)
     V = mech.potential_energy(p, theta)
@@ -68,13 +68,13 @@ def test_strut_identities_ds_dtheta_equals_h(p):
     assert np.max(np.abs((l_s[2:] - l_s[:-2]) / (2 * dth) + h)) < 1e-6
 
 
-def test_spring_assists_opening_and_damping_positive_section_7_A1_A2(p):
+def test_spring_assists_opening_and_damping_of_eq_4a_positive(p):
     theta = np.linspace(0.0, 0.5 * math.pi, 501)
     assert np.all(mech.moment_arm(p, theta) < 0.0)
     assert np.all(mech.bar_damping(p, theta) > 0.0)
 
 
-def test_equilibrium_section_2_3a(p):
+def test_stable_balance_at_45_degrees(p):
     assert abs(mech.load_torque(p, math.pi / 4)) < 1e-9
     assert mech.load_stiffness(p, math.pi / 4) == pytest.approx(72.1, abs=0.1)
     # analytic slope against a central difference
@@ -94,7 +94,7 @@ def test_equilibrium_section_2_3a(p):
     assert b_bar / (2 * math.sqrt(k_bar * J_bar)) == pytest.approx(0.43, abs=0.005)
 
 
-def test_static_load_below_coulomb_friction_section_2_2(p):
+def test_static_load_below_coulomb_friction(p):
     closed = abs(mech.motor_side_load_torque(p, 0.0, 0.0))
     opened = abs(mech.motor_side_load_torque(p, 0.5 * math.pi / p.N_g, 0.0))
     assert closed == pytest.approx(0.06085, abs=5e-6)   # motor-side static load

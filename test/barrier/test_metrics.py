@@ -40,7 +40,7 @@ def test_nrmse_definition_eq_39():
     assert nrmse(r, y, np.zeros(4, bool)) is None
 
 
-def test_window_and_literal_index_sets_section_6_4(p):
+def test_window_and_literal_index_sets_of_eq_39(p):
     t, r = _series()
     r = r + np.where(t >= 3.0, 1e-3 * 250.0, 0.0)      # 0.1 % creep tail, as the OCP reference has
     y = r.copy()

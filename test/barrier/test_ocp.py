@@ -84,7 +84,7 @@ def _crossing(result, level):
 
 # ------------------------------------------------------------------------------------------ settings
 
-def test_settings_are_those_of_section_4(ocp_section):
+def test_settings_are_those_of_the_ocp_eqs_27_to_30(ocp_section):
     s = ocp.OcpSettings.from_mapping(ocp_section)
     assert (s.N, s.Ts, s.M) == (500, 0.01, 10)
     assert s.W == (0.1, 100.0, 1e-3, 1e7) and s.Wf == (0.1, 100.0)
@@ -156,7 +156,7 @@ def test_direct_construction_checks_ranges(settings):
 
 # ------------------------------------------------------------------------------------------ model
 
-def test_symbolic_mechanism_and_driver_equal_the_numpy_core_section_4_1(p):
+def test_symbolic_mechanism_and_driver_equal_the_numpy_core(p):
     for theta in np.linspace(0.0, 0.5 * math.pi, 13):
         tau_r, b_tot = ocp.symbolic_load_torque_and_damping(p, float(theta))
         assert tau_r == pytest.approx(mech.load_torque(p, theta), rel=1e-12, abs=1e-10)
@@ -167,7 +167,7 @@ def test_symbolic_mechanism_and_driver_equal_the_numpy_core_section_4_1(p):
         assert u_M == pytest.approx(drv.voltage_max(e, p.V_hat), rel=1e-12)
 
 
-def test_ocp_model_is_eq_9_with_smooth_coulomb_section_4_1(p):
+def test_ocp_model_is_eq_9_with_smooth_coulomb(p):
     z, v = [4.0, 150.0, 120.0, 18.0], 3.0
     dz = np.array(ocp.symbolic_state_derivative(p, z, v)).ravel()
     load = mech.motor_side_load_torque(p, z[1], z[2]) + p.tau_c * math.tanh(z[2] / p.omega_eps)
@@ -177,7 +177,7 @@ def test_ocp_model_is_eq_9_with_smooth_coulomb_section_4_1(p):
 
 # ------------------------------------------------------------------------------------------ default variant
 
-def test_default_variant_converges_with_all_constraints_satisfied_section_8_item_6(default_sol):
+def test_default_variant_converges_with_all_constraints_satisfied(default_sol):
     assert default_sol.success and default_sol.status in ocp.SUCCESS_STATUSES
     assert default_sol.theta_ub is True
     violations = default_sol.max_violation()
@@ -187,7 +187,7 @@ def test_default_variant_converges_with_all_constraints_satisfied_section_8_item
     assert np.max(default_sol.eps) < 1e-5
 
 
-def test_default_variant_check_values_section_4_6(default_sol, p):
+def test_ocp_check_values_of_the_default_variant(default_sol, p):
     r = default_sol
     assert r.cost == pytest.approx(1.737e4, rel=1e-3)
     assert r.opening_time(0.99) == pytest.approx(2.24, abs=T99_TOL)
@@ -218,7 +218,7 @@ SAMPLE_TABLE = [
 
 
 @pytest.mark.parametrize('t, theta, omega, i_a, u', SAMPLE_TABLE)
-def test_default_variant_sample_table_section_4_6(default_sol, t, theta, omega, i_a, u):
+def test_sample_table_of_the_default_variant(default_sol, t, theta, omega, i_a, u):
     k = _node(default_sol, t)
     # ± 1 %, and half a unit of the printed last digit where that is larger (values near zero)
     assert default_sol.theta_bar[k] == pytest.approx(theta, rel=PEAK_REL, abs=1e-4)
@@ -229,7 +229,7 @@ def test_default_variant_sample_table_section_4_6(default_sol, t, theta, omega, 
 
 @pytest.mark.parametrize('variant, upper_band, floor', [('default', (0.20, 1.20), (1.51, 2.05)),
                                                         ('paper', (0.20, 1.21), (1.52, 2.06))])
-def test_structure_of_the_optimum_section_4_6(default_sol, paper_sol, p, variant, upper_band, floor):
+def test_structure_of_the_optimum(default_sol, paper_sol, p, variant, upper_band, floor):
     """Current-limited start, voltage-limited cruise, coasting on the current floor (active windows)."""
     r = default_sol if variant == 'default' else paper_sol
     u_m, u_M = drv.voltage_min(r.e_a, p.V_hat), drv.voltage_max(r.e_a, p.V_hat)
@@ -245,7 +245,7 @@ def test_structure_of_the_optimum_section_4_6(default_sol, paper_sol, p, variant
 
 # ------------------------------------------------------------------------------------------ paper variant
 
-def test_paper_variant_check_values_section_4_6(paper_sol, p):
+def test_ocp_check_values_of_the_paper_variant(paper_sol, p):
     r = paper_sol
     assert r.success and r.theta_ub is False
     for name, value in r.max_violation().items():
@@ -265,7 +265,7 @@ def test_paper_variant_check_values_section_4_6(paper_sol, p):
     assert r.i_a[-1] == pytest.approx(1.349, rel=PEAK_REL)
 
 
-def test_integral_stage_cost_option_moves_t99_by_at_most_one_period_section_4_4(solver, p, settings, default_sol):
+def test_integral_stage_cost_option_moves_t99_by_at_most_one_period(solver, p, settings, default_sol):
     r = solver.solve(p, settings=dataclasses.replace(settings, stage_cost_times_Ts=True))
     assert r.success
     assert abs(r.opening_time(0.99) - default_sol.opening_time(0.99)) <= settings.Ts + 1e-9
@@ -274,7 +274,7 @@ def test_integral_stage_cost_option_moves_t99_by_at_most_one_period_section_4_4(
 
 # ------------------------------------------------------------------------------------------ outputs
 
-def test_from_ocp_gives_reference_speed_angle_and_feedforward_section_4_5(default_sol):
+def test_from_ocp_gives_reference_speed_angle_and_feedforward(default_sol):
     ref = BarrierReference.from_ocp(default_sol)
     assert len(ref) == default_sol.settings.N + 1 and ref.dt == pytest.approx(default_sol.settings.Ts)
     np.testing.assert_array_equal(ref.omega_m, default_sol.omega_m)

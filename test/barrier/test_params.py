@@ -14,7 +14,7 @@ def mapping():
     return default_barrier_params().to_mapping()
 
 
-def test_default_params_are_the_proposed_set_section_2_1():
+def test_default_params_are_the_proposed_set():
     p = default_barrier_params()
     assert (p.V_ac, p.f_mains, p.V_D, p.n_br, p.i_aM) == (24.0, 50.0, 0.7, 0, 20.0)
     assert (p.R_a, p.L_a, p.k_t) == (0.8, 0.8e-3, 0.07)
@@ -115,7 +115,7 @@ def test_params_are_immutable():
         p.s0 = 1.0
 
 
-def test_mismatch_scales_inertia_and_friction_only_section_1_8():
+def test_mismatch_scales_inertia_and_friction_only():
     p = default_barrier_params()
     q = p.with_mismatch(J_scale=1.2, fr_scale=0.8)
     assert q.J_a == pytest.approx(1.2 * p.J_a)

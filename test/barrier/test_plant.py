@@ -37,12 +37,12 @@ STAIRCASE = {
 
 
 @pytest.mark.parametrize('mode', list(STAIRCASE))
-def test_open_loop_staircase_section_1_10_item_2(p, mode):
+def test_open_loop_staircase(p, mode):
     speeds = staircase_speeds(BarrierPlant(p, mode=mode))
     np.testing.assert_allclose(speeds, STAIRCASE[mode], rtol=0.01)
 
 
-def test_switched_limit_matches_ideal_diode_average_section_8_item_2(p):
+def test_switched_limit_matches_ideal_diode_average(p):
     ideal_switch = replace(p, L_a=1e-6, V_D=0.0)
     switched = staircase_speeds(BarrierPlant(ideal_switch, n_sub=2000))
     np.testing.assert_allclose(switched, (259.3, 308.2, 303.5), rtol=0.01)
@@ -54,7 +54,7 @@ def test_switched_limit_matches_ideal_diode_average_section_8_item_2(p):
     assert np.all(paper < 0.95 * real)
 
 
-def test_peak_current_about_three_times_mean_section_1_10_item_3(p):
+def test_peak_current_about_three_times_mean(p):
     plant = BarrierPlant(p)
     rec = plant.step(0.45)          # start-up period: about 10 A mean
     assert 8.0 < rec.i_mean < 12.0
@@ -69,7 +69,7 @@ def test_peak_current_about_three_times_mean_section_1_10_item_3(p):
 
 
 @pytest.mark.parametrize('mode, average', [('paper_avg', 'averaged_voltage'), ('ideal_avg', 'ideal_average_voltage')])
-def test_averaged_modes_apply_their_average_with_current_back_emf_section_1_7(p, mode, average):
+def test_averaged_modes_apply_their_average_with_current_back_emf(p, mode, average):
     # e_a is re-evaluated at every sub-step, so the period's mean terminal voltage lies
     # between the averages at the back-EMF of the period start and of the period end
     from robust_control_ros.barrier import driver
@@ -88,7 +88,7 @@ def test_bridge_drops_reduce_speed_scenario_s7(p):
     assert np.all(bridge < nominal)
 
 
-def test_current_never_negative_section_8_item_3(p):
+def test_current_never_negative(p):
     # coarse sub-steps (h = 0.5 ms) make the unprojected exponential update undershoot below zero
     rng = np.random.default_rng(3)
     for mode in ('switched', 'paper_avg', 'ideal_avg'):
@@ -99,7 +99,7 @@ def test_current_never_negative_section_8_item_3(p):
             assert plant.state.i_a >= 0.0 and rec.i_mean >= 0.0 and rec.i_max >= 0.0
 
 
-def test_flyback_braking_when_driven_backwards_section_8_item_3(p):
+def test_flyback_braking_when_driven_backwards(p):
     theta_mid = 0.5 * HALF_PI / p.N_g
     omega0 = -200.0                                   # e_a = -14 V < -V_D
     switched = BarrierPlant(p)
@@ -120,7 +120,7 @@ def test_flyback_braking_when_driven_backwards_section_8_item_3(p):
     assert slow.step(0.0).i_max == 0.0
 
 
-def test_plastic_open_stop_impact_recorded_section_1_8(p):
+def test_plastic_open_stop_impact_recorded(p):
     plant = BarrierPlant(p)
     plant.reset(theta_m=0.8 * HALF_PI / p.N_g)
     records = [plant.step(1.0) for _ in range(60)]
@@ -139,7 +139,7 @@ def test_plastic_open_stop_impact_recorded_section_1_8(p):
     assert state.contact == 'open' and state.omega_m == 0.0 and state.theta_bar == pytest.approx(HALF_PI)
 
 
-def test_restitution_bounces_then_settles_review_correction_10(p):
+def test_restitution_bounces_then_settles(p):
     plant = BarrierPlant(p, restitution=0.3)
     plant.reset(theta_m=0.8 * HALF_PI / p.N_g)
     records = [plant.step(1.0) for _ in range(100)]
@@ -166,7 +166,7 @@ def test_restitution_rebound_speed_is_e_r_times_impact_speed(p):
     assert plant.state.contact is None
 
 
-def test_friction_holds_unpowered_bar_at_both_stops_section_2_2(p):
+def test_friction_holds_unpowered_bar_at_both_stops(p):
     closed = BarrierPlant(p)
     for _ in range(100):
         closed.step(0.0)
@@ -195,7 +195,7 @@ def test_karnopp_stick_in_mid_stroke(p):
     assert abs(mech.motor_side_load_torque(p, theta, 0.0)) < p.tau_c
 
 
-def test_wind_positive_opposes_opening_section_1_8(p):
+def test_wind_positive_opposes_opening(p):
     speeds = []
     for tau_w0 in (-10.0, 0.0, 10.0):
         plant = BarrierPlant(p, mode='paper_avg', wind=(tau_w0, 5.0, 0.5))
@@ -205,7 +205,7 @@ def test_wind_positive_opposes_opening_section_1_8(p):
     assert speeds[0] > speeds[1] > speeds[2]
 
 
-def test_one_period_actuation_delay_section_1_8(p):
+def test_one_period_actuation_delay(p):
     plant = BarrierPlant(p, delay=1)
     deltas = [0.3, 0.5, 0.7, 0.2]
     applied = [plant.step(d).delta_applied for d in deltas]
@@ -214,7 +214,7 @@ def test_one_period_actuation_delay_section_1_8(p):
     assert plant.step(0.9).delta_applied == 0.0
 
 
-def test_encoder_speed_and_quantisation_review_correction_11(p):
+def test_encoder_speed_and_quantisation(p):
     plant = BarrierPlant(p, speed_meas='enc', cpr=256)
     step = 2 * math.pi / 256
     assert plant.measure().omega_m == 0.0

@@ -55,7 +55,7 @@ def test_inverse_model_feedforward_eq_9(p, ref):
     assert ref.u_ff[k] == pytest.approx(u_expected, rel=1e-6)
 
 
-def test_feedforward_stays_in_tightened_voltage_band_section_4_3(p, ref):
+def test_feedforward_stays_in_tightened_voltage_band(p, ref):
     e = p.k_t * ref.omega_m
     u_m, u_M = drv.voltage_min(e, p.V_hat), drv.voltage_max(e, p.V_hat)
     mu = 0.05 * (u_M - u_m)

@@ -57,7 +57,7 @@ def _controllers():
 
 
 def test_sweep_safety_goal_is_missed_only_where_the_driver_cannot_brake(sweep):
-    """PROPOSED safety target (spec §6.4) on random plants: the LMI controllers reach the open stop faster than
+    """Safety goal of docs/evaluation.md on random plants: the LMI controllers reach the open stop faster than
     0.05 rad/s only on plants where, for the whole approach, they ask for less than the driver's minimum
     voltage ū_a,m (eq. 16a) and no current flows: the unidirectional driver cannot brake, the bar coasts."""
     nominal = load_case(NOMINAL_SCENARIO)

@@ -5,7 +5,7 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.estimation.config import default_settings, estimator_config, flux_gain
 
 
-def test_review_defaults_input_delay_per_plugin_and_p0_of_s1():
+def test_defaults_input_delay_per_plugin_and_p0_of_s1():
     # d = 0 for the DC plugins (measured voltage), 1 for the PMSM (commanded voltage)
     assert estimator_config('dc_locked_rotor')['input_delay_samples'] == 0
     assert estimator_config('dc_mechanical', {'known': {'k_t': 0.08, 'R_a': 2.0}})['input_delay_samples'] == 0

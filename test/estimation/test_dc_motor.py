@@ -38,7 +38,7 @@ def test_bb11_recovers_r_l_and_the_delay_exactly_and_the_delay_cancels(delay):
     assert gamma == pytest.approx((1 - pole) / 2.0, rel=1e-9)
 
 
-def test_reparametrisation_improves_conditioning_as_in_the_spec():
+def test_reparametrisation_improves_conditioning():
     # the reparametrisation: condition number 25 -> 17 on S1 ([y, u[k], u[k+1]] vs [y, u[k], Δu])
     rec = simulate_rig(S1_MOTOR, s1_voltage(), TS, setup='locked', delay=1.5e-4)
     model = LockedRotorModel(estimator_config('dc_locked_rotor', {'sample_time': TS}))
@@ -51,7 +51,7 @@ def test_reparametrisation_improves_conditioning_as_in_the_spec():
     assert cond(X) == pytest.approx(17.0, rel=0.2)
 
 
-def test_locked_rotor_jacobian_matches_the_spec_formulas():
+def test_locked_rotor_jacobian_matches_the_analytic_formulas():
     cfg = estimator_config('dc_locked_rotor', {'sample_time': TS})
     model = LockedRotorModel(cfg)
     theta = model.theta_from_physical((2.0, 4e-3))
@@ -68,7 +68,7 @@ def test_locked_rotor_jacobian_matches_the_spec_formulas():
     assert J[0, 2] == pytest.approx(0.0, abs=1e-9)
 
 
-def test_s2_plant_numbers_of_the_spec():
+def test_s2_plant_numbers():
     # S2a: tau_m = 47.6 ms, Phi_m = 0.98955, peak 190 rad/s
     a = (1e-3 * 2.0 + 0.08 ** 2) / (2e-4 * 2.0)
     assert 1.0 / a == pytest.approx(47.6e-3, rel=1e-3)
@@ -87,7 +87,7 @@ def test_bb12_recovers_b_and_j_exactly_on_model_data():
     assert est.value('delay') == pytest.approx(1.5e-4, abs=1e-9)
 
 
-def test_mechanical_sensitivities_and_b_share_of_the_spec():
+def test_mechanical_sensitivities_and_b_share():
     # 1 % in k_t -> b -2.2 %, J +1 %; 1 % in R_a -> b -1 %, J -1 %
     cfg = estimator_config('dc_mechanical', {'sample_time': TS, 'known': {'k_t': 0.08, 'R_a': 2.0}})
     model = MechanicalModel(cfg)

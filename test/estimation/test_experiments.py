@@ -75,7 +75,7 @@ def test_barrier_plant_state_gives_r_a_with_the_rotor_locked(mode):
         assert res.std('L_a') > 0.5 * p.L_a
 
 
-def test_imposed_speed_stand_matches_the_spec_s3_description():
+def test_imposed_speed_stand_of_s3():
     # scenario S3: voltages peak at about 180 V (d) and 275 V (q), no saturation; i_q tracks 100 A
     idr = injection_schedule(np.random.default_rng(0), (-30.0, 10.0), (5e-3, 10e-3, 20e-3), 2.0, 1e-4)
     assert set(np.unique(idr)) == {-30.0, 10.0}

@@ -31,7 +31,7 @@ def clean_s3():
 
 
 @pytest.mark.parametrize('recover', ['zoh', 'ie'])
-def test_mode_b_jacobian_is_the_analytic_one_of_the_spec(recover):
+def test_mode_b_jacobian_is_the_analytic_one(recover):
     model = ModeBModel(estimator_config('pmsm_dq', {**BASE, 'pmsm': {'recover': recover}}))
     theta = model.theta_from_physical(0.08723, 0.8e-3, 0.9e-3)
     if recover == 'ie':

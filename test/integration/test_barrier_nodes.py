@@ -250,7 +250,7 @@ def test_runtime_gain_change_is_validated(start_node, probe):
 
 
 def test_bar_opens_without_slamming_the_stop_over_dds(ros_env, tmp_path):
-    """spec §6.5/§8 item 8: the closed loop through the ROS nodes opens the bar and stops gently."""
+    """The closed loop through the ROS nodes opens the bar and stops gently: no hard impact, one speed peak."""
     summary = run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=ros_env)
     assert summary['node_exit_status'] == {'plant_simulator': 0, 'barrier_controller': 0}
     metrics = summary['metrics']
@@ -343,7 +343,7 @@ def test_interrupted_run_leaves_a_complete_bag(ros_env, tmp_path):
 
 
 def test_s0_runs_the_design_artifact_over_dds(ros_env, tmp_path):
-    """Scenario S0 through the ROS nodes reproduces the batch figures of spec §6.5 (LMI (20, π/6))."""
+    """Scenario S0 through the ROS nodes reproduces the batch figures of docs/evaluation.md (LMI (20, π/6))."""
     summary = run_scenario(load_scenario('barrier_S0'), tmp_path / 'run', progress=False, env=ros_env)
     metrics = summary['metrics']
     plant = next(v for k, v in summary['loop_statistics'].items() if 'plant_simulator' in k)

@@ -1,5 +1,5 @@
 """parameter_estimator over real DDS: a locked-rotor record streamed as plant_state is identified online; bad
-samples are rejected and counted with the estimate held; reset and freeze work (issue 7 part 2)."""
+samples are rejected and counted with the estimate held; reset and freeze work (docs/interfaces.md)."""
 import math
 import signal
 

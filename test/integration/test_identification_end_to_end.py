@@ -1,4 +1,4 @@
-"""Identify -> design -> run from bags recorded over ROS 2 (issue 7 part 5).
+"""Identify -> design -> run from bags recorded over ROS 2.
 
 A barrier whose gear-motor is off the nominal set by up to 20 % (``machine.scale`` of the identification
 scenarios) runs its two [BB] §IV-B experiments over DDS (rig plant, excitation source, online estimator)
@@ -58,9 +58,9 @@ def test_both_runs_over_ros_pass_their_criteria_online_and_offline(end_to_end):
         assert summary['criteria'] and summary['passed'], (name, summary['criteria'])
     locked = runs['identification_locked']
     # the run ends with 0.25 s at rest: no transitions in the last PE window, so the estimate is held and
-    # flagged POOR_EXCITATION (spec §4.6), not lost
+    # flagged POOR_EXCITATION, not lost
     assert locked['online']['status_code'] in (2.0, 3.0)               # CONVERGED or POOR_EXCITATION
-    assert abs(locked['online']['values']['delay'] - 1.5e-4) < 3e-5    # spec S1: the delay diagnostic
+    assert abs(locked['online']['values']['delay'] - 1.5e-4) < 3e-5    # the delay Δ of [BB] eq. (10)
 
 
 @pytest.mark.slow

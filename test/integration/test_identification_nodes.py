@@ -35,7 +35,7 @@ def test_pmsm_injection_over_ros_identifies_the_machine(own_domain, tmp_path):
 def test_a_late_start_request_still_runs_the_whole_staircase(own_domain, tmp_path, late_start_requests):
     """A run counted from the start request instead of the schedule's first sample lost its end when the request
     reached excitation_source late (CI: online R_a 20 % off): the last steps and the tail at rest, which refresh
-    the poorly excited online in-service estimate (the PE window, spec §4.6).  Every start request leaves the
+    the poorly excited online in-service estimate (the PE window of estimator.yaml).  Every start request leaves the
     runner 1 s late here (about 0.2 s of rig time each); the run counts from excitation_state, so the bag holds
     every sample of the schedule and the whole 0.25 s tail after it.  The estimator's reset goes out 1 s before
     the schedule begins; it updates from the first excited sample only (``limits.u_start``), so the rest in

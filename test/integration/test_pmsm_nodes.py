@@ -1,4 +1,4 @@
-"""PMSM nodes in separate processes over real DDS: S1 in closed loop at 1 kHz, and bad input (issue 4 item 6)."""
+"""PMSM nodes in separate processes over real DDS: S1 in closed loop at 1 kHz, and bad input (docs/faults.md)."""
 import json
 import math
 import signal

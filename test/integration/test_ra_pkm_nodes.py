@@ -1,4 +1,4 @@
-"""RA-PKM nodes in separate processes over real DDS (issue 5): the filter removes the prestress over ROS, the
+"""RA-PKM nodes in separate processes over real DDS: the filter of eq. (17) removes the prestress over ROS, the
 mode switch has no torque jump, bad input gives zero torque, the torque limit always holds."""
 import math
 import signal

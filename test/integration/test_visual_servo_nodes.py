@@ -1,5 +1,5 @@
 """Visual-servo nodes in separate processes over real DDS: S1 through the camera image, the ideal loop against the
-batch run, and bad input (issue 6 items 2-5): no marker, merged markers, a marker outside the frame, an unreadable
+batch run, and bad input (docs/faults.md): no marker, merged markers, a marker outside the frame, an unreadable
 image, a non-finite or stale φ, bad torques, bad parameters; set-point changes at run time."""
 import json
 import math

@@ -86,7 +86,7 @@ def test_decoupled_control_inverts_B_eq43(x):
                                 / (P_NOM.J * P_NOM.Ld * P_NOM.Lq), rel=1e-12)
 
 
-def test_decoupling_guard_refuses_near_singular_B_section_2_3():
+def test_decoupling_guard_refuses_near_singular_B_of_eq_38():
     # with k1 scaled up the singular i_d moves inside ±6 A; the guard must refuse there
     k = list(K)
     k[0] = -K[1] / 3.0          # singular at i_d = 3 A
@@ -152,7 +152,7 @@ def test_scheme_b_reset_restarts_from_scratch():
     assert _drive(ctrl, 30, theta0=0.01) == first
 
 
-def test_scheme_b_voltages_are_continuous_section_2_5():
+def test_scheme_b_voltages_are_continuous_eq_54():
     # u_{k+1} = u_k + τ u̇_k: consecutive outputs differ by exactly τ times the logged rate
     ctrl = SchemeBController(P_NOM, 'scheme_b_recommended', TAU, observer_in_loop=False)
     prev = rate = None
@@ -167,7 +167,7 @@ def test_scheme_b_voltages_are_continuous_section_2_5():
     assert max(abs(rate[0]), abs(rate[1])) > 0.0
 
 
-def test_scheme_a_uses_differentiated_speed_and_total_gain_section_3_5():
+def test_scheme_a_uses_differentiated_speed_and_total_gain():
     ctrl = SchemeAController(P_NOM, 'scheme_a_robust', TAU)
     _drive(ctrl, 20, theta0=0.02)
     sg = ctrl.signals

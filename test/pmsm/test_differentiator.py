@@ -64,7 +64,7 @@ def test_S7_malformed_scenario_names_the_field(edit, field):
     assert info.value.field == field
 
 
-def test_spec_4_3_lambdas_from_L_values():
+def test_lambdas_from_L_values():
     np.testing.assert_allclose(lambdas_from_L(2, 2e6), (251.98, 2121.3, 2.2e6), rtol=2e-5)
     np.testing.assert_allclose(lambdas_from_L(3, 2e6), (112.82, 251.98, 2121.3, 2.2e6), rtol=2e-5)
     np.testing.assert_allclose(lambdas_from_L(1, 10.0), (4.7434, 11.0), rtol=2e-5)
@@ -110,7 +110,7 @@ def test_update_returns_new_state_and_reset_forms():
         LevantDifferentiator(2, (1.0, 2.0, 3.0), discretization='rk4')
 
 
-def test_spec_4_4_euler_and_taylor_first_step():
+def test_euler_and_taylor_first_step():
     """One step by hand: Euler z_i += τ v_i; Taylor adds τ²/2·z_{i+2} on z_0 (n = 2)."""
     lam = (3.0, 2.0, 1.5)
     z = [0.5, 1.0, -2.0]

@@ -74,7 +74,7 @@ def test_S8_a_wrong_gain_in_the_scenario_fails(tmp_path):
     assert unit_main([str(bad)]) == 2          # malformed: s0 of a 3-chain with one number
 
 
-def test_spec_3_1_general_recursion_equals_explicit_laws():
+def test_general_recursion_eq_9_equals_explicit_laws_eq_10():
     rng = np.random.default_rng(11)
     for r in (1, 2, 3, 4):
         for _ in range(2000):
@@ -85,7 +85,7 @@ def test_spec_3_1_general_recursion_equals_explicit_laws():
             assert nested(r, s, 1.0) == nested(r, s, 1.0, betas=NESTED_BETAS[r])
 
 
-def test_spec_3_1_surface_is_homogeneous_of_degree_one():
+def test_nested_surface_is_homogeneous_of_degree_one():
     rng = np.random.default_rng(2)
     for r in (2, 3, 4, 5):
         betas = NESTED_BETAS.get(r, (1.0, 2.0, 3.0, 4.0))
@@ -97,7 +97,7 @@ def test_spec_3_1_surface_is_homogeneous_of_degree_one():
                                                                    abs=1e-300)
 
 
-def test_spec_3_3_time_scaling_identity_of_the_sampled_law():
+def test_time_scaling_identity_of_the_sampled_law():
     """Base law (α_b, λc = 1) at step 2τ and (α_b·2³, λc = 2) at step τ coincide at matching instants."""
     r, alpha_b, lam_c = 3, 3300.0, 2.0
     s0 = (0.01, 0.0, 0.0)

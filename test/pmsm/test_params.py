@@ -13,20 +13,20 @@ K_TABLE_J_DEFAULT = [19.135, 276.49, -0.91892, -122.22, 0.37778, 37.037, -300.88
 K_TABLE_J_SMALL = [191.35, 2764.9, -9.1892, -122.22, 0.37778, 37.037, -300.88, -23.824, -970.59, 294.12]
 
 
-def test_spec_1_3_default_parameters():
+def test_default_parameters_of_the_chapter():
     p = default_motor_params()
     assert (p.P, p.R, p.Ld, p.Lq, p.B, p.psi_f, p.J) == (3, 3.3, 0.027, 0.0034, 0.0034, 0.341, 0.0037)
 
 
 @pytest.mark.parametrize('variant, table', [(None, K_TABLE_J_DEFAULT), ('J_small', K_TABLE_J_SMALL)])
-def test_spec_1_2_k_coefficients_table(variant, table):
+def test_k_coefficients_of_eq_32(variant, table):
     k = k_coeffs(default_motor_params(variant))
     assert len(k) == 11 and math.isnan(k[0])
     for i, expected in enumerate(table, start=1):
         assert k[i] == pytest.approx(expected, rel=5e-5), f'k{i}'
 
 
-def test_spec_1_3_derived_values():
+def test_derived_values():
     p = default_motor_params()
     assert p.K_t == pytest.approx(1.023, rel=1e-9)
     assert p.i_d_singular == pytest.approx(-14.449, abs=1e-3)
@@ -35,13 +35,13 @@ def test_spec_1_3_derived_values():
     assert default_motor_params('equal_inductances').i_d_singular == -math.inf
 
 
-def test_spec_8_item_4_equal_inductance_variant():
+def test_equal_inductance_variant():
     p = default_motor_params('equal_inductances')
     assert p.Lq == p.Ld == 0.027
     assert k_coeffs(p)[1] == 0.0          # no reluctance torque
 
 
-def test_spec_1_5_perturbed_is_relative_and_leaves_psi_J_P():
+def test_perturbed_is_relative_and_leaves_psi_J_P():
     p = default_motor_params()
     q = perturbed(p, dR=0.5, dLd=-0.25, dLq=0.25, dB=-0.2)
     assert q.R == pytest.approx(4.95) and q.Ld == pytest.approx(0.02025)
@@ -75,7 +75,7 @@ def test_from_mapping_accepts_expressions_and_rejects_bad_entries():
         default_motor_params('no_such_variant')
 
 
-def test_spec_3_4_presets_present_with_total_and_base_gains():
+def test_presets_present_with_total_and_base_gains():
     assert {'scheme_a_chapter', 'scheme_a_robust', 'scheme_b_recommended', 'scheme_b_chapter'} <= set(
         gain_preset_names())
     a = load_gain_preset('scheme_a_chapter')
@@ -95,7 +95,7 @@ def test_spec_3_4_presets_present_with_total_and_base_gains():
     ('scheme_b_recommended', 'diff_s2_lambdas', 3, 2e6),
     ('scheme_b_recommended', 'diff_s1_lambdas', 1, 10.0),
 ])
-def test_spec_4_3_recommended_lambdas_follow_levant_2003_recipe(preset, which, n, L):
+def test_recommended_lambdas_follow_levant_2003_recipe(preset, which, n, L):
     stored = getattr(load_gain_preset(preset), which)
     for got, expected in zip(stored, lambdas_from_L(n, L), strict=True):
         assert got == pytest.approx(expected, rel=2e-4)

@@ -25,7 +25,7 @@ def _physical_dq_rates(p, x, u, T_l):
     return np.array([Omega, (T_em - T_l - p.B * Omega) / p.J, did, diq])
 
 
-def test_spec_1_2_rhs_equals_physical_dq_model():
+def test_rhs_eq_33_equals_physical_dq_model_eqs_25_to_28():
     p = perturbed(default_motor_params(), dR=0.3, dLd=-0.2, dLq=0.1)
     k = k_coeffs(p)
     rng = np.random.default_rng(3)
@@ -37,14 +37,14 @@ def test_spec_1_2_rhs_equals_physical_dq_model():
                                    atol=1e-9)
 
 
-def test_spec_1_4_trapezoid_default_profile():
+def test_trapezoid_load_default_profile():
     load = TrapezoidLoad()
     times = [0.99, 1.0, 1.25, 1.5, 2.0, 3.0, 3.25, 3.5, 3.6]
     expected = [0.0, 0.0, 1.0, 2.0, 2.0, 2.0, 1.0, 0.0, 0.0]
     np.testing.assert_allclose(load(np.array(times)), expected, atol=1e-12)
 
 
-def test_spec_1_4_step_and_no_load():
+def test_step_and_no_load():
     step = StepLoad()
     assert [step(t) for t in (0.999, 1.0, 2.0, 2.999, 3.0)] == [0.0, 0.5, 0.5, 0.5, 0.0]
     assert NoLoad()(1.5) == 0.0
@@ -60,7 +60,7 @@ def _reference_solution(p, u, load, x0, T):
     return sol.y[:, -1]
 
 
-def test_spec_1_6_rk4_matches_dop853_with_held_voltage_and_ramped_load():
+def test_rk4_matches_dop853_with_held_voltage_and_ramped_load():
     p = default_motor_params()
     load = TrapezoidLoad(T_L=1.0, t_on=0.02, t_off=0.1, t_r=0.04)
     u = (2.0, 20.0)
@@ -74,7 +74,7 @@ def test_spec_1_6_rk4_matches_dop853_with_held_voltage_and_ramped_load():
     np.testing.assert_allclose(plant.state, expected, rtol=1e-7, atol=1e-9)
 
 
-def test_spec_1_6_backends_and_substeps_agree():
+def test_backends_and_substeps_agree():
     p = perturbed(default_motor_params(), dR=0.5, dLq=-0.25)     # stiffest corner (h|λ| ≈ 0.06)
     u_seq = np.random.default_rng(0).uniform(-30, 30, (400, 2))
     runs = {}
@@ -87,7 +87,7 @@ def test_spec_1_6_backends_and_substeps_agree():
     np.testing.assert_allclose(runs['numba', 4], runs['numba', 20], rtol=1e-6, atol=1e-9)
 
 
-def test_spec_1_6_zoh_electrical_steady_state():
+def test_zoh_electrical_steady_state():
     """With u_q = 0 the rotor produces no torque and stays at rest, so the d-axis is an R-L circuit: i_d → u_d/R."""
     p = default_motor_params()
     plant = PmsmPlant(p)
@@ -97,7 +97,7 @@ def test_spec_1_6_zoh_electrical_steady_state():
     assert i_d == pytest.approx(1.0, rel=1e-4) and abs(Omega) < 1e-9 and abs(i_q) < 1e-9
 
 
-def test_spec_7_1_divergence_is_detected_and_sticky():
+def test_divergence_is_detected_and_sticky():
     plant = PmsmPlant(default_motor_params())
     with pytest.raises(PlantDiverged) as info:
         for _ in range(1000):
@@ -135,7 +135,7 @@ def test_plant_config_errors():
 
 
 # ---------------------------------------------------------------------------------------------- reference
-def test_spec_7_1_reference_peaks_and_start_at_rest():
+def test_reference_peaks_and_start_at_rest():
     ref = cos_squared_reference(math.pi / 2, math.pi)
     t = np.linspace(0.0, 2.0, 200001)
     values = ref(t)
@@ -146,7 +146,7 @@ def test_spec_7_1_reference_peaks_and_start_at_rest():
     assert ref(0.0)[:4] == (0.0, 0.0, 0.0, 0.0)
 
 
-def test_spec_7_1_reference_derivatives_are_consistent():
+def test_reference_derivatives_are_consistent():
     ref = cos_squared_reference(math.pi / 2, math.pi)
     h = 1e-5
     for t in (0.13, 0.77, 1.0, 1.61):

@@ -25,7 +25,7 @@ SPEC_CRITERIA = {
 
 
 @pytest.mark.parametrize('name', SCENARIO_NAMES)
-def test_scenario_file_carries_the_spec_criteria(name):
+def test_scenario_file_carries_its_pass_criteria(name):
     sc = load_pmsm_scenario(name)
     assert sc.name == name
     assert {(c.metric, c.op): c.limit for c in sc.criteria} == pytest.approx(SPEC_CRITERIA[name])
@@ -34,7 +34,7 @@ def test_scenario_file_carries_the_spec_criteria(name):
     assert all(c.passes_on_failure == (sc.expect == 'failure') for c in sc.criteria)
 
 
-def test_s1b_window_and_s3_plateau_are_those_of_section_7_2():
+def test_s1b_window_and_s3_trapezoid_load():
     assert load_pmsm_scenario('pmsm_s1b').criteria[0].window == (1.0, 4.0)
     assert load_pmsm_scenario('pmsm_s1b').x0[0] == pytest.approx(0.05)
     for name in ('pmsm_s3a', 'pmsm_s3b'):

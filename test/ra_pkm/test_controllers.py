@@ -205,7 +205,7 @@ def test_controller_config_is_strict(overrides, field):
     assert exc.value.field == field
 
 
-def test_default_controller_config_is_the_spec():
+def test_default_controller_config_values():
     cfg = load_controller_config()
     assert cfg.Ts == 1e-3 and cfg.mode == 'pd' and cfg.iterations == 3 and cfg.tolerance == 1e-12
     for mode, (kp, kd) in (('pd', (10, 0.4)), ('pd_af', (10, 0.4)), ('apd', (10, 0.4)), ('ctc', (900, 60)),

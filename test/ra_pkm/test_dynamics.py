@@ -15,7 +15,7 @@ def _Q_model(p, q, qd):
     return dyn.generalized_forces(p, q, qd)
 
 
-def test_spec_3_1_limb_block_and_ee_mass(p):
+def test_tree_model_eq_2_limb_block_and_ee_mass(p):
     q = kin.inverse_kinematics(p, [0, 0])
     assert math.degrees(q[3]) == pytest.approx(109.4712, abs=1e-4)
     G = dyn.mass_matrix(p, q)
@@ -193,7 +193,7 @@ def test_chapter_pair_rule_picks_a_near_singular_pair_on_the_path(p):
     assert min(literal) < 1e-6 and min(chosen) > 0.05
 
 
-def test_spec_3_5_check_value_and_equivalence_of_25_and_11(p, states):
+def test_redundant_inverse_dynamics_eq_25_check_value_and_equals_eq_11(p, states):
     x, xd, xdd = np.array([0.03, -0.02]), np.array([0.2, -0.1]), np.array([0.3, 0.4])
     q = kin.inverse_kinematics(p, x)
     np.testing.assert_allclose(q, [-0.50533193, 1.56824682, -2.33871114, 1.79755295, 2.12329804, 1.77380107],

@@ -16,7 +16,7 @@ def test_wrap_angle_range():
         assert -math.pi < kin.wrap_angle(a) <= math.pi
 
 
-def test_spec_6_1_check_values(p):
+def test_kinematics_check_values_at_home_and_triangle_vertices(p):
     np.testing.assert_allclose(kin.inverse_kinematics(p, [0, 0]),
                                [-0.43171784, 1.66267726, -2.52611294] + [1.91063324] * 3, atol=1e-8)
     _, A = kin.ee_maps(p, kin.inverse_kinematics(p, [0, 0]))

@@ -70,7 +70,7 @@ def test_af_force_and_corrected_command_forms_are_identical(p, states):
             np.testing.assert_allclose(-kp * (meas[:3] - q_cmd) - kd * (meas[3:] - qd_cmd), c_force, atol=1e-14)
 
 
-def test_review_af_example_at_v1_with_unequal_gains(p):
+def test_antagonism_filter_eq_17_at_v1_with_unequal_gains(p):
     """K_P = diag(10, 20, 5), ẽ_a = (4, 3, −2) mrad at V1."""
     q = kin.inverse_kinematics(p, [0.0, -0.14])
     _, A = kin.ee_maps(p, q)

@@ -11,7 +11,7 @@ from robust_control_ros.ra_pkm.params import (MechanismParams, load_mechanism_pa
 from robust_control_ros.resources import config_path
 
 
-def test_spec_1_2_values(model):
+def test_mechanism_parameter_values(model):
     np.testing.assert_allclose(model.base, [[-0.2, -0.115470], [0.2, -0.115470], [0.0, 0.230940]], atol=1e-6)
     sides = [np.hypot(*np.subtract(model.base[i], model.base[j])) for i, j in ((0, 1), (0, 2), (1, 2))]
     np.testing.assert_allclose(sides, 0.4, rtol=1e-12)

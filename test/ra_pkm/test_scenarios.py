@@ -49,7 +49,7 @@ def _bounds(sc):
 
 
 @pytest.mark.parametrize('name', SCENARIO_NAMES)
-def test_scenario_file_loads_and_carries_the_spec_bounds(name):
+def test_scenario_file_loads_and_carries_its_bounds(name):
     sc = load_ra_pkm_scenario(name)
     assert sc.name == name and sc.path.stem == name
     assert (sc.expect == 'failure') == (name == 'ra_pkm_s6')
@@ -62,7 +62,7 @@ def test_scenario_file_loads_and_carries_the_spec_bounds(name):
     assert raw['system'] == 'ra_pkm'
 
 
-def test_triangle_scenarios_use_the_spec_timing_and_offset():
+def test_triangle_scenarios_share_timing_and_offsets():
     for name in SCENARIO_NAMES:
         sc = load_ra_pkm_scenario(name)
         if name == 'ra_pkm_s8':
@@ -132,7 +132,7 @@ def test_scenario_meets_its_criteria(outcomes, name):
 
 
 @pytest.mark.slow
-def test_s4_pair_switch_times_are_those_of_the_spec(outcomes):
+def test_s4_pair_switch_times(outcomes):
     log = outcomes['ra_pkm_s4'][0]['ctc']
     switches = log.t[1:][np.diff(log.pair) != 0]
     np.testing.assert_allclose(switches, [1.392, 1.937, 2.162, 3.058, 3.604, 3.829, 4.725, 5.270, 5.495], atol=2e-3)

@@ -171,12 +171,12 @@ def test_runtime_change_through_parameter_service_is_refused_with_reason(ros):
     (dict(name='k', default=[], description=''), 'unsupported'),
     (dict(name='k', default=None, description=''), 'unsupported'),
 ])
-def test_inconsistent_spec_is_a_config_error(kwargs, word):
+def test_inconsistent_parameter_declaration_is_a_config_error(kwargs, word):
     with pytest.raises(ConfigError, match=word):
         ParameterSpec(**kwargs)
 
 
-def test_duplicate_spec_names_are_refused(ros):
+def test_duplicate_parameter_names_are_refused(ros):
     make_node, _ = ros
     with pytest.raises(ConfigError, match='twice'):
         ParameterSet(make_node(), [SPECS[0], SPECS[0]])

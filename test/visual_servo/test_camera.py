@@ -20,7 +20,7 @@ CHECK = {(10, -100, -110): ((-2.054, -76.179), (-11.572, -39.623)),
 
 
 @pytest.mark.parametrize('pose', list(CHECK))
-def test_spec_4_2_feature_check_values(pose):
+def test_feature_check_values_of_eq_8(pose):
     e, t = CHECK[pose]
     np.testing.assert_allclose(CAM.features(np.radians(pose), GEO), e + t, atol=5e-3)
 
@@ -51,7 +51,7 @@ def test_image_is_upright_and_not_mirrored():
 
 
 @pytest.mark.parametrize('theta', [0.0, math.radians(3), -0.4])
-def test_spec_4_3_feature_jacobian_matches_finite_differences(theta):
+def test_feature_jacobian_matches_finite_differences(theta):
     cam = PinholeCamera(SP.camera.rolled(theta))
     rng = np.random.default_rng(7)
     h = 1e-6

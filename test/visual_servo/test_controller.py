@@ -17,7 +17,7 @@ PHI_D1 = np.radians([-30, -30, -30])
 PHI_D2 = np.radians([30, 40, 40])
 
 
-def test_spec_9_s1_first_torque_in_closed_form():
+def test_s1_first_torque_of_eq_15_in_closed_form():
     ctrl = ImageSpaceController(GAINS, 0.02)
     np.testing.assert_allclose(ctrl.update(0.0, PHI0, PHI_D1), [-0.7750, 0.8394, 1.0281], atol=5e-5)
     np.testing.assert_allclose(ctrl.z, 0.0)                         # w0 = −φ0: no derivative kick
@@ -32,7 +32,7 @@ def test_a22_gravity_compensation_at_the_set_points():
     np.testing.assert_allclose(rows, [gravity_compensation(PHI_D1, GAINS), gravity_compensation(PHI_D2, GAINS)])
 
 
-def test_spec_6_2_filter_is_the_exact_zoh_of_18():
+def test_filter_is_the_exact_zoh_of_eq_18():
     ctrl = ImageSpaceController(GAINS, 0.02)
     assert ctrl.filter_pole == pytest.approx(0.904837, abs=1e-6)
     # φ held piecewise constant: the filter state at the frames equals the ODE ẇ = −α(w + φ) solution

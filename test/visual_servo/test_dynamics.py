@@ -66,7 +66,7 @@ def _lagrangian_mass_and_gravity(q):
     return m / K_U, grav / K_U
 
 
-def test_spec_3_3_base_parameter_form_equals_lagrangian():
+def test_base_parameter_form_equals_lagrangian():
     arm = _base_from_physical()
     rng = np.random.default_rng(11)
     for _ in range(200):
@@ -76,7 +76,7 @@ def test_spec_3_3_base_parameter_form_equals_lagrangian():
         np.testing.assert_allclose(dyn.gravity(q, arm), g_l, rtol=0, atol=1e-10)
 
 
-def test_review_r1_1_physical_story_reproduces_the_table_only_to_0_6_percent():
+def test_physical_link_parameters_reproduce_the_table_only_to_0_6_percent():
     arm = _base_from_physical()
     assert arm.pi == pytest.approx((0.002137, 0.005055, 0.000947, 0.001398, 0.006152, 0.000997, 0.002096,
                                     0.091402), abs=1e-6)
@@ -87,7 +87,7 @@ def test_review_r1_1_physical_story_reproduces_the_table_only_to_0_6_percent():
     assert dyn.mass_matrix(q, arm)[0, 0] == pytest.approx(0.0332351, abs=2e-7)
 
 
-def test_spec_3_4_check_values():
+def test_reference_plant_check_values():
     q = np.radians([10, -100, -110])
     qd = np.array([0.3, -0.2, 0.5])
     np.testing.assert_allclose(dyn.mass_matrix(q, ARM), [[0.0334262, 0, 0], [0, 0.0301923, 0.0005212],
@@ -98,7 +98,7 @@ def test_spec_3_4_check_values():
     np.testing.assert_allclose(dyn.gravity(q, ARM), [0, -0.0795194, -0.0791547], atol=5e-8)
 
 
-def test_spec_3_3_skew_symmetry_of_mdot_minus_2c():
+def test_skew_symmetry_of_mdot_minus_2c_property_2():
     rng = np.random.default_rng(1)
     worst = 0.0
     h = 1e-6
@@ -111,7 +111,7 @@ def test_spec_3_3_skew_symmetry_of_mdot_minus_2c():
     assert worst < 1e-9
 
 
-def test_spec_3_3_regressor_times_pi_is_the_dynamics():
+def test_regressor_times_pi_is_the_dynamics_property_3():
     rng = np.random.default_rng(2)
     theta = np.array(ARM.pi + ARM.Jr + ARM.b)
     for _ in range(2000):
@@ -123,7 +123,7 @@ def test_spec_3_3_regressor_times_pi_is_the_dynamics():
                                    rtol=1e-12, atol=1e-15)
 
 
-def test_spec_3_3_inertia_eigenvalues_over_random_poses():
+def test_inertia_eigenvalues_over_random_poses_property_1():
     rng = np.random.default_rng(3)
     q = rng.uniform(-math.pi, math.pi, (50000, 3))
     m = np.array([dyn.mass_matrix(x, ARM) for x in q])
@@ -145,7 +145,7 @@ def test_gravity_is_the_gradient_of_the_potential_and_its_jacobian_symmetric():
         np.testing.assert_allclose(dyn.gravity_jacobian(q, ARM), jac, atol=1e-9)
 
 
-def test_spec_5_gravity_gradient_bound():
+def test_gravity_gradient_bound_property_4():
     assert dyn.gravity_gradient_bound(ARM) == pytest.approx(0.1839, abs=1e-4)
     assert dyn.gravity_gradient_closed_form(ARM) >= dyn.gravity_gradient_bound(ARM)
     assert dyn.gravity_gradient_closed_form(ARM) == pytest.approx(dyn.gravity_gradient_bound(ARM), rel=1e-4)
@@ -163,7 +163,7 @@ def test_forward_and_inverse_dynamics_are_inverse():
         np.testing.assert_allclose(dyn.inverse_dynamics(q, qd, qdd, ARM), tau, atol=1e-12)
 
 
-def test_spec_3_1_point_jacobians_and_positions():
+def test_point_jacobians_and_positions():
     q = np.radians([90, 0, 0])
     np.testing.assert_allclose(feature_points(q, GEO), [[0, 0.15, 0.2], [0, 0.30, 0.2]], atol=1e-15)
     rng = np.random.default_rng(6)

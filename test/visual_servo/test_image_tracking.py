@@ -1,4 +1,4 @@
-"""Rendered mono8 marker image and the blob tracker (brief: sensor_msgs/Image-shaped 320x240, sub-pixel
+"""Rendered mono8 marker image and the blob tracker (sensor_msgs/Image-shaped 320x240, sub-pixel
 centroids, refusal with a reason on no / merged / border / ambiguous markers)."""
 import math
 

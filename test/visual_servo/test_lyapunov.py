@@ -29,7 +29,7 @@ def test_sigmoid_integral_is_the_antiderivative():
         assert sigmoid_integral(0.0, k1, k2) == 0.0 and np.all(sigmoid_integral(x, k1, k2) >= 0)
 
 
-def test_spec_7_3_lyapunov_value_from_rest():
+def test_lyapunov_value_from_rest():
     v = lyapunov(D1, np.zeros(3), np.zeros(3), D2, ARM, GAINS)
     assert v == pytest.approx(1.6135, abs=1e-4)
     assert lyapunov(D2, np.zeros(3), np.zeros(3), D2, ARM, GAINS) == pytest.approx(0.0, abs=1e-15)
@@ -69,7 +69,7 @@ def test_corrected_p1_has_its_minimum_at_the_set_point():
     assert closed_loop_potential(D1, D1, ARM, GAINS) == pytest.approx(0.0, abs=1e-15)
 
 
-def test_spec_7_3_conditions_for_the_default_reading():
+def test_theorem_1_conditions_for_the_default_reading():
     c = global_conditions(GAINS)
     np.testing.assert_allclose(c['G_bar'], [0, 0.187, 0.1828], atol=5e-5)
     np.testing.assert_allclose(np.degrees(c['r']), [0, 14.90, 10.91], atol=0.01)
@@ -78,14 +78,14 @@ def test_spec_7_3_conditions_for_the_default_reading():
     assert c['a'] and c['b']
 
 
-def test_spec_7_3_literal_reading_fails_condition_a():
+def test_literal_reading_fails_condition_a():
     c = global_conditions(LITERAL)
     assert c['G_bar'][2] == pytest.approx(1.7933, abs=1e-4) and c['G_bar'][2] > LITERAL.k1[2]
     assert model_gravity_bound(LITERAL) == pytest.approx(1.8036, abs=1e-4)
     assert not c['a'] and not c['b']
 
 
-def test_spec_7_3_hessians_at_the_set_points():
+def test_hessians_of_p1_at_the_set_points():
     lit_arm = ARM.with_gravity_scale(9.81)
     for gains, arm, point, eig in ((GAINS, ARM, D1, (0.780, 1.071, 1.120)), (GAINS, ARM, D2, (0.603, 0.908, 1.120)),
                                    (LITERAL, lit_arm, D1, (0.842, 1.120, 2.413)),
@@ -93,7 +93,7 @@ def test_spec_7_3_hessians_at_the_set_points():
         np.testing.assert_allclose(np.linalg.eigvalsh(hessian_p1(point, point, gains, arm)), eig, atol=1e-3)
 
 
-def test_spec_7_3_spurious_equilibrium_of_the_literal_reading():
+def test_spurious_equilibrium_of_the_literal_reading():
     lit_arm = ARM.with_gravity_scale(9.81)
     e = static_offset(D2, LITERAL, lit_arm, guess=np.radians([0, -58, -45]))
     np.testing.assert_allclose(np.degrees(D2 + e), [30.0, -17.70, -5.22], atol=0.01)
@@ -104,7 +104,7 @@ def test_spec_7_3_spurious_equilibrium_of_the_literal_reading():
 @pytest.mark.parametrize('mass, point, offset, bound', [
     (0.05, D1, (-3.258, -0.628), 6.83), (0.05, D2, (-3.639, -0.970), 4.48),
     (0.10, D1, (-6.109, -1.071), 17.57), (0.10, D2, (-8.344, -2.530), 11.44)])
-def test_spec_6_3_payload_offsets_and_bounds(mass, point, offset, bound):
+def test_payload_offsets_and_bounds(mass, point, offset, bound):
     true_arm = ARM.with_payload(mass, GEO)
     e = np.degrees(static_offset(point, GAINS, true_arm))
     assert e[0] == pytest.approx(0.0, abs=1e-9)
@@ -114,7 +114,7 @@ def test_spec_6_3_payload_offsets_and_bounds(mass, point, offset, bound):
     assert np.linalg.norm(e) < b
 
 
-def test_review_c4_1_a_priori_box_excludes_outer_equilibria_for_the_payloads():
+def test_a_priori_box_excludes_outer_equilibria_for_the_payloads():
     """With the true gravity, Ḡ_j = |ĝ_j(φ_d)| + sup|g_true,j| < k1 bounds any equilibrium in a box on which ψ1'
     exceeds c_g,true, so the static payload offsets are the unique equilibria."""
     for mass in (0.05, 0.10):

@@ -13,7 +13,7 @@ from robust_control_ros.visual_servo.params import (ArmParams, ControllerGains, 
 RP_PI = (0.00214, 0.00506, 0.00095, 0.00140, 0.00615, 0.00100, 0.0021, 0.0914)
 
 
-def test_spec_3_4_reference_plant_table():
+def test_reference_plant_table():
     sp = default_system_params()
     assert sp.arm.pi == RP_PI
     assert sp.arm.Jr == (0.030, 0.025, 0.0125)
@@ -22,7 +22,7 @@ def test_spec_3_4_reference_plant_table():
     assert (g.d1, g.l2, g.l3, g.K_u, g.g0) == (0.20, 0.15, 0.15, 2.0124, 9.81)
 
 
-def test_spec_4_2_camera_numbers():
+def test_camera_numbers():
     cam = default_system_params().camera
     assert (cam.focal_length, cam.kappa0, cam.D, cam.Y0, cam.Z0, cam.theta) == (0.009091, 460.0, 2.0, 0.0, 0.22, 0.0)
     assert (cam.width, cam.height, cam.u0, cam.v0, cam.frame_rate) == (320, 240, 160, 120, 50.0)
@@ -32,7 +32,7 @@ def test_spec_4_2_camera_numbers():
     assert cam.rolled(math.radians(3)).theta == pytest.approx(math.radians(3))
 
 
-def test_spec_3_4_payload_variant():
+def test_payload_variant():
     sp = default_system_params()
     p = sp.arm.with_payload(0.05, sp.geometry)
     d = [a - b for a, b in zip(p.pi, sp.arm.pi)]
@@ -58,7 +58,7 @@ def test_inertia_friction_and_gravity_variants():
     assert lit.pi[6:] == pytest.approx((0.0021 * 9.81, 0.0914 * 9.81)) and lit.pi[:6] == RP_PI[:6]
 
 
-def test_spec_3_3_inertia_bounds_of_rp():
+def test_inertia_bounds_of_the_reference_plant():
     lo, hi = default_system_params().arm.inertia_bounds()
     assert lo == pytest.approx(0.01322, abs=1e-5) and hi == pytest.approx(0.04095, abs=1e-5)
 
@@ -121,7 +121,7 @@ def test_marker_threshold_must_lie_between_levels():
     assert info.value.field == 'markers.threshold'
 
 
-def test_spec_6_1_chapter_gains():
+def test_chapter_gains():
     g = load_gains('chapter')
     assert g.k1 == (7.65, 2.25, 1.75) and g.k2 == (4.35, 1.98, 1.15)
     assert (g.alpha, g.a4, g.a5, g.g_bar, g.psi_unit, g.filter) == (5.0, 0.0021, 0.0914, 1.0, 'rad', 'zoh')

@@ -19,7 +19,7 @@ CAM = PinholeCamera(SP.camera)
 Q0 = np.radians([10, -100, -110])
 
 
-def test_spec_4_4_calibration_values():
+def test_calibration_values():
     cal = calibrate(CAM, GEO)
     np.testing.assert_allclose(cal.shoulder, [0, -9.2], atol=1e-9)
     np.testing.assert_allclose(cal.base, [0, -101.2], atol=1e-9)
@@ -36,7 +36,7 @@ def test_exact_returns_q_along_a_trajectory_from_the_known_seed():
     assert rec.residual < 1e-9
 
 
-def test_review_c2_1_seed_from_calibration_pose_gives_the_alias():
+def test_seed_from_calibration_pose_gives_the_alias():
     features = CAM.features(Q0, GEO)
     alias = ExactReconstruction(CAM, GEO, CALIBRATION_POSE, iterations=30)
     phi = alias.reconstruct(features)
@@ -61,7 +61,7 @@ def test_frame_zero_is_normalised_and_later_frames_unwrapped():
                                [0.1 + 2 * math.pi, -6.2 + 2 * math.pi, 3.0 - 2 * math.pi])
 
 
-def test_review_c2_2_ill_conditioned_pose_is_handled_by_damping():
+def test_ill_conditioned_pose_is_handled_by_damping():
     q = np.radians([-75.5, -69.6, -28.4])            # σ_min ≈ 0.16 px/rad: φ1 seen through perspective only
     rec = ExactReconstruction(CAM, GEO, q + np.radians([0.3, 0.3, 0.3]), iterations=50)
     phi = rec.reconstruct(CAM.features(q, GEO))
@@ -116,7 +116,7 @@ def test_elbow_only_solve_keeps_an_unseen_tip_out_of_the_clean_image():
     assert rec.reconstruct_elbow(CAM.features(low, GEO)[:2])[2] == pytest.approx(low[2])
 
 
-def test_spec_4_4_affine_bias_at_the_first_set_point():
+def test_affine_bias_at_the_first_set_point():
     qd = np.radians([-30, -30, -30])
     rec = AffineReconstruction(calibrate(CAM, GEO), qd)
     np.testing.assert_allclose(np.degrees(rec.reconstruct(CAM.features(qd, GEO))), [-36.42, -32.52, -44.32],
@@ -169,7 +169,7 @@ def test_ideal_mode_and_factory():
     assert info.value.field == 'phi0'
 
 
-def test_review_c5_1_quantisation_grid_and_rounding():
+def test_quantisation_grid_and_rounding():
     quant = FeatureImperfections(quant=1.0)
     np.testing.assert_array_equal(quant.apply([0.5, 1.5, -0.5, 2.49]), [0.0, 2.0, -0.0, 2.0])   # half to even
     np.testing.assert_allclose(FeatureImperfections(quant=0.1).apply([0.04, 0.06, -0.149, 1.25]),
@@ -192,7 +192,7 @@ def test_noise_is_seeded_and_has_the_requested_sigma():
     assert info.value.field == 'measurement.noise'
 
 
-def test_review_c5_2_latency_start_up():
+def test_latency_start_up():
     line = Latency(2)
     out = [line.push([k, 0, 0])[0] for k in range(5)]
     assert out == [0, 0, 0, 1, 2]                        # φ_{k−d}, and φ_0 for k < d

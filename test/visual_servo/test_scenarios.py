@@ -68,7 +68,7 @@ def test_every_visual_servo_file_is_listed_and_loads():
 
 
 @pytest.mark.parametrize('name', sorted(SPEC_CRITERIA))
-def test_files_carry_the_spec_criteria(name):
+def test_files_carry_their_pass_criteria(name):
     got = {}
     for c in _scenario(name).criteria:
         key = (c.metric, c.window, c.arg('at') if c.metric == 'tau_at' else c.arg('threshold_deg'))
@@ -78,7 +78,7 @@ def test_files_carry_the_spec_criteria(name):
         assert any(o == op and v.shape == np.shape(limit) and np.allclose(v, limit) for o, v in got[key]), key
 
 
-def test_scenario_settings_follow_the_spec():
+def test_scenario_settings():
     s1 = run_config(_scenario('visual_servo_s1'))
     assert (s1.frame_rate, s1.n_sub, s1.duration, s1.mode, s1.delay, s1.image) == (50.0, 20, 15.0, 'ideal', 0, False)
     assert s1.arm.b == (0.05, 0.05, 0.05) and s1.gains.name == 'chapter'
@@ -166,7 +166,7 @@ def test_scenario_meets_its_criteria(name, case):
     assert log.diverged == expected_diverged
 
 
-def test_review_c2_3_s1_leaves_the_frame_for_30_frames():
+def test_s1_leaves_the_frame_for_30_frames():
     log, _ = _checked('visual_servo_s1', 'nominal')
     assert metrics.metric_value(log, 'frames_outside') == 30
     outside_t = log.t[log.outside]
@@ -211,7 +211,7 @@ def test_n2_degrees_at_50_hz_oscillate_with_torques_near_2k1():
     assert np.all(metrics.metric_value(log, 'tau_peak') > 0.95 * np.array([2 * 7.65, 2 * 2.25, 2 * 1.75]) - 0.1)
 
 
-def test_spec_6_2_euler_filter_and_substeps():
+def test_euler_filter_and_substeps_agree_with_zoh():
     sc = _scenario('visual_servo_s1')
     zoh, _ = _checked('visual_servo_s1', 'nominal')
     cfg = run_config(sc)
