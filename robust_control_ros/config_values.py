@@ -62,6 +62,43 @@ def _record(field, constraint):
             known['unit'] = constraint['unit']
 
 
+@contextlib.contextmanager
+def fields_renamed(old, new):
+    """Checks inside the block that name a field ``old`` or ``old.<rest>`` speak of ``new`` / ``new.<rest>``.
+
+    For a reader that checks its values by building an object whose own checks name the object's fields
+    (``gains.alpha``) while the value came from a differently named section (``controller.alpha``): a
+    :class:`ConfigError` leaving the block names the section's field, and what the checks record for
+    :func:`recorded_constraints` is recorded under that name as well.
+
+    Parameters
+    ----------
+    old, new : str
+        Field prefixes, e.g. ``'gains'`` and ``'controller'``.
+
+    Raises
+    ------
+    ConfigError
+        Any raised inside the block; renamed if its field starts with ``old``.
+    """
+    def renamed(field):
+        if field == old or field.startswith((old + '.', old + '[')):
+            return new + field[len(old):]
+        return None
+
+    with recorded_constraints() if _RECORDERS else contextlib.nullcontext({}) as inner:
+        try:
+            yield
+        except ConfigError as exc:
+            field = renamed(exc.field)
+            if field is None:
+                raise
+            raise ConfigError(field, exc.reason) from None
+    for field, constraint in list(inner.items()):
+        if renamed(field) is not None:
+            _record(renamed(field), dict(constraint))
+
+
 def _evaluate(node):
     if isinstance(node, ast.Expression):
         return _evaluate(node.body)

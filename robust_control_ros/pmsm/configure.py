@@ -33,10 +33,11 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.lockstep import KEYS as LOCKSTEP_KEYS, lockstep_settings
 from robust_control_ros.pmsm.controller_a import SchemeAController
 from robust_control_ros.pmsm.controller_b import SchemeBController
-from robust_control_ros.pmsm.params import MotorParams, default_motor_params, load_gain_preset, perturbed
+from robust_control_ros.pmsm.params import (RELATIVE_CHANGE_RANGE, MotorParams, default_motor_params, load_gain_preset,
+                                            perturbed)
 from robust_control_ros.pmsm.plant import PmsmPlant
 from robust_control_ros.pmsm.reference import ReferenceLimits, cos_squared_reference, reference_peaks
-from robust_control_ros.pmsm.scenarios import LOAD_KINDS, SCHEMES
+from robust_control_ros.pmsm.scenarios import LOAD_KINDS, LOAD_RANGES, SCHEMES, load_value
 from robust_control_ros.pmsm.torque_estimator import CHAPTER_LAMBDAS, TorqueEstimator
 
 #: Nodes of a PMSM scenario, in start order.
@@ -52,6 +53,8 @@ FOLLOWING_ERROR_WINDOW = 0.5
 FOLLOWING_ERROR_TIME = 0.05
 #: Reference sources of the controller: the cos² trajectory inside the node, or samples on ``reference``.
 REFERENCE_SOURCES = ('internal', 'topic')
+#: ``plant.model`` of the plant simulator: its PMSM model (robust_control_ros.systems, ``plant_models``).
+PLANT_MODEL = 'pmsm'
 
 
 def load_detail(raw, where, path):
@@ -94,7 +97,7 @@ def node_sections(scenario, ros):
     params = p_nom.to_mapping()
     c = scenario.controller
     oil = c.get('observer_in_loop', True) if case.observer_in_loop is None else case.observer_in_loop
-    plant = {'model': 'pmsm', 'tau': ros['tau'], 'n_sub': n_sub, 'x0': [float(v) for v in scenario.x0],
+    plant = {'model': PLANT_MODEL, 'tau': ros['tau'], 'n_sub': n_sub, 'x0': [float(v) for v in scenario.x0],
              'delta': {'R': case.dR, 'Ld': case.dLd, 'Lq': case.dLq, 'B': case.dB}, 'load': load,
              'theta_noise': 0.0, 'voltage_limit': DEFAULT_VOLTAGE_LIMIT, 'command_wait': ros['command_wait'],
              'command_timeout': ros['command_timeout']}
@@ -113,8 +116,27 @@ def node_sections(scenario, ros):
 
 
 def node_parameters(scenario, ros):
-    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`."""
-    return {node: flatten(sections) for node, sections in node_sections(scenario, ros).items()}
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each section read as its node
+    reads it (:func:`check_node_sections`)."""
+    sections = node_sections(scenario, ros)
+    check_node_sections(sections)
+    return {node: flatten(values) for node, values in sections.items()}
+
+
+def check_node_sections(sections):
+    """Read every node's sections with the readers below, as the nodes read their parameters.
+
+    A scenario whose nodes would refuse their parameters fails here, naming the parameter, and the ranges, units and
+    choices of those readers are what :func:`~robust_control_ros.config_values.recorded_constraints` records under
+    the parameter names (the nodes' ROS parameter descriptors).
+    """
+    plant = sections['plant_simulator']
+    motor_params(plant['params'])
+    resolve_plant(plant['plant'])
+    controller = sections['pmsm_hosm_controller']
+    motor_params(controller['params'])
+    resolve_controller(controller['controller'])
+    resolve_reference(controller['reference'])
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------
@@ -127,6 +149,7 @@ def motor_params(params):
 def resolve_plant(plant):
     """Checked plant section of the plant simulator (units in :func:`node_sections`)."""
     where = 'plant'
+    cv.choice(plant.get('model', PLANT_MODEL), f'{where}.model', (PLANT_MODEL,))
     out = {'tau': cv.number(plant['tau'], f'{where}.tau', lo=1e-5, hi=0.1, unit='s'),
            'n_sub': cv.integer(plant['n_sub'], f'{where}.n_sub', lo=1, hi=10000),
            'theta_noise': cv.number(plant['theta_noise'], f'{where}.theta_noise', lo=0.0, hi=1.0, unit='rad'),
@@ -139,7 +162,8 @@ def resolve_plant(plant):
     if not isinstance(x0, (list, tuple)) or len(x0) != 4:
         raise ConfigError(f'{where}.x0', f'must be [theta, Omega, i_d, i_q], got {x0!r}')
     out['x0'] = tuple(cv.number(v, f'{where}.x0[{i}]') for i, v in enumerate(x0))
-    out['delta'] = {key: cv.number(plant['delta'][key], f'{where}.delta.{key}', lo=-0.9, hi=10.0)
+    lo, hi = RELATIVE_CHANGE_RANGE
+    out['delta'] = {key: cv.number(plant['delta'][key], f'{where}.delta.{key}', lo=lo, hi=hi)
                     for key in ('R', 'Ld', 'Lq', 'B')}
     load = plant['load']
     kind = cv.choice(load['kind'], f'{where}.load.kind', LOAD_KINDS)
@@ -148,6 +172,10 @@ def resolve_plant(plant):
         from robust_control_ros.pmsm.scenarios import _load
         keys = ('T_L', 't_on', 't_off') + (('t_r',) if kind == 'trapezoid' else ())
         out['load'] = _load({'kind': kind, **{k: load[k] for k in keys}}, f'{where}.load')
+    else:   # unused without a load, but parameters of the node all the same: the same ranges
+        for key in LOAD_RANGES:
+            if key in load:
+                load_value(key, load[key], f'{where}.load')
     return out
 
 

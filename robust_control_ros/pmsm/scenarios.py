@@ -99,22 +99,32 @@ def _reference(m, where):
             'omega': cv.number(m.get('omega', 'pi'), f'{where}.omega', lo=0.0, lo_open=True, unit='rad/s')}
 
 
+#: Load profile entries: ``name -> (lo, hi, unit)``; |T_L| up to 6 N m (the S2 trapezoid peaks at 2 N m).
+LOAD_RANGES = {'T_L': (-6.0, 6.0, 'N m'), 't_on': (0.0, None, 's'), 't_off': (0.0, None, 's'),
+               't_r': (0.0, 10.0, 's')}
+
+
+def load_value(name, value, where):
+    """One entry of a load profile, checked against :data:`LOAD_RANGES` (``where``: the load section's field)."""
+    lo, hi, unit = LOAD_RANGES[name]
+    return cv.number(value, f'{where}.{name}', lo=lo, hi=hi, unit=unit)
+
+
 def _load(m, where):
-    cv.section(m, where, required=('kind',), optional=('T_L', 't_on', 't_off', 't_r'))
+    cv.section(m, where, required=('kind',), optional=tuple(LOAD_RANGES))
     kind = cv.choice(m['kind'], f'{where}.kind', LOAD_KINDS)
     if kind == 'none':
         if len(m) > 1:
             raise ConfigError(where, 'kind "none" takes no other keys')
         return {'kind': 'none'}
     out = {'kind': kind,
-           'T_L': cv.number(m.get('T_L', 2.0 if kind == 'trapezoid' else 0.5), f'{where}.T_L', lo=-6.0, hi=6.0,
-                            unit='N m'),
-           't_on': cv.number(m.get('t_on', 1.0), f'{where}.t_on', lo=0.0, unit='s'),
-           't_off': cv.number(m.get('t_off', 3.0), f'{where}.t_off', lo=0.0, unit='s')}
+           'T_L': load_value('T_L', m.get('T_L', 2.0 if kind == 'trapezoid' else 0.5), where),
+           't_on': load_value('t_on', m.get('t_on', 1.0), where),
+           't_off': load_value('t_off', m.get('t_off', 3.0), where)}
     if out['t_off'] < out['t_on']:
         raise ConfigError(f'{where}.t_off', f'must be >= t_on = {out["t_on"]:g} s, got {out["t_off"]:g}')
     if kind == 'trapezoid':
-        out['t_r'] = cv.number(m.get('t_r', 0.5), f'{where}.t_r', lo=0.0, hi=10.0, unit='s')
+        out['t_r'] = load_value('t_r', m.get('t_r', 0.5), where)
     elif 't_r' in m:
         raise ConfigError(f'{where}.t_r', 'a step load has no ramp (use kind: trapezoid)')
     return out

@@ -18,11 +18,14 @@ from robust_control_ros.ra_pkm.controller_config import controller_config_from_m
 from robust_control_ros.ra_pkm.controllers import RaPkmController
 from robust_control_ros.ra_pkm.params import load_mechanism_params
 from robust_control_ros.ra_pkm.plant import RaPkmPlant
+from robust_control_ros.ra_pkm.scenarios import MODEL_VARIANTS
 from robust_control_ros.ra_pkm.simulate import reference_of
 
 NODES = ('plant_simulator', 'ra_pkm_controller')
 #: ``model.variant`` value meaning "the file's mechanism as it is".
 NO_VARIANT = 'none'
+#: ``plant.model`` of the plant simulator: its RA-PKM model (robust_control_ros.systems, ``plant_models``).
+PLANT_MODEL = 'ra_pkm'
 #: Largest torque the simulated drives accept, N·m; a command beyond it is rejected (zero torque).
 DEFAULT_DRIVE_LIMIT = 1.0e4
 #: Following-error supervision of the controller (:mod:`robust_control_ros.supervision`): the EE position error
@@ -73,7 +76,7 @@ def node_sections(scenario, ros):
         reference['x'] = [float(v) for v in reference['x']]
     x0 = reference_of(scenario.reference)(0.0)[:2] if scenario.initial is None else scenario.initial
     controller = controller_mapping(case)
-    plant = {'model': 'ra_pkm', 'Ts': float(controller['Ts']), 'n_sub': int(pl['n_sub']),
+    plant = {'model': PLANT_MODEL, 'Ts': float(controller['Ts']), 'n_sub': int(pl['n_sub']),
              'offset': [float(v) for v in pl['offset']], 'quantization': float(pl['quantization']),
              'base_offsets': [float(v) for pair in base for v in pair], 'x0': [float(v) for v in x0],
              'drive_limit': DEFAULT_DRIVE_LIMIT, 'command_wait': ros['command_wait'],
@@ -102,21 +105,47 @@ def _ros_values(mapping):
 
 
 def node_parameters(scenario, ros):
-    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`."""
-    return {node: flatten(sections) for node, sections in node_sections(scenario, ros).items()}
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each section read as its node
+    reads it (:func:`check_node_sections`)."""
+    sections = node_sections(scenario, ros)
+    check_node_sections(sections)
+    return {node: flatten(values) for node, values in sections.items()}
+
+
+def check_node_sections(sections):
+    """Read every node's sections with the readers below, as the nodes read their parameters.
+
+    A scenario whose nodes would refuse their parameters fails here, naming the parameter, and the ranges, units and
+    choices of those readers are what :func:`~robust_control_ros.config_values.recorded_constraints` records under
+    the parameter names (the nodes' ROS parameter descriptors).
+    """
+    plant = sections['plant_simulator']
+    model_variant(plant['model'])
+    resolve_plant(plant['plant'])
+    controller = sections['ra_pkm_controller']
+    model_variant(controller['model'])
+    resolve_controller(controller['controller'])
+    resolve_reference(controller['reference'])
+    resolve_watchdog(controller['watchdog'])
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------
 
+def model_variant(model):
+    """The checked ``variant`` of a node's ``model`` section: :data:`NO_VARIANT` or a variant of the parameter file."""
+    return cv.choice(model['variant'], 'model.variant', (NO_VARIANT,) + MODEL_VARIANTS)
+
+
 def mechanism(model):
     """The mechanism parameters of a node's ``model`` section (``variant``)."""
-    variant = model['variant']
+    variant = model_variant(model)
     return load_mechanism_params(variant=None if variant == NO_VARIANT else variant)
 
 
 def resolve_plant(plant):
     """Checked plant section of the plant simulator."""
     where = 'plant'
+    cv.choice(plant.get('model', PLANT_MODEL), f'{where}.model', (PLANT_MODEL,))
     out = {'Ts': cv.number(plant['Ts'], f'{where}.Ts', lo=1e-5, hi=0.1, unit='s'),
            'n_sub': cv.integer(plant['n_sub'], f'{where}.n_sub', lo=1, hi=1000),
            'quantization': cv.number(plant['quantization'], f'{where}.quantization', lo=0.0, hi=0.1, unit='rad'),
@@ -154,6 +183,19 @@ def resolve_controller(controller):
 def build_controller(model, config):
     """The controller object (the model's mechanism, the given settings)."""
     return RaPkmController(mechanism(model), config)
+
+
+def resolve_watchdog(watchdog):
+    """Checked ``watchdog`` section of the controller: measurement timeout (s), following-error window (m, 0 = off)
+    and time (s)."""
+    where = 'watchdog'
+    return {'measurement_timeout': cv.number(watchdog['measurement_timeout'], f'{where}.measurement_timeout', lo=0.0,
+                                             lo_open=True, hi=10.0, unit='s'),
+            'following_error_window': cv.number(watchdog['following_error_window'],
+                                                f'{where}.following_error_window', lo=0.0,
+                                                hi=FOLLOWING_ERROR_LIMITS['window'], unit='m'),
+            'following_error_time': cv.number(watchdog['following_error_time'], f'{where}.following_error_time',
+                                              lo=0.0, hi=FOLLOWING_ERROR_LIMITS['time'], unit='s')}
 
 
 def resolve_reference(reference):

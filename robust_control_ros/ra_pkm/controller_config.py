@@ -80,13 +80,13 @@ class ControllerConfig:
         return self.gains[MODE_GAINS[mode]]
 
 
-def _gain_vector(value, field):
+def _gain_vector(value, field, unit):
     if isinstance(value, (list, tuple)):
         if len(value) != 3:
             raise ConfigError(field, f'must be one positive number or a list of three, got {value!r}')
-        out = [cv.number(v, f'{field}[{i}]', lo=0.0, lo_open=True, hi=1e7) for i, v in enumerate(value)]
+        out = [cv.number(v, f'{field}[{i}]', lo=0.0, lo_open=True, hi=1e7, unit=unit) for i, v in enumerate(value)]
     else:
-        out = [cv.number(value, field, lo=0.0, lo_open=True, hi=1e7)] * 3
+        out = [cv.number(value, field, lo=0.0, lo_open=True, hi=1e7, unit=unit)] * 3
     return np.array(out)
 
 
@@ -103,8 +103,9 @@ def controller_config_from_mapping(mapping, where='controller'):
     gains = {}
     for name in GAIN_SETS:
         g = cv.section(gains_raw[name], f'{where}.gains.{name}', required=('k_p', 'k_d'))
-        gains[name] = (_gain_vector(g['k_p'], f'{where}.gains.{name}.k_p'),
-                       _gain_vector(g['k_d'], f'{where}.gains.{name}.k_d'))
+        unit_p, unit_d = GAIN_SETS[name]
+        gains[name] = (_gain_vector(g['k_p'], f'{where}.gains.{name}.k_p', unit_p),
+                       _gain_vector(g['k_d'], f'{where}.gains.{name}.k_d', unit_d))
     est = cv.section(mapping['estimator'], f'{where}.estimator', required=_ESTIMATOR_KEYS)
     pair = mapping['minimal_pair']
     pairs_1based = [[i + 1, j + 1] for i, j in PAIRS]

@@ -52,6 +52,8 @@ _TOP_REQUIRED = ('system', 'name', 'expect', 'duration', 'reference', 'cases', '
 _TOP_OPTIONAL = ('description', 'spec', 'model', 'initial', 'plant', 'controller', 'ros')
 _PLANT_KEYS = ('offset', 'quantization', 'base_offsets', 'n_sub')
 _OPS = ('le', 'lt', 'ge', 'gt', 'approx')
+#: Variants of ``config/ra_pkm/params.yaml`` a scenario may run (``model.variant``).
+MODEL_VARIANTS = ('rotor_inertia', 'segment_mass_0134')
 
 
 @dataclass(frozen=True)
@@ -250,7 +252,7 @@ def ra_pkm_scenario_from_mapping(raw, where='scenario', path=None):
     model = cv.section(raw.get('model', {}) or {}, f'{where}.model', optional=('variant',))
     variant = model.get('variant')
     if variant is not None:
-        variant = cv.choice(variant, f'{where}.model.variant', ('rotor_inertia', 'segment_mass_0134'))
+        variant = cv.choice(variant, f'{where}.model.variant', MODEL_VARIANTS)
     initial = None if raw.get('initial') is None else _pair(raw['initial'], f'{where}.initial')
     plant_default = cv.section(raw.get('plant', {}) or {}, f'{where}.plant', optional=_PLANT_KEYS)
     _plant(plant_default, f'{where}.plant')

@@ -14,10 +14,9 @@ import math
 
 import numpy as np
 
-from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError
 from robust_control_ros.ra_pkm import topics
-from robust_control_ros.ra_pkm.configure import FOLLOWING_ERROR_LIMITS, build_controller
+from robust_control_ros.ra_pkm.configure import build_controller, resolve_watchdog
 from robust_control_ros.ra_pkm.control_step import N_SIGNALS, SIGNAL_LAYOUT
 from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
@@ -51,11 +50,8 @@ class SupervisedRaPkmController:
         self.law = build_controller(model, config)
         self.reference = reference
         self.period = config.Ts
-        following = FollowingErrorWindow(
-            cv.number(watchdog['following_error_window'], 'watchdog.following_error_window',
-                      lo=0.0, hi=FOLLOWING_ERROR_LIMITS['window'], unit='m'),
-            cv.number(watchdog['following_error_time'], 'watchdog.following_error_time',
-                      lo=0.0, hi=FOLLOWING_ERROR_LIMITS['time'], unit='s'))
+        watchdog = resolve_watchdog(watchdog)
+        following = FollowingErrorWindow(watchdog['following_error_window'], watchdog['following_error_time'])
         self.supervisor = ControlSupervisor(self.period, watchdog['measurement_timeout'], following=following)
         self._report = report
         self._nan_signals = (math.nan,) * N_SIGNALS

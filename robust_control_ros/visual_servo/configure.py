@@ -53,6 +53,8 @@ from robust_control_ros.visual_servo.reference import HarmonicReference, StepRef
 
 #: Nodes of a visual-servo scenario, in start order.
 NODES = ('plant_simulator', 'feature_tracker', 'visual_servo_controller')
+#: ``plant.model`` of the plant simulator: its visual-servo model (robust_control_ros.systems, ``plant_models``).
+PLANT_MODEL = 'visual_servo'
 ROS_KEYS = LOCKSTEP_KEYS + ('measurement', 'torque_limit')
 DEFAULT_NAMESPACE = '/visual_servo'
 #: Largest torque the simulated amplifier accepts, V (the law's structural bound is (15.3, 4.6, 3.6) V).
@@ -172,7 +174,7 @@ def node_sections(scenario, ros):
     geometry = _table_mapping(cfg.geometry, GEOMETRY_RANGES)
     markers = _table_mapping(cfg.markers, MARKER_RANGES, MARKER_INTEGERS)
     cal = calibrate(PinholeCamera(cfg.plant_camera), cfg.geometry)   # the real scene through the real camera
-    plant = {'model': 'visual_servo', 'sensor': sensor, 'frame_rate': float(cfg.frame_rate), 'n_sub': cfg.n_sub,
+    plant = {'model': PLANT_MODEL, 'sensor': sensor, 'frame_rate': float(cfg.frame_rate), 'n_sub': cfg.n_sub,
              'q0': _floats(cfg.q0), 'quant': float(cfg.quant), 'noise': float(cfg.noise), 'seed': cfg.seed,
              'torque_limit': ros['torque_limit'], 'command_wait': ros['command_wait'],
              'command_timeout': ros['command_timeout']}
@@ -193,8 +195,33 @@ def node_sections(scenario, ros):
 
 
 def node_parameters(scenario, ros):
-    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`."""
-    return {node: flatten(sections) for node, sections in node_sections(scenario, ros).items()}
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each node's read as the node
+    reads them (:func:`check_node_values`)."""
+    values = {node: flatten(sections) for node, sections in node_sections(scenario, ros).items()}
+    check_node_values(values)
+    return values
+
+
+def check_node_values(values):
+    """Read every node's parameters with the readers below, as the nodes read them.
+
+    A scenario whose nodes would refuse their parameters fails here, naming the parameter, and the ranges, units and
+    choices of those readers are what :func:`~robust_control_ros.config_values.recorded_constraints` records under
+    the parameter names (the nodes' ROS parameter descriptors).
+    """
+    plant = values['plant_simulator']
+    ArmParams.from_mapping(unflatten(plant, 'arm'), 'arm')
+    for node in (plant, values['feature_tracker']):
+        geometry_of(node)
+        camera_of(node)
+        markers_of(node)
+    resolve_plant(unflatten(plant, 'plant'))
+    tracker = values['feature_tracker']
+    calibration_of(tracker)
+    resolve_tracker(unflatten(tracker, 'tracker'))
+    controller = values['visual_servo_controller']
+    resolve_controller(unflatten(controller, 'controller'))
+    resolve_reference(unflatten(controller, 'reference'))
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------
@@ -224,6 +251,7 @@ def resolve_plant(plant):
     w = 'plant'
     cv.section(plant, w, required=('model', 'sensor', 'frame_rate', 'n_sub', 'q0', 'quant', 'noise', 'seed',
                                    'torque_limit', 'command_wait', 'command_timeout'))
+    cv.choice(plant['model'], f'{w}.model', (PLANT_MODEL,))
     out = {'sensor': cv.choice(plant['sensor'], f'{w}.sensor', SENSORS),
            'frame_rate': cv.number(plant['frame_rate'], f'{w}.frame_rate', lo=0.1, hi=10000.0, unit='frames/s'),
            'n_sub': cv.integer(plant['n_sub'], f'{w}.n_sub', lo=1, hi=100000),
@@ -293,15 +321,13 @@ def resolve_controller(controller):
     w = 'controller'
     cv.section(controller, w, required=('k1', 'k2', 'k1_z', 'k2_z', 'alpha', 'a4', 'a5', 'g_bar', 'psi_unit',
                                         'filter', 'frame_rate', 'measurement_timeout'))
-    try:
+    with cv.fields_renamed('gains', w):     # the gains check their own ranges, as gains.<name>
         gains = ControllerGains(k1=_vector(controller['k1'], f'{w}.k1'), k2=_vector(controller['k2'], f'{w}.k2'),
                                 k1_z=_vector(controller['k1_z'], f'{w}.k1_z'),
                                 k2_z=_vector(controller['k2_z'], f'{w}.k2_z'), alpha=controller['alpha'],
                                 a4=controller['a4'], a5=controller['a5'], g_bar=controller['g_bar'],
                                 psi_unit=cv.choice(controller['psi_unit'], f'{w}.psi_unit', PSI_UNITS),
                                 filter=cv.choice(controller['filter'], f'{w}.filter', FILTERS))
-    except ConfigError as exc:
-        raise ConfigError(f'{w}.{exc.field.split(".", 1)[-1]}', exc.reason) from None
     return {'gains': gains,
             'frame_rate': cv.number(controller['frame_rate'], f'{w}.frame_rate', lo=0.1, hi=10000.0,
                                     unit='frames/s'),

@@ -372,7 +372,7 @@ class ControllerGains:
     alpha : float
         Filter pole α of (18), 1/s.
     a4, a5 : float
-        Gravity parameters of ĝ_φ (Table 1 a_φ4, a_φ5).
+        Gravity parameters of ĝ_φ (Table 1 a_φ4, a_φ5), V (ĝ_φ takes g_bar·a4, g_bar·a5).
     g_bar : float
         Factor multiplying a4, a5 in ĝ_φ: 1 (default: a4, a5 already gravity amplitudes in V;
         with 9.81 the chapter's gains violate (17) everywhere) or 9.81 (the literal reading, N1).
@@ -407,8 +407,8 @@ class ControllerGains:
             object.__setattr__(self, 'k2_z', _vector(self.k2_z, 'gains.k2_z', **positive))
         object.__setattr__(self, 'alpha', cv.number(self.alpha, 'gains.alpha', lo=0.0, lo_open=True, hi=1.0e4,
                                                     unit='1/s'))
-        object.__setattr__(self, 'a4', cv.number(self.a4, 'gains.a4', lo=-100.0, hi=100.0))
-        object.__setattr__(self, 'a5', cv.number(self.a5, 'gains.a5', lo=-100.0, hi=100.0))
+        object.__setattr__(self, 'a4', cv.number(self.a4, 'gains.a4', lo=-100.0, hi=100.0, unit='V'))
+        object.__setattr__(self, 'a5', cv.number(self.a5, 'gains.a5', lo=-100.0, hi=100.0, unit='V'))
         object.__setattr__(self, 'g_bar', cv.number(self.g_bar, 'gains.g_bar', lo=0.0, hi=100.0))
         cv.choice(self.psi_unit, 'gains.psi_unit', PSI_UNITS)
         cv.choice(self.filter, 'gains.filter', FILTERS)
