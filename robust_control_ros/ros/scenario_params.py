@@ -47,7 +47,8 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
         raise ConfigError('scenario', f'{scenario.name} is a {scenario.system} scenario and has no {node_name} '
                                       f'(its nodes: {", ".join(parameters)}); pass -p scenario:=<one of yours>')
     defaults = parameters[node_name]
-    specs = [scenario_spec(key, value, checked_constraint(checked, key), read_only=key.startswith(read_only_prefixes))
+    specs = [scenario_spec(key, value, checked_constraint(checked, key, value),
+                           read_only=key.startswith(read_only_prefixes))
              for key, value in defaults.items()]
     specs.extend(extra_specs)
     declared = {spec.name for spec in specs} | {'scenario', 'use_sim_time'}
@@ -60,13 +61,24 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
     return scenario, values
 
 
-def checked_constraint(checked, key):
+def checked_constraint(checked, key, value=None):
     """The constraint the scenario's checks recorded for the parameter ``key``, or None.
 
     A check names its field as the scenario file does (``controller.k_p``), sometimes under the file's or a
     section's name (``pmsm_s1.controller.scheme``, ``params.motor.R`` for ``params.R``): an exact name wins,
-    then the one field ending in ``.<key>``, then the one with the same first and last parts.
+    then the one field ending in ``.<key>``, then the one with the same first and last parts.  A list ``value``
+    takes the constraint its entries were checked with (``plant.q0[0]`` ...), when every entry was checked with
+    the same one (a ROS range applies to every element alike).
     """
+    if isinstance(value, (list, tuple)) and value:
+        entries = [_named_constraint(checked, f'{key}[{i}]') for i in range(len(value))]
+        if all(entries) and all(e == entries[0] for e in entries) and entries[0]['kind'] in ('float', 'int'):
+            return entries[0]
+        return None
+    return _named_constraint(checked, key)
+
+
+def _named_constraint(checked, key):
     if key in checked:
         return checked[key]
     ending = [field for field in checked if field.endswith('.' + key)]
@@ -82,7 +94,8 @@ def scenario_spec(key, value, constraint, read_only=False):
 
     ``ros2 param describe`` then shows them, and :class:`~robust_control_ros.ros.parameters.ParameterSet`
     refuses a value outside them at run time with the same words as the scenario reader.  An open bound
-    (``> 0``) is said in the description (ROS ranges are closed) and left to the node's own rebuild to refuse.
+    (``> 0``) is said in the description and given to ROS as the closed one (ROS ranges are closed): a value
+    beyond it is refused at once, the bound itself by the node's own rebuild.
     A constraint the default does not meet (a field matched by name only) is dropped.
     """
     description = f'scenario entry {key}'
@@ -90,10 +103,10 @@ def scenario_spec(key, value, constraint, read_only=False):
     extra = {}
     if kind == 'choice' and isinstance(value, str):
         extra = {'choices': constraint['choices']}
-    elif kind in ('float', 'int') and kind_of(value) in ('float', 'int'):
+    elif kind in ('float', 'int') and kind_of(value) in ('float', 'int', 'float[]', 'int[]'):
         lo, hi = constraint['lo'], constraint['hi']
-        extra = {'unit': constraint['unit'], 'min': None if constraint['lo_open'] else lo,
-                 'max': None if constraint['hi_open'] else hi}
+        # an open bound is shown (and refused beyond) as the closed one; the bound itself is the node's to refuse
+        extra = {'unit': constraint['unit'], 'min': lo, 'max': hi}
         bounds = [f'> {lo:g}' if constraint['lo_open'] and lo is not None else '',
                   f'< {hi:g}' if constraint['hi_open'] and hi is not None else '']
         if any(bounds):
