@@ -28,6 +28,7 @@ NODE_EXECUTABLES = {
     'parameter_estimator': 'robust_control_ros.nodes.parameter_estimator:main',
     'bag_recorder': 'robust_control_ros.nodes.bag_recorder:main',
     'can_bridge': 'robust_control_ros.nodes.can_bridge:main',
+    'sim_drives': 'robust_control_ros.nodes.sim_drives:main',
     'excitation_source': 'robust_control_ros.nodes.excitation_source:main',
     'control_loop': 'robust_control_ros.nodes.control_loop:main',
     'live_view': 'robust_control_ros.nodes.live_view:main',

@@ -13,7 +13,8 @@ Measured here, on this machine:
 * PMSM S1, S2, S3-a, S4, S6 at the chapter's 8 kHz and S1 at 1 kHz in composed execution, with the share of the
   period that publishing takes (docs/performance.md, "Composed");
 * each node's start-up: its start to its service listed and to the first answered call
-  (:mod:`robust_control_ros.ros.startup_bench`).
+  (:mod:`robust_control_ros.ros.startup_bench`);
+* the rate each topic holds in each execution mode (:mod:`robust_control_ros.rates_bench`).
 """
 import json
 import sys
@@ -220,12 +221,13 @@ def can_cycle_costs(cycles=2000, scenario='ra_pkm_s1_can_1khz'):
 
 #: The composed runs of docs/performance.md: (scenario, case, whether the duration is the benchmark's); the
 #: hardest case of each PMSM scenario at the chapter's 8 kHz, PMSM S1 at its 1 kHz ROS rate, RA-PKM S1 at 1 kHz
-#: (also through the CAN bridge and three simulated drives at 1 kHz SYNC) and the barrier's S0 at 100 Hz as their
-#: scenarios define them.
+#: (also through the CAN bridge and three simulated drives at 1 kHz SYNC, in the loop's process and in a process
+#: of their own on udp_multicast) and the barrier's S0 at 100 Hz as their scenarios define them.
 COMPOSED_RUNS = (('pmsm_s1_8khz', 'nominal', True), ('pmsm_s2_8khz', '+++', True),
                  ('pmsm_s3a_8khz', 'nominal', True), ('pmsm_s4_8khz', '++++', True),
                  ('pmsm_s6_8khz', 'b_observer_in_loop', True), ('pmsm_s1', 'nominal', True),
-                 ('ra_pkm_s1', 'pd', False), ('ra_pkm_s1_can_1khz', 'pd', False), ('barrier_S0', '', False))
+                 ('ra_pkm_s1', 'pd', False), ('ra_pkm_s1_can_1khz', 'pd', False),
+                 ('ra_pkm_s1_can_1khz_udp', 'pd', False), ('barrier_S0', '', False))
 
 
 def startup_times():
@@ -269,12 +271,20 @@ def composed_runs(duration_s, runs=COMPOSED_RUNS):
                                                   'publish_share', 'output_share')},
             **({} if bus is None else {
                 'lost_feedback': bus.get('missed_cycles', 0.0) + bus.get('incomplete_cycles', 0.0),
+                'missed_cycles': bus.get('missed_cycles', 0.0),
+                'sync_feedback_p50_us': bus.get('sync_feedback_latency_run_p50_us'),
                 'sync_feedback_p99_us': bus.get('sync_feedback_latency_run_p99_us')})}
     return results
 
 
 #: The benchmark groups, in the order they run: key -> (what the progress line says, the function, whether it
 #: takes the duration).
+def topic_rates(duration_s):
+    """The rate each topic held per execution mode (docs/interfaces.md, "Measured rates")."""
+    from robust_control_ros.rates_bench import topic_rates as measure
+    return measure(duration_s)
+
+
 GROUPS = {
     'loop': ('loop timing ({d:g} s per case)', lambda d: loop_timing(d)),
     'compute': ('compute time', lambda d: compute_times()),
@@ -289,6 +299,8 @@ GROUPS = {
     'composed': ('composed execution (PMSM at 8 kHz, {d:g} s each; RA-PKM S1, also over CAN; barrier S0)',
                  lambda d: composed_runs(d)),
     'startup': ('node start-up (start -> first answered service call)', lambda d: startup_times()),
+    'topic_rates': ('topic rates per execution mode (PMSM {d:g} s; barrier S0, RA-PKM S1 and over CAN, '
+                    'visual servo S1 at their length)', lambda d: topic_rates(d)),
 }
 
 
@@ -369,8 +381,13 @@ def format_results(results):
                          f'{_fmt(r["work_p99_us"]):>6} us {_fmt(r["samples"]):>7}  {_percent(r.get("publish_share"))} '
                          f'{_percent(r.get("output_share"))}')
             if 'lost_feedback' in r:
-                lines.append(f'    CAN: lost feedback {_fmt(r["lost_feedback"])}, SYNC -> feedback p99 '
-                             f'{_fmt(r["sync_feedback_p99_us"])} us')
+                lines.append(f'    CAN: lost feedback {_fmt(r["lost_feedback"])} (missed cycles '
+                             f'{_fmt(r.get("missed_cycles"))}), SYNC -> feedback p50 '
+                             f'{_fmt(r.get("sync_feedback_p50_us"))} us, p99 {_fmt(r["sync_feedback_p99_us"])} us')
+    if 'topic_rates' in results:
+        from robust_control_ros.rates_bench import format_topic_rates
+        lines.append("topic rates (steady: the middle 90 % of each topic's messages)")
+        lines.append(format_topic_rates(results['topic_rates']))
     if 'startup' in results:
         from robust_control_ros.ros.startup_bench import format_startup
         lines.append(format_startup(results['startup']))

@@ -10,6 +10,7 @@
     robust-control bag info|record|play|repair     ros2 bag for pip-only installs (robust-control bag --help)
     robust-control keystore create|enclave DIR     DDS Security keystores, SROS2 layout (docs/security.md)
     robust-control soak SCENARIO --minutes N       keep a run up for N minutes: RSS and loop statistics per process
+    robust-control drives SCENARIO                 a scenario's simulated CAN devices in this process (udp_multicast)
 
 Exit status of ``run``: 0 verdict PASS, 1 the run failed, 2 configuration error, 3 verdict FAIL, 130
 interrupted (``robust-control run --help``, docs/scenarios.md).
@@ -68,7 +69,8 @@ def _parser():
     bench.add_argument('--duration', type=float, default=10.0, help='seconds per loop measurement (default 10)')
     bench.add_argument('--only', action='append', metavar='GROUP',
                        help='run only this group (repeatable): loop, compute, pmsm_compute, ra_pkm_compute, '
-                            'visual_servo_frame, batch, closed_loop, recording, flood, can_cycle, composed')
+                            'visual_servo_frame, batch, closed_loop, recording, flood, can_cycle, composed, startup, '
+                            'topic_rates')
     sub.add_parser('scenarios', help='list the scenarios in config/scenarios')
     design = sub.add_parser('design', help='run the design procedure (OCP + LMI) and write a design artifact')
     design.add_argument('system', choices=['barrier'])
@@ -105,6 +107,8 @@ def _parser():
     add_keystore_parser(sub)
     from robust_control_ros.soak_command import add_soak_parser
     add_soak_parser(sub)
+    from robust_control_ros.drives_command import add_drives_parser
+    add_drives_parser(sub)
     return parser
 
 
@@ -134,6 +138,9 @@ def main(argv=None):
         if args.command == 'soak':
             from robust_control_ros.soak_command import main as soak_main
             return soak_main(args)
+        if args.command == 'drives':
+            from robust_control_ros.drives_command import main as drives_main
+            return drives_main(args)
         if args.command == 'keystore':
             from robust_control_ros.keystore_command import main as keystore_main
             return keystore_main(args)
@@ -157,7 +164,8 @@ def _run(args):
     security = None
     if args.keystore is not None:      # refused here (one line, exit 2) before anything starts
         from robust_control_ros.security.launch import security_launch
-        processes = [COMPOSED_NODE] if scenario.execution == 'composed' else list(scenario.nodes)
+        processes = ([COMPOSED_NODE, *scenario.outside_loop_nodes] if scenario.execution == 'composed'
+                     else list(scenario.nodes))
         processes += ['live_view'] if args.live is not None else []
         security = security_launch(args.keystore, scenario.namespace, processes + ['scenario_runner'],
                                    system=scenario.system, plant=scenario.plant_node)

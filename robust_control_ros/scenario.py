@@ -5,6 +5,7 @@ sensing, controller kind and gains, reference, duration).  This module checks th
 resolves number expressions, and hands each section to the system's own builders, so that a
 scenario that loads here is one the nodes accept.  It never imports rclpy.
 """
+import copy
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -64,8 +65,18 @@ class Scenario:
 
     @property
     def plant_node(self):
-        """The node behind the plant topics: ``plant_simulator``, or ``can_bridge`` with a ``can:`` section."""
-        return 'can_bridge' if self.can else 'plant_simulator'
+        """The node that holds the plant (its ``~/reset`` restarts the experiment): ``plant_simulator``;
+        ``can_bridge`` with a ``can:`` section; ``sim_drives`` with ``can.simulate: process`` (the simulated
+        devices and their plant in a process of their own)."""
+        if not self.can:
+            return 'plant_simulator'
+        return 'sim_drives' if self.can['simulate'] == 'process' else 'can_bridge'
+
+    @property
+    def outside_loop_nodes(self):
+        """Nodes that run in processes of their own in composed execution too (``sim_drives``: the devices the
+        composed loop's bridge talks to over the bus)."""
+        return ('sim_drives',) if self.can and self.can['simulate'] == 'process' else ()
 
     @property
     def cases(self):
@@ -113,15 +124,26 @@ class Scenario:
         """ROS parameters of every node of the scenario: ``{node_name: {dotted_name: value}}``.
 
         With a ``can:`` section the plant's parameters go to ``can_bridge`` (its simulated devices run the
-        same plant model), with ``can.config`` and ``can.simulate`` added.
+        same plant model), with ``can.config``, ``can.simulate`` (devices simulated in the bridge's process),
+        ``can.devices`` (``bridge``, ``process`` or ``hardware``), ``can.stamps`` and ``can.bus.interface`` /
+        ``can.bus.channel`` (empty: the bus file's) added; with ``can.simulate: process`` ``sim_drives`` gets the
+        same.
         """
         params = self._system_node_parameters()
         if not self.can:
             return params
+        simulate = self.can['simulate']
+        bus = self.can.get('bus') or {}
+        can_values = {'can.config': self.can['config'], 'can.simulate': simulate is True,
+                      'can.devices': 'process' if simulate == 'process' else ('bridge' if simulate else 'hardware'),
+                      'can.stamps': self.can['stamps'], 'can.bus.interface': bus.get('interface', ''),
+                      'can.bus.channel': bus.get('channel', '')}
         out = {}
         for node, values in params.items():
             if node == 'plant_simulator':
-                out['can_bridge'] = dict(values, **{f'can.{k}': v for k, v in self.can.items()})
+                if simulate == 'process':     # a copy: one params file holds both (no YAML aliases in it)
+                    out['sim_drives'] = copy.deepcopy(dict(values, **can_values))
+                out['can_bridge'] = dict(values, **can_values)
             else:
                 out[node] = values
         return out
@@ -208,15 +230,21 @@ def load_scenario(name_or_path, overrides=None):
 def _can_section(raw):
     """The checked ``can:`` section (hardware bridge instead of the plant simulator), or None.
 
-    ``config``: the bus/drive YAML (a path, or a name in ``config/can/``); ``simulate``: run the simulated
-    devices (with the scenario's plant behind them) on python-can's virtual bus inside the bridge process;
-    ``stamps``: what stamps the measurements, ``plant`` (first cycle + k periods, the simulated devices' own
-    time: their plant steps one period per cycle whatever the wall clock did) or ``sync`` (the ROS time at which
-    each cycle's frames went out, when real devices sample); default ``plant`` when simulated, else ``sync``.
+    ``config``: the bus/drive YAML (a path, or a name in ``config/can/``); ``simulate``: ``true`` runs the
+    simulated devices (with the scenario's plant behind them) inside the bridge process (python-can's virtual
+    bus), ``process`` in a process of their own (the ``sim_drives`` node, on a bus between processes such as
+    ``udp_multicast``), ``false`` means real devices; ``bus``: ``{interface, channel}``, either or both,
+    overriding the bus file's ``bus:`` (checked as it is, :func:`robust_control_ros.can.config.
+    bus_settings_from_mapping`); ``stamps``: what stamps the measurements, ``plant`` (first cycle + k periods,
+    the simulated devices' own time: their plant steps one period per cycle whatever the wall clock did),
+    ``sync`` (the ROS time at which each cycle's frames went out, when real devices sample) or, with
+    ``simulate: process``, ``bus`` (the bridge's epoch + k periods, sent to the devices' process in a CANopen
+    TIME frame: :mod:`robust_control_ros.can.bus`); default ``plant`` when simulated in the bridge, ``bus`` in a
+    process of their own, else ``sync``.
     """
     if raw is None:
         return None
-    cv.section(raw, 'can', required=('config',), optional=('simulate', 'stamps'))
+    cv.section(raw, 'can', required=('config',), optional=('simulate', 'stamps', 'bus'))
     config = raw['config']
     if not isinstance(config, str) or not config:
         raise ConfigError('can.config', f'must name a bus configuration file, got {config!r}')
@@ -225,11 +253,45 @@ def _can_section(raw):
         candidate = config_path('can', config)
         if not candidate.is_file():
             raise ConfigError('can.config', f'no such file: {config} (nor config/can/{config})')
-    simulate = cv.flag(raw.get('simulate', True), 'can.simulate')
+    simulate = raw.get('simulate', True)
+    if simulate != 'process':
+        try:
+            simulate = cv.flag(simulate, 'can.simulate')
+        except ConfigError:
+            raise ConfigError('can.simulate', 'must be true (devices simulated in the bridge process), process '
+                                              f'(in a process of their own) or false (real devices), got '
+                                              f'{simulate!r}') from None
+    section = {'config': str(candidate.resolve()), 'simulate': simulate}
+    if raw.get('bus') is not None:
+        section['bus'] = _can_bus_override(raw['bus'], candidate)
+    if simulate == 'process':
+        interface = (section.get('bus') or {}).get('interface') or (
+            cv.read_yaml_file(candidate, 'can.config', section='can').get('bus') or {}).get('interface')
+        if interface == 'virtual':
+            raise ConfigError('can.bus.interface', 'virtual connects the buses of one process only: devices in a '
+                                                   'process of their own need udp_multicast (or socketcan)')
+        section['stamps'] = cv.choice(raw.get('stamps', 'bus'), 'can.stamps', ('bus',))
+        return section
     stamps = cv.choice(raw.get('stamps', 'plant' if simulate else 'sync'), 'can.stamps', ('plant', 'sync'))
     if stamps == 'plant' and not simulate:
         raise ConfigError('can.stamps', "'plant' needs simulated devices (real ones run on the wall clock: 'sync')")
-    return {'config': str(candidate.resolve()), 'simulate': simulate, 'stamps': stamps}
+    section['stamps'] = stamps
+    return section
+
+
+def _can_bus_override(raw, config_file):
+    """``can.bus`` of a scenario: interface and / or channel over the bus file's ``bus:``, checked together (the
+    bit rate stays the file's: the drives' timing and the bus load are worked out from it)."""
+    from robust_control_ros.can.config import bus_settings_from_mapping
+    cv.section(raw, 'can.bus', optional=('interface', 'channel'))
+    if not raw:
+        raise ConfigError('can.bus', 'give interface, channel or both (or leave can.bus out)')
+    base = cv.read_yaml_file(config_file, 'can.config', section='can').get('bus') or {}
+    merged = dict(base, **raw)
+    if 'channel' in raw and isinstance(raw['channel'], (str, int)) and not isinstance(raw['channel'], bool):
+        merged['channel'] = str(raw['channel'])
+    bus_settings_from_mapping(merged, 'can.bus')
+    return {key: str(raw[key]) for key in ('interface', 'channel') if key in raw}
 
 
 def _read_with_bases(path, depth=0):
@@ -255,6 +317,10 @@ def scenario_from_mapping(raw, path=None):
         can = _can_section(raw['can'])
         scenario = scenario_from_mapping({k: v for k, v in raw.items() if k != 'can'}, path=path)
         nodes = tuple('can_bridge' if n == 'plant_simulator' else n for n in scenario.nodes)
+        if can['simulate'] == 'process':
+            # the devices last: the runner stops the nodes in this order, so the bridge quick-stops the drives
+            # before they leave the bus (and waits for them at start, can_bridge's sim.device_wait)
+            nodes = nodes + ('sim_drives',)
         return replace(scenario, nodes=nodes, can=can)
     if isinstance(raw, dict) and raw.get('system') in OWN_SCHEMA:
         return _own_schema_scenario(raw, path)

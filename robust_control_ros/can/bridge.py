@@ -35,6 +35,7 @@ import can
 import numpy as np
 
 from robust_control_ros.can import objects as od
+from robust_control_ros.can.bus import TIME_COB_ID, open_bus, time_frame
 from robust_control_ros.can.cia402 import Cia402Drive
 from robust_control_ros.can.config import BusConfig, bus_load
 from robust_control_ros.can.dbc import DbcBoard
@@ -156,9 +157,6 @@ class Feedback:
     bus: BusStatus
 
 
-def open_bus(settings):
-    """A python-can bus for :class:`BusSettings` (the default ``bus_factory`` of :class:`CanBridge`)."""
-    return can.Bus(interface=settings.interface, channel=settings.channel, bitrate=settings.bitrate)
 
 
 class CanBridge:
@@ -168,8 +166,8 @@ class CanBridge:
     ----------
     config : BusConfig
     bus_factory : callable, optional
-        ``bus_factory(config.bus) -> can.BusABC``; default :func:`open_bus`.  Tests pass a wrapper to inject
-        bus faults.
+        ``bus_factory(config.bus) -> can.BusABC``; default :func:`robust_control_ros.can.bus.open_bus`.  Tests
+        pass a wrapper to inject bus faults.
 
     Attributes
     ----------
@@ -177,6 +175,9 @@ class CanBridge:
         One of :data:`LIFECYCLE_STATES`.
     names : tuple of str
         Device names in command / feedback order.
+    epoch_ns : int or None
+        The bus time's origin E sent in the TIME frame of the last :meth:`configure` (ns, whole ms), or None:
+        SYNC k is at E + k·T (:mod:`robust_control_ros.can.bus`).
     """
 
     def __init__(self, config, *, bus_factory=None):
@@ -190,6 +191,7 @@ class CanBridge:
         self._network = None
         self.devices = ()
         self._bus_load = bus_load(config)['nominal']
+        self.epoch_ns = None
         self._reset_counters()
 
     def _reset_counters(self):
@@ -206,8 +208,19 @@ class CanBridge:
         self._status_cache = {}
 
     # ------------------------------------------------------------------ lifecycle
-    def configure(self):
+    def configure(self, epoch_ns=None, wait=0.0):
         """Open the bus, read the EDS files, configure and map every drive, start NMT.
+
+        Parameters
+        ----------
+        epoch_ns : int, optional
+            The bus time's origin E (ns since the Unix epoch): sent, in whole ms, in a CANopen TIME frame after
+            the NMT start and before the first SYNC, so that devices stamp SYNC k with E + k·T as the bridge does
+            (:attr:`epoch_ns`).  None: no TIME frame.
+        wait : float
+            For devices that may still be booting (a device host started with the bridge), s: a drive that does
+            not answer is asked again until this much time has passed, and every board is sent its safe command
+            (enable off, duty 0) until it has answered once (a board speaks only when spoken to).
 
         Returns
         -------
@@ -224,8 +237,18 @@ class CanBridge:
 
         On any error the bus is closed again and the bridge stays unconfigured.
         """
-        import canopen
         self._require('unconfigured')
+        deadline = time.perf_counter() + float(wait)
+        while True:
+            try:
+                return self._configure(epoch_ns, ping_boards=wait > 0.0)
+            except DeviceError:
+                if time.perf_counter() >= deadline:
+                    raise
+            time.sleep(0.2)
+
+    def _configure(self, epoch_ns, ping_boards=False):
+        import canopen
         master = self.config.master
         drives = [Cia402Drive(d, master, f'can.drives[{i}]') for i, d in enumerate(self.config.drives)]
         boards = [DbcBoard(b, master, f'can.boards[{i}]') for i, b in enumerate(self.config.boards)]
@@ -252,11 +275,22 @@ class CanBridge:
                 drive.nmt_state = None          # only heartbeats after the start command count
                 self._nmt(od.NMT_START, drive)
             self._wait_operational(drives)
+            if ping_boards:
+                self._ping(boards)
         except BaseException:
             notifier.stop()
             self._close()
             raise
         notifier.stop()
+        self.epoch_ns = None
+        if epoch_ns is not None:
+            data = time_frame(epoch_ns)
+            self.epoch_ns = int(epoch_ns) // 1_000_000 * 1_000_000
+            try:
+                self._bus.send(can.Message(arbitration_id=TIME_COB_ID, data=data, is_extended_id=False))
+            except can.CanError as exc:
+                self._close()
+                raise DeviceError('bus', f'the TIME frame could not be sent: {exc}') from None
         for drive in drives:
             drive.nmt_watch = True
             drive.heartbeat_armed = True
@@ -277,6 +311,25 @@ class CanBridge:
                 seen = 'no heartbeat' if d.nmt_state is None else od.NMT_STATE_NAMES.get(d.nmt_state, d.nmt_state)
                 raise DeviceError(d.name, f'did not report NMT OPERATIONAL after the start command ({seen})')
             time.sleep(0.001)
+
+    def _ping(self, boards, seconds=0.5):
+        """Send every board its safe command (enable off, duty 0) until each has answered once, for boards that
+        may still be booting: a board speaks only when spoken to (DeviceError naming the first that did not)."""
+        for board in boards:
+            board.last_reply = None
+        deadline = time.perf_counter() + seconds
+        while True:
+            waiting = [b for b in boards if b.last_reply is None]
+            if not waiting:
+                break
+            if time.perf_counter() > deadline:
+                raise DeviceError(waiting[0].name, f'did not answer its command within {seconds:g} s')
+            for board in waiting:
+                can_id, data = board.control_frame()
+                self._bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
+            time.sleep(0.05)
+        for board in boards:
+            board.awaiting_since = None
 
     def activate(self, settle=True):
         """Enable operation of every device (CiA 402: shutdown → switch on → enable operation).

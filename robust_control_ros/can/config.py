@@ -3,7 +3,8 @@
 Schema (``can:`` section; SI units, times in s, arithmetic strings such as ``"pi/2"`` allowed)::
 
     can:
-      bus:        {interface: virtual | socketcan | ..., channel: can0, bitrate: 1000000}
+      bus:        {interface: virtual | socketcan | udp_multicast | ..., channel: can0, bitrate: 1000000}
+                                 # udp_multicast: channel = an IPv4 multicast group (robust_control_ros.can.bus)
       master:
         period: 0.001            # s, SYNC period = control period; written to 0x1006 of every drive
         feedback_timeout: 0.0008 # s after the SYNC within which every TPDO / board reply must arrive
@@ -168,6 +169,12 @@ class BusConfig:
         bus = replace(self.bus, channel=str(channel), interface=interface or self.bus.interface)
         return replace(self, bus=bus)
 
+    def with_bus(self, where='can.bus', **changes):
+        """The same devices on another bus (``interface``, ``channel``, ``bitrate``), checked like the file's
+        (ConfigError naming ``<where>.<field>``)."""
+        merged = {**self.bus.__dict__, **{k: v for k, v in changes.items() if v not in (None, '')}}
+        return replace(self, bus=bus_settings_from_mapping(merged, where))
+
     def with_master(self, **changes):
         """The same bus with some master settings changed (checked like the file's)."""
         merged = {**self.master.__dict__, **changes}
@@ -214,7 +221,7 @@ def bus_config_from_mapping(mapping, where='can', base_dir=None):
     (default ``config/can/``)."""
     base_dir = Path(base_dir) if base_dir is not None else config_path('can')
     cv.section(mapping, where, required=('bus', 'master'), optional=('drives', 'boards'))
-    bus = _bus(mapping['bus'], f'{where}.bus')
+    bus = bus_settings_from_mapping(mapping['bus'], f'{where}.bus')
     master = _master(mapping['master'], f'{where}.master')
     drives_raw = mapping.get('drives') or []
     boards_raw = mapping.get('boards') or []
@@ -260,13 +267,54 @@ def bus_load(config):
     return {'bits_per_cycle': nominal, 'nominal': nominal / capacity, 'worst_case': worst / capacity}
 
 
+def bus_settings_from_mapping(raw, where='can.bus'):
+    """:class:`BusSettings` of a ``bus:`` mapping (``interface``, ``channel``, ``bitrate``), every field checked.
+
+    ``udp_multicast`` needs an IPv4 multicast group as its channel (:mod:`robust_control_ros.can.bus`).
+    """
+    settings = _bus(raw, where)
+    if settings.interface == 'udp_multicast':
+        from robust_control_ros.can.bus import multicast_group_error
+        reason = multicast_group_error(settings.channel)
+        if reason is not None:
+            raise ConfigError(f'{where}.channel', reason)
+    return settings
+
+
+def scenario_bus_config(values, period, devices_side=False):
+    """The bus configuration of a scenario's CAN node parameters, with the SYNC period ``period`` (s).
+
+    ``values`` are the flat parameters of ``can_bridge`` or ``sim_drives``: ``can.config``, ``can.bus.interface``
+    and ``can.bus.channel`` (empty: the file's), ``can.simulate`` / ``can.devices``, ``sim.feedback_timeout`` and
+    ``sim.watchdog_min``.  The feedback timeout keeps its share of the period (0.8 ms of 1 ms in
+    ``ra_pkm_drives.yaml`` becomes 3.2 ms of 4 ms); with simulated devices (in the bridge's process or in one
+    of their own on this host) it is ``sim.feedback_timeout`` (they share this host's CPUs and answer as soon as
+    they run), and the heartbeat consumer and board reply times are at least ``sim.watchdog_min``
+    (:meth:`BusConfig.with_watchdogs_at_least`).  ``devices_side``: the configuration as the simulated devices'
+    own process needs it (their ids, files, scaling and period; the master's timeouts are the bridge's, and
+    the ``sim.*`` values are not needed).
+    """
+    config = load_bus_config(values['can.config'])
+    interface, channel = values.get('can.bus.interface', ''), values.get('can.bus.channel', '')
+    if interface or channel:
+        config = config.with_bus(interface=interface, channel=channel)
+    master = config.master
+    if abs(master.period - period) > 1e-12:
+        share = min(master.feedback_timeout / master.period, 0.9)
+        config = config.with_master(period=period, feedback_timeout=share * period)
+    if not devices_side and (values.get('can.simulate', True) or values.get('can.devices') == 'process'):
+        config = config.with_master(feedback_timeout=values['sim.feedback_timeout'])
+        config = config.with_watchdogs_at_least(values['sim.watchdog_min'])
+    return config
+
+
 def _bus(raw, where):
     import can
     cv.section(raw, where, required=('interface', 'channel', 'bitrate'))
     interface = raw['interface']
     if interface not in can.interfaces.VALID_INTERFACES:
         raise ConfigError(f'{where}.interface',
-                          f'must be a python-can interface (virtual, socketcan, ...), got {interface!r}')
+                          f'must be a python-can interface (virtual, socketcan, udp_multicast, ...), got {interface!r}')
     channel = raw['channel']
     if isinstance(channel, bool) or not isinstance(channel, (str, int)) or str(channel) == '':
         raise ConfigError(f'{where}.channel', f'must be a channel name such as can0, got {channel!r}')

@@ -127,15 +127,26 @@ class SimulatedBoard:
         self._lock = threading.Lock()
         self._bus = None
         self._notifier = None
+        self._listeners = {}
         self.cycles = 0
         if start:
             self.start()
 
+    def subscribe(self, can_id, callback):
+        """Also call ``callback(can_id, data, timestamp)`` for every 11-bit data frame of ``can_id``, in the board's
+        receive thread and in bus order with its commands (a device host's TIME frame)."""
+        self._listeners.setdefault(can_id, []).append(callback)
+
+    @property
+    def lock(self):
+        """The lock a command is handled under: hold it to change the plant between two periods."""
+        return self._lock
+
     def start(self):
         """Join the bus and answer commands in a receive thread."""
         import can
-        s = self.bus_settings
-        self._bus = can.Bus(interface=s.interface, channel=s.channel, bitrate=s.bitrate)
+        from robust_control_ros.can.bus import open_bus
+        self._bus = open_bus(self.bus_settings)
         self._notifier = can.Notifier(self._bus, [self._on_message], timeout=0.02)
 
     def stop(self):
@@ -160,8 +171,12 @@ class SimulatedBoard:
 
     def _on_message(self, msg):
         import can
-        if (msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id or msg.is_fd
-                or msg.arbitration_id != self.profile.command_id):
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id or msg.is_fd:
+            return
+        if msg.arbitration_id != self.profile.command_id:
+            for callback in self._listeners.get(msg.arbitration_id, ()):
+                with self._lock:
+                    callback(msg.arbitration_id, msg.data, msg.timestamp)
             return
         with self._lock:
             try:

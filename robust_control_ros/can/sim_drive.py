@@ -544,11 +544,25 @@ class SimulatedDrives:
         self._lock = threading.RLock()
         self._network = None
         self._notifier = None
+        self._listeners = []
         self.cycles = 0
         self.t = 0.0
         self.plant_error = None
         if start:
             self.start()
+
+    def subscribe(self, can_id, callback):
+        """Also call ``callback(can_id, data, timestamp)`` for every frame of ``can_id``, in the drives' receive
+        thread and in bus order with the SYNCs (a device host's TIME frame); from the next :meth:`start` on if
+        the drives are not on the bus yet."""
+        self._listeners.append((can_id, callback))
+        if self._network is not None:
+            self._network.subscribe(can_id, callback)
+
+    @property
+    def lock(self):
+        """The lock a SYNC is handled under: hold it to change the plant between two SYNCs."""
+        return self._lock
 
     def drive(self, name):
         """The :class:`SimulatedDrive` named ``name``."""
@@ -559,13 +573,15 @@ class SimulatedDrives:
         """Open a bus on the configured channel, attach the nodes and boot them (boot-up, PRE-OPERATIONAL)."""
         import can
         import canopen
-        bus_settings = self.config.bus
-        bus = can.Bus(interface=bus_settings.interface, channel=bus_settings.channel, bitrate=bus_settings.bitrate)
+        from robust_control_ros.can.bus import open_bus
+        bus = open_bus(self.config.bus)
         network = canopen.Network(bus)
         for drive in self.drives:
             network.add_node(drive.node)
             network.subscribe(co.NMT_COB_ID, drive.on_nmt)
         network.subscribe(co.SYNC_COB_ID, self._on_sync)
+        for can_id, callback in self._listeners:
+            network.subscribe(can_id, callback)
         self._network = network
         self._notifier = can.Notifier(bus, [StandardFrameListener(network)], timeout=0.02)
         for drive in self.drives:

@@ -19,8 +19,16 @@ counted in ``late_commands``), the SYNC goes out, the feedback of that SYNC come
 over [t_{k+1}, t_{k+2}): one SYNC period of delay against the lock-step ``plant_simulator``.  The SYNC period
 is the scenario's plant period (the controller's Ts; the barrier's half-wave), written to 0x1006 of every drive.
 ``can.stamps`` picks the measurement stamp (the controllers take their trajectory time from it): ``sync``, the
-ROS time at which the cycle's frames went out (when real devices sample; the default on hardware), or ``plant``,
-the first cycle's time plus k periods (the simulated devices' plant time; their default).
+ROS time at which the cycle's frames went out (when real devices sample; the default on hardware), ``plant``,
+the first cycle's time plus k periods (the simulated devices' plant time; their default), or ``bus``, the epoch E
+the bridge sent in a CANopen TIME frame at configure plus k periods for SYNC k (with ``can.simulate: process``:
+the ``sim_drives`` process stamps the plant's row of SYNC k with the same E + k·T, see
+:mod:`robust_control_ros.can.device_host`).
+
+With ``can.simulate: process`` the devices are simulated in the ``sim_drives`` process on a bus between
+processes (``udp_multicast``): this node treats them as external devices (no simulation here, no
+``plant_state``, no ``sim.fault``), waits up to ``sim.device_wait`` for them to answer at configure, and keeps
+the simulated devices' relaxed timeouts (``sim.feedback_timeout``, ``sim.watchdog_min``: they share this host).
 
 ``/diagnostics``: one status per device (``can_bridge: <device>``: NMT state, CiA 402 / board state, last EMCY
 code, fault and its detail, held, missed cycles, bad frames; ERROR while faulted, WARN while held) and one for
@@ -51,7 +59,7 @@ from robust_control_ros.can.bridge import CanBridge
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.ros.can_bridge_models import can_model, remember_stamp
 from robust_control_ros.can.fault_injection import FAULT_INJECTIONS, inject_fault
-from robust_control_ros.ros.can_loop import bus_config_for
+from robust_control_ros.ros.can_loop import bus_config_for, configure_bridge
 from robust_control_ros.ros.composed import request_plant_reset
 from robust_control_ros.ros.conversions import to_multiarray
 from robust_control_ros.ros.diagnostics import (ERROR, OK, WARN, DiagnosticsReporter, LEVEL_BYTES,
@@ -75,6 +83,9 @@ EXTRA_SPECS = (
                   'least this (the simulated heartbeats and replies come from threads of this process, which stop '
                   'whenever it is held up: a real device\'s would still be on the bus)', unit='s', min=1e-3,
                   max=60.0, read_only=True),
+    ParameterSpec('sim.device_wait', 60.0, 'with can.simulate: process: how long configure asks the devices\' '
+                  'process again while it still starts (imports, the plant\'s compilation)', unit='s', min=0.0,
+                  max=600.0, read_only=True),
     ParameterSpec('recover.device', '', 'device that ~/recover clears (empty: every faulted device)'),
     ParameterSpec('sim.fault', '', 'fault to inject into the simulated devices (can.simulate only): '
                   + '; '.join(f'{k} {v}' for k, v in FAULT_INJECTIONS.items())),
@@ -122,6 +133,8 @@ class CanBridgeNode(LifecycleNode):
             raise ConfigError('can.config', f'scenario {scenario.name} has no can: section (run plant_simulator '
                                             f'for it, or pass a scenario with can: {{config: ...}})')
         self.plant_clock = values['can.stamps'] == 'plant'      # default resolved by the scenario's can: section
+        self.bus_clock = values['can.stamps'] == 'bus'          # the devices' process stamps by the same SYNC count
+        self.external_sim = values.get('can.devices') == 'process'
         self.model = can_model(self, values)
         self.period = self.model.period
         self.bus_config = bus_config_for(values, self.period)
@@ -167,7 +180,9 @@ class CanBridgeNode(LifecycleNode):
         self._fault_seen = {}
         self.get_logger().info(f'{self.model.describe()} on {self.bus_config.bus.interface}:'
                                f'{self.bus_config.bus.channel} at {1.0 / self.period:.0f} Hz SYNC'
-                               f'{" (simulated devices)" if self.simulate else ""}, scenario {scenario.name}'
+                               f'{" (simulated devices)" if self.simulate else ""}'
+                               f'{" (simulated devices in the sim_drives process)" if self.external_sim else ""}'
+                               f', scenario {scenario.name}'
                                f'{", in a composed loop" if composed is not None else ""}')
         if values['can.autostart']:
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
@@ -192,7 +207,8 @@ class CanBridgeNode(LifecycleNode):
             if self.simulate:
                 self.sim = self.model.simulated_devices(self.bus_config)
             bridge = CanBridge(self.bus_config)
-            bridge.configure()
+            clock_offset_ns = self.get_clock().now().nanoseconds - time.monotonic_ns()
+            configure_bridge(bridge, self.values, clock_offset_ns)
         except Exception as exc:  # a device that does not answer, an EDS the bridge cannot use, ...
             self._configure_error = str(exc)
             self.get_logger().error(f'configure failed: {exc}')
@@ -329,6 +345,8 @@ class CanBridgeNode(LifecycleNode):
             self._first_stamp_ns = now_ns
         if self.plant_clock:
             stamp_ns = self._first_stamp_ns + self._ticks * int(round(self.period * 1e9))
+        elif self.bus_clock:        # SYNC k at the epoch of the TIME frame + k periods, as the devices stamp it
+            stamp_ns = self.bridge.epoch_ns + feedback.cycle * int(round(self.period * 1e9))
         else:       # the sampling instant: the feedback of a slow cycle must not look one period younger
             stamp_ns = now_ns - int(round((time.perf_counter() - feedback.sync_time) * 1e9))
         self._ticks += 1
@@ -375,7 +393,7 @@ class CanBridgeNode(LifecycleNode):
     def _report_bus(self, feedback):
         self._bus_values(feedback.bus, sum(s.missed_cycles for s in feedback.devices),
                          self.latency.snapshot('sync_feedback_latency'))
-        if self.plant_clock and self._ticks > 1:
+        if (self.plant_clock or self.bus_clock) and self._ticks > 1:
             wall = self.get_clock().now().nanoseconds - self._first_stamp_ns
             if wall > 0:
                 self.diagnostics.set_value('realtime_factor',

@@ -4,7 +4,8 @@
 a scenario (docs/interfaces.md, "Execution modes"): the plant simulator and the controller are created here with
 their usual names, parameters, services and topics, and one loop (:mod:`robust_control_ros.ros.composed`) calls
 read -> update -> write every period, with no DDS hop inside it; with a ``can:`` section the ``can_bridge`` node
-takes the plant simulator's place and the loop runs one bus cycle per period.  The loop itself runs in a process of its own
+takes the plant simulator's place and the loop runs one bus cycle per period (with ``can.simulate: process`` the
+devices answer from the ``sim_drives`` process, which the runner starts beside this one).  The loop itself runs in a process of its own
 (:mod:`robust_control_ros.ros.loop_worker`); this node, ``control_loop``, reports it on /diagnostics
 (``control_loop: loop``: rate, lateness, work, missed deadlines, the wait policy, the CPU).
 
@@ -50,14 +51,17 @@ class ControlLoop(Node):
         scenario = load_scenario(name)
         self.system = scenario.system
         controller_class = _controller_class(scenario.system)
-        plant_values = scenario.node_parameters()[scenario.plant_node]
+        # the loop's plant: the CAN bridge with a can: section (its devices in this process, or with
+        # can.simulate: process in the sim_drives process on the bus), else the plant simulator
+        loop_plant = 'can_bridge' if scenario.can else scenario.plant_node
+        plant_values = scenario.node_parameters()[loop_plant]
         period = next((plant_values[key] for key in ('plant.tau', 'plant.Ts') if key in plant_values), None)
         if 'plant.frame_rate' in plant_values:      # the visual servo: one camera frame per period
             period = 1.0 / plant_values['plant.frame_rate']
         elif period is None:        # the barrier: the driver's half-wave of the mains, T = 1/(2 f_mains)
             period = 0.5 / plant_values['params.f_mains']
         self.composed = ComposedLoop(period)
-        if scenario.plant_node == 'can_bridge':     # the loop process owns the bus (robust_control_ros.ros.can_loop)
+        if loop_plant == 'can_bridge':      # the loop process owns the bus (robust_control_ros.ros.can_loop)
             from robust_control_ros.nodes.can_bridge import CanBridgeNode
             self.plant = CanBridgeNode(composed=self.composed)
         else:
@@ -68,7 +72,7 @@ class ControlLoop(Node):
             from robust_control_ros.nodes.feature_tracker import FeatureTracker
             self.tracker = FeatureTracker(composed=self.composed)
         self.controller = controller_class(composed=self.composed)
-        for node, value in ((scenario.plant_node, self.plant.period), (controller_class.__name__, self.controller.tau)):
+        for node, value in ((loop_plant, self.plant.period), (controller_class.__name__, self.controller.tau)):
             if abs(value - period) > 1e-12:
                 raise ConfigError(f'{node}.tau', f'is {value:g} s, the loop period is {period:g} s: both nodes of '
                                                  'a composed loop run at the scenario period')

@@ -7,22 +7,24 @@ publishes that plant's ground truth on ``plant_state`` with the labels of ``robu
 so the run summaries of ``plant_simulator`` runs work unchanged.
 
 The simulated devices step their plant in their own receive thread (one period per SYNC or board command).
-The plant is wrapped so that every step leaves a record (plant time t_k before the step, the state at t_k,
-what was applied over [t_k, t_k + T)); the node pairs a record with the stamp of the ``joint_states`` that
-carried the measurement of the same t_k and publishes it after the cycle, as ``plant_simulator`` does.
+The plant is wrapped (:mod:`robust_control_ros.can.device_host`) so that every step leaves a record (plant time
+t_k before the step, the state at t_k, what was applied over [t_k, t_k + T)); the node pairs a record with the
+stamp of the ``joint_states`` that carried the measurement of the same t_k and publishes it after the cycle, as
+``plant_simulator`` does.
 
 Models hold ``period``, ``command_timeout``, ``safe_command``, ``names`` (device order) and
 ``describe()``, ``decode_command(msg)``, ``joint_row(feedback)`` (the ``joint_states`` sample, flat),
 ``controller_input(feedback)``, ``joint_state(feedback, stamp_ns)``, ``simulated_devices(bus_config)``,
 ``reset()``, ``plant_state_rows(stamps)``.
-"""
-import collections
-import math
-import threading
 
+With ``can.simulate: process`` the devices run in the ``sim_drives`` process
+(:class:`~robust_control_ros.can.device_host.DeviceHost`): the bridge's model then simulates nothing and
+publishes no ``plant_state``.
+"""
 import numpy as np
 
 from robust_control_ros import systems
+from robust_control_ros.can.device_host import PlantRecorder, RecordingBarrierPlant, RecordingRaPkmPlant
 from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state
@@ -45,59 +47,6 @@ def remember_stamp(stamps, recorder, stamp_ns):
             del stamps[key]
 
 
-class _Recorder:
-    """Records of the plant's steps, written by the simulated devices' thread, read by the node's."""
-
-    def __init__(self):
-        self._lock = threading.Lock()
-        self._rows = collections.deque(maxlen=10000)
-        self.measured_t = None        # plant time of the last sample the devices took
-
-    def add(self, row):
-        with self._lock:
-            self._rows.append(row)
-
-    def take(self):
-        with self._lock:
-            rows = list(self._rows)
-            self._rows.clear()
-        return rows
-
-    def clear(self):
-        with self._lock:
-            self._rows.clear()
-
-
-class RecordingRaPkmPlant:
-    """:class:`robust_control_ros.ra_pkm.plant.RaPkmPlant` behind the simulated drives, recording every step.
-
-    ``measure()`` gives the encoder angles and rates of the three actuated joints (what the drives sample);
-    ``step(torques, dt)`` records (t, q, q̇, EE state, torques, left_workspace) before integrating.  A plant that
-    leaves its workspace raises on (the drives fault with a device-specific EMCY) after its row, flagged 1,
-    is recorded.
-    """
-
-    def __init__(self, plant, recorder):
-        self.plant = plant
-        self.recorder = recorder
-
-    def measure(self):
-        self.recorder.measured_t = self.plant.t
-        return self.plant.measure()
-
-    def step(self, torques, dt):
-        from robust_control_ros.ra_pkm.plant import PlantLeftWorkspace
-        p = self.plant
-        t, q, qd, s = p.t, np.array(p.q), np.array(p.qd), np.array(p.state)
-        applied = np.asarray(torques, dtype=float).copy()
-        try:
-            p.step(applied, dt)
-        except PlantLeftWorkspace:
-            self.recorder.add((t, [t, *q, *qd, *s, *applied, 1.0]))
-            raise
-        self.recorder.add((t, [t, *q, *qd, *s, *applied, 0.0]))
-
-
 class RaPkmCanModel:
     """The RA-PKM through three CiA 402 drives named ``actuator_1..3``: command c (3, N·m), safe command zero torque.
 
@@ -118,7 +67,7 @@ class RaPkmCanModel:
         self.command_wait = self.config['command_wait']
         self.safe_command = np.zeros(3)
         self._build = lambda: build_plant(self.model, self.config)
-        self.recorder = _Recorder()
+        self.recorder = PlantRecorder()
         self.plant = None
         self._sim = None
 
@@ -145,7 +94,7 @@ class RaPkmCanModel:
     def reset(self):
         """End-effector back to ``plant.x0`` at rest, t = 0 (between two SYNCs: under the drives' lock)."""
         if self._sim is None:
-            return 'no simulated plant (can.simulate is false): nothing to reset'
+            return 'no simulated plant in this process (can.simulate is false or process): nothing to reset'
         with self._sim._lock:
             self.plant.reset(self.config['x0'])
             self._sim.plant_error = None
@@ -180,35 +129,6 @@ class RaPkmCanModel:
         return out, self.topics.PLANT_STATE_LABELS
 
 
-class RecordingBarrierPlant:
-    """The barrier plant behind the simulated board (:class:`~robust_control_ros.can.sim_board.BarrierPlantAdapter`
-    protocol: ``step(duty, dt)``, ``measure() -> (θ_m, ω_m, i_a)``), recording every period."""
-
-    def __init__(self, plant, recorder, topics):
-        self.plant = plant
-        self.recorder = recorder
-        self.topics = topics
-        self.i_mean = 0.0
-
-    def measure(self):
-        self.recorder.measured_t = self.plant.state.t
-        m = self.plant.measure()
-        return m.theta_m, m.omega_m, self.i_mean
-
-    def step(self, duty, dt):
-        from robust_control_ros.errors import CommandError
-        if abs(dt - self.plant.T) > 1e-9:
-            raise CommandError(f'the barrier plant steps one period of {self.plant.T:g} s, asked for {dt:g} s')
-        s = self.plant.state
-        record = self.plant.step(duty)
-        self.i_mean = record.i_mean
-        impact = record.impact
-        self.recorder.add((s.t, [
-            s.t, s.theta_m, s.omega_m, s.theta_bar, s.omega_bar, record.delta_applied, record.i_mean, record.i_max,
-            record.u_a_mean, record.e_a, self.topics.CONTACT_CODES[s.contact],
-            impact.t if impact is not None else math.nan, impact.omega_bar if impact is not None else math.nan]))
-
-
 class BarrierCanModel:
     """The boom barrier through its DBC motor board named ``motor``: command δ ∈ [0, 1], safe command 0.
 
@@ -229,7 +149,7 @@ class BarrierCanModel:
         self.command_timeout = self.config['command_timeout']
         self.command_wait = self.config['command_wait']
         self._build = lambda: build_plant(self.params, self.config)
-        self.recorder = _Recorder()
+        self.recorder = PlantRecorder()
         self._board = None
 
     def describe(self):

@@ -3,7 +3,9 @@
 In separate execution the ``can_bridge`` node runs the bus cycle in its own loop and the controller's command
 crosses DDS to reach it (:mod:`robust_control_ros.nodes.can_bridge`).  In composed execution the loop process
 (:mod:`robust_control_ros.ros.loop_worker`) owns the bus, with the simulated devices beside it when
-``can.simulate`` is set (python-can's ``virtual`` bus connects the buses of one process only).  Each tick is the
+``can.simulate`` is set (python-can's ``virtual`` bus connects the buses of one process only); with
+``can.simulate: process`` they run in the ``sim_drives`` process (:mod:`robust_control_ros.can.device_host`),
+which publishes the plant's rows, and this loop only talks to them over the bus.  Each tick is the
 ``can_bridge`` node's cycle with the controller in the middle, as in a ros2_control controller manager:
 
 * read: the command staged in the last tick goes out with this SYNC (:meth:`CanBridge.cycle`), and the feedback
@@ -16,11 +18,12 @@ No rclpy here: the ``can_bridge`` node of the ``control_loop`` process keeps the
 lifecycle and the device and bus statuses on /diagnostics, fed by :meth:`CanLoopPlant.status`.
 """
 import math
+import time
 
 import numpy as np
 
 from robust_control_ros.can.bridge import CanBridge
-from robust_control_ros.can.config import load_bus_config
+from robust_control_ros.can.config import scenario_bus_config
 from robust_control_ros.errors import CommandError
 from robust_control_ros.ros.can_bridge_models import can_model, remember_stamp
 from robust_control_ros.can.fault_injection import inject_fault
@@ -28,22 +31,20 @@ from robust_control_ros.ros.timing import RunHistogram
 
 
 def bus_config_for(values, period):
-    """The bus configuration of ``can.config`` with the SYNC period ``period`` (s).
+    """The bus configuration of the CAN node parameters ``values`` with the SYNC period ``period`` (s):
+    :func:`robust_control_ros.can.config.scenario_bus_config`."""
+    return scenario_bus_config(values, period)
 
-    The feedback timeout keeps its share of the period (0.8 ms of 1 ms in ``ra_pkm_drives.yaml`` becomes 3.2 ms of
-    4 ms); with ``can.simulate`` it is ``sim.feedback_timeout`` (the simulated devices share the process and its
-    interpreter, and answer as soon as they run), and the heartbeat consumer and board reply times are at least
-    ``sim.watchdog_min`` (:meth:`~robust_control_ros.can.config.BusConfig.with_watchdogs_at_least`).
-    """
-    config = load_bus_config(values['can.config'])
-    master = config.master
-    if abs(master.period - period) > 1e-12:
-        share = min(master.feedback_timeout / master.period, 0.9)
-        config = config.with_master(period=period, feedback_timeout=share * period)
-    if values.get('can.simulate', True):
-        config = config.with_master(feedback_timeout=values['sim.feedback_timeout'])
-        config = config.with_watchdogs_at_least(values['sim.watchdog_min'])
-    return config
+
+def configure_bridge(bridge, values, clock_offset_ns):
+    """Configure ``bridge`` for the node parameters ``values``: with ``can.stamps: bus`` it sends its epoch (ROS
+    time now, ``clock_offset_ns`` = ROS minus monotonic time) in a TIME frame; with ``can.devices: process`` it
+    waits up to ``sim.device_wait`` for the devices' process to answer.  Returns the device statuses."""
+    epoch_ns = None
+    if values.get('can.stamps') == 'bus':
+        epoch_ns = time.monotonic_ns() + int(clock_offset_ns)
+    wait = values.get('sim.device_wait', 0.0) if values.get('can.devices') == 'process' else 0.0
+    return bridge.configure(epoch_ns=epoch_ns, wait=wait)
 
 
 class CanLoopPlant:
@@ -78,6 +79,7 @@ class CanLoopPlant:
         self.period = self.model.period
         self.simulate = bool(values.get('can.simulate', True))
         self.plant_clock = values['can.stamps'] == 'plant'
+        self.bus_clock = values['can.stamps'] == 'bus'
         if bus_config is None:
             bus_config = bus_config_for(values, self.period)
             self.model.check_bus(bus_config)
@@ -85,10 +87,11 @@ class CanLoopPlant:
         self.safe = np.asarray(self.model.safe_command, dtype=float)
         self._report = report
         self._clock_offset_ns = int(clock_offset_ns)
+        self._period_ns = int(round(self.period * 1e9))
         self.sim = self.model.simulated_devices(self.bus_config) if self.simulate else None
         self.bridge = CanBridge(self.bus_config)
         try:
-            self.bridge.configure()
+            configure_bridge(self.bridge, values, clock_offset_ns)
             self.bridge.activate()
         except Exception:
             self.close()
@@ -108,7 +111,8 @@ class CanLoopPlant:
         -------
         (Feedback, int, bool)
             The bridge's feedback, the stamp of the measurement (ns: ``stamp_ns``, the loop's plant time, with
-            ``can.stamps: plant``; the instant the SYNC went out otherwise) and whether a reset took effect.
+            ``can.stamps: plant``; the bridge's epoch + k periods for SYNC k with ``bus``; the instant the SYNC
+            went out with ``sync``) and whether a reset took effect.
         """
         reset = False
         if self.reset_requested:
@@ -118,7 +122,9 @@ class CanLoopPlant:
             reset = True
         pending, self._pending = self._pending, None
         feedback = self.bridge.cycle(pending)
-        if not self.plant_clock:
+        if self.bus_clock:          # the devices' process stamps the plant's rows of this SYNC alike
+            stamp_ns = self.bridge.epoch_ns + feedback.cycle * self._period_ns
+        elif not self.plant_clock:
             stamp_ns = int(round(feedback.sync_time * 1e9)) + self._clock_offset_ns
         if math.isfinite(feedback.latency):
             self._latency.add(feedback.latency * 1e6)

@@ -26,8 +26,12 @@ def scenario_nodes(context):
         with tempfile.NamedTemporaryFile('w', prefix=f'{scenario.name}_composed_', suffix='.yaml',
                                          delete=False) as handle:
             yaml.safe_dump(composed_parameters(scenario), handle, sort_keys=False)
+        outside = scenario.ros_parameters()       # processes of their own beside the loop (sim_drives)
         return [Node(package='robust_control_ros', executable='control_loop', namespace=scenario.namespace,
-                     parameters=[handle.name], output='screen', emulate_tty=True)]
+                     parameters=[handle.name], output='screen', emulate_tty=True)] + [
+            Node(package='robust_control_ros', executable=name, name=name, namespace=scenario.namespace,
+                 parameters=[outside[name]], output='screen', emulate_tty=True)
+            for name in scenario.outside_loop_nodes]
     return [
         Node(package='robust_control_ros', executable=name, name=name, namespace=scenario.namespace,
              parameters=[values], output='screen', emulate_tty=True)

@@ -87,6 +87,9 @@ NODE_GRANTS = {
     'can_bridge': {'*': NodeGrants(
         publish=('joint_states', 'plant_state', *_DIAG), subscribe=('commands',), serve=('~/reset', '~/recover'),
         lifecycle=True)},
+    # can.simulate: process: the simulated devices and their plant in a process of their own (on the CAN bus, not
+    # DDS, towards the bridge); the runner calls its reset
+    'sim_drives': {'*': NodeGrants(publish=('plant_state', *_DIAG), serve=('~/reset',))},
     'barrier_controller': dict(barrier=NodeGrants(
         publish=('commands', 'controller_state', *_DIAG), subscribe=('joint_states',), serve=('~/open', '~/close'))),
     'pmsm_hosm_controller': dict(pmsm=NodeGrants(
@@ -124,8 +127,9 @@ NODE_GRANTS = {
                                   call=('parameter_estimator/reset', 'excitation_source/start'))),
 }
 
-#: The nodes that can be the plant of a run (behind its joint_states and commands).
-PLANT_NODES = ('plant_simulator', 'can_bridge')
+#: The nodes that can hold the plant of a run (behind its joint_states and commands, or, ``sim_drives``, behind
+#: the CAN bridge that is: its ``~/reset`` restarts the experiment).
+PLANT_NODES = ('plant_simulator', 'can_bridge', 'sim_drives')
 
 
 @dataclass(frozen=True)
@@ -241,8 +245,9 @@ def enclave_grants(enclave, *, system=None, plant='plant_simulator'):
     system : str, optional
         The system (:data:`SYSTEMS`) when the namespace is not named after it (default: the namespace's last part).
     plant : str
-        The node behind the plant topics of the run: ``plant_simulator`` or ``can_bridge`` (a scenario with a
-        ``can:`` section).  It matters to the processes that host or call the plant (``control_loop``,
+        The node that holds the plant of the run (``scenario.plant_node``): ``plant_simulator``, ``can_bridge`` (a
+        scenario with a ``can:`` section) or ``sim_drives`` (``can.simulate: process``: a composed loop then hosts
+        the ``can_bridge``).  It matters to the processes that host or call the plant (``control_loop``,
         ``scenario_runner``).
 
     Returns
@@ -266,8 +271,9 @@ def enclave_grants(enclave, *, system=None, plant='plant_simulator'):
     grants = _node_grants(enclave, namespace, node, row, plant)
     if not row.hosts:
         return grants
-    hosted = [_node_grants(enclave, namespace, name.format(plant=plant), _row(name.format(plant=plant), system,
-                                                                              namespace), plant)
+    in_loop = 'can_bridge' if plant == 'sim_drives' else plant      # the devices run outside the loop's process
+    hosted = [_node_grants(enclave, namespace, name.format(plant=in_loop), _row(name.format(plant=in_loop), system,
+                                                                                namespace), plant)
               for name in row.hosts]
     inside = frozenset().union(*(h.publish for h in hosted))
     for each in hosted:

@@ -64,13 +64,14 @@ def security_launch(keystore, namespace, nodes, *, system=None, plant='plant_sim
     namespace : str
         The scenario's namespace, e.g. ``'/barrier'``.
     nodes : sequence of str
-        The processes to enrol, by node name: ``scenario.nodes`` in separate execution, ``['control_loop']`` in
-        composed; add ``'scenario_runner'`` for the runner's own process (it records and calls the start
+        The processes to enrol, by node name: ``scenario.nodes`` in separate execution, ``['control_loop']`` (and
+        ``scenario.outside_loop_nodes``) in composed; add ``'scenario_runner'`` for the runner's own process (it records and calls the start
         services, so under ``Enforce`` it needs an enclave too).
     system : str, optional
         ``scenario.system`` when the namespace is not named after it.
     plant : str
-        ``scenario.plant_node``: ``plant_simulator``, or ``can_bridge`` for a scenario with a ``can:`` section.
+        ``scenario.plant_node``: ``plant_simulator``, ``can_bridge`` for a scenario with a ``can:`` section, or
+        ``sim_drives`` with ``can.simulate: process``.
     domain_id : int, optional
         The DDS domain of the run (default: ``ROS_DOMAIN_ID``, else 0).  It must be the keystore's.
     check_fastdds : bool

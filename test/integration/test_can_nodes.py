@@ -1,5 +1,5 @@
-"""can_bridge over real DDS (issue 8 parts 2-4): the CAN closed loops match the plant_simulator runs within the
-tolerance of one SYNC of delay and quantisation; every fault of part 4 stops that drive, is reported on
+"""can_bridge over real DDS (docs/interfaces.md, "CAN bridge"): the CAN closed loops match the plant_simulator
+runs within the tolerance of one SYNC of delay and quantisation; every drive fault stops that drive, is reported on
 /diagnostics, holds the others, and clears only on ~/recover; the lifecycle runs through the standard services."""
 import json
 from collections import Counter

@@ -92,3 +92,14 @@ def test_execution_composed_starts_one_control_loop_with_each_nodes_parameters(l
         assert document[f'{namespace}/{name}']['ros__parameters'] == values
     assert document[f'{namespace}/control_loop']['ros__parameters']['scenario'].endswith(f'{scenario}.yaml')
     Path(node.kwargs['parameters'][0]).unlink()
+
+
+def test_execution_composed_starts_the_devices_of_their_own_process_beside_the_loop(launch_module):
+    if launch_module.expected[1] != '/ra_pkm':
+        pytest.skip('the RA-PKM launch file carries the CAN scenarios')
+    nodes = launch_module.scenario_nodes({'scenario': 'ra_pkm_s1_can_1khz_udp', 'execution': ''})
+    assert [n.kwargs['executable'] for n in nodes] == ['control_loop', 'sim_drives']
+    drives = nodes[1]
+    assert drives.kwargs['name'] == 'sim_drives' and drives.kwargs['namespace'] == '/ra_pkm'
+    assert drives.kwargs['parameters'] == [load_scenario('ra_pkm_s1_can_1khz_udp').ros_parameters()['sim_drives']]
+    Path(nodes[0].kwargs['parameters'][0]).unlink()

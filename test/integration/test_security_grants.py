@@ -5,6 +5,7 @@ publishers, subscriptions, services and clients with :data:`robust_control_ros.s
 checks that the enclave's permissions document lists the DDS topic of every one of them.
 """
 import os
+import random
 
 import pytest
 
@@ -12,6 +13,8 @@ from robust_control_ros.security.grants import COMMON_SUBSCRIBE, EnclaveGrants, 
 from robust_control_ros.security.keystore import create_enclave, create_keystore, enclave_dir, read_permissions
 
 DOMAIN_ID = '75'
+#: A multicast group of this run only (the drives' CAN bus), so that no other run on this host meets it.
+GROUP = f'239.{random.randint(1, 254)}.{random.randint(1, 254)}.{random.randint(1, 254)}'
 #: case -> (namespace, {enclave node: (module, extra arguments, nodes of that process in the graph)})
 CASES = {
     'barrier nodes': ('/barrier', {
@@ -22,6 +25,10 @@ CASES = {
                          ('control_loop', 'plant_simulator', 'pmsm_hosm_controller'))}),
     'barrier CAN bridge': ('/barrier', {
         'can_bridge': ('robust_control_ros.nodes.can_bridge', ('-p', 'scenario:=barrier_open_can'), ('can_bridge',))}),
+    # the simulated drives in a process of their own, on a multicast group of this test only
+    'RA-PKM simulated drives': ('/ra_pkm', {
+        'sim_drives': ('robust_control_ros.nodes.sim_drives',
+                       ('-p', 'scenario:=ra_pkm_s1_can_udp', '-p', f'can.bus.channel:={GROUP}'), ('sim_drives',))}),
 }
 
 

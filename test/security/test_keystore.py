@@ -250,6 +250,17 @@ def test_composed_loop_keeps_its_internal_topics_off_dds():
     assert '/ra_pkm/can_bridge/recover' in can.serve and '/ra_pkm/plant_simulator/reset' not in can.serve
 
 
+def test_devices_in_a_process_of_their_own_the_loop_hosts_the_bridge_the_runner_resets_the_devices():
+    loop = enclave_grants('/ra_pkm/control_loop', plant='sim_drives')
+    assert '/ra_pkm/can_bridge/recover' in loop.serve and '/ra_pkm/sim_drives/reset' not in loop.serve
+    assert {'/ra_pkm/joint_states', '/ra_pkm/commands'} <= loop.publish
+    drives = enclave_grants('/ra_pkm/sim_drives', plant='sim_drives')
+    assert drives.publish >= {'/ra_pkm/plant_state', '/diagnostics'} and '/ra_pkm/commands' not in drives.publish
+    assert '/ra_pkm/sim_drives/reset' in drives.serve
+    runner = enclave_grants('/ra_pkm/scenario_runner', plant='sim_drives')
+    assert runner.call == {'/ra_pkm/sim_drives/reset', '/ra_pkm/ra_pkm_controller/start'}
+
+
 def test_runner_calls_only_the_start_services():
     runner = enclave_grants('/visual_servo/scenario_runner')
     assert runner.call == {'/visual_servo/plant_simulator/reset', '/visual_servo/feature_tracker/reset',
