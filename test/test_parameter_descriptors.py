@@ -81,30 +81,9 @@ def _print_table(verbose):
 
 # -- what may stay without a range or choices -------------------------------------------------------------------
 
-#: Numeric scalar parameters without a range: ``(system, node, parameter)``.  Their readers, outside the PMSM, RA-PKM
-#: and visual-servo packages, check them by hand or not at all.
-NO_RANGE = {
-    # barrier/configure.py adds the controller's supervision defaults to its node parameters unchecked (the node's
-    # supervision refuses a negative value, robust_control_ros/supervision.py)
-    ('barrier', 'barrier_controller', 'controller.following_error_window'),
-    ('barrier', 'barrier_controller', 'controller.following_error_time'),
-    # identification/configure.py reads the rig's plant section by hand (its resolve_plant checks the strings only)
-    ('identification', 'plant_simulator', 'plant.sample_time'),
-    ('identification', 'plant_simulator', 'plant.delay'),
-    ('identification', 'plant_simulator', 'plant.noise.current'),
-    ('identification', 'plant_simulator', 'plant.noise.voltage'),
-    ('identification', 'plant_simulator', 'plant.noise.speed'),
-    ('identification', 'plant_simulator', 'plant.seed'),
-    ('identification', 'plant_simulator', 'plant.voltage_limit'),
-    ('identification', 'plant_simulator', 'plant.command_wait'),
-    ('identification', 'plant_simulator', 'plant.command_timeout'),
-    # ... and the excitation source's and the estimator's timing
-    ('identification', 'excitation_source', 'excitation.sample_time'),
-    ('identification', 'excitation_source', 'excitation.measurement_timeout'),
-    ('identification', 'parameter_estimator', 'estimator.sample_time'),
-    ('identification', 'parameter_estimator', 'estimator.pole_pairs'),
-    ('identification', 'parameter_estimator', 'estimator.publish_period'),
-}
+#: Numeric scalar parameters without a range: ``(system, node, parameter)``.  None left: every system's readers run
+#: while its node parameters are made.
+NO_RANGE = set()
 
 #: String parameters that take free text (a path, a device name), not one of a fixed set: ``(system, node, parameter)``.
 FREE_TEXT = {
@@ -121,13 +100,6 @@ NO_CHOICES = {
     # checks (bridge | process | hardware; a python-can interface, empty: the bus file's)
     ('ra_pkm', 'can_bridge', 'can.devices'), ('ra_pkm', 'sim_drives', 'can.devices'),
     ('ra_pkm', 'can_bridge', 'can.bus.interface'), ('ra_pkm', 'sim_drives', 'can.bus.interface'),
-    # identification: the plant simulator's model is chosen by the node (robust_control_ros/systems.py), the
-    # excitation kind is read without cv.choice, and the rig's setup and model are checked (cv.choice) only when the
-    # node reads them, not while identification/configure.py makes the node parameters
-    ('identification', 'plant_simulator', 'plant.model'),
-    ('identification', 'excitation_source', 'excitation.kind'),
-    ('identification', 'plant_simulator', 'plant.setup'),
-    ('identification', 'plant_simulator', 'plant.rig_model'),
 }
 
 
@@ -161,6 +133,73 @@ def test_an_exception_that_has_its_range_or_choices_leaves_the_lists():
     stale = [key for key in NO_RANGE if key in specs and has_range(specs[key])]
     stale += [key for key in FREE_TEXT | NO_CHOICES if key in specs and specs[key].choices is not None]
     assert not stale, f'no longer exceptions: {stale}'
+
+
+# -- the readers behind the identification and barrier descriptors ------------------------------------------------
+
+def _spec(system, node, name):
+    return _all_specs()[(system, node, name)]
+
+
+def test_identification_descriptors_show_the_readers_ranges_units_and_choices():
+    specs = _all_specs()
+    noise = specs[('identification', 'plant_simulator', 'plant.noise.current')]
+    assert (noise.min, noise.max, noise.unit) == (0.0, 100.0, 'A')
+    assert specs[('identification', 'plant_simulator', 'plant.noise.speed')].unit == 'rad/s'
+    assert specs[('identification', 'plant_simulator', 'plant.sample_time')].unit == 's'
+    assert set(specs[('identification', 'plant_simulator', 'plant.setup')].choices) == {'locked', 'free'}
+    assert set(specs[('identification', 'plant_simulator', 'plant.model')].choices) == {'dc_rig', 'pmsm'}
+    assert set(specs[('identification', 'excitation_source', 'excitation.kind')].choices) == {
+        'random_steps', 'staircase', 'd_injection'}
+    pole_pairs = specs[('identification', 'parameter_estimator', 'estimator.pole_pairs')]
+    assert (pole_pairs.min, pole_pairs.max) == (1, 50)
+
+
+def test_the_injection_scenario_records_the_pmsm_plant_readers():
+    from robust_control_ros.ros.scenario_params import checked_constraint
+    with cv.recorded_constraints() as checked:
+        parameters = load_scenario('identification_pmsm').node_parameters()
+    assert parameters['plant_simulator']['plant.model'] == 'pmsm'
+    tau = checked_constraint(checked, 'plant.tau')
+    assert (tau['lo'], tau['hi'], tau['unit']) == (1e-5, 0.1, 's')
+    assert checked_constraint(checked, 'excitation.kind')['choices'] == ('random_steps', 'staircase', 'd_injection')
+
+
+@pytest.mark.parametrize('node, name, value, field', [
+    ('plant_simulator', 'plant.noise.voltage', -0.1, 'plant.noise.voltage'),
+    ('plant_simulator', 'plant.setup', 'spinning', 'plant.setup'),
+    ('plant_simulator', 'plant.model', 'boat', 'plant.model'),
+    ('excitation_source', 'excitation.kind', 'sine', 'excitation.kind'),
+    ('parameter_estimator', 'estimator.pole_pairs', 0, 'estimator.pole_pairs'),
+    ('parameter_estimator', 'estimator.plant_model', 'dc_x', 'estimator.plant_model'),
+])
+def test_identification_node_values_are_refused_in_one_line_naming_the_parameter(node, name, value, field):
+    from robust_control_ros.identification import configure
+    parameters = load_scenario('identification_locked').node_parameters()
+    parameters[node] = dict(parameters[node], **{name: value})
+    everything = {n: {section: cv.unflatten(flat, section) for section in {k.split('.', 1)[0] for k in flat}}
+                  for n, flat in parameters.items()}
+    with pytest.raises(ConfigError) as info:
+        configure.check_node_sections(everything)
+    assert info.value.field == field and '\n' not in str(info.value)
+
+
+@pytest.mark.parametrize('key, value', [('following_error_time', 20.0), ('following_error_time', -0.1),
+                                        ('following_error_window', -1.0), ('following_error_window', 2e4)])
+def test_barrier_following_error_settings_are_checked(key, value):
+    with pytest.raises(ConfigError) as info:
+        load_scenario('barrier_open', overrides={'controller': {key: value}})
+    assert info.value.field.endswith(f'controller.{key}')
+
+
+def test_barrier_following_error_defaults_get_the_supervisors_ranges():
+    window = _spec('barrier', 'barrier_controller', 'controller.following_error_window')
+    time_s = _spec('barrier', 'barrier_controller', 'controller.following_error_time')
+    assert (window.min, window.max, window.unit) == (0.0, 1e4, 'rad')
+    assert (time_s.min, time_s.max, time_s.unit) == (0.0, 10.0, 's')
+    from robust_control_ros.barrier.configure import FOLLOWING_ERROR_DEFAULTS
+    values = load_scenario('barrier_open').node_parameters()['barrier_controller']
+    assert values['controller.following_error_window'] == FOLLOWING_ERROR_DEFAULTS['following_error_window']
 
 
 # -- a value outside a range is refused at the parameter layer, in the reader's words ---------------------------
@@ -202,6 +241,7 @@ OUT_OF_RANGE = (
     ('pmsm', 'pmsm_s1', 'pmsm_hosm_controller', 'controller.following_error_time', 20.0),
     ('ra_pkm', 'ra_pkm_s1', 'ra_pkm_controller', 'watchdog.following_error_window', 2.0),
     ('visual_servo', 'visual_servo_s1', 'visual_servo_controller', 'controller.a4', 500.0),
+    ('identification', 'identification_locked', 'parameter_estimator', 'estimator.publish_period', 20.0),
 )
 
 

@@ -82,6 +82,18 @@ def plant_params(params, plant):
     return params.with_mismatch(**plant['mismatch'])
 
 
+#: Accepted following-error settings, ``key -> (lo, hi, unit)``: what the supervisor
+#: (:class:`robust_control_ros.supervision.FollowingErrorWindow`) takes, a non-negative window of the motor-angle
+#: error (0 = off; the shipped openings reach 108 rad) and a non-negative time beyond it (0 = at once) that ends
+#: well within an opening.
+FOLLOWING_ERROR_RANGES = {'following_error_window': (0.0, 1e4, 'rad'), 'following_error_time': (0.0, 10.0, 's')}
+
+
+def _following_error(key, value, field):
+    lo, hi, unit = FOLLOWING_ERROR_RANGES[key]
+    return cv.number(value, f'{field}.{key}', lo=lo, hi=hi, unit=unit)
+
+
 def resolve_controller(raw, params, design=None, field='controller', skip_design_point=False):
     """Check the ``controller`` section (gains via the controller's own validation).
 
@@ -104,14 +116,13 @@ def resolve_controller(raw, params, design=None, field='controller', skip_design
                                                        lo=0.0, hi=math.pi / 2, lo_open=True, unit='rad')}
         elif key == 'measurement_timeout':
             resolved[key] = cv.number(value, f'{field}.measurement_timeout', lo=0.005, hi=10.0, unit='s')
-        elif key == 'following_error_window':
-            resolved[key] = cv.number(value, f'{field}.{key}', lo=0.0, hi=1e4, unit='rad')
-        elif key == 'following_error_time':
-            resolved[key] = cv.number(value, f'{field}.{key}', lo=0.0, hi=10.0, unit='s')
+        elif key in FOLLOWING_ERROR_DEFAULTS:
+            resolved[key] = _following_error(key, value, field)
         else:
             resolved[key] = cv.number(value, f'{field}.{key}')
     for key, value in FOLLOWING_ERROR_DEFAULTS.items():
-        resolved.setdefault(key, value)
+        if key not in resolved:                  # the defaults are checked too: they become node parameters
+            resolved[key] = _following_error(key, value, field)
     if not (skip_design_point and 'design_point' in resolved):
         build_controller(params, resolved, design, field=field)
     return resolved

@@ -12,7 +12,10 @@ An identification run (``config/scenarios/identification_*.yaml``, schema in
 
 The ``ros:`` section has the lock-step keys of :mod:`robust_control_ros.lockstep` (namespace default
 ``/identification``).  Node parameters are flat dotted names; :func:`rig_plant`, :func:`excitation_settings`
-turn them back into the core objects, so the nodes and a batch run share one construction.
+turn them back into the core objects, so the nodes and a batch run share one construction.  :func:`node_parameters`
+reads every node's sections with the nodes' readers (:func:`check_node_sections`), so a scenario whose nodes would
+refuse their parameters fails at load, and the ranges, units and choices of those readers become the nodes' ROS
+parameter descriptors (:func:`robust_control_ros.config_values.recorded_constraints`).
 """
 from robust_control_ros import config_values as cv
 from robust_control_ros.config_values import flatten
@@ -30,6 +33,15 @@ PMSM_VOLTAGE_LIMIT = 1000.0
 PMSM_SUBSTEP = 31.25e-6
 #: estimates and diagnostics of the online node, wall-clock period, s
 PUBLISH_PERIOD = 0.05
+#: ``plant.model`` of the plant simulator: the identification rig, or the package's PMSM (d-axis injection).
+PLANT_MODELS = ('dc_rig', 'pmsm')
+#: ``excitation.kind`` of the excitation source, per experiment (identification/scenarios.py ``EXCITATION_KIND``).
+EXCITATION_KINDS = ('random_steps', 'staircase', 'd_injection')
+#: Ranges of the online estimator's settings, ``key -> (lo, hi, unit)``: those the parameter_estimator node declares
+#: (robust_control_ros/nodes/parameter_estimator.py); ``pole_pairs`` is an integer.
+ESTIMATOR_RANGES = {'sample_time': (1e-6, 10.0, 's'), 'pole_pairs': (1, 50, ''), 'publish_period': (1e-3, 10.0, 's')}
+#: Units of the rig's measurement noise σ (white Gaussian, robust_control_ros/estimation/rig.py).
+NOISE_UNITS = {'current': 'A', 'voltage': 'V', 'speed': 'rad/s'}
 
 
 def load_detail(raw, where, path):
@@ -78,8 +90,40 @@ def node_sections(scenario, ros):
 
 
 def node_parameters(scenario, ros):
-    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`."""
-    return {node: flatten(sections) for node, sections in node_sections(scenario, ros).items()}
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each node's read as the node
+    reads them (:func:`check_node_sections`)."""
+    sections = node_sections(scenario, ros)
+    check_node_sections(sections)
+    return {node: flatten(values) for node, values in sections.items()}
+
+
+def check_node_sections(sections):
+    """Read every node's sections with the readers below, as the nodes read their parameters.
+
+    The plant simulator's ``plant.model`` picks the reader of its ``params`` and ``plant`` sections (the rig's, or
+    the PMSM's of :mod:`robust_control_ros.pmsm.configure`); the excitation source's ``excitation`` (and for the
+    d-axis injection its ``motor``) and the estimator's ``estimator`` section follow.
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter a node would refuse.
+    """
+    plant = sections['plant_simulator']
+    model = cv.choice(plant['plant'].get('model'), 'plant.model', PLANT_MODELS)
+    if model == 'dc_rig':
+        from robust_control_ros.barrier.params import BarrierParams
+        BarrierParams.from_mapping(plant['params'], where='params')
+        resolve_rig(plant['plant'])
+    else:
+        from robust_control_ros.pmsm import configure as pmsm_configure
+        pmsm_configure.motor_params(plant['params'])
+        pmsm_configure.resolve_plant(plant['plant'])
+    source = sections['excitation_source']
+    if excitation_settings(source['excitation'])['kind'] == 'd_injection':
+        from robust_control_ros.pmsm.params import MotorParams
+        MotorParams.from_mapping(source['motor'], where='motor')
+    resolve_estimator(sections['parameter_estimator']['estimator'])
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------
@@ -87,14 +131,15 @@ def node_parameters(scenario, ros):
 def resolve_rig(plant):
     """Checked ``plant`` section of the ``dc_rig`` model (units in :func:`node_sections`)."""
     where = 'plant'
+    cv.choice(plant.get('model', 'dc_rig'), f'{where}.model', ('dc_rig',))
     Ts = cv.number(plant['sample_time'], f'{where}.sample_time', lo=1e-5, hi=0.1, unit='s')
     noise = plant.get('noise', {})
     return {'setup': cv.choice(plant['setup'], f'{where}.setup', ('locked', 'free')),
             'rig_model': cv.choice(plant['rig_model'], f'{where}.rig_model', ('full', 'first_order')),
             'sample_time': Ts,
             'delay': cv.number(plant['delay'], f'{where}.delay', lo=0.0, hi=Ts, hi_open=True, unit='s'),
-            'noise': {k: cv.number(noise.get(k, 0.0), f'{where}.noise.{k}', lo=0.0, hi=100.0)
-                      for k in ('current', 'voltage', 'speed')},
+            'noise': {k: cv.number(noise.get(k, 0.0), f'{where}.noise.{k}', lo=0.0, hi=100.0, unit=unit)
+                      for k, unit in NOISE_UNITS.items()},
             'seed': cv.integer(plant['seed'], f'{where}.seed', lo=0, hi=2 ** 31 - 1),
             'voltage_limit': cv.number(plant['voltage_limit'], f'{where}.voltage_limit', lo=0.0, lo_open=True,
                                        hi=1e4, unit='V'),
@@ -117,13 +162,31 @@ def rig_plant(params, config):
 def excitation_settings(excitation):
     """Checked ``excitation`` section of the excitation source (the scenario's, with ``sample_time``)."""
     from robust_control_ros.identification.scenarios import _excitation
-    kind = excitation.get('kind')
-    experiment = {'random_steps': 'locked_rotor', 'staircase': 'staircase', 'd_injection': 'pmsm_injection'}.get(kind)
-    if experiment is None:
-        raise ConfigError('excitation.kind', f'must be random_steps, staircase or d_injection, got {kind!r}')
+    from robust_control_ros.identification.scenarios import EXCITATION_KIND
+    kind = cv.choice(excitation.get('kind'), 'excitation.kind', EXCITATION_KINDS)
+    experiment = {k: e for e, k in EXCITATION_KIND.items()}[kind]
     extra = ('sample_time', 'measurement_timeout')
     out = _excitation({k: v for k, v in excitation.items() if k not in extra}, 'excitation', experiment)
     out['sample_time'] = cv.number(excitation['sample_time'], 'excitation.sample_time', lo=1e-5, hi=0.1, unit='s')
     out['measurement_timeout'] = cv.number(excitation['measurement_timeout'], 'excitation.measurement_timeout',
                                            lo=0.0, lo_open=True, hi=10.0, unit='s')
+    return out
+
+
+def resolve_estimator(estimator):
+    """Checked ``estimator`` section of the parameter estimator: ``plant_model`` (one of
+    :data:`robust_control_ros.estimation.config.PLANT_MODELS`), ``sample_time`` (s), ``config`` (a file or ''),
+    ``pole_pairs`` and ``publish_period`` (s), in the ranges of :data:`ESTIMATOR_RANGES`."""
+    from robust_control_ros.estimation.config import PLANT_MODELS as ESTIMATOR_MODELS
+    w = 'estimator'
+    cv.section(estimator, w, required=('plant_model', 'sample_time', 'config', 'pole_pairs', 'publish_period'))
+    if not isinstance(estimator['config'], str):
+        raise ConfigError(f'{w}.config', f'must be a file name or empty, got {estimator["config"]!r}')
+    lo, hi, _ = ESTIMATOR_RANGES['pole_pairs']
+    out = {'plant_model': cv.choice(estimator['plant_model'], f'{w}.plant_model', ESTIMATOR_MODELS),
+           'config': estimator['config'],
+           'pole_pairs': cv.integer(estimator['pole_pairs'], f'{w}.pole_pairs', lo=lo, hi=hi)}
+    for key in ('sample_time', 'publish_period'):
+        lo, hi, unit = ESTIMATOR_RANGES[key]
+        out[key] = cv.number(estimator[key], f'{w}.{key}', lo=lo, hi=hi, unit=unit)
     return out

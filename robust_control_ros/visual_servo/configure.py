@@ -171,9 +171,11 @@ def node_sections(scenario, ros):
                                                    f"simulate.check('{scenario.name}')")
     cfg = ros_run_config(scenario, ros)
     sensor = sensor_of(cfg)
-    geometry = _table_mapping(cfg.geometry, GEOMETRY_RANGES)
+    geometry = _table_mapping(cfg.geometry, GEOMETRY_RANGES)            # nominal: what the tracker assumes
+    true_geometry = _table_mapping(cfg.true_geometry, GEOMETRY_RANGES)  # the simulated arm's (link length errors)
     markers = _table_mapping(cfg.markers, MARKER_RANGES, MARKER_INTEGERS)
-    cal = calibrate(PinholeCamera(cfg.plant_camera), cfg.geometry)   # the real scene through the real camera
+    # the real camera, the nominal link lengths (as in the batch run)
+    cal = calibrate(PinholeCamera(cfg.plant_camera), cfg.geometry)
     plant = {'model': PLANT_MODEL, 'sensor': sensor, 'frame_rate': float(cfg.frame_rate), 'n_sub': cfg.n_sub,
              'q0': _floats(cfg.q0), 'quant': float(cfg.quant), 'noise': float(cfg.noise), 'seed': cfg.seed,
              'torque_limit': ros['torque_limit'], 'command_wait': ros['command_wait'],
@@ -185,7 +187,7 @@ def node_sections(scenario, ros):
     controller = dict(_gains_mapping(cfg.gains), frame_rate=float(cfg.frame_rate),
                       measurement_timeout=ros['measurement_timeout'])
     return {
-        'plant_simulator': {'arm': _arm_mapping(cfg.arm), 'geometry': geometry,
+        'plant_simulator': {'arm': _arm_mapping(cfg.arm), 'geometry': true_geometry,
                             'camera': _table_mapping(cfg.plant_camera, CAMERA_RANGES, CAMERA_INTEGERS), 'markers': markers,
                             'plant': plant},
         'feature_tracker': {'geometry': geometry, 'camera': _table_mapping(cfg.camera, CAMERA_RANGES, CAMERA_INTEGERS),

@@ -160,6 +160,34 @@ class ArmParams:
                                            g0 * l3])
         return replace(self, pi=tuple(np.asarray(self.pi) + d))
 
+    def with_link_scale(self, s2, s3):
+        """The plant of an arm whose links 2 and 3 are ``s2`` and ``s3`` times their nominal length.
+
+        The package's model of a link length error: each link keeps its mass and its mass distribution is
+        stretched along the link (centre of mass at the same fraction of the length, inertias about axes across
+        the link scaling with the square of the length). With π2 = m2 lc2² + m3 l2² + …, π3, π6 = m3 lc3² + I3,
+        π4 = m3 l2 lc3, π5 − π6 = m2 lc2² + I2 + m3 l2², π7 ∝ m2 lc2 + m3 l2 and π8 ∝ m3 lc3 (the standard base
+        parameters of this arm, chapter eq. (1)) that gives
+
+        π2·s2², π3·s3², π4·s2·s3, π5 → s2²(π5 − π6) + s3² π6, π6·s3², π7·s2, π8·s3;
+
+        π1 (the base link and the links' thickness about the vertical axis), Jr and b are unchanged. A tip payload
+        is added afterwards with the true lengths (:meth:`with_payload` with :meth:`ArmGeometry.scaled`).
+
+        Parameters
+        ----------
+        s2, s3 : float
+            Length ratios true/nominal of link 2 and link 3 (1: the nominal arm, returned unchanged).
+        """
+        s2 = cv.number(s2, 'link_scale_l2', lo=0.0, lo_open=True, hi=100.0)
+        s3 = cv.number(s3, 'link_scale_l3', lo=0.0, lo_open=True, hi=100.0)
+        if s2 == 1.0 and s3 == 1.0:
+            return self
+        p1, p2, p3, p4, p5, p6, p7, p8 = self.pi
+        pi = (p1, s2 * s2 * p2, s3 * s3 * p3, s2 * s3 * p4, s2 * s2 * (p5 - p6) + s3 * s3 * p6, s3 * s3 * p6,
+              s2 * p7, s3 * p8)
+        return replace(self, pi=pi)
+
     def with_inertia_scale(self, scale):
         """π1…π6 and Jr multiplied by ``scale`` (scenario S6: 0.5 and 2); gravity and friction unchanged."""
         s = cv.number(scale, 'inertia_scale', lo=0.0, hi=1000.0, lo_open=True)
@@ -203,6 +231,13 @@ class ArmGeometry:
         for name, value in cv.checked_table({f.name: getattr(self, f.name) for f in fields(self)},
                                             GEOMETRY_RANGES, 'geometry').items():
             object.__setattr__(self, name, value)
+
+    def scaled(self, s2, s3):
+        """The same arm with link 2 and link 3 ``s2`` and ``s3`` times as long (the true arm of a link length
+        error, :meth:`ArmParams.with_link_scale`); itself when both are 1."""
+        if s2 == 1.0 and s3 == 1.0:
+            return self
+        return replace(self, l2=self.l2 * s2, l3=self.l3 * s3)
 
 
 # ------------------------------------------------------------------------------------------ camera

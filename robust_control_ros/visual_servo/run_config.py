@@ -28,6 +28,7 @@ class RunConfig:
     arm : ArmParams
         The true plant.
     geometry : ArmGeometry
+        The nominal geometry the reconstruction (and the affine calibration) assumes.
     camera : CameraParams
         The camera model the reconstruction assumes (θ = 0).
     plant_camera : CameraParams
@@ -47,6 +48,9 @@ class RunConfig:
         On such a frame, solve φ1, φ2 from the elbow marker alone when it is seen (exact mode).
     name : str
         ``scenario/case`` for messages.
+    plant_geometry : ArmGeometry or None
+        The true arm's geometry (link length errors, ``plant.link_scale_l2``/``l3``): where the markers are;
+        None means :attr:`geometry`. Read it through :attr:`true_geometry`.
     """
 
     duration: float
@@ -70,6 +74,12 @@ class RunConfig:
     on_lost: str = 'hold'
     use_elbow: bool = True
     name: str = ''
+    plant_geometry: object = None
+
+    @property
+    def true_geometry(self):
+        """The geometry of the true arm: :attr:`plant_geometry`, or :attr:`geometry` when it is None."""
+        return self.geometry if self.plant_geometry is None else self.plant_geometry
 
     @property
     def Ts(self):

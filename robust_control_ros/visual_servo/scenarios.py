@@ -23,6 +23,8 @@ File schema (every key is checked; an unknown key is an error; numbers may be ar
       friction: 0                      # V s/rad, one number or a list of 3
       gravity_scale: 9.81              # π7, π8
       camera_roll_deg: 3               # the real camera's roll (the reconstruction assumes 0)
+      link_scale_l2: 1.05              # true/nominal length of link 2 and link 3 (the controller and the
+      link_scale_l3: 0.95              # reconstruction keep the nominal geometry; ArmParams.with_link_scale)
     measurement:                       # optional
       mode: ideal | exact | affine
       quant: 1.0                       # px rounding step
@@ -78,7 +80,10 @@ _RUN_KEYS = ('duration', 'frame_rate', 'n_sub', 'plant', 'measurement', 'control
 #: ``ros`` (how the scenario runs over ROS 2) is checked by :func:`robust_control_ros.visual_servo.configure.ros_settings`.
 _TOP_OPTIONAL = ('description', 'spec', 'frame_rate', 'n_sub', 'time', 'plant', 'measurement', 'controller',
                  'cases', 'ros')
-_PLANT_KEYS = ('payload', 'inertia_scale', 'friction', 'gravity_scale', 'camera_roll_deg')
+_PLANT_KEYS = ('payload', 'inertia_scale', 'friction', 'gravity_scale', 'camera_roll_deg', 'link_scale_l2',
+               'link_scale_l3')
+#: Accepted true/nominal link length ratios of ``plant.link_scale_l2``/``l3`` (a factor 2 either way).
+LINK_SCALE_RANGE = (0.5, 2.0)
 _MEAS_KEYS = ('mode', 'quant', 'noise', 'seed', 'delay', 'image', 'on_lost', 'use_elbow')
 _CRITERION_KEYS = ('metric', 'window', 'threshold_deg', 'at', 'reduce', 'or_diverged', 'cases', 'note', 'tol') + OPS
 
@@ -185,7 +190,9 @@ def _plant(m, where):
             'friction': friction,
             'gravity_scale': cv.number(m.get('gravity_scale', 1.0), f'{where}.gravity_scale', lo=0.0, hi=100.0),
             'camera_roll': math.radians(cv.number(m.get('camera_roll_deg', 0.0), f'{where}.camera_roll_deg',
-                                                  lo=-45.0, hi=45.0, unit='deg'))}
+                                                  lo=-45.0, hi=45.0, unit='deg')),
+            **{key: cv.number(m.get(key, 1.0), f'{where}.{key}', lo=LINK_SCALE_RANGE[0], hi=LINK_SCALE_RANGE[1],
+                              unit='true/nominal') for key in ('link_scale_l2', 'link_scale_l3')}}
 
 
 def _measurement(m, where, time):
@@ -369,8 +376,11 @@ def run_config(scenario, case=None):
     sp = default_system_params()
     arm = sp.arm
     p = c.plant
+    # the true arm: link lengths first (they scale the bare arm's parameters), then a payload at the true tip
+    true_geometry = sp.geometry.scaled(p['link_scale_l2'], p['link_scale_l3'])
+    arm = arm.with_link_scale(p['link_scale_l2'], p['link_scale_l3'])
     if p['payload']:
-        arm = arm.with_payload(p['payload'], sp.geometry)
+        arm = arm.with_payload(p['payload'], true_geometry)
     if p['inertia_scale'] != 1.0:
         arm = arm.with_inertia_scale(p['inertia_scale'])
     if p['friction'] is not None:
@@ -383,4 +393,5 @@ def run_config(scenario, case=None):
                      plant_camera=sp.camera.rolled(p['camera_roll']) if p['camera_roll'] else sp.camera,
                      markers=sp.markers, gains=c.gains, mode=m['mode'], quant=m['quant'], noise=m['noise'],
                      seed=m['seed'], delay=m['delay'], image=m['image'], on_lost=m['on_lost'],
-                     use_elbow=m['use_elbow'], name=f'{scenario.name}/{c.name}')
+                     use_elbow=m['use_elbow'], name=f'{scenario.name}/{c.name}',
+                     plant_geometry=None if true_geometry is sp.geometry else true_geometry)

@@ -3,7 +3,8 @@ node uses (the scenarios of docs/scenarios.md).
 
 Discrete time (every scenario but S0), per frame k at t_k = k·T_s:
 
-1. the true features of the plant camera (possibly rolled, S11) at q(t_k); a frame with a feature outside the
+1. the true features of the plant camera (possibly rolled, S11) at q(t_k), with the markers on the true arm (its
+   link lengths may differ from the nominal geometry the reconstruction assumes); a frame with a feature outside the
    320×240 image is counted (about 30 frames in S1, in every mode: the
    tip leaves the bottom of the frame during the transients);
 2. the measurement: ``ideal`` φ = q; otherwise either the features with noise and quantisation, or, with the
@@ -112,15 +113,17 @@ def _discrete(cfg):
     plant_cam = PinholeCamera(cfg.plant_camera)
     model_cam = PinholeCamera(cfg.camera)
     ctrl = ImageSpaceController(cfg.gains, Ts)
-    # affine calibration images the real scene with the real camera; exact assumes the model camera
+    # affine calibration images the real scene with the real camera; exact assumes the model camera; both take the
+    # nominal link lengths (cfg.geometry), whatever the true arm's (cfg.true_geometry)
     recon = make_reconstruction(cfg.mode, plant_cam if cfg.mode == 'affine' else model_cam, cfg.geometry, cfg.q0)
     imperf = FeatureImperfections(cfg.quant, cfg.noise, cfg.seed)
     latency = Latency(cfg.delay)
     renderer = tracker = None
     if cfg.image:
-        renderer = MarkerRenderer(plant_cam, cfg.geometry, cfg.markers)
+        renderer = MarkerRenderer(plant_cam, cfg.true_geometry, cfg.markers)
         tracker = MarkerTracker(cfg.plant_camera, cfg.markers)
     ideal = cfg.mode == 'ideal'
+    true_geometry = cfg.true_geometry                 # the markers sit on the true arm
     arrays = {k: np.full((n, w), math.nan) for k, w in (('q', 3), ('qd', 3), ('phi', 3), ('phi_rec', 3),
                                                        ('phi_d', 3), ('tau', 3), ('z', 3), ('features', 4))}
     t_arr = np.full(n, math.nan)
@@ -133,7 +136,7 @@ def _discrete(cfg):
     for k in range(n):
         t = k * Ts
         q = plant.q
-        f_true = plant_cam.features(q, cfg.geometry)
+        f_true = plant_cam.features(q, true_geometry)
         phi_d = cfg.reference(t)
         is_lost = False
         partial = None
@@ -227,7 +230,7 @@ def _continuous(cfg, rtol=1e-11, atol=1e-13):
     phi_d = np.array([cfg.reference(t) for t in t_grid])
     tau = continuous_law(q, w, phi_d, gains)[0]
     cam = PinholeCamera(cfg.plant_camera)
-    features = cam.project(feature_points(q, cfg.geometry)).reshape(n, 4)
+    features = cam.project(feature_points(q, cfg.true_geometry)).reshape(n, 4)
     uv = cam.to_pixels(features).reshape(n, 2, 2)
     p = cfg.plant_camera
     outside = ~np.all((uv[..., 0] >= 0) & (uv[..., 0] < p.width) & (uv[..., 1] >= 0) & (uv[..., 1] < p.height),
