@@ -16,6 +16,7 @@ numba's cached kernels of the package (its ``*.nbi`` / ``*.nbc`` files, nothing 
 runs it).
 """
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -36,6 +37,8 @@ STARTUP_SCENARIOS = {
     'can_bridge': 'ra_pkm_s1_can',
     'excitation_source': 'identification_locked',
     'control_loop': 'ra_pkm_s1',
+    'sim_drives': 'ra_pkm_s1_can_udp',
+    'live_view': None,
 }
 #: The first DDS domain the measurements use; each executable takes the next one.
 FIRST_DOMAIN_ID = 70
@@ -79,6 +82,11 @@ def node_command(executable, namespace, scenario, workdir):
         args += ['-p', f'scenario:={scenario}']
     if executable == 'bag_recorder':
         args += ['-p', f'output:={Path(workdir) / "bag"}']
+    if executable == 'live_view':
+        args += ['-p', 'port:=0']             # a free port: never a live view the user has open
+    if executable == 'sim_drives':            # a multicast group of this measurement only
+        group = '.'.join(str(random.randint(1, 254)) for _ in range(3))
+        args += ['-p', f'can.bus.channel:=239.{group}']
     return [sys.executable, '-m', f'robust_control_ros.nodes.{executable}', '--ros-args', *args]
 
 
