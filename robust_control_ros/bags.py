@@ -22,6 +22,7 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
@@ -183,6 +184,193 @@ def _deserialized(state, wanted):
     for messages in out.values():
         messages.sort(key=lambda m: m[0])
     return out
+
+
+#: Type of the recorded topics that :meth:`RecordedBag.table` reads as sample tables.
+MULTIARRAY_TYPE = 'std_msgs/msg/Float64MultiArray'
+
+
+def multiarray_from_cdr(raw):
+    """Layout and numbers of a serialized ``std_msgs/msg/Float64MultiArray``, without building the message.
+
+    Parameters
+    ----------
+    raw : bytes
+        The message as stored in a bag: CDR (XCDR1) with its 4-byte encapsulation header.
+
+    Returns
+    -------
+    (list of (str, int), numpy.ndarray)
+        ``(label, size)`` of each layout dimension, and the data as float64 (a read-only view on ``raw``).
+
+    Raises
+    ------
+    ValueError
+        ``raw`` is not plain little- or big-endian CDR, or ends inside the message.
+    """
+    if len(raw) < 12 or raw[0] != 0 or raw[1] not in (0, 1):
+        raise ValueError('not a plain CDR message')
+    order = '<' if raw[1] == 1 else '>'
+    u32, u32_pair = struct.Struct(order + 'I'), struct.Struct(order + 'II')
+    try:
+        ndim, = u32.unpack_from(raw, 4)
+        pos, dims = 8, []
+        for _ in range(ndim):
+            length, = u32.unpack_from(raw, pos)         # the label's bytes and its NUL
+            pos += 4
+            if length < 1 or pos + length > len(raw):
+                raise ValueError('a layout label ends past the message')
+            label = bytes(raw[pos:pos + length - 1]).decode()
+            pos += length
+            pos += -(pos - 4) % 4                          # CDR aligns from the end of the header
+            size, _ = u32_pair.unpack_from(raw, pos)      # size, stride
+            pos += 8
+            dims.append((label, int(size)))
+        count, = u32.unpack_from(raw, pos + 4)          # after data_offset
+        pos += 8
+    except struct.error as exc:
+        raise ValueError(f'the layout ends past the message ({exc})') from None
+    if count:
+        pos += -(pos - 4) % 8
+    if pos + 8 * count > len(raw):
+        raise ValueError('the data ends past the message')
+    return dims, np.frombuffer(raw, dtype=order + 'f8', count=count, offset=pos)
+
+
+class RecordedBag:
+    """A bag read one topic at a time, for a run's summary: counts from its index, tables, streamed messages.
+
+    Unlike :func:`read_bag`, nothing is read until a topic is asked for, and a Float64MultiArray topic is
+    decoded straight into one float64 array (:meth:`table`), so a summary holds about the size of the numbers
+    it uses, not message objects.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Bag directory (with ``metadata.yaml``), or its ``.mcap`` file.
+    recover : bool
+        As in :func:`read_bag`: a damaged bag is read from its complete chunks with a
+        :class:`BagRecoveredWarning`, or refused with :class:`BagError`.
+
+    Raises
+    ------
+    BagError
+        As :func:`read_bag`.
+
+    Notes
+    -----
+    Messages come in log-time order, as :func:`read_bag` gives them.  Tables are kept until :meth:`drop`.
+    """
+
+    def __init__(self, path, *, recover=True):
+        self.recover = recover
+        self.state = inspect_bag(path, times=False)
+        if not self.state.healthy:
+            _accept_damaged(self.state, recover)
+        self._store = None
+        self._tables = {}
+
+    @property
+    def path(self):
+        """pathlib.Path: the bag directory."""
+        return self.state.path
+
+    @property
+    def counts(self):
+        """dict of str to int: messages per topic, topics in name order (recoverable ones when damaged)."""
+        return {t.name: t.count for t in self.state.topics}
+
+    def __contains__(self, topic):
+        return any(t.name == topic for t in self.state.topics)
+
+    def msgtype(self, topic):
+        """The message type of ``topic`` (KeyError if the bag lacks it)."""
+        for t in self.state.topics:
+            if t.name == topic:
+                return t.msgtype
+        raise KeyError(topic)
+
+    def table(self, topic):
+        """The samples of a Float64MultiArray ``topic`` as a :class:`~robust_control_ros.records.SampleTable`.
+
+        An empty table when the bag lacks the topic.  Kept for the next call until :meth:`drop`.
+        """
+        from robust_control_ros.records import SampleTable
+        if topic in self._tables:
+            return self._tables[topic]
+        if topic not in self:
+            return SampleTable.empty()
+        try:
+            table = self._read_table(topic)
+        except ReaderError:   # the index read, a message did not: read what is complete
+            self._fall_back()
+            table = self._read_table(topic)
+        self._tables[topic] = table
+        return table
+
+    def drop(self, topic):
+        """Forget the table of ``topic`` (its memory is freed once no one else holds it)."""
+        self._tables.pop(topic, None)
+
+    def _read_table(self, topic):
+        from robust_control_ros.records import SampleTableBuilder, multiarray_samples
+        msgtype = self.msgtype(topic)
+        if msgtype != MULTIARRAY_TYPE:
+            raise TypeError(f'{topic} carries {msgtype}, not {MULTIARRAY_TYPE}')
+        builder = SampleTableBuilder()
+        for stamp, raw in self._raw(topic, ordered=False):   # the builder puts the messages in order
+            try:
+                dims, data = multiarray_from_cdr(raw)
+            except ValueError:   # another encoding: the typestore reads it
+                msg = self._typestore().deserialize_cdr(raw, msgtype)
+                dims, data = [(d.label, int(d.size)) for d in msg.layout.dim], np.asarray(msg.data, dtype=float)
+            labels, samples = multiarray_samples(dims, data)
+            builder.add(stamp, labels, samples)
+        return builder.table()
+
+    def messages(self, topic):
+        """Yield ``(log_time_ns, message)`` of ``topic`` in log-time order, deserialized one at a time.
+
+        Nothing when the bag lacks the topic.  Messages are rosbags dataclasses, as in :func:`read_bag`.
+        """
+        if topic not in self:
+            return
+        msgtype, done = self.msgtype(topic), 0
+        try:
+            for stamp, raw in self._raw(topic):
+                yield stamp, self._typestore().deserialize_cdr(raw, msgtype)
+                done += 1
+            return
+        except ReaderError:
+            self._fall_back()
+        for k, (stamp, raw) in enumerate(self._raw(topic)):
+            if k >= done:
+                yield stamp, self._typestore().deserialize_cdr(raw, msgtype)
+
+    def read(self, topics):
+        """``{topic: [(log_time_ns, message), ...]}`` of ``topics`` the bag holds, as :func:`read_bag` gives it."""
+        return {topic: list(self.messages(topic)) for topic in sorted(set(topics)) if topic in self}
+
+    def _raw(self, topic, ordered=True):
+        """``(log_time_ns, cdr)`` of one topic: in log-time order (a healthy bag's reader merges its chunks by
+        time; a damaged bag's file order is sorted, stably), or, with ``ordered`` False, as stored."""
+        messages = ((stamp, raw) for _, _, stamp, raw in iter_raw_messages(self.state, topics={topic}))
+        if self.state.healthy or not ordered:
+            yield from messages
+            return
+        held = sorted(messages, key=lambda m: m[0])
+        held.reverse()
+        while held:            # each message is let go of once yielded
+            yield held.pop()
+
+    def _typestore(self):
+        if self._store is None:
+            self._store = bag_typestore(self.state)
+        return self._store
+
+    def _fall_back(self):
+        self.state = _damaged_state(self.state.path, self.state.files, None)
+        _accept_damaged(self.state, self.recover)
 
 
 def bag_topics(path, *, recover=True):

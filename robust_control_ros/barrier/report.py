@@ -11,7 +11,7 @@ import numpy as np
 from robust_control_ros.barrier.metrics import IMPACT_SPEED_LIMIT, opening_metrics
 from robust_control_ros.barrier.plant import Impact
 from robust_control_ros.barrier.topics import FAULT_CODES
-from robust_control_ros.records import controller_faults
+from robust_control_ros.records import as_table, controller_faults, last_match, stamp_keys
 
 
 @dataclass
@@ -53,10 +53,10 @@ def opening_record_from_rows(plant_rows, controller_rows, duration, period):
 
     Parameters
     ----------
-    plant_rows : list of dict
-        ``plant_state`` messages as label -> value (see :mod:`robust_control_ros.barrier.topics`).
-    controller_rows : list of dict
-        ``controller_state`` messages as label -> value.
+    plant_rows : SampleTable or list of dict
+        ``plant_state`` samples, label -> value (see :mod:`robust_control_ros.barrier.topics`).
+    controller_rows : SampleTable or list of dict
+        ``controller_state`` samples, label -> value.
     duration, period : float
         Length of the manoeuvre and the period T, s.
 
@@ -69,34 +69,46 @@ def opening_record_from_rows(plant_rows, controller_rows, duration, period):
     -----
     Both streams carry the stamp of the measurement of t_k, which is the join key: the
     controller's update answered that measurement and the plant's record describes the period
-    that measurement opened.
+    that measurement opened (the last controller record of a stamp counts).
     """
-    active = [row for row in controller_rows if row['active'] > 0.5]
-    if not active:
+    controller, plant = as_table(controller_rows), as_table(plant_rows)
+    if not len(controller):
         return None
-    start = active[0]['stamp']
-    by_stamp = {round(row['stamp'] * 1e6): row for row in active}
+    active = np.flatnonzero(controller.column('active') > 0.5)
+    if not active.size:
+        return None
+    stamps = controller.column('stamp')[active]
+    start = stamps[0]
     n = int(round(duration / period))
-    rows = [row for row in plant_rows if row['stamp'] >= start - 0.5e-6][:n]
-    if not rows:
+    if not len(plant):
         return None
-    t0 = rows[0]['t']
+    rows = np.flatnonzero(plant.column('stamp') >= start - 0.5e-6)[:n]
+    if not rows.size:
+        return None
+    t0 = plant.column('t')[rows[0]]
 
-    def column(source, key):
-        return np.array([source[i][key] for i in range(len(source))], dtype=float)
+    def column(key):
+        return plant.column(key)[rows]
 
-    ref = [by_stamp.get(round(row['stamp'] * 1e6)) for row in rows]
-    theta_m_ref = np.array([r['theta_m_ref'] if r else np.nan for r in ref])
-    omega_ref = np.array([r['omega_ref'] if r else np.nan for r in ref])
+    ref = last_match(stamp_keys(plant.column('stamp')[rows]), stamp_keys(stamps))
+    found = ref >= 0
+    refs = active[np.maximum(ref, 0)]
+
+    def reference(key):
+        if not found.any():
+            return np.full(rows.size, np.nan)
+        return np.where(found, controller.column(key)[refs], np.nan)
+
     impact = None
-    for row in rows:
-        if np.isfinite(row['impact_speed_bar']):
-            impact = Impact(t=row['impact_t'] - t0, omega_bar=row['impact_speed_bar'], tip_speed=np.nan)
-            break
-    return OpeningRecord(t=column(rows, 't') - t0, theta_bar=column(rows, 'theta_bar'),
-                         omega_m=column(rows, 'omega_m'), theta_m_ref=theta_m_ref, omega_ref=omega_ref,
-                         delta=column(rows, 'delta'), i_mean=column(rows, 'i_mean'),
-                         i_max=column(rows, 'i_max'), e_a=column(rows, 'e_a'), impact=impact)
+    hit = np.flatnonzero(np.isfinite(plant.column('impact_speed_bar')[rows]))
+    if hit.size:
+        row = rows[hit[0]]
+        impact = Impact(t=float(plant.column('impact_t')[row]) - float(t0),
+                        omega_bar=float(plant.column('impact_speed_bar')[row]), tip_speed=np.nan)
+    return OpeningRecord(t=column('t') - t0, theta_bar=column('theta_bar'), omega_m=column('omega_m'),
+                         theta_m_ref=reference('theta_m_ref'), omega_ref=reference('omega_ref'),
+                         delta=column('delta'), i_mean=column('i_mean'), i_max=column('i_max'),
+                         e_a=column('e_a'), impact=impact)
 
 
 def opening_summary(record, params):
@@ -118,7 +130,7 @@ def opening_criteria(metrics, controller_rows, params, duration):
     ----------
     metrics : dict
         :func:`opening_summary` of the opening.
-    controller_rows : list of dict
+    controller_rows : SampleTable or list of dict
         ``controller_state`` rows as label -> value, in recorded order.
     params : BarrierParams
         The scenario's parameters (T, the current rating i_aM).
@@ -135,10 +147,11 @@ def opening_criteria(metrics, controller_rows, params, duration):
         * the open-stop impact speed ≤ 0.05 rad/s at the bar (no impact passes; value null then);
         * the max period-mean current ≤ the rating i_aM (A).
     """
-    active = [row for row in controller_rows if row.get('active', 0.0) > 0.5]
-    last = active[-1]['t_ref'] if active else None
+    controller = as_table(controller_rows)
+    active = np.flatnonzero(controller.column('active', 0.0) > 0.5)
+    last = float(controller.column('t_ref')[active[-1]]) if active.size else None
     end = duration - 2.0 * params.T
-    faults = controller_faults(controller_rows, FAULT_CODES)
+    faults = controller_faults(controller, FAULT_CODES)
     named = ', '.join(f'{name} ({rows})' for name, rows in faults.items())
     current = metrics.get('max_current_mean')
     return [

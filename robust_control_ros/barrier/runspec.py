@@ -1,5 +1,5 @@
 """How a boom-barrier scenario runs over ROS 2 (read by the runner, robust_control_ros.ros.bringup)."""
-from robust_control_ros.records import labelled_rows, lockstep_figures
+from robust_control_ros.records import lockstep_figures
 
 #: Trigger services under the namespace that start the experiment, called in order.
 START_SERVICES = ('barrier_controller/open',)
@@ -27,8 +27,9 @@ def progress_text(scenario, row):
 def summarise(scenario, out_dir, bag, summary):
     """Opening metrics (docs/scenarios.md), the verdict and plots of a recorded run, added to ``summary``.
 
-    ``criteria`` are those of :func:`robust_control_ros.barrier.report.opening_criteria` (the opening completed,
-    no controller fault, stop impact, current within the rating); ``passed`` is their conjunction.
+    ``bag`` is the run's :class:`robust_control_ros.bags.RecordedBag`.  ``criteria`` are those of
+    :func:`robust_control_ros.barrier.report.opening_criteria` (the opening completed, no controller fault, stop
+    impact, current within the rating); ``passed`` is their conjunction.
     """
     from robust_control_ros.barrier.params import BarrierParams
     from robust_control_ros.barrier.report import (opening_criteria, opening_record_from_rows, opening_summary,
@@ -37,14 +38,16 @@ def summarise(scenario, out_dir, bag, summary):
     ns = scenario.namespace
     summary.update(lockstep_figures(summary))
     params = BarrierParams.from_mapping(scenario.sections['params'])
-    controller_rows = labelled_rows(bag.get(f'{ns}/controller_state', []))
-    record = opening_record_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])), controller_rows,
-                                      scenario.duration, params.T)
+    controller_rows = bag.table(f'{ns}/controller_state')
+    record = opening_record_from_rows(bag.table(f'{ns}/plant_state'), controller_rows, scenario.duration, params.T)
     if record is None:
         summary['error'] = 'no opening was recorded'
         return summary
     summary['metrics'] = opening_summary(record, params)
     summary['criteria'] = opening_criteria(summary['metrics'], controller_rows, params, scenario.duration)
+    del controller_rows
+    for topic in ('plant_state', 'controller_state'):   # the record holds what the plots need
+        bag.drop(f'{ns}/{topic}')
     summary['passed'] = all(c['passed'] for c in summary['criteria'])
     summary['plots'] = [str(p.name) for p in plot_opening(record, params, out_dir,
                                                            title=f'{scenario.name}: {scenario.description}')]

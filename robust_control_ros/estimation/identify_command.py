@@ -46,6 +46,9 @@ def _plant_state_topic(bag, namespace=None):
 
 
 def _rows_to_record(rows):
+    from robust_control_ros.records import SampleTable
+    if isinstance(rows, SampleTable):           # the runner's arrays: the columns as they are
+        return {k: rows.column(k).copy() for k in rows.labels}
     labels = list(rows[0])
     return {k: np.array([r.get(k, math.nan) for r in rows], dtype=float) for k in labels}
 

@@ -11,7 +11,7 @@ values and the offline fit of the bag (``robust-control identify``'s path), each
 """
 import math
 
-from robust_control_ros.records import labelled_rows, lockstep_figures
+from robust_control_ros.records import lockstep_figures
 
 START_SERVICES = ('parameter_estimator/reset', 'excitation_source/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'plant_state', 'excitation_state', 'estimates')
@@ -46,8 +46,8 @@ def _truth(detail):
 
 
 def online_final(bag, ns):
-    """name -> (value, std) of the last message on ``estimates``, and its status code."""
-    rows = labelled_rows(bag.get(f'{ns}/estimates', []))
+    """name -> (value, std) of the last message on ``estimates``, and its status code (``bag`` a RecordedBag)."""
+    rows = bag.table(f'{ns}/estimates')
     if not rows:
         return {}, None
     last = rows[-1]
@@ -70,7 +70,7 @@ def summarise(scenario, out_dir, bag, summary):
                          'std': {n: s for n, (_, s) in online.items()},
                          'rel_error': {n: _rel(v, truth.get(n)) for n, (v, _) in online.items() if n in truth}}
     try:
-        offline = fit_experiment_bag(bag, detail, ns)
+        offline = fit_experiment_bag(_experiment_tables(bag, ns), detail, ns)
     except Exception as exc:  # a failed fit is reported, not hidden
         summary['error'] = f'offline fit failed: {exc}'
         summary['passed'] = False
@@ -82,6 +82,12 @@ def summarise(scenario, out_dir, bag, summary):
     summary['criteria'] = evaluate_criteria(detail.criteria, summary)
     summary['passed'] = bool(offline['values']) and all(c['passed'] for c in summary['criteria'])
     return summary
+
+
+def _experiment_tables(bag, ns):
+    """The topics the offline fit reads, as ``{topic: SampleTable}`` (their rows read as labelled rows)."""
+    topics = (f'{ns}/plant_state', f'{ns}/excitation_state')
+    return {topic: bag.table(topic) for topic in topics if topic in bag}
 
 
 def evaluate_criteria(criteria, summary):

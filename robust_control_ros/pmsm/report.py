@@ -12,6 +12,7 @@ import numpy as np
 from robust_control_ros.plots import FigureWriter
 from robust_control_ros.pmsm import metrics
 from robust_control_ros.pmsm.simulate import PmsmLog
+from robust_control_ros.records import as_table, last_match, stable_order, stamp_keys
 
 #: Plots of :func:`plot_run`, after the chapter's Figs. 2–12: file -> what it shows.
 PLOTS = {
@@ -22,17 +23,14 @@ PLOTS = {
 }
 
 
-def _key(stamp):
-    return int(round(float(stamp) * 1e6))  # µs: every topic carries the stamp as float seconds
-
-
 def log_from_rows(plant_rows, controller_rows, duration=None):
     """Join the two record streams of a run into a :class:`PmsmLog` over the samples of the trajectory.
 
     Parameters
     ----------
-    plant_rows, controller_rows : list of dict
-        Labelled rows (``robust_control_ros.pmsm.topics``) of ``plant_state`` and ``controller_state``.
+    plant_rows, controller_rows : SampleTable or list of dict
+        Labelled rows (``robust_control_ros.pmsm.topics``) of ``plant_state`` and ``controller_state``; the last
+        plant row of a stamp joins.
     duration : float, optional
         Samples with t_ref ≥ duration (the hold after the trajectory) are left out, as in a batch run.
 
@@ -44,27 +42,30 @@ def log_from_rows(plant_rows, controller_rows, duration=None):
         the plant's time at the first trajectory sample (the offset of the load profile's clock).
         None for the log if no trajectory sample was recorded.
     """
-    plant = {_key(r['stamp']): r for r in plant_rows}
-    rows = []
-    safe = 0
-    for c in controller_rows:
-        if c.get('active', 0.0) != 1.0 or (duration is not None and c['t_ref'] >= duration - 1e-9):
-            continue
-        key = _key(c['stamp'])
-        p = plant.get(key)
-        if p is None:
-            continue
-        if c.get('fault', 0.0) != 0.0:
-            safe += 1
-        rows.append((c['t_ref'], p['theta'], p['omega'], p['i_d'], p['i_q'], c['theta_ref'], p['u_d'], p['u_q'],
-                     p['T_l'], c['z0'], c['z1'], c['z2'], c['z3'], c['speed_est'], c['i_d_est'], c['i_q_est'],
-                     c['load_torque_est'], p['diverged'], p['t']))
-    info = {'samples': len(rows), 'safe_output_samples': safe,
-            'active_controller_samples': sum(1 for c in controller_rows if c.get('active', 0.0) == 1.0)}
-    if not rows:
+    controller, plant = as_table(controller_rows), as_table(plant_rows)
+    active = controller.column('active', 0.0) == 1.0
+    keep = active.copy()
+    if duration is not None and keep.any():
+        keep &= ~(controller.column('t_ref') >= duration - 1e-9)
+    rows = np.flatnonzero(keep)
+    match = (last_match(stamp_keys(controller.column('stamp')[rows]), stamp_keys(plant.column('stamp')))
+             if rows.size and len(plant) else np.full(rows.size, -1))
+    c, p = rows[match >= 0], match[match >= 0]
+    info = {'samples': int(c.size), 'safe_output_samples': int(np.count_nonzero(controller.column('fault', 0.0)[c]
+                                                                                 != 0.0)),
+            'active_controller_samples': int(np.count_nonzero(active))}
+    if not c.size:
         return None, info
-    rows.sort(key=lambda r: r[0])
-    a = np.array(rows, dtype=float)
+    order = stable_order(controller.column('t_ref')[c])
+    c, p = c[order], p[order]
+    sources = ([(controller, 't_ref', c)] + [(plant, k, p) for k in ('theta', 'omega', 'i_d', 'i_q')]
+               + [(controller, 'theta_ref', c)] + [(plant, k, p) for k in ('u_d', 'u_q', 'T_l')]
+               + [(controller, k, c) for k in ('z0', 'z1', 'z2', 'z3', 'speed_est', 'i_d_est', 'i_q_est',
+                                               'load_torque_est')]
+               + [(plant, k, p) for k in ('diverged', 't')])
+    a = np.empty((c.size, len(sources)))
+    for j, (table, key, index) in enumerate(sources):   # one column at a time: no copy of the whole log
+        a[:, j] = table.column(key)[index]
     diverged_at = np.flatnonzero(a[:, 17] > 0.5)
     stop = ''
     if diverged_at.size:

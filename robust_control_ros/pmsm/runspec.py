@@ -4,7 +4,7 @@ The plant goes back to its initial state with its load clock at 0, then the traj
 next measurement (docs/interfaces.md).
 """
 from robust_control_ros.lockstep import reset_start_time, ros_period
-from robust_control_ros.records import labelled_rows, lockstep_figures
+from robust_control_ros.records import lockstep_figures
 
 START_SERVICES = ('plant_simulator/reset', 'pmsm_hosm_controller/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
@@ -21,12 +21,17 @@ def progress_text(scenario, row):
 
 
 def summarise(scenario, out_dir, bag, summary):
-    """The scenario's verdict on the recorded run (:func:`robust_control_ros.pmsm.report.verdict`) and plots."""
+    """The scenario's verdict on the recorded run (:func:`robust_control_ros.pmsm.report.verdict`) and plots.
+
+    ``bag`` is the run's :class:`robust_control_ros.bags.RecordedBag`; its two record streams are read as arrays.
+    """
     from robust_control_ros.pmsm.report import log_from_rows, plot_run, verdict
 
     ns = scenario.namespace
-    log, info = log_from_rows(labelled_rows(bag.get(f'{ns}/plant_state', [])),
-                              labelled_rows(bag.get(f'{ns}/controller_state', [])), duration=scenario.duration)
+    log, info = log_from_rows(bag.table(f'{ns}/plant_state'), bag.table(f'{ns}/controller_state'),
+                              duration=scenario.duration)
+    for topic in ('plant_state', 'controller_state'):   # the log holds what the rest needs
+        bag.drop(f'{ns}/{topic}')
     summary['case'] = scenario.case
     summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
     summary['execution'] = scenario.execution

@@ -13,13 +13,10 @@ from robust_control_ros.plots import FigureWriter
 from robust_control_ros.ra_pkm import kinematics as kin
 from robust_control_ros.ra_pkm import metrics, topics
 from robust_control_ros.ra_pkm.params import load_motor_constants
-from robust_control_ros.ra_pkm.simulate import build, log_from_array, record_row
+from robust_control_ros.ra_pkm.simulate import WIDTH, build, log_from_array, record_row
+from robust_control_ros.records import as_table, last_match, stable_order, stamp_keys
 
 _SIG = topics.SIGNAL_LABELS
-
-
-def _key(stamp):
-    return int(round(float(stamp) * 1e6))
 
 
 def records_from_rows(scenario, case, plant_rows, controller_rows, duration=None):
@@ -30,34 +27,40 @@ def records_from_rows(scenario, case, plant_rows, controller_rows, duration=None
     """
     parts = build(scenario, case)
     pp, pm = parts['plant'].params, parts['controller'].params
-    plant = {_key(r['stamp']): r for r in plant_rows}
-    order = sorted(plant)
-    next_of = dict(zip(order, order[1:]))
-    rows, safe, q_end = [], 0, None
-    for c in controller_rows:
-        if c.get('active', 0.0) != 1.0 or (duration is not None and c['t_ref'] >= duration - 1e-9):
-            continue
-        if c['fault'] != 0.0:
-            safe += 1
-            continue
-        key = _key(c['stamp'])
-        p = plant.get(key)
-        if p is None or p['left_workspace'] == 1.0:
-            continue
-        q = [p[f'q_{i}'] for i in range(6)]
-        qd = [p[f'qd_{i}'] for i in range(6)]
-        s = [p['x'], p['y'], p['xd'], p['yd']]
-        m = [c[f'm_{i}'] for i in range(6)]
-        r = [c[f'r_{i}'] for i in range(6)]
-        sig = [c[name] for name in _SIG]
-        torque = [p[label] for label in topics.COMMAND_LABELS]  # what the plant applied
-        rows.append((c['t_ref'], record_row(pp, pm, c['t_ref'], m, q, qd, s, r, sig, torque)))
-        nxt = plant.get(next_of.get(key))
-        q_end = None if nxt is None else np.array([nxt[f'q_{i}'] for i in range(6)])
-    rows.sort(key=lambda item: item[0])
-    a = np.array([row for _, row in rows]) if rows else np.empty((0, 0))
-    left = any(r.get('left_workspace', 0.0) == 1.0 for r in plant_rows)
-    info = {'samples': len(rows), 'safe_output_samples': safe, 'left_workspace': left}
+    controller, plant = as_table(controller_rows), as_table(plant_rows)
+    keep = controller.column('active', 0.0) == 1.0
+    if duration is not None and keep.any():
+        keep &= ~(controller.column('t_ref') >= duration - 1e-9)
+    rows = np.flatnonzero(keep)
+    faulted = controller.column('fault')[rows] != 0.0 if rows.size else np.zeros(0, dtype=bool)
+    safe = int(np.count_nonzero(faulted))
+    rows = rows[~faulted]
+    plant_keys = stamp_keys(plant.column('stamp')) if len(plant) else np.zeros(0, dtype=np.int64)
+    keys = stamp_keys(controller.column('stamp')[rows]) if rows.size else np.zeros(0, dtype=np.int64)
+    match = last_match(keys, plant_keys)
+    joined = match >= 0
+    joined[joined] = plant.column('left_workspace')[match[joined]] != 1.0
+    c, p, keys = rows[joined], match[joined], keys[joined]
+    a = np.empty((c.size, WIDTH)) if c.size else np.empty((0, 0))
+    if c.size:
+        t_ref = controller.column('t_ref')[c]
+        q, qd = plant.columns([f'q_{i}' for i in range(6)])[p], plant.columns([f'qd_{i}' for i in range(6)])[p]
+        s = plant.columns(['x', 'y', 'xd', 'yd'])[p]
+        m, r = controller.columns([f'm_{i}' for i in range(6)])[c], controller.columns([f'r_{i}' for i in range(6)])[c]
+        sig = controller.columns(list(_SIG))[c]
+        torque = plant.columns(list(topics.COMMAND_LABELS))[p]   # what the plant applied
+        for k in range(c.size):
+            a[k] = record_row(pp, pm, t_ref[k], m[k], q[k], qd[k], s[k], r[k], sig[k], torque[k])
+        a = a[stable_order(t_ref)]
+    q_end = None
+    if c.size:   # the true q of the plant's row after the last sample's (by stamp)
+        unique = np.unique(plant_keys)
+        after = np.searchsorted(unique, keys[-1], side='right')
+        if after < unique.size:
+            row = last_match(unique[after:after + 1], plant_keys)[0]
+            q_end = np.array([plant.column(f'q_{i}')[row] for i in range(6)])
+    left = bool(np.any(plant.column('left_workspace', 0.0) == 1.0)) if len(plant) else False
+    info = {'samples': int(c.size), 'safe_output_samples': safe, 'left_workspace': left}
     return a, q_end, info, parts
 
 

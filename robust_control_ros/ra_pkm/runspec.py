@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from robust_control_ros.lockstep import reset_start_time, ros_period
-from robust_control_ros.records import labelled_rows, lockstep_figures
+from robust_control_ros.records import lockstep_figures
 
 START_SERVICES = ('plant_simulator/reset', 'ra_pkm_controller/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
@@ -27,15 +27,19 @@ def progress_text(scenario, row):
 
 
 def summarise(scenario, out_dir, bag, summary):
-    """Headline metrics, this case's criteria and plots of a recorded run, added to ``summary``."""
+    """Headline metrics, this case's criteria and plots of a recorded run, added to ``summary``.
+
+    ``bag`` is the run's :class:`robust_control_ros.bags.RecordedBag`; its two record streams are read as arrays.
+    """
     from robust_control_ros.ra_pkm.report import headline, log_from_records, plot_run, records_from_rows, verdict
 
     ns = scenario.namespace
     detail = scenario.detail
     case = scenario.case
-    a, q_end, info, parts = records_from_rows(detail, case, labelled_rows(bag.get(f'{ns}/plant_state', [])),
-                                              labelled_rows(bag.get(f'{ns}/controller_state', [])),
-                                              duration=scenario.duration)
+    a, q_end, info, parts = records_from_rows(detail, case, bag.table(f'{ns}/plant_state'),
+                                              bag.table(f'{ns}/controller_state'), duration=scenario.duration)
+    for topic in ('plant_state', 'controller_state'):   # the records hold what the rest needs
+        bag.drop(f'{ns}/{topic}')
     summary['case'] = case
     summary['rate_hz'] = round(1.0 / scenario.ros['tau'], 3)
     summary['samples'] = info

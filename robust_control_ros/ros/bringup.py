@@ -31,10 +31,10 @@ from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.records import (labelled_rows, latched_faults, missing_periods, multiarray_rows,
-                                        node_loop_statistics, realtime_block, foreign_publishers)
+from robust_control_ros.records import (latched_faults, missing_periods, multiarray_rows, node_loop_statistics,
+                                        realtime_block, foreign_publishers)
 from robust_control_ros import systems
-from robust_control_ros.bags import read_bag
+from robust_control_ros.bags import RecordedBag
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.bag import BagRecorder
 from robust_control_ros.ros.composed import OffTheLoopCpu
@@ -125,8 +125,13 @@ def write_params_files(scenario, params_dir):
     if scenario.execution == 'composed':
         path = params_dir / f'{COMPOSED_NODE}.yaml'
         path.write_text(yaml.safe_dump(composed_parameters(scenario), sort_keys=False))
-        return {COMPOSED_NODE: path}
+        files = {COMPOSED_NODE: path}
+        outside = scenario.outside_loop_nodes       # processes of their own beside the loop (sim_drives)
+    else:
+        outside = None
     for node, values in scenario.ros_parameters().items():
+        if outside is not None and node not in outside:
+            continue
         path = params_dir / f'{node}.yaml'
         document = {'/**': {'ros__parameters': values}}
         path.write_text(yaml.safe_dump(document, sort_keys=False))
@@ -480,6 +485,9 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
             processes.append(_NodeProcess(COMPOSED_NODE, f'robust_control_ros.nodes.{COMPOSED_NODE}', ns,
                                           params_files[COMPOSED_NODE], log_dir, env, rename=False,
                                           extra_args=enclave.get(COMPOSED_NODE, ())))
+            for name in scenario.outside_loop_nodes:       # the devices the loop's bridge talks to (sim_drives)
+                processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
+                                              log_dir, env, extra_args=enclave.get(name, ())))
         else:
             for name in scenario.nodes:
                 processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
@@ -672,7 +680,8 @@ def runspec(system):
 
     It holds ``START_SERVICES`` (Trigger services under the namespace, called in order), ``RECORDED_TOPICS``
     (must be recorded before the start), ``period(scenario)``, ``start_time(plant_rows)``,
-    ``progress_text(scenario, plant_row)`` and ``summarise(scenario, out_dir, bag, summary)``; optionally
+    ``progress_text(scenario, plant_row)`` and ``summarise(scenario, out_dir, bag, summary)`` (``bag`` a
+    :class:`robust_control_ros.bags.RecordedBag`: it asks for the topics it needs); optionally
     ``START_SIGNAL`` (see :class:`_StartSignal`) and ``READY_SIGNALS`` (see :class:`_ReadySignals`).
     """
     import importlib
@@ -788,24 +797,30 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
         'node_exit_status': {p.name: p.process.returncode for p in processes},
     }
     errors = [] if failure is None else [str(failure)]
-    try:
-        bag = read_bag(out_dir / 'bag')
+    try:   # one topic at a time, each Float64MultiArray topic as one array (RecordedBag)
+        bag = RecordedBag(out_dir / 'bag')
+        summary['messages'] = bag.counts
+        summary['loop_statistics'] = node_loop_statistics(bag.messages('/diagnostics'))
+        plant_state = bag.table(f'{ns}/plant_state')
     except Exception as exc:  # an unreadable bag is reported, not hidden
         bag = None
         errors.append(f'could not read the bag: {exc}')
+        for key in ('messages', 'loop_statistics'):
+            summary.pop(key, None)
     if bag is not None:
-        summary['messages'] = {topic: len(items) for topic, items in bag.items()}
-        summary['loop_statistics'] = node_loop_statistics(bag.get('/diagnostics', []))
         foreign = foreign_publishers(summary['loop_statistics'])
         if foreign:
             summary['foreign_publishers'] = foreign
         summary['realtime'] = realtime_block(summary['loop_statistics'], scenario.execution)
-        summary['recording'] = missing_periods(bag.get(f'{ns}/plant_state', []), t_start)
+        summary['recording'] = missing_periods(plant_state, t_start)
+        del plant_state
+        # before the system's summariser, which may drop the tables it has used
+        faults = latched_faults(scenario.system, bag.table(f'{ns}/controller_state'))
         summary = _system_summary(scenario, out_dir, bag, summary)
         errors += [summary.pop('error')] if 'error' in summary else []
-        faults = latched_faults(scenario.system, labelled_rows(bag.get(f'{ns}/controller_state', [])))
         if faults:
             summary['controller_faults'] = faults
+        del bag
     if errors:
         summary['error'] = '\n'.join(errors)
     return runner_verdict(summary, scenario.duration, interrupted=interrupted, elapsed=elapsed)

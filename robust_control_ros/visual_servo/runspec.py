@@ -9,7 +9,7 @@ and the controller (their /diagnostics).
 import numpy as np
 
 from robust_control_ros.lockstep import reset_start_time
-from robust_control_ros.records import labelled_rows, lockstep_figures
+from robust_control_ros.records import lockstep_figures
 
 START_SERVICES = ('plant_simulator/reset', 'feature_tracker/reset', 'visual_servo_controller/start')
 #: Topics of every measurement mode (``image`` and ``camera_info`` only with the image path: the recorder records
@@ -34,21 +34,32 @@ def _node_values(summary, node):
     return next((v for k, v in summary.get('loop_statistics', {}).items() if k.startswith(node)), {})
 
 
-def _realtime_factor(messages, duration):
+def _realtime_factor(plant, duration):
     """Plant time over wall time over the run, from the recorder's receive times, or None.
 
-    From the first frame with torques to 0.2 s before the end: the plant simulator's own ``realtime_factor``
-    counts from its start, before the nodes were all up, and the last frames reach the recorder only while the
-    runner stops the nodes.
+    ``plant`` is the ``plant_state`` :class:`~robust_control_ros.records.SampleTable`: each message's log time
+    and the plant time ``t`` (entry 1) of its first sample.  From the first frame with torques to 0.2 s before
+    the end: the plant simulator's own ``realtime_factor`` counts from its start, before the nodes were all up,
+    and the last frames reach the recorder only while the runner stops the nodes.
     """
-    running = [(log_ns, msg.data[1]) for log_ns, msg in messages if 0.0 < msg.data[1] <= duration - 0.2]
-    if len(running) < 2 or running[-1][0] <= running[0][0]:
+    if plant.data.shape[1] < 2:
         return None
-    return round((running[-1][1] - running[0][1]) / ((running[-1][0] - running[0][0]) * 1e-9), 4)
+    starts = plant.message_starts
+    carries = starts < np.append(starts[1:], len(plant))      # messages with a sample
+    log_ns, t = plant.message_stamps[carries], plant.data[starts[carries], 1]
+    running = (t > 0.0) & (t <= duration - 0.2)
+    log_ns, t = log_ns[running], t[running]
+    if t.size < 2 or log_ns[-1] <= log_ns[0]:
+        return None
+    return round(np.float64(t[-1] - t[0]) / (int(log_ns[-1] - log_ns[0]) * 1e-9), 4)   # numpy's rounding
 
 
 def _first_frame(messages, stamp):
-    """The image of the bag whose stamp is ``stamp`` (s), else the first one; None without images."""
+    """The image of the bag whose stamp is ``stamp`` (s), else the first one; None without images.
+
+    ``messages`` may be a stream (:meth:`robust_control_ros.bags.RecordedBag.messages`): it is read up to the
+    image found.
+    """
     best = None
     for _, msg in messages:
         s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -62,7 +73,11 @@ def _first_frame(messages, stamp):
 
 
 def summarise(scenario, out_dir, bag, summary):
-    """The scenario's verdict on the recorded run (:func:`robust_control_ros.visual_servo.report.verdict`), plots."""
+    """The scenario's verdict on the recorded run (:func:`robust_control_ros.visual_servo.report.verdict`), plots.
+
+    ``bag`` is the run's :class:`robust_control_ros.bags.RecordedBag`: the record streams are read as arrays, the
+    images (image path only) streamed up to the first frame the plots show.
+    """
     from robust_control_ros.visual_servo.configure import ros_run_config, sensor_of
     from robust_control_ros.visual_servo.report import jsonable, log_from_rows, measured_pixels, plot_run, verdict
 
@@ -70,9 +85,9 @@ def summarise(scenario, out_dir, bag, summary):
     detail = scenario.detail
     case = scenario.case
     cfg = ros_run_config(detail, scenario.ros, case)
-    plant_rows = labelled_rows(bag.get(f'{ns}/plant_state', []))
-    controller_rows = labelled_rows(bag.get(f'{ns}/controller_state', []))
-    feature_rows = labelled_rows(bag.get(f'{ns}/features', []))
+    plant_rows = bag.table(f'{ns}/plant_state')
+    controller_rows = bag.table(f'{ns}/controller_state')
+    feature_rows = bag.table(f'{ns}/features')
     log, info = log_from_rows(plant_rows, controller_rows, feature_rows, cfg)
     summary['case'] = case
     summary['rate_hz'] = round(cfg.frame_rate, 3)
@@ -80,7 +95,7 @@ def summarise(scenario, out_dir, bag, summary):
                               'use_elbow': bool(cfg.use_elbow)}
     summary['frames'] = info
     summary.update(lockstep_figures(summary))
-    summary['realtime_factor'] = _realtime_factor(bag.get(f'{ns}/plant_state', []), cfg.duration)
+    summary['realtime_factor'] = _realtime_factor(plant_rows, cfg.duration)
     compute = {}
     for node, part in (('feature_tracker', 'frame'), ('visual_servo_controller', 'loop')):
         values = _node_values(summary, node)
@@ -94,7 +109,7 @@ def summarise(scenario, out_dir, bag, summary):
     summary['lost_reasons'] = dict(log.lost_reasons)
     summary['frames_outside'] = int(np.count_nonzero(log.outside))
     first = next((c for c in controller_rows if c.get('active') == 1.0 and c['t_ref'] == 0.0), None)
-    background = _first_frame(bag.get(f'{ns}/image', []), first['stamp']) if first else None
+    background = _first_frame(bag.messages(f'{ns}/image'), first['stamp']) if first else None
     title = f'{scenario.name} ({case}) over ROS 2 at {summary["rate_hz"]:g} Hz, {cfg.mode}/{sensor_of(cfg)}'
     summary['plots'] = [p.name for p in plot_run(log, out_dir, background=background,
                                                  measured_uv=measured_pixels(controller_rows, feature_rows,

@@ -18,7 +18,8 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from robust_control_ros.bags import read_bag
-from robust_control_ros.ros.bringup import labelled_rows, run_cases
+from robust_control_ros.records import labelled_rows
+from robust_control_ros.ros.bringup import run_cases
 from robust_control_ros.ros.conversions import ns_to_stamp
 from robust_control_ros.scenario import load_scenario
 from robust_control_ros.visual_servo import topics
