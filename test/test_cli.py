@@ -214,9 +214,10 @@ def test_run_with_a_keystore_enrols_every_process_of_the_run(monkeypatch, capsys
 
 
 def test_a_node_process_carries_its_enclave_arguments(tmp_path):
-    from robust_control_ros.ros.bringup import _NodeProcess
-    process = _NodeProcess('probe', 'robust_control_ros.no_such_module', '/barrier', tmp_path / 'p.yaml', tmp_path,
-                           env=None, extra_args=('--ros-args', '--enclave', '/barrier/probe'))
+    from robust_control_ros.ros.bringup import NodeProcess, node_command
+    command = node_command('no_such_node', '/barrier', tmp_path / 'p.yaml',
+                           extra_args=('--ros-args', '--enclave', '/barrier/probe'))
+    process = NodeProcess('probe', command, tmp_path, env=None)
     process.stop()
     assert process.process.args[-3:] == ['--ros-args', '--enclave', '/barrier/probe']
 

@@ -325,17 +325,47 @@ def _terminate_with_parent():
 _PR_SET_PDEATHSIG = 1
 
 
-class _NodeProcess:
-    """One node in its own process, its output in ``logs/<name>.log``."""
+def node_command(name, namespace, params_file, *, rename=True, extra_args=()):
+    """The command line of the package's node ``name`` (``robust_control_ros.nodes.<name>``) in ``namespace``
+    with its parameter file; ``rename=False`` for a process that hosts several nodes (composed), which keep their
+    own names (``__node`` would rename them all).  ``extra_args``: e.g. the ``--enclave`` of a secured run."""
+    return [sys.executable, '-m', f'robust_control_ros.nodes.{name}', '--ros-args', '-r', f'__ns:={namespace}',
+            *(('-r', f'__node:={name}') if rename else ()), '--params-file', str(params_file), *extra_args]
 
-    def __init__(self, name, module, namespace, params_file, log_dir, env, rename=True, extra_args=(), command=None):
+
+def scenario_processes(scenario, params_files, log_dir, env, enclave=None):
+    """Start the node processes of a run of ``scenario``, in order: one per node in separate execution; the
+    ``control_loop`` process and the nodes that stay outside it (``scenario.outside_loop_nodes``) in composed.
+
+    Parameters
+    ----------
+    params_files : dict
+        Node -> its parameter file (:func:`write_params_files`).
+    enclave : dict, optional
+        Node -> its ``--ros-args --enclave`` arguments (a secured run).
+
+    Returns
+    -------
+    list of NodeProcess
+    """
+    enclave = enclave or {}
+    ns = scenario.namespace
+    if scenario.execution == 'composed':
+        names = [(COMPOSED_NODE, False), *((name, True) for name in scenario.outside_loop_nodes)]
+    else:
+        names = [(name, True) for name in scenario.nodes]
+    return [NodeProcess(name, node_command(name, ns, params_files[name], rename=rename,
+                                           extra_args=enclave.get(name, ())), log_dir, env)
+            for name, rename in names]
+
+
+class NodeProcess:
+    """One node's process (``command``, see :func:`node_command`), its output in ``logs/<name>.log``."""
+
+    def __init__(self, name, command, log_dir, env):
         self.name = name
         self.log_path = log_dir / f'{name}.log'
         self._log = open(self.log_path, 'wb')
-        # a process that hosts several nodes (composed) keeps their own names: __node would rename them all
-        if command is None:
-            command = [sys.executable, '-m', module, '--ros-args', '-r', f'__ns:={namespace}',
-                       *(('-r', f'__node:={name}') if rename else ()), '--params-file', str(params_file), *extra_args]
         # A new session keeps the terminal's Ctrl-C away from the node: the runner stops it in order.
         # If the runner dies without stopping it (SIGKILL), the kernel sends the node SIGTERM.
         self.process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT, env=env,
@@ -472,7 +502,7 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
     plant_rows = _PlantRows()
     node.create_subscription(Float64MultiArray, f'{ns}/plant_state', plant_rows.on_message, ROWS_QOS)
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
-    links = _ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
+    links = ReadySignals(node, ns, getattr(spec, 'READY_SIGNALS', ()))
     processes = []
     cpu_guard = contextlib.ExitStack()
     interrupted = False
@@ -480,22 +510,12 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
     t_start = elapsed = None
     bar = _Progress(scenario.duration) if progress else None
     try:
-        _refuse_a_held_namespace(node, executor, scenario)
-        if scenario.execution == 'composed':
-            processes.append(_NodeProcess(COMPOSED_NODE, f'robust_control_ros.nodes.{COMPOSED_NODE}', ns,
-                                          params_files[COMPOSED_NODE], log_dir, env, rename=False,
-                                          extra_args=enclave.get(COMPOSED_NODE, ())))
-            for name in scenario.outside_loop_nodes:       # the devices the loop's bridge talks to (sim_drives)
-                processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
-                                              log_dir, env, extra_args=enclave.get(name, ())))
-        else:
-            for name in scenario.nodes:
-                processes.append(_NodeProcess(name, f'robust_control_ros.nodes.{name}', ns, params_files[name],
-                                              log_dir, env, extra_args=enclave.get(name, ())))
+        refuse_a_held_namespace(node, executor, scenario)
+        processes.extend(scenario_processes(scenario, params_files, log_dir, env, enclave))
         if live_port is not None:
             from robust_control_ros.ros.live_view import live_view_command
             live = live_view_command(ns, live_port) + list(enclave.get('live_view', ()))
-            processes.append(_NodeProcess('live_view', None, ns, None, log_dir, env, command=live))
+            processes.append(NodeProcess('live_view', live, log_dir, env))
             _say(True, f'live view: ws://127.0.0.1:{live_port} (Foxglove; layouts in config/foxglove/)')
         if scenario.execution == 'composed':
             cpu_guard.enter_context(OffTheLoopCpu())      # the recorder beside the loop, never on its CPU
@@ -504,7 +524,7 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
                    for name in spec.START_SERVICES]
         expected = [f'{ns}/{name}' for name in spec.RECORDED_TOPICS] + ['/diagnostics']
         _wait_for_start(executor, clients, processes, plant_rows, recorder, expected, links, interrupt)
-        _refuse_a_shared_namespace(node, scenario)
+        refuse_a_shared_namespace(node, scenario)
         _say(progress, f'nodes up after {time.monotonic() - started:.1f} s; recording to {recorder.path}')
         plant_rows.mark()
         for client in clients:
@@ -518,7 +538,7 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
         start_deadline = time.monotonic() + START_TIMEOUT_S
         while not interrupt.is_set():
             executor.spin_once(timeout_sec=0.05)
-            _check_alive(processes)
+            check_alive(processes)
             if t_start is None and plant_rows.since_mark():
                 t_start = spec.start_time(started_at.rows(plant_rows.since_mark()))
                 if t_start is not None:
@@ -643,7 +663,7 @@ class _StartSignal:
         return [row for row in plant_rows if row[0] >= self.stamp - 0.5e-6]
 
 
-class _ReadySignals:
+class ReadySignals:
     """Whether the nodes hear each other: for each ``(topic, label)`` of a runspec's ``READY_SIGNALS``, a row
     of that topic (under the namespace) with a finite ``label`` has been seen.
 
@@ -682,7 +702,7 @@ def runspec(system):
     (must be recorded before the start), ``period(scenario)``, ``start_time(plant_rows)``,
     ``progress_text(scenario, plant_row)`` and ``summarise(scenario, out_dir, bag, summary)`` (``bag`` a
     :class:`robust_control_ros.bags.RecordedBag`: it asks for the topics it needs); optionally
-    ``START_SIGNAL`` (see :class:`_StartSignal`) and ``READY_SIGNALS`` (see :class:`_ReadySignals`).
+    ``START_SIGNAL`` (see :class:`_StartSignal`) and ``READY_SIGNALS`` (see :class:`ReadySignals`).
     """
     import importlib
     return importlib.import_module(f'robust_control_ros.{system}.runspec')
@@ -693,7 +713,7 @@ def _say(enabled, text):
         print(f'[run] {text}', file=sys.stderr, flush=True)
 
 
-def _check_alive(processes):
+def check_alive(processes):
     for process in processes:
         code = process.poll()
         if code is not None:
@@ -717,7 +737,7 @@ def _namesakes(node, scenario):
     return seen
 
 
-def _refuse_a_held_namespace(node, executor, scenario):
+def refuse_a_held_namespace(node, executor, scenario):
     """RunError, before anything starts, if nodes named as this run's are already up in its namespace: another run
     (or a hand-started node) holds it, and the start requests and the recording would reach both."""
     deadline = time.monotonic() + NAMESPACE_LOOK_S
@@ -730,9 +750,9 @@ def _refuse_a_held_namespace(node, executor, scenario):
                        f'up there already; stop it, or run in another ROS_DOMAIN_ID ({_GHOST_HINT})')
 
 
-def _refuse_a_shared_namespace(node, scenario):
+def refuse_a_shared_namespace(node, scenario):
     """RunError if a node of this run is up twice in its namespace once this run's nodes are discovered: a run that
-    started at the same moment as this one (:func:`_refuse_a_held_namespace` catches one that was up before)."""
+    started at the same moment as this one (:func:`refuse_a_held_namespace` catches one that was up before)."""
     twice = sorted(name for name, count in _namesakes(node, scenario).items() if count > 1)
     if twice:
         raise RunError(f'another run holds {scenario.namespace}: {", ".join(twice)} '
@@ -747,7 +767,7 @@ def _wait_for_start(executor, clients, processes, plant_rows, recorder, expected
     while time.monotonic() < deadline:
         if interrupt.is_set():
             raise _Interrupted()
-        _check_alive(processes)
+        check_alive(processes)
         recording = recorder.counts
         missing = [topic for topic in expected_topics if recording.get(topic, 0) == 0]
         if (all(c.service_is_ready() for c in clients) and plant_rows.count >= 3 and not missing
@@ -769,7 +789,7 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
     scenario : robust_control_ros.scenario.Scenario
     out_dir : pathlib.Path
         The run's output directory (``bag/`` in it).
-    processes : sequence of _NodeProcess
+    processes : sequence of NodeProcess
         The stopped node processes (their exit status goes into ``node_exit_status``).
     interrupted : bool
         The run was stopped early.

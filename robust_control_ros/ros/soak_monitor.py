@@ -273,7 +273,7 @@ def run_soak(scenario, out_dir, options, *, progress=True, env=None, interrupt=N
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
     experiments = _Experiments(node, scenario, spec)
-    links = bringup._ReadySignals(node, scenario.namespace, getattr(spec, 'READY_SIGNALS', ()))
+    links = bringup.ReadySignals(node, scenario.namespace, getattr(spec, 'READY_SIGNALS', ()))
     recorder = None
     processes = []
     sampler = None
@@ -282,20 +282,13 @@ def run_soak(scenario, out_dir, options, *, progress=True, env=None, interrupt=N
     started = time.monotonic()
     t_end = None
     try:
-        bringup._refuse_a_held_namespace(node, executor, scenario)
+        bringup.refuse_a_held_namespace(node, executor, scenario)
         if options.bag:
             from robust_control_ros.ros.bag import BagRecorder
             recorder = BagRecorder(node, out_dir / 'bag')
-        ns = scenario.namespace
+        processes.extend(bringup.scenario_processes(scenario, params_files, log_dir, env))
         if scenario.execution == 'composed':
-            processes.append(bringup._NodeProcess(bringup.COMPOSED_NODE,
-                                                  f'robust_control_ros.nodes.{bringup.COMPOSED_NODE}', ns,
-                                                  params_files[bringup.COMPOSED_NODE], log_dir, env, rename=False))
             cpu_guard.enter_context(OffTheLoopCpu())
-        else:
-            for name in scenario.nodes:
-                processes.append(bringup._NodeProcess(name, f'robust_control_ros.nodes.{name}', ns,
-                                                      params_files[name], log_dir, env))
         sampler = ProcessSampler({RUNNER_NAME: os.getpid(), **{p.name: p.process.pid for p in processes}})
         _say(progress, f'started {", ".join(p.name for p in processes)} (logs in {log_dir})')
         ready_by = time.monotonic() + bringup.STARTUP_TIMEOUT_S
@@ -303,7 +296,7 @@ def run_soak(scenario, out_dir, options, *, progress=True, env=None, interrupt=N
         while not (experiments.ready() and not links.pending() and {p.name for p in processes} <= heard):
             if interrupt.is_set():
                 break
-            bringup._check_alive(processes)
+            bringup.check_alive(processes)
             if time.monotonic() > ready_by:
                 raise bringup.RunError(f'nodes not ready within {bringup.STARTUP_TIMEOUT_S:.0f} s (start services '
                                        f'ready: {all(c.service_is_ready() for c in experiments.clients)}, plant rows: '
@@ -315,7 +308,7 @@ def run_soak(scenario, out_dir, options, *, progress=True, env=None, interrupt=N
                 sampler.sample(time.monotonic() - started)     # start-up, before t = 0 once rebased
                 next_sample += options.sample_every_s
         if not interrupt.is_set():
-            bringup._refuse_a_shared_namespace(node, scenario)
+            bringup.refuse_a_shared_namespace(node, scenario)
             clock['t0'] = time.monotonic()
             t_end = clock['t0'] + 60.0 * options.minutes
             _rebase(sampler, clock['t0'] - started)
@@ -330,7 +323,7 @@ def run_soak(scenario, out_dir, options, *, progress=True, env=None, interrupt=N
             if now >= t_end:
                 break
             executor.spin_once(timeout_sec=0.05)
-            bringup._check_alive(processes)
+            bringup.check_alive(processes)
             experiments.step(now)
             if now >= next_sample:
                 sampler.sample(now - clock['t0'])

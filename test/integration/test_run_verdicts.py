@@ -28,12 +28,12 @@ def node_processes(monkeypatch):
     """The node processes the runner starts, in order (the runner's own class, recorded as they start)."""
     started = []
 
-    class Recorded(bringup._NodeProcess):
+    class Recorded(bringup.NodeProcess):
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
             started.append(self)
 
-    monkeypatch.setattr(bringup, '_NodeProcess', Recorded)
+    monkeypatch.setattr(bringup, 'NodeProcess', Recorded)
     return started
 
 
