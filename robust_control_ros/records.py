@@ -336,8 +336,13 @@ def labelled_rows(messages):
     return rows
 
 
-def node_loop_statistics(messages):
-    """The last /diagnostics status of each node, as name -> {key: value} (numbers where they parse)."""
+def node_loop_statistics(messages, namespace=None):
+    """The last /diagnostics status of each node, as name -> {key: value} (numbers where they parse).
+
+    With ``namespace`` (``'/barrier'``), a status whose ``node`` value names a node outside it (another run on
+    the same DDS domain, whose nodes have the same names) is left out.
+    """
+    inside = None if namespace is None else '/' + str(namespace).strip('/') + '/'
     latest = {}
     for _, array in messages:
         for status in array.status:
@@ -347,6 +352,9 @@ def node_loop_statistics(messages):
                     values[item.key] = float(item.value)
                 except ValueError:
                     values[item.key] = item.value
+            node = values.get('node')
+            if inside is not None and isinstance(node, str) and not node.startswith(inside):
+                continue
             values['level'] = int(status.level)
             values['message'] = status.message
             latest[status.name] = values

@@ -246,3 +246,23 @@ def test_the_loop_figures_come_from_the_plant_that_paced_the_run():
     composed = {'loop_statistics': {'plant_simulator: plant': {}}, 'realtime': {'realtime_factor': 0.9993}}
     assert lockstep_figures(composed) == {'late_commands': 0, 'realtime_factor': 0.9993}
     assert lockstep_figures({}) == {'late_commands': 0, 'realtime_factor': None}
+
+
+def test_loop_statistics_of_a_namespace_leave_out_another_runs_nodes_of_the_same_name():
+    from robust_control_ros.records import node_loop_statistics
+
+    def status(name, level, values):        # as the bag reader gives them
+        items = [SimpleNamespace(key=k, value=v) for k, v in values.items()]
+        return SimpleNamespace(name=name, level=level, message='ok', values=items)
+
+    def report(node, missed):
+        return (0, SimpleNamespace(status=[status('plant_simulator: plant', 0,
+                                                  {'loop.missed_deadlines': str(missed), 'node': node})]))
+
+    messages = [report('/barrier/plant_simulator', 1), report('/pmsm/plant_simulator', 99)]
+    assert node_loop_statistics(messages)['plant_simulator: plant']['loop.missed_deadlines'] == 99.0
+    ours = node_loop_statistics(messages, '/barrier')['plant_simulator: plant']
+    assert ours['loop.missed_deadlines'] == 1.0 and ours['node'] == '/barrier/plant_simulator'
+    # a report without the node (an older bag) is kept
+    old = (0, SimpleNamespace(status=[status('x: y', 0, {})]))
+    assert 'x: y' in node_loop_statistics([old], '/barrier')

@@ -39,6 +39,8 @@ from robust_control_ros.errors import ConfigError
 
 #: Topics every ROS 2 node publishes for its own plumbing; not recorded unless named explicitly.
 DEFAULT_EXCLUDE = ('/rosout', '/parameter_events')
+#: Topics outside a namespace that a recorder limited to one (``within``) still records.
+SHARED_TOPICS = ('/diagnostics', '/clock')
 
 #: Receive-queue depth of each recording subscription: 1 s of a 1 kHz stream, so that a
 #: discovery pass or a chunk flush on the executor thread never costs a message.
@@ -169,6 +171,9 @@ class BagRecorder:
         publisher announces its type.
     exclude : iterable of str
         Topics never recorded, in addition to ``DEFAULT_EXCLUDE`` when ``topics`` is None.
+    within : str, optional
+        With ``topics`` None: record only the topics under this namespace (``'/barrier'``) and
+        ``SHARED_TOPICS``, so that a run never records another run's topics on the same domain.
     discovery_period_s : float
         Period of the graph query that finds new topics and publishers, in (0, 60] s.
     qos_depth : int
@@ -195,7 +200,7 @@ class BagRecorder:
     """
 
     def __init__(self, node, path, *, topics=None, exclude=(), discovery_period_s=0.2,
-                 qos_depth=DEFAULT_QOS_DEPTH, chunk_flush_period_s=1.0):
+                 qos_depth=DEFAULT_QOS_DEPTH, chunk_flush_period_s=1.0, within=None):
         if not 0.0 < float(discovery_period_s) <= 60.0:
             raise ConfigError('discovery_period_s',
                               f'must be in (0, 60] s, got {discovery_period_s}')
@@ -215,6 +220,7 @@ class BagRecorder:
         self._exclude = {self._resolve('exclude', t) for t in exclude}
         if topics is None:
             self._exclude.update(DEFAULT_EXCLUDE)
+        self._within = None if within is None else '/' + str(within).strip('/') + '/'
         self._typestore = get_typestore(TYPESTORE)
         self._tracks = {}
         self._counts = {}
@@ -354,6 +360,8 @@ class BagRecorder:
             return False
         if self._wanted is not None:
             return topic in self._wanted
+        if self._within is not None and not (topic.startswith(self._within) or topic in SHARED_TOPICS):
+            return False    # another run's (or anyone's) namespace
         return not any(part.startswith('_') for part in topic.split('/'))  # hidden topics
 
     def _total(self):

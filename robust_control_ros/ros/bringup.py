@@ -498,7 +498,7 @@ def _run_prepared(scenario, out_dir, *, progress, env, interrupt, abort=None, se
     node.get_logger().set_level(LoggingSeverity.WARN)  # the runner reports progress itself
     executor = make_executor(context)
     executor.add_node(node)
-    recorder = BagRecorder(node, out_dir / 'bag')
+    recorder = BagRecorder(node, out_dir / 'bag', within=ns)     # never another run's topics
     plant_rows = _PlantRows()
     node.create_subscription(Float64MultiArray, f'{ns}/plant_state', plant_rows.on_message, ROWS_QOS)
     started_at = _StartSignal(node, ns, getattr(spec, 'START_SIGNAL', None))
@@ -820,7 +820,7 @@ def summarise_run(scenario, out_dir, processes=(), interrupted=False, t_start=No
     try:   # one topic at a time, each Float64MultiArray topic as one array (RecordedBag)
         bag = RecordedBag(out_dir / 'bag')
         summary['messages'] = bag.counts
-        summary['loop_statistics'] = node_loop_statistics(bag.messages('/diagnostics'))
+        summary['loop_statistics'] = node_loop_statistics(bag.messages('/diagnostics'), ns)
         plant_state = bag.table(f'{ns}/plant_state')
     except Exception as exc:  # an unreadable bag is reported, not hidden
         bag = None

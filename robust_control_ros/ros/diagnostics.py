@@ -221,6 +221,8 @@ class DiagnosticsReporter:
             values.append(KeyValue(key='last_fault', value=self._last_fault))
         for key, value in self._values.items():
             values.append(KeyValue(key=key, value=format_value(value)))
+        # the status name is the node's own ('plant_simulator: plant'): this says which run's node it is
+        values.append(KeyValue(key='node', value=self._node.get_fully_qualified_name()))
         self._period_level, self._period_message = OK, ''
         return DiagnosticStatus(level=LEVEL_BYTES[level], name=self.status_name,
                                 message=message or 'ok', hardware_id=self.hardware_id,

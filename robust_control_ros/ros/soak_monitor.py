@@ -285,7 +285,7 @@ def run_soak(scenario, out_dir, options, *, progress=True, env=None, interrupt=N
         bringup.refuse_a_held_namespace(node, executor, scenario)
         if options.bag:
             from robust_control_ros.ros.bag import BagRecorder
-            recorder = BagRecorder(node, out_dir / 'bag')
+            recorder = BagRecorder(node, out_dir / 'bag', within=scenario.namespace)
         processes.extend(bringup.scenario_processes(scenario, params_files, log_dir, env))
         if scenario.execution == 'composed':
             cpu_guard.enter_context(OffTheLoopCpu())

@@ -76,6 +76,7 @@ def test_subscriber_receives_loop_statistics_with_ok_level(ros):
     assert float(values['loop.rate_hz']) == pytest.approx(100.0)
     assert values['loop.ticks'] == '20'
     assert values['mode'] == 'closed_loop'
+    assert values['node'] == node.get_fully_qualified_name()      # which run's node, whatever its short name
 
 
 def test_fault_makes_next_status_warn_with_its_message_then_ok_again(ros):
