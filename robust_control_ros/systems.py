@@ -142,7 +142,7 @@ SYSTEMS = (
            plant_models={'visual_servo': 'robust_control_ros.ros.visual_servo_plant:VisualServoPlantModel'},
            node_defaults={'feature_tracker': 'visual_servo_s1', 'visual_servo_controller': 'visual_servo_s1'},
            outputs=('image_trajectories.png', 'phi_error.png', 'torques.png', 'lyapunov.png'), campaign=True),
-    System('identification', loader='robust_control_ros.identification.scenarios:load_identification_scenario',
+    System('identification', composed=True, loader='robust_control_ros.identification.scenarios:load_identification_scenario',
            plant_models={'dc_rig': 'robust_control_ros.ros.rig_plant:RigPlantModel'},
            node_defaults={'excitation_source': 'identification_locked'}),
     System('estimation', ros=False, loader='robust_control_ros.estimation.scenarios:load_estimation_scenario',

@@ -10,6 +10,9 @@ configure, runspec
     (the pattern of :mod:`robust_control_ros.pmsm`).
 excitation
     The open-loop sources the ``excitation_source`` node runs: rig voltage schedules, PMSM d-axis injection.
+loop_cores
+    The rig and the excitation source as plain loop objects: what the separate nodes adapt to topics and the
+    composed loop (``control_loop``) calls directly.
 topics
     Message layouts of the rig's topics and the excitation source's state.
 

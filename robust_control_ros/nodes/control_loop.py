@@ -9,6 +9,9 @@ devices answer from the ``sim_drives`` process, which the runner starts beside t
 (:mod:`robust_control_ros.ros.loop_worker`); this node, ``control_loop``, reports it on /diagnostics
 (``control_loop: loop``: rate, lateness, work, missed deadlines, the wait policy, the CPU).
 
+An identification scenario's loop is the rig (or the PMSM) and the ``excitation_source``, with the
+``parameter_estimator`` hosted here too, fed every ``plant_state`` sample in process.
+
 Parameters: ``scenario`` (name or path), and each hosted node's own parameters under its name, as in separate
 execution (a params file with ``/<ns>/plant_simulator`` and ``/<ns>/<controller>`` sections, or ``-p`` for all).
 """
@@ -29,6 +32,7 @@ COMPOSED_CONTROLLERS = {
     'pmsm': 'robust_control_ros.nodes.pmsm_hosm_controller:PmsmHosmController',
     'ra_pkm': 'robust_control_ros.nodes.ra_pkm_controller:RaPkmController',
     'visual_servo': 'robust_control_ros.nodes.visual_servo_controller:VisualServoController',
+    'identification': 'robust_control_ros.nodes.excitation_source:ExcitationSource',
 }
 
 
@@ -55,7 +59,8 @@ class ControlLoop(Node):
         # can.simulate: process in the sim_drives process on the bus), else the plant simulator
         loop_plant = 'can_bridge' if scenario.can else scenario.plant_node
         plant_values = scenario.node_parameters()[loop_plant]
-        period = next((plant_values[key] for key in ('plant.tau', 'plant.Ts') if key in plant_values), None)
+        period = next((plant_values[key] for key in ('plant.tau', 'plant.Ts', 'plant.sample_time')
+                       if key in plant_values), None)
         if 'plant.frame_rate' in plant_values:      # the visual servo: one camera frame per period
             period = 1.0 / plant_values['plant.frame_rate']
         elif period is None:        # the barrier: the driver's half-wave of the mains, T = 1/(2 f_mains)
@@ -72,11 +77,16 @@ class ControlLoop(Node):
             from robust_control_ros.nodes.feature_tracker import FeatureTracker
             self.tracker = FeatureTracker(composed=self.composed)
         self.controller = controller_class(composed=self.composed)
+        self.estimator = None
+        if 'parameter_estimator' in scenario.nodes:     # identification: the observer, fed in process
+            from robust_control_ros.nodes.parameter_estimator import ParameterEstimator
+            self.estimator = ParameterEstimator(composed=self.composed)
         for node, value in ((loop_plant, self.plant.period), (controller_class.__name__, self.controller.tau)):
             if abs(value - period) > 1e-12:
                 raise ConfigError(f'{node}.tau', f'is {value:g} s, the loop period is {period:g} s: both nodes of '
                                                  'a composed loop run at the scenario period')
-        self.hosted_nodes = tuple(n for n in (self.plant, self.tracker, self.controller) if n is not None)
+        self.hosted_nodes = tuple(n for n in (self.plant, self.tracker, self.controller, self.estimator)
+                                  if n is not None)
         self.diagnostics = DiagnosticsReporter(self, 'loop')
         self.diagnostics.add_loop('loop', self.composed.stats)
         self.diagnostics.set_value('execution', 'composed')

@@ -19,9 +19,15 @@ resume updating; the estimate keeps being published).  Bad samples (NaN, saturat
 out-of-order, misaligned, no excitation) are rejected and counted by the estimator (rules in
 :mod:`robust_control_ros.estimation.samples`, reasons in :data:`robust_control_ros.estimation.codes.REJECTIONS`);
 the published estimate is held and flagged, never corrupted.
+
+In composed execution (``control_loop``) the node is fed in process: every sample the loop sends on
+``plant_state`` reaches :meth:`ParameterEstimator.feed` in the order the loop produced it (no DDS hop, none
+dropped); ``estimates``, ``~/reset`` and ``~/freeze`` are as above, and a reset or a freeze applies between two
+samples.
 """
 import array
 import math
+import threading
 
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -57,11 +63,19 @@ SPECS = (
 
 
 class ParameterEstimator(Node):
-    """ROS adapter of :func:`robust_control_ros.estimation.online.make_online_estimator`."""
+    """ROS adapter of :func:`robust_control_ros.estimation.online.make_online_estimator`.
 
-    def __init__(self):
+    Parameters
+    ----------
+    composed : robust_control_ros.ros.composed.ComposedLoop, optional
+        The observer of a composed loop: fed every ``plant_state`` sample in process (:meth:`feed`), no
+        subscription.  None (default): subscribes to ``estimator.input_topic``.
+    """
+
+    def __init__(self, composed=None):
         super().__init__('parameter_estimator', **DEFERRED_SERVICES)
         values = declare_parameters(self, SPECS)
+        self._lock = threading.Lock()       # composed: samples come from the loop's reader, services from the executor
         self.plant_model = values['estimator.plant_model']
         overrides = {}
         if values['estimator.config']:
@@ -76,7 +90,13 @@ class ParameterEstimator(Node):
             'pe_min_eig', 'pe_condition', 'residual_rms', 'status_code')
         self._msg = to_multiarray([math.nan] * len(self.labels), self.labels)
         self.estimate_pub = self.create_publisher(Float64MultiArray, 'estimates', PUBLISH_QOS)
-        self.create_subscription(Float64MultiArray, values['estimator.input_topic'], self.on_sample, INPUT_QOS)
+        if composed is None:
+            self.create_subscription(Float64MultiArray, values['estimator.input_topic'], self.on_sample, INPUT_QOS)
+        elif values['estimator.input_topic'] != 'plant_state':
+            raise ConfigError('estimator.input_topic', f'is {values["estimator.input_topic"]!r}; in a composed '
+                                                       'loop the estimator reads plant_state')
+        else:
+            composed.observe('plant_state', self.feed)
         self.diagnostics = DiagnosticsReporter(self, 'estimator')
         self.create_timer(values['estimator.publish_period'], self.publish)
         self.samples = 0
@@ -90,7 +110,17 @@ class ParameterEstimator(Node):
         if not labels or len(labels) != len(msg.data):
             self.diagnostics.fault('unlabelled_input', f'input has {len(msg.data)} entries and labels {labels}')
             return
-        row = dict(zip(labels, msg.data))
+        with self._lock:
+            self._update(dict(zip(labels, msg.data)))
+
+    def feed(self, labels, count, values):
+        """Take ``count`` samples of the composed loop, ``values`` sample after sample (``len(labels)`` each)."""
+        width = len(labels)
+        with self._lock:
+            for i in range(count):
+                self._update(dict(zip(labels, values[i * width:(i + 1) * width])))
+
+    def _update(self, row):
         if self.plant_model == 'pmsm_dq' and 'omega' in row and 'omega_el' not in row:
             row['omega_el'] = self.pole_pairs * row['omega']
         try:
@@ -101,18 +131,21 @@ class ParameterEstimator(Node):
         self.samples += 1
 
     def on_reset(self, request, response):
-        self.estimator.reset()
+        with self._lock:
+            self.estimator.reset()
         response.success, response.message = True, 'estimates back to the initial guesses'
         return response
 
     def on_freeze(self, request, response):
-        self.estimator.freeze(bool(request.data))
+        with self._lock:
+            self.estimator.freeze(bool(request.data))
         response.success = True
         response.message = 'frozen: estimate held' if request.data else 'updating'
         return response
 
     def publish(self):
-        est = self.estimator.estimate
+        with self._lock:
+            est = self.estimator.estimate
         code = codes.STATUS_CODES.get(est.status, -1)
         self._msg.data = array.array('d', (est.t, *est.values, *est.std_dev, est.pe_min_eig, est.pe_condition,
                                            est.residual_rms, float(code)))

@@ -42,7 +42,6 @@ from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
-from robust_control_ros.scenario import COMPOSED_SYSTEMS
 
 
 #: ``plant.model`` -> the class behind it ("module:Class", from the registry of systems), imported only when
@@ -51,6 +50,8 @@ from robust_control_ros.scenario import COMPOSED_SYSTEMS
 #: ``publish_measurement(stamp_ns)``, ``step(command, stamp_ns)`` (:class:`robust_control_ros.systems.PlantModel`);
 #: it creates its own publishers and services on the node it is given.
 MODELS = systems.plant_models()
+#: The plant models of the systems that run in a composed loop (the identification rig's ``dc_rig`` among them).
+COMPOSED_MODELS = tuple(dict.fromkeys(model for s in systems.SYSTEMS if s.composed for model in s.plant_models))
 
 
 def _model_class(name):
@@ -79,11 +80,11 @@ class PlantSimulator(Node):
         model = values['plant.model']
         if composed is None:
             self.model = _model_class(model)(self, values, PUBLISH_QOS)
-        elif model in COMPOSED_SYSTEMS:     # each such system's plant model is named as the system
+        elif model in COMPOSED_MODELS:
             self.model = _model_class(model)(self, values, PUBLISH_QOS, composed=composed)
         else:
             raise ConfigError('plant.model', f'{model!r} does not run in a composed loop yet (composed: '
-                                             f'{", ".join(COMPOSED_SYSTEMS)}); run it with execution separate')
+                                             f'{", ".join(COMPOSED_MODELS)}); run it with execution separate')
         self.period = self.model.period
         self.command_wait = self.model.command_wait
         self.watchdog = InputWatchdog('commands', self.model.command_timeout, armed=False)

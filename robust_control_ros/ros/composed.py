@@ -172,6 +172,8 @@ class ComposedLoop:
         self.period_ns = int(round(self.period_s * 1e9))
         self.batch_size = batch_size_for(self.period_s)
         self._outputs = {}                  # topic -> batch (its send() publishes what the loop sent)
+        self._labels = {}                   # topic -> the entry labels of a labelled batch
+        self._observers = {}                # topic -> callbacks fed every sample in this process (an estimator)
         self._reporters = {}                # 'plant' / 'controller' -> the node's DiagnosticsReporter
         self._on_reset = None
         self._on_status = {}
@@ -191,7 +193,14 @@ class ComposedLoop:
         """A :class:`SampleBatch` that publishes what the loop sends on ``topic`` (under ``node``'s namespace)."""
         batch = SampleBatch(node.create_publisher(Float64MultiArray, topic, PUBLISH_QOS), labels, self.batch_size)
         self._outputs[topic] = batch
+        self._labels[topic] = tuple(labels)
         return batch
+
+    def observe(self, topic, callback):
+        """Hand every sample the loop sends on the labelled ``topic`` to ``callback(labels, count, values)`` in this
+        process too, in the loop's order, after it is published (the parameter estimator of an identification
+        run: no DDS hop, no sample lost).  ``values`` holds ``count`` samples of ``len(labels)`` numbers."""
+        self._observers.setdefault(topic, []).append(callback)
 
     def joint_batch(self, node, topic, names, fields=('position',)):
         """A :class:`JointStateBatch` that publishes what the loop sends on ``topic``."""
@@ -320,13 +329,16 @@ class ComposedLoop:
         kind = frame[:1]
         if kind == b'S':
             index, count, stamp_ns, values = samples_of(frame)
-            batch = self._outputs.get(self._topics[index])
+            topic = self._topics[index]
+            batch = self._outputs.get(topic)
             started = time.perf_counter_ns()
             if getattr(batch, 'stamped', False):
                 batch.send((count, stamp_ns, values))
             elif batch is not None:
                 batch.send((count, values))
             self._publish_ns += time.perf_counter_ns() - started
+            for observer in self._observers.get(topic, ()):
+                observer(self._labels[topic], count, values)
             return False
         if kind == b'T':
             ticks = array.array('q')

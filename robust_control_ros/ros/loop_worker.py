@@ -333,6 +333,9 @@ def build_cores(spec, report):
             measurement, reset = plant.measure()
             return measurement_words(measurement, sensor, stamp_ns), measurement, reset, stamp_ns
         return _Cores(plant, controller, table, SAFE, read)
+    elif system == 'identification':      # the rig (or the PMSM) and the excitation source; table with excitation_state
+        from robust_control_ros.identification.loop_cores import build_identification_cores
+        return _Cores(*build_identification_cores(plant_values, controller_values, report))
     else:
         raise ValueError(f'no composed loop for {system!r}')
     table = [('joint_states', len(topics.JOINT_NAMES) * (1 if system == 'pmsm' else 3)),

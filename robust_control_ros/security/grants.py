@@ -115,7 +115,9 @@ NODE_GRANTS = {
         barrier=NodeGrants(publish=_DIAG, hosts=('{plant}', 'barrier_controller')),
         pmsm=NodeGrants(publish=_DIAG, hosts=('{plant}', 'pmsm_hosm_controller')),
         ra_pkm=NodeGrants(publish=_DIAG, hosts=('{plant}', 'ra_pkm_controller')),
-        visual_servo=NodeGrants(publish=_DIAG, hosts=('{plant}', 'feature_tracker', 'visual_servo_controller'))),
+        visual_servo=NodeGrants(publish=_DIAG, hosts=('{plant}', 'feature_tracker', 'visual_servo_controller')),
+        # the estimator is fed plant_state in process (robust_control_ros.ros.composed.ComposedLoop.observe)
+        identification=NodeGrants(publish=_DIAG, hosts=('{plant}', 'excitation_source', 'parameter_estimator'))),
     # robust-control run: records every topic of the namespace and calls the start services (<system>/runspec.py)
     'scenario_runner': dict(
         barrier=NodeGrants(subscribe=(EVERY_TOPIC, *_DIAG), call=('barrier_controller/open',)),
