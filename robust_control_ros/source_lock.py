@@ -7,11 +7,13 @@ and admits the messages of one writer only:
 
 - the expected publisher is a writer of one of the ``expected`` nodes (e.g. ``/barrier/barrier_controller`` for
   ``/barrier/commands``) as the ROS graph names it, when the graph shows one on the stream;
-- else the first writer whose message arrives (a test process, a tool driving the node by hand);
+- else the first writer whose message arrives (a test process, a tool driving the node by hand), once the graph
+  names every writer of the stream (one it cannot name yet may be the expected node: under load a writer's
+  endpoint is discovered before its node's name);
 - a writer taken that way gives way to a writer of an expected node as soon as the graph shows one sending (the
   earlier writer is then refused like any other, and the switch is reported);
-- the writer taken leaves only with :meth:`SourceLock.reset` (the node's ``~/reset``), or once the graph no longer
-  lists it (a controller that restarted has a new GID: the old one must be gone first).
+- the writer taken leaves only with :meth:`SourceLock.reset` (the node's ``~/reset``), or once the graph has not
+  listed it for :data:`OWNER_GONE_S` (a controller that restarted has a new GID: the old one must be gone first).
 
 Every refused message is counted per foreign GID; :meth:`SourceLock.report` says what to publish on
 ``/diagnostics``, naming each publisher as the graph names it at report time (a writer's endpoint is often
@@ -21,7 +23,11 @@ discovered before its node's name: it is named as soon as the graph knows it).  
 import time
 from dataclasses import dataclass, field
 
-__all__ = ['SourceLock', 'LockReport', 'describe_gid']
+__all__ = ['SourceLock', 'LockReport', 'describe_gid', 'OWNER_GONE_S']
+
+#: How long graph answers must miss the publisher taken before the lock counts it gone, s: under load an answer
+#: can miss a writer that is still there for a moment, and a lock freed then takes whoever sends next.
+OWNER_GONE_S = 0.5
 
 
 def describe_gid(gid):
@@ -91,6 +97,8 @@ class SourceLock:
         self._owner_listed = False    # the graph has listed the owner since it was taken
         self._names = {}              # GID -> node name, as the graph named it (kept after it left)
         self._listed = {}             # GID -> node name of the last graph answer
+        self._unnamed_writers = set()  # GIDs the last graph answer listed without a node name yet
+        self._owner_missing_since = None   # when graph answers began to miss the owner, s (None: listed)
         self._asked_at = None
         self._refused = {}            # foreign GID -> messages refused
         self._refused_total = 0
@@ -138,14 +146,26 @@ class SourceLock:
         gid = bytes(gid)
         if gid == self._owner:
             return True
-        if gid not in self._listed or self._listed[gid] in self.expected:
-            self._ask_graph()           # a new writer, or an expected one that may succeed a writer gone
-        if self._owner is not None and self._owner_listed and self._owner not in self._listed:
-            self._say(f'{self.stream}: publisher {self.name_of(self._owner)} has left the graph: the lock is free')
-            self._release()
+        if (gid not in self._listed or self._listed[gid] in self.expected or self._unnamed_writers
+                or self._owner_missing_since is not None):
+            self._ask_graph()   # a new writer, an expected one that may succeed a writer gone, a name due, or the
+            #                     owner missing from the graph
+        if self._owner is not None and self._owner_listed:
+            if self._owner in self._listed or self._owner in self._unnamed_writers:
+                self._owner_missing_since = None
+            elif self._owner_missing_since is None:
+                self._owner_missing_since = self._now()     # a graph answer can miss a writer for a moment
+            if self._owner_missing_since is not None and (
+                    self._now() - self._owner_missing_since >= OWNER_GONE_S
+                    or self._listed.get(gid) in self.expected):     # an expected writer succeeds one gone
+                self._say(f'{self.stream}: publisher {self.name_of(self._owner)} has left the graph: the lock is '
+                          'free')
+                self._release()
         expected = {g for g, node in self._listed.items() if node in self.expected}
         if self._owner is None:
-            if not expected or gid in expected:
+            # a first sender is taken only while the graph shows no expected writer and none it cannot name yet
+            # (under load a writer's endpoint is discovered before its node's name: it may be the controller)
+            if gid in expected or (not expected and not self._unnamed_writers):
                 self._take(gid, verified=gid in expected)
                 return True
         elif not self._verified and gid in expected:
@@ -206,7 +226,9 @@ class SourceLock:
             return
         self._asked_at = now
         # a writer the graph lists before it knows its node's name (None) counts as not listed yet
-        self._listed = {bytes(gid): str(node) for node, gid in self._graph() if node is not None}
+        answer = [(node, bytes(gid)) for node, gid in self._graph()]
+        self._listed = {gid: str(node) for node, gid in answer if node is not None}
+        self._unnamed_writers = {gid for node, gid in answer if node is None} - set(self._listed)
         self._names.update(self._listed)
         if self._owner is not None and self._owner in self._listed:
             self._owner_listed = True
@@ -227,10 +249,11 @@ class SourceLock:
 
     def _release(self):
         self._owner, self._verified, self._owner_listed = None, False, False
+        self._owner_missing_since = None
 
     def _refuse(self, gid):
         self._refused[gid] = self._refused.get(gid, 0) + 1
-        if gid not in self._listed:
+        if gid not in self._listed or (self._owner is None and self._unnamed_writers):
             self._unlisted[gid] = self._unlisted.get(gid, 0) + 1
         self._refused_total += 1
         if gid not in self._noticed:

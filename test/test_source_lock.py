@@ -1,5 +1,5 @@
 """SourceLock: one publisher of a stream is taken, every other is refused and counted (no ROS)."""
-from robust_control_ros.source_lock import SourceLock, describe_gid
+from robust_control_ros.source_lock import OWNER_GONE_S, SourceLock, describe_gid
 
 CONTROLLER = '/barrier/barrier_controller'
 A, B, C = bytes([1] * 16), bytes([2] * 16), bytes([3] * 16)
@@ -102,10 +102,35 @@ def test_a_restarted_controller_is_taken_only_after_the_old_one_left_the_graph()
     graph.publishers.append((CONTROLLER, B))   # a second writer while the first is still listed
     clock.t += 1.0
     assert not lock.admit(B)
-    graph.publishers = [(CONTROLLER, B)]       # the old controller is gone
+    graph.publishers = [(CONTROLLER, B)]       # the old controller is gone: an expected writer succeeds it at once
     clock.t += 1.0
     assert lock.admit(B) and lock.owner == B
     assert not lock.admit(A)
+
+
+def test_a_probe_gone_from_the_graph_frees_the_lock_after_a_moment():
+    graph, clock = Graph(('/test_probe', A)), Clock()
+    lock = _lock(graph, clock)
+    assert lock.admit(A)
+    graph.publishers = [('/other_probe', B)]
+    clock.t += 1.0
+    assert not lock.admit(B)                   # a graph answer can miss a writer for a moment: not yet
+    clock.t += OWNER_GONE_S
+    assert lock.admit(B) and lock.owner == B
+
+
+def test_a_graph_answer_that_misses_the_owner_for_a_moment_does_not_free_the_lock():
+    graph, clock = Graph((CONTROLLER, A), ('/intruder', C)), Clock()
+    lock = _lock(graph, clock)
+    assert lock.admit(A)
+    graph.publishers = [('/intruder', C)]      # one answer without the controller (discovery under load)
+    clock.t += 1.0
+    assert not lock.admit(C)
+    graph.publishers = [(None, A), ('/intruder', C)]     # back, not named for a moment: still there
+    clock.t += 1.0
+    assert not lock.admit(C)
+    clock.t += 1.0
+    assert not lock.admit(C) and lock.owner == A and lock.admit(A)
 
 
 def test_reset_frees_the_lock_but_keeps_the_counts():
@@ -175,11 +200,36 @@ def test_a_foreign_publisher_the_graph_could_not_name_yet_is_named_when_it_can()
     assert '/intruder' in report.message
 
 
-def test_an_expected_publisher_not_named_yet_is_taken_first_and_then_known():
+def test_an_expected_publisher_not_named_yet_is_taken_once_named_and_then_kept():
     graph, clock = Graph((None, A)), Clock()
     lock = _lock(graph, clock)
-    assert lock.admit(A) and lock.owner_name == describe_gid(A)   # no expected writer listed: the first to send
+    assert not lock.admit(A) and lock.owner is None      # unnamed: perhaps the expected one, perhaps not
     graph.publishers = [(CONTROLLER, A), (None, B)]
     clock.t += 1.0
-    assert lock.report().values['commands.publisher'] == CONTROLLER
-    assert not lock.admit(B)                  # the owner is verified now: an unnamed writer cannot displace it
+    assert lock.admit(A) and lock.report().values['commands.publisher'] == CONTROLLER
+    assert not lock.admit(B)                  # the owner is verified: an unnamed writer cannot displace it
+
+
+def test_no_first_sender_is_taken_while_a_writer_of_the_stream_is_not_named_yet():
+    # the controller's endpoint is known, its node's name not yet; a named intruder sends first
+    graph, clock = Graph((None, A), ('/intruder', C)), Clock()
+    lock = _lock(graph, clock)
+    assert [lock.admit(C) for _ in range(3)] == [False] * 3      # it might be the controller that is unnamed
+    assert not lock.admit(A)                                     # nor the unnamed one itself
+    graph.publishers = [(CONTROLLER, A), ('/intruder', C)]
+    clock.t += 1.0
+    assert lock.admit(A) and lock.owner_name == CONTROLLER
+    assert not lock.admit(C)
+    values = lock.report().values
+    assert values['commands.refused_from'] == '/intruder: 4'     # the controller's early message is not foreign
+    assert values['commands.refused_unnamed'] == 1
+
+
+def test_a_probe_is_taken_once_every_writer_is_named():
+    graph, clock = Graph((None, B)), Clock()
+    lock = _lock(graph, clock)
+    assert not lock.admit(B)
+    graph.publishers = [('/test_probe', B)]
+    clock.t += 1.0
+    assert lock.admit(B) and lock.owner_name == '/test_probe'
+    assert lock.report().values['commands.refused'] == 0

@@ -194,6 +194,7 @@ def test_a_foreign_command_publisher_is_refused_by_the_can_bridge(start_node, pr
 #: A foreign node beside a run: duty 0.9 on /barrier/commands at 50 Hz until killed; ``ready`` once matched.
 
 INTRUDER = """
+import time
 import rclpy
 from std_msgs.msg import Float64MultiArray
 rclpy.init()
@@ -201,11 +202,15 @@ node = rclpy.create_node('intruder')
 pub = node.create_publisher(Float64MultiArray, '/barrier/commands', 10)
 msg = Float64MultiArray(data=[0.9])
 print('ready', flush=True)
-# from the moment the run's controller commands the plant on (a writer that comes before it and sends first is
-# taken until the graph shows the controller: docs/security.md, "What is not protected")
-def controller_up():
-    return any(i.node_name == 'barrier_controller' for i in node.get_publishers_info_by_topic('/barrier/commands'))
-while not controller_up():
+# from the moment the run's controller commands the plant on: once its controller_state shows it answers the
+# plant, and half a second more (a writer that sends before the plant's graph shows the controller in any form is
+# taken until it does: docs/security.md, "What is not protected")
+answered = []
+node.create_subscription(Float64MultiArray, '/barrier/controller_state', answered.append, 10)
+while not answered:
+    rclpy.spin_once(node, timeout_sec=0.05)
+t_go = time.monotonic() + 0.5
+while time.monotonic() < t_go:
     rclpy.spin_once(node, timeout_sec=0.05)
 while True:
     pub.publish(msg)
@@ -215,7 +220,7 @@ while True:
 
 @pytest.mark.slow
 def test_a_run_with_a_foreign_commander_says_so_in_its_summary(ros_env, ros_context, tmp_path):
-    """`barrier_open` with a foreign node sending duty 0.9 from the moment the controller is up: the plant refuses
+    """`barrier_open` with a foreign node sending duty 0.9 once the controller answers the plant: the plant refuses
     every one of them (each duty applied is one the controller commanded), summary.json carries the refusals in the
     plant's status (how many, from whom, a WARN level) and the run fails its verdict."""
     intruder = subprocess.Popen([sys.executable, '-c', INTRUDER], env=ros_env, stdout=subprocess.PIPE,
