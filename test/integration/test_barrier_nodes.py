@@ -291,7 +291,9 @@ def test_a_stalled_plant_tick_does_not_shift_the_controllers_trajectory_time(ros
     sample after a stall looked three periods younger and the law compared θ_m of t_k with θ_ref of t_k+3."""
     env = slow_call(ros_env, 'plant_simulator', 'robust_control_ros.ros.barrier_plant:BarrierPlantModel.step',
                     100, 0.025)
-    summary = run_scenario(load_scenario('barrier_open'), tmp_path / 'run', progress=False, env=env)
+    # the clock is the point here, not the watchdogs: a 25 ms stall on a loaded machine can exceed their 50 ms
+    relaxed = {'controller': {'measurement_timeout': 0.5}, 'plant': {'command_timeout': 0.5}}
+    summary = run_scenario(load_scenario('barrier_open', relaxed), tmp_path / 'run', progress=False, env=env)
     plant = next(v for k, v in summary['loop_statistics'].items() if 'plant_simulator' in k)
     assert plant['loop.missed_deadlines'] >= 4            # the stalls really skipped deadlines
     lags = _trajectory_lags(summary['bag'])
