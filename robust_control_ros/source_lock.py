@@ -7,8 +7,8 @@ and admits the messages of one writer only:
 
 - the expected publisher is a writer of one of the ``expected`` nodes (e.g. ``/barrier/barrier_controller`` for
   ``/barrier/commands``) as the ROS graph names it, when the graph shows one on the stream;
-- else the first writer whose message arrives (a test process, a tool driving the node by hand), once the graph
-  names every writer of the stream (one it cannot name yet may be the expected node: under load a writer's
+- else the first writer whose message arrives (a test process, a tool driving the node by hand), unless the graph
+  lists another writer of the stream it cannot name yet (that one may be the expected node: under load a writer's
   endpoint is discovered before its node's name);
 - a writer taken that way gives way to a writer of an expected node as soon as the graph shows one sending (the
   earlier writer is then refused like any other, and the switch is reported);
@@ -163,9 +163,9 @@ class SourceLock:
                 self._release()
         expected = {g for g, node in self._listed.items() if node in self.expected}
         if self._owner is None:
-            # a first sender is taken only while the graph shows no expected writer and none it cannot name yet
-            # (under load a writer's endpoint is discovered before its node's name: it may be the controller)
-            if gid in expected or (not expected and not self._unnamed_writers):
+            # a first sender is taken only while the graph shows no expected writer and no other writer it cannot
+            # name yet (under load a writer's endpoint is discovered before its node's name: it may be the controller)
+            if gid in expected or (not expected and not self._unnamed_writers - {gid}):
                 self._take(gid, verified=gid in expected)
                 return True
         elif not self._verified and gid in expected:
@@ -253,7 +253,7 @@ class SourceLock:
 
     def _refuse(self, gid):
         self._refused[gid] = self._refused.get(gid, 0) + 1
-        if gid not in self._listed or (self._owner is None and self._unnamed_writers):
+        if gid not in self._listed or (self._owner is None and self._unnamed_writers - {gid}):
             self._unlisted[gid] = self._unlisted.get(gid, 0) + 1
         self._refused_total += 1
         if gid not in self._noticed:

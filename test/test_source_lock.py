@@ -200,36 +200,45 @@ def test_a_foreign_publisher_the_graph_could_not_name_yet_is_named_when_it_can()
     assert '/intruder' in report.message
 
 
-def test_an_expected_publisher_not_named_yet_is_taken_once_named_and_then_kept():
+def test_an_expected_publisher_not_named_yet_is_taken_first_and_then_known():
     graph, clock = Graph((None, A)), Clock()
     lock = _lock(graph, clock)
-    assert not lock.admit(A) and lock.owner is None      # unnamed: perhaps the expected one, perhaps not
+    assert lock.admit(A) and lock.owner_name == describe_gid(A)   # the only writer: the first to send
     graph.publishers = [(CONTROLLER, A), (None, B)]
     clock.t += 1.0
-    assert lock.admit(A) and lock.report().values['commands.publisher'] == CONTROLLER
+    assert lock.report().values['commands.publisher'] == CONTROLLER
     assert not lock.admit(B)                  # the owner is verified: an unnamed writer cannot displace it
 
 
-def test_no_first_sender_is_taken_while_a_writer_of_the_stream_is_not_named_yet():
+def test_no_first_sender_is_taken_while_another_writer_of_the_stream_is_not_named_yet():
     # the controller's endpoint is known, its node's name not yet; a named intruder sends first
     graph, clock = Graph((None, A), ('/intruder', C)), Clock()
     lock = _lock(graph, clock)
-    assert [lock.admit(C) for _ in range(3)] == [False] * 3      # it might be the controller that is unnamed
-    assert not lock.admit(A)                                     # nor the unnamed one itself
+    assert [lock.admit(C) for _ in range(3)] == [False] * 3      # the unnamed one might be the controller
     graph.publishers = [(CONTROLLER, A), ('/intruder', C)]
     clock.t += 1.0
     assert lock.admit(A) and lock.owner_name == CONTROLLER
     assert not lock.admit(C)
+    assert lock.report().values['commands.refused_from'] == '/intruder: 4'
+
+
+def test_of_two_unnamed_writers_neither_is_taken_as_first_sender():
+    graph, clock = Graph((None, A), (None, C)), Clock()
+    lock = _lock(graph, clock)
+    assert not lock.admit(C) and not lock.admit(A)
+    graph.publishers = [(CONTROLLER, A), ('/intruder', C)]
+    clock.t += 1.0
+    assert lock.admit(A) and not lock.admit(C)
     values = lock.report().values
-    assert values['commands.refused_from'] == '/intruder: 4'     # the controller's early message is not foreign
+    assert values['commands.refused_from'] == '/intruder: 2'     # the controller's early message is not foreign
     assert values['commands.refused_unnamed'] == 1
 
 
-def test_a_probe_is_taken_once_every_writer_is_named():
+def test_a_probe_alone_is_taken_before_the_graph_names_it():
     graph, clock = Graph((None, B)), Clock()
     lock = _lock(graph, clock)
-    assert not lock.admit(B)
+    assert lock.admit(B)
     graph.publishers = [('/test_probe', B)]
     clock.t += 1.0
-    assert lock.admit(B) and lock.owner_name == '/test_probe'
+    assert lock.report().values['commands.publisher'] == '/test_probe'
     assert lock.report().values['commands.refused'] == 0
