@@ -236,6 +236,25 @@ def startup_times():
     return measure()
 
 
+def bench_scenario(name, execution, duration_s=None, case=None):
+    """Scenario ``name`` as a benchmark runs it: in ``execution``, with its duration set to ``duration_s`` (s; None
+    keeps the scenario's) and on ``case`` (its first case when it has no such case)."""
+    from robust_control_ros.scenario import load_scenario
+    scenario = load_scenario(name, overrides={'duration': float(duration_s)} if duration_s is not None else None)
+    scenario = scenario.with_execution(execution)
+    return scenario.with_case(case if case in scenario.cases else scenario.cases[0])
+
+
+def run_for_summary(scenario, out_dir):
+    """The summary of the user's ``robust-control run`` of ``scenario`` into ``out_dir``; a run that failed is a
+    result too (its summary, or ``{'error': ...}``)."""
+    from robust_control_ros.ros.bringup import run_scenario
+    try:
+        return run_scenario(scenario, out_dir, progress=False)
+    except Exception as exc:
+        return getattr(exc, 'summary', None) or {'error': str(exc)}
+
+
 def composed_runs(duration_s, runs=COMPOSED_RUNS):
     """Scenarios in composed execution: verdict, loop figures and the samples in the bag.
 
@@ -243,20 +262,12 @@ def composed_runs(duration_s, runs=COMPOSED_RUNS):
     to ``duration_s`` where the entry says so (the PMSM trajectories repeat; the barrier's opening and the
     RA-PKM's triangle have their own length).
     """
-    from robust_control_ros.ros.bringup import run_scenario
-    from robust_control_ros.scenario import load_scenario
-
     results = {}
     for name, case, stretch in runs:
-        scenario = load_scenario(name, overrides={'duration': float(duration_s)} if stretch else None)
-        scenario = scenario.with_execution('composed')
-        if case not in scenario.cases:
-            case = scenario.cases[0]
+        scenario = bench_scenario(name, 'composed', duration_s if stretch else None, case)
+        case = scenario.case
         with tempfile.TemporaryDirectory() as tmp:
-            try:
-                summary = run_scenario(scenario.with_case(case), Path(tmp) / 'run', progress=False)
-            except Exception as exc:  # a failed run is a result too
-                summary = getattr(exc, 'summary', None) or {'error': str(exc)}
+            summary = run_for_summary(scenario, Path(tmp) / 'run')
         realtime = summary.get('realtime', {})
         bus = summary.get('loop_statistics', {}).get('can_bridge: bus')
         results[f'{name}/{case}' if case else name] = {
@@ -279,12 +290,6 @@ def composed_runs(duration_s, runs=COMPOSED_RUNS):
 
 #: The benchmark groups, in the order they run: key -> (what the progress line says, the function, whether it
 #: takes the duration).
-def topic_rates(duration_s):
-    """The rate each topic held per execution mode (docs/interfaces.md, "Measured rates")."""
-    from robust_control_ros.rates_bench import topic_rates as measure
-    return measure(duration_s)
-
-
 GROUPS = {
     'loop': ('loop timing ({d:g} s per case)', lambda d: loop_timing(d)),
     'compute': ('compute time', lambda d: compute_times()),
@@ -300,7 +305,7 @@ GROUPS = {
                  lambda d: composed_runs(d)),
     'startup': ('node start-up (start -> first answered service call)', lambda d: startup_times()),
     'topic_rates': ('topic rates per execution mode (PMSM {d:g} s; barrier S0, RA-PKM S1 and over CAN, '
-                    'visual servo S1 at their length)', lambda d: topic_rates(d)),
+                    'visual servo S1 at their length)', lambda d: _topic_rates(d)),
 }
 
 
@@ -392,6 +397,11 @@ def format_results(results):
         from robust_control_ros.ros.startup_bench import format_startup
         lines.append(format_startup(results['startup']))
     return '\n'.join(lines)
+
+
+def _topic_rates(duration_s):
+    from robust_control_ros.rates_bench import topic_rates
+    return topic_rates(duration_s)
 
 
 def _percent(share):

@@ -9,7 +9,6 @@ sample rate by the samples' own stamps, and the largest gap between two messages
 
 No rclpy at import: the runner is imported when a run starts.
 """
-import importlib
 import json
 import sys
 import tempfile
@@ -79,21 +78,15 @@ def run_rates(name, mode, duration_s=None, *, keep_dir=None):
         (from the run's ``realtime`` block), ``bag_duration_s`` and ``topics`` (topic ->
         :meth:`robust_control_ros.topic_rates.TopicRate.as_dict`; empty when the bag could not be read).
     """
-    from robust_control_ros.ros.bringup import run_scenario
-    from robust_control_ros.scenario import load_scenario
+    from robust_control_ros.bench import bench_scenario, run_for_summary
+    from robust_control_ros.ros.bringup import runspec
 
-    scenario = load_scenario(name, overrides={'duration': float(duration_s)} if duration_s is not None else None)
-    scenario = scenario.with_execution(mode)
-    case = scenario.cases[0]
-    scenario = scenario.with_case(case)
-    spec = importlib.import_module(f'robust_control_ros.{scenario.system}.runspec')
+    scenario = bench_scenario(name, mode, duration_s)
+    spec = runspec(scenario.system)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(keep_dir) / f'{name}_{mode}' if keep_dir is not None else Path(tmp) / 'run'
-        try:
-            summary = run_scenario(scenario, out, progress=False)
-        except Exception as exc:  # a failed run is a result too: its bag holds what it recorded
-            summary = getattr(exc, 'summary', None) or {'error': str(exc)}
-        result = {'scenario': name, 'system': scenario.system, 'execution': mode, 'case': case,
+        summary = run_for_summary(scenario, out)      # a failed run's bag holds what it recorded
+        result = {'scenario': name, 'system': scenario.system, 'execution': mode, 'case': scenario.case,
                   'duration_s': scenario.duration, 'nominal_hz': 1.0 / spec.period(scenario),
                   'passed': bool(summary.get('passed')), 'error': summary.get('error'),
                   'wall_time_s': summary.get('wall_time_s'),
