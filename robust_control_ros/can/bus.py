@@ -6,7 +6,8 @@ bus, for the bridge (:mod:`robust_control_ros.can.bridge`) and the simulated dev
 
 Interfaces:
 
-* ``virtual``: python-can's in-process bus (the buses of one process only), as before;
+* ``virtual``: python-can's in-process bus (the buses of one process only), its frames copied field by field
+  (:class:`~robust_control_ros.can.virtual_bus.FramesCopiedBus`);
 * ``udp_multicast``: a bus between processes of this host.  ``channel`` is an IPv4 multicast group
   (python-can's default :data:`DEFAULT_GROUP`), the port :data:`UDP_PORT`.  The multicast TTL is 0, so no frame
   leaves the host (the kernel still loops it back to every socket of the group here).  A multicast socket
@@ -155,11 +156,16 @@ def open_bus(settings):
     """A python-can bus for :class:`~robust_control_ros.can.config.BusSettings`.
 
     ``udp_multicast`` opens the group of ``channel`` on :data:`UDP_PORT` with TTL 0 (this host only) and drops the
-    bus's own echoes (:class:`OwnFramesDropped`); any other interface is opened with the bit rate.
+    bus's own echoes (:class:`OwnFramesDropped`); ``virtual`` is python-can's in-process bus with frames copied by
+    their fields (:class:`~robust_control_ros.can.virtual_bus.FramesCopiedBus`); any other interface is opened with
+    the bit rate.
     """
     if settings.interface == 'udp_multicast':
         bus = can.Bus(interface='udp_multicast', channel=settings.channel, port=UDP_PORT, hop_limit=0)
         return OwnFramesDropped(bus)
+    if settings.interface == 'virtual':
+        from robust_control_ros.can.virtual_bus import FramesCopiedBus
+        return FramesCopiedBus(channel=settings.channel, bitrate=settings.bitrate)
     return can.Bus(interface=settings.interface, channel=settings.channel, bitrate=settings.bitrate)
 
 

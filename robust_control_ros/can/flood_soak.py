@@ -28,6 +28,8 @@ from robust_control_ros.can.objects import frame_bits
 from robust_control_ros.can.sim_board import DcMotor, SimulatedBoard
 from robust_control_ros.can.sim_drive import RigidJoints, SimulatedDrives
 
+__all__ = ['MEAN_FRAME_BITS', 'RandomFrames', 'flood_config', 'FloodRig', 'SoakReport', 'soak', 'main']
+
 #: Mean bits of one random frame (DLC uniform in 0-8, without stuff bits).
 MEAN_FRAME_BITS = frame_bits(4)
 
@@ -190,11 +192,10 @@ class FloodRig:
 
     def threads_alive(self):
         """Receive threads of the simulated drives and of the board by name: alive (no exception ended them)."""
-        out = {}
-        for name, notifier in (('drives', self.sim._notifier), ('board', self.board._notifier)):
-            threads = [t for t in getattr(notifier, '_readers', ()) if isinstance(t, threading.Thread)]
-            out[name] = notifier.exception is None and all(t.is_alive() for t in threads)
-        return out
+        notifier = self.board._notifier
+        threads = [t for t in getattr(notifier, '_readers', ()) if isinstance(t, threading.Thread)]
+        return {'drives': self.sim.receiving(),
+                'board': notifier.exception is None and all(t.is_alive() for t in threads)}
 
     def run(self, seconds, on_cycle=None):
         """Cycle the bridge at its SYNC period for ``seconds`` (wall clock); ``on_cycle(feedback)`` after each."""

@@ -33,6 +33,11 @@ from robust_control_ros.can import objects as co
 from robust_control_ros.can.cia402 import layout_struct
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['STATUSWORD_BITS', 'SW_VOLTAGE_ENABLED', 'SW_REMOTE', 'SW_TARGET_REACHED', 'SW_INTERNAL_LIMIT',
+           'SW_FOLLOWS_COMMAND', 'EMCY_PDO_LENGTH', 'EMCY_VELOCITY', 'EMCY_POSITION_LIMIT', 'EMCY_PLANT_FAILED',
+           'EMCY_OVERCURRENT', 'error_register_of', 'RigidJoints', 'SimDriveOptions', 'SimulatedDrive',
+           'StandardFrameListener', 'SimulatedDrives']
+
 _INTEGER_TYPES = frozenset(datatypes.INTEGER_TYPES)
 
 #: Statusword (low byte) of each CiA 402 state (CiA 402-2 Table 30), before bits 4, 9-12.
@@ -574,6 +579,7 @@ class SimulatedDrives:
         import can
         import canopen
         from robust_control_ros.can.bus import open_bus
+        from robust_control_ros.can.virtual_bus import FramesCopiedBus
         bus = open_bus(self.config.bus)
         network = canopen.Network(bus)
         for drive in self.drives:
@@ -583,10 +589,25 @@ class SimulatedDrives:
         for can_id, callback in self._listeners:
             network.subscribe(can_id, callback)
         self._network = network
-        self._notifier = can.Notifier(bus, [StandardFrameListener(network)], timeout=0.02)
+        if isinstance(bus, FramesCopiedBus):    # in the bridge's process: the drives answer in the sender's thread
+            bus.receive_inline(StandardFrameListener(network))
+            self._notifier = None
+        else:
+            self._notifier = can.Notifier(bus, [StandardFrameListener(network)], timeout=0.02)
         for drive in self.drives:
             drive.node.nmt.send_command(0x81)       # reset: boot-up message
             drive.node.nmt.send_command(0x80)       # to PRE-OPERATIONAL, heartbeat per 0x1017
+
+    def receiving(self):
+        """Whether the drives still take frames: their receive thread alive, no exception having ended it; on an
+        in-process bus that hands frames over inline, no frame having failed in a handler."""
+        if self._network is None:
+            return False
+        if self._notifier is None:
+            inline = getattr(self._network.bus, 'inline', None)
+            return inline is not None and inline.errors == 0
+        threads = [t for t in getattr(self._notifier, '_readers', ()) if isinstance(t, threading.Thread)]
+        return self._notifier.exception is None and all(t.is_alive() for t in threads)
 
     def stop(self):
         """Stop the heartbeats and the receive thread, close the bus."""
@@ -594,7 +615,8 @@ class SimulatedDrives:
             return
         for drive in self.drives:
             drive.node.nmt.stop_heartbeat()
-        self._notifier.stop(1.0)
+        if self._notifier is not None:
+            self._notifier.stop(1.0)
         self._network.bus.shutdown()
         self._network = None
 

@@ -177,3 +177,4 @@ def test_an_echo_after_lost_ones_gives_those_up_and_a_foreign_frame_still_comes_
     assert [(m.arbitration_id, bytes(m.data)) for m in got] == [(0x181, bytes(foreign.data))]
     assert (bus.echoes_dropped, bus.echoes_lost) == (2, 1)
     bus.shutdown()
+
