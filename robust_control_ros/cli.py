@@ -25,6 +25,8 @@ from pathlib import Path
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['EXIT_RUN_FAILED', 'EXIT_CONFIG_ERROR', 'EXIT_VERDICT_FAILED', 'EXIT_INTERRUPTED', 'RUN_EPILOG', 'main']
+
 #: Exit status of ``run``: the run could not be carried out or judged (a node died, the start was refused, ...).
 EXIT_RUN_FAILED = 1
 #: Exit status of every command: the scenario or another input is invalid (the message names the field).
@@ -232,12 +234,13 @@ def _check_live_port(port):
 
 
 def _summary_text(scenario, summary):
-    """The short table printed after a run: the barrier's figures, then every system's verdict."""
+    """The short table printed after a run: the system's own figures (its record's ``summary_table``), then the
+    verdict."""
+    from robust_control_ros import systems
     from robust_control_ros.verdict import verdict_table
-    if scenario.system == 'barrier' and 'metrics' in summary:
-        from robust_control_ros.barrier.report import summary_table
-        return summary_table(summary['metrics']) + '\n\n' + verdict_table(summary)
-    return verdict_table(summary)
+    target = systems.system(scenario.system).summary_table
+    own = systems.resolve(target)(summary) if target else None
+    return f'{own}\n\n{verdict_table(summary)}' if own else verdict_table(summary)
 
 
 def _list_scenarios():

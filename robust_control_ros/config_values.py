@@ -14,6 +14,10 @@ import yaml
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['recorded_constraints', 'fields_renamed', 'number', 'integer', 'choice', 'items', 'flag', 'section',
+           'checked_table', 'read_yaml_file', 'read_yaml_mapping', 'merged', 'flatten', 'checked_node_parameters',
+           'node_sections', 'unflatten']
+
 _BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
            ast.Div: operator.truediv, ast.Pow: operator.pow}
 _UNARY = {ast.UAdd: operator.pos, ast.USub: operator.neg}
@@ -44,8 +48,8 @@ def recorded_constraints():
     _RECORDERS.append(found)
     try:
         yield found
-    finally:
-        _RECORDERS.remove(found)
+    finally:     # by identity: two blocks that recorded alike (nothing, say) hold equal dicts
+        del _RECORDERS[next(i for i, block in enumerate(_RECORDERS) if block is found)]
 
 
 def _record(field, constraint):
@@ -344,6 +348,28 @@ def flatten(mapping, prefix=''):
         else:
             flat[name] = value
     return flat
+
+
+def checked_node_parameters(sections, readers):
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of every node's nested ``sections``, each node's read
+    first by its reader in ``readers`` (``{node: reader(sections_of_that_node)}``), as the node reads them.
+
+    A scenario whose nodes would refuse their parameters fails when it is loaded, naming the parameter, and the
+    readers' ranges, units and choices are what :func:`recorded_constraints` records under the parameter names
+    (the nodes' ROS parameter descriptors).  A node without a reader is passed as it is.
+    """
+    for node, values in sections.items():
+        if node in readers:
+            readers[node](values)
+    return {node: flatten(values) for node, values in sections.items()}
+
+
+def node_sections(flat):
+    """The nested sections of one node's flat parameters (``{'plant.mode': ..}`` -> ``{'plant': {'mode': ..}}``);
+    None if a name has no section (no dot)."""
+    if any('.' not in key for key in flat):
+        return None
+    return {section: unflatten(flat, section) for section in dict.fromkeys(key.split('.', 1)[0] for key in flat)}
 
 
 def unflatten(flat, prefix):

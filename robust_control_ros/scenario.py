@@ -15,16 +15,15 @@ from robust_control_ros import systems
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['SYSTEMS', 'COMPOSED_SYSTEMS', 'BATCH_ONLY', 'Scenario', 'composed_parameters', 'scenario_path',
+           'load_scenario', 'read_can_node_section', 'scenario_nodes', 'scenario_from_mapping']
+
 #: Systems whose scenarios run over ROS 2 (from the registry, :mod:`robust_control_ros.systems`).
 SYSTEMS = systems.ros_systems()
 #: Systems whose plant and controller run in a composed loop (``robust_control_ros.nodes.control_loop``).
 COMPOSED_SYSTEMS = systems.composed_systems()
-#: Systems whose scenario files have a schema of their own (read by ``robust_control_ros.<system>.configure``).
-OWN_SCHEMA = systems.own_schema_systems()
 #: Systems whose scenarios run in batch only so far, with the call that runs them.
 BATCH_ONLY = systems.batch_only_systems()
-_TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
-_TOP_OPTIONAL = ('description', 'extends', 'ros')
 #: longest chain of ``extends`` followed before a file is taken to extend itself
 _MAX_EXTENDS = 8
 
@@ -46,7 +45,9 @@ class Scenario:
     nodes : tuple of str
         Executables of the scenario, in start order.
     detail : object
-        The system's own scenario object where it has one (PMSM: :class:`~robust_control_ros.pmsm.scenarios.PmsmScenario`).
+        The system's checked scenario (``load_detail`` of its ``configure``; the barrier's
+        :class:`~robust_control_ros.barrier.configure.BarrierScenario`, PMSM's
+        :class:`~robust_control_ros.pmsm.scenarios.PmsmScenario`, ...).
     ros : dict
         How a system with its own schema runs over ROS (PMSM: :func:`robust_control_ros.pmsm.configure.ros_settings`).
     """
@@ -80,13 +81,14 @@ class Scenario:
 
     @property
     def cases(self):
-        """Names of the scenario's cases (runs with different plant errors); one unnamed case for the barrier."""
-        return tuple(c.name for c in self.detail.cases) if self.detail is not None else ('',)
+        """Names of the scenario's cases (runs with different plant errors); one unnamed case for a system without
+        cases (the barrier)."""
+        return tuple(c.name for c in getattr(self.detail, 'cases', ())) or ('',)
 
     @property
     def case(self):
         """The case the nodes are configured for."""
-        return self.ros['case'] if self.detail is not None else ''
+        return (self.ros or {}).get('case', '')
 
     @property
     def execution(self):
@@ -113,7 +115,7 @@ class Scenario:
 
     def with_case(self, name):
         """The same scenario configured for case ``name``."""
-        if self.detail is None:
+        if not getattr(self.detail, 'cases', ()):
             if name not in ('', None):
                 raise ConfigError('case', f'scenario {self.name} has no cases')
             return self
@@ -149,14 +151,12 @@ class Scenario:
         return out
 
     def _system_node_parameters(self):
-        if self.system == 'barrier':
-            from robust_control_ros.barrier.configure import node_parameters
-            return node_parameters(self)
-        if self.system in OWN_SCHEMA:
-            import importlib
-            return importlib.import_module(f'robust_control_ros.{self.system}.configure').node_parameters(
-                self.detail, self.ros)
-        raise ConfigError('system', f'unsupported system {self.system!r}')
+        if self.system not in SYSTEMS:
+            raise ConfigError('system', f'unsupported system {self.system!r}')
+        detail = self.detail
+        if getattr(detail, 'sections', None) not in (None, self.sections):
+            detail = replace(detail, sections=self.sections)     # sections replaced on this scenario (a sweep's plant)
+        return systems.configure(self.system).node_parameters(detail, self.ros)
 
     def ros_parameters(self):
         """What each node is started with, by the runner and the launch files alike.
@@ -279,6 +279,16 @@ def _can_section(raw):
     return section
 
 
+def read_can_node_section(can):
+    """Check the ``can`` section of a CAN node's parameters (``can_bridge``, ``sim_drives``) as
+    :meth:`Scenario.node_parameters` writes it: where the devices run and what stamps the measurements."""
+    cv.section(can, 'can', required=('config', 'simulate', 'devices', 'stamps', 'bus'))
+    devices = cv.choice(can['devices'], 'can.devices', ('bridge', 'process', 'hardware'))
+    cv.choice(can['stamps'], 'can.stamps', ('bus',) if devices == 'process' else ('plant', 'sync'))
+    cv.flag(can['simulate'], 'can.simulate')
+    cv.section(can['bus'], 'can.bus', required=('interface', 'channel'))
+
+
 def _can_bus_override(raw, config_file):
     """``can.bus`` of a scenario: interface and / or channel over the bus file's ``bus:``, checked together (the
     bit rate stays the file's: the drives' timing and the bus load are worked out from it)."""
@@ -316,52 +326,51 @@ def scenario_from_mapping(raw, path=None):
     if isinstance(raw, dict) and 'can' in raw:
         can = _can_section(raw['can'])
         scenario = scenario_from_mapping({k: v for k, v in raw.items() if k != 'can'}, path=path)
-        nodes = tuple('can_bridge' if n == 'plant_simulator' else n for n in scenario.nodes)
-        if can['simulate'] == 'process':
-            # the devices last: the runner stops the nodes in this order, so the bridge quick-stops the drives
-            # before they leave the bus (and waits for them at start, can_bridge's sim.device_wait)
-            nodes = nodes + ('sim_drives',)
-        return replace(scenario, nodes=nodes, can=can)
-    if isinstance(raw, dict) and raw.get('system') in OWN_SCHEMA:
-        return _own_schema_scenario(raw, path)
+        return replace(scenario, nodes=_nodes_with_can(scenario.nodes, can['simulate']), can=can)
     if isinstance(raw, dict) and raw.get('system') in BATCH_ONLY:
         system = raw['system']
         raise ConfigError('system', f'{system} scenarios run in batch mode ({BATCH_ONLY[system]}), not over ROS')
-    cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
-    name = raw['name']
-    if not isinstance(name, str) or not name:
-        raise ConfigError('name', f'must be a non-empty string, got {name!r}')
-    system = cv.choice(raw['system'], 'system', SYSTEMS)
-    namespace = raw['namespace']
-    if not (isinstance(namespace, str) and namespace.startswith('/') and len(namespace) > 1):
-        raise ConfigError('namespace', f'must be an absolute ROS namespace such as "/barrier", got {namespace!r}')
-    duration = cv.number(raw['duration'], 'duration', lo=0.0, hi=3600.0, lo_open=True, unit='s')
-    if system == 'barrier':
-        from robust_control_ros.barrier.configure import resolve_sections
-        sections = resolve_sections(raw, duration, base_dir=path.parent if path is not None else None)
-    from robust_control_ros.lockstep import EXECUTIONS
-    ros_section = cv.section(raw.get('ros') or {}, 'ros', optional=('execution',))
-    ros = {'execution': cv.choice(ros_section.get('execution', 'separate'), 'ros.execution', EXECUTIONS)}
-    return Scenario(name=name, system=system, namespace=namespace, duration=duration,
-                    sections=sections, description=str(raw.get('description', '')), path=path, ros=ros)
+    if not isinstance(raw, dict):
+        raise ConfigError('scenario', f'must be a mapping, got {type(raw).__name__}')
+    if 'system' not in raw:
+        raise ConfigError('system', 'is required but missing')
+    return _system_scenario(raw, cv.choice(raw['system'], 'system', SYSTEMS), path)
 
 
-def _own_schema_scenario(raw, path):
-    """A file of a system with its own scenario schema as a runnable :class:`Scenario`.
+def _nodes_with_can(nodes, simulate):
+    """The executables of a scenario with a ``can:`` section: the bridge in place of the plant simulator, and with
+    ``simulate: process`` the devices' own process last (the runner stops the nodes in this order, so the bridge
+    quick-stops the drives before they leave the bus, and waits for them at start: can_bridge's
+    ``sim.device_wait``)."""
+    nodes = tuple('can_bridge' if n == 'plant_simulator' else n for n in nodes)
+    return nodes + ('sim_drives',) if simulate == 'process' else nodes
 
-    The system's module ``robust_control_ros.<system>.configure`` reads it: ``load_detail(raw, where, path)``
-    (the checked scenario), ``ros_settings(section, detail, where)`` (its ``ros:`` section) and
-    ``node_parameters(detail, ros)``; ``NODES`` lists the executables.
+
+def scenario_nodes(name_or_path):
+    """The executables of a scenario (:attr:`Scenario.nodes`) from its file's ``system`` and ``can`` entries alone,
+    without checking the rest: for a node that took its parameter file as the truth."""
+    raw = _read_with_bases(scenario_path(name_or_path))
+    system = cv.choice(raw.get('system'), 'system', SYSTEMS)
+    nodes = tuple(systems.configure(system).NODES)
+    can = raw.get('can')
+    return _nodes_with_can(nodes, can.get('simulate', True)) if isinstance(can, dict) else nodes
+
+
+def _system_scenario(raw, system, path):
+    """A scenario file of ``system`` as a runnable :class:`Scenario`.
+
+    The system's module ``robust_control_ros.<system>.configure`` reads it (the ``Configure`` contract of
+    :mod:`robust_control_ros.systems`): ``load_detail(raw, where, path)`` (the checked scenario),
+    ``ros_settings(section, detail, where)`` (its ``ros:`` section) and ``node_parameters(detail, ros)``;
+    ``NODES`` lists the executables.
     """
-    import importlib
-    system = raw['system']
-    configure = importlib.import_module(f'robust_control_ros.{system}.configure')
+    configure = systems.configure(system)
     where = path.stem if path is not None else 'scenario'
     detail = configure.load_detail(raw, where, path)
     ros = configure.ros_settings(raw.get('ros'), detail, where=f'{where}.ros')
     scenario = Scenario(name=detail.name, system=system, namespace=ros['namespace'], duration=detail.duration,
-                        sections={}, description=detail.description, path=path, nodes=configure.NODES,
-                        detail=detail, ros=ros)
+                        sections=getattr(detail, 'sections', {}), description=detail.description, path=path,
+                        nodes=tuple(configure.NODES), detail=detail, ros=ros)
     if scenario.execution == 'composed':
         try:
             scenario.with_execution('composed')

@@ -11,21 +11,24 @@ import importlib
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Protocol, Sequence, Tuple, runtime_checkable
 
-__all__ = ['System', 'SYSTEMS', 'system', 'ros_systems', 'own_schema_systems', 'composed_systems',
+__all__ = ['System', 'SYSTEMS', 'system', 'ros_systems', 'composed_systems',
            'batch_only_systems', 'campaign_systems', 'plant_models', 'can_models', 'node_default_scenarios', 'run_outputs',
-           'resolve', 'Configure', 'Runspec', 'PlantModel', 'CanModel']
+           'PLANT_NODES', 'node_reader', 'configure', 'resolve', 'Configure', 'Runspec', 'PlantModel', 'CanModel']
 
 
 @runtime_checkable
 class Configure(Protocol):
-    """``robust_control_ros.<system>.configure`` of a system with its own scenario schema.
+    """``robust_control_ros.<system>.configure``: what reads the system's scenario files (every ROS system).
 
     ``NODES`` lists the executables a separate run starts; ``load_detail`` checks the file once (every
     error a :class:`~robust_control_ros.errors.ConfigError` naming the field); ``ros_settings`` reads its
-    ``ros:`` section (namespace, execution, ...); ``node_parameters`` gives each node's ROS parameters.
+    ``ros:`` section (namespace, execution, ...); ``node_parameters`` gives each node's ROS parameters;
+    ``NODE_READERS`` maps a node to the reader of its nested parameter sections (what the node accepts: a node
+    started with a complete parameter file is checked by it, without reading the scenario file again).
     """
 
     NODES: Sequence[str]
+    NODE_READERS: Mapping[str, Any]
 
     def load_detail(self, raw: Mapping[str, Any], where: str, path: Any) -> Any: ...
 
@@ -55,7 +58,7 @@ class Runspec(Protocol):
 
 
 class PlantModel(Protocol):
-    """The plant simulator's model of a system (``robust_control_ros/ros/<system>_plant.py``).
+    """The plant simulator's model of a system (``robust_control_ros/ros/plants/<system>.py``).
 
     Built as ``Model(node, values)``; it creates its own publishers and services on the node.
     """
@@ -70,7 +73,7 @@ class PlantModel(Protocol):
 
 
 class CanModel(Protocol):
-    """The CAN bridge's model of a system (``robust_control_ros/ros/can_bridge_models.py``): how the plant's
+    """The CAN bridge's model of a system (``robust_control_ros/ros/plants/<system>.py``): how the plant's
     topics map onto the CiA 402 drives or the DBC board; built as ``Model(node, values)``."""
 
 
@@ -84,9 +87,6 @@ class System:
         The ``system:`` key of its scenario files and the name of its folder.
     ros : bool
         Its scenarios run over ROS 2 (``robust-control run``); False: batch only (see ``batch_call``).
-    own_schema : bool
-        Its scenario files are read by ``robust_control_ros.<name>.configure`` (:class:`Configure`); False for
-        the barrier, whose sections are read by :mod:`robust_control_ros.scenario` itself.
     composed : bool
         Its plant and controller can run in one composed loop (``execution: composed``).
     loader : str, optional
@@ -104,11 +104,13 @@ class System:
     campaign : bool
         ``robust-control sweep <name>`` runs robustness campaigns of it (:mod:`robust_control_ros.campaigns`,
         a shipped campaign file in ``config/campaigns/<name>.yaml``).
+    summary_table : str, optional
+        ``'module:function'`` giving, from a run's ``summary.json`` content, the system's own table that
+        ``robust-control run`` prints above the verdict (None: the verdict only).
     """
 
     name: str
     ros: bool = True
-    own_schema: bool = True
     composed: bool = False
     loader: Optional[str] = None
     batch_call: Optional[str] = None
@@ -117,33 +119,35 @@ class System:
     node_defaults: Mapping[str, str] = field(default_factory=dict)
     outputs: Tuple[str, ...] = ()
     campaign: bool = False
+    summary_table: Optional[str] = None
 
 
 #: Every system, in the order the documentation lists them.
 SYSTEMS = (
-    System('barrier', own_schema=False, composed=True,
-           plant_models={'barrier': 'robust_control_ros.ros.barrier_plant:BarrierPlantModel'},
-           can_model='robust_control_ros.ros.can_bridge_models:BarrierCanModel',
+    System('barrier', composed=True,
+           plant_models={'barrier': 'robust_control_ros.ros.plants.barrier:BarrierPlantModel'},
+           can_model='robust_control_ros.ros.plants.barrier:BarrierCanModel',
            node_defaults={'plant_simulator': 'barrier_open', 'barrier_controller': 'barrier_open'},
-           outputs=('design', 'angle.png', 'speed.png', 'current.png', 'duty.png'), campaign=True),
+           outputs=('design', 'angle.png', 'speed.png', 'current.png', 'duty.png'), campaign=True,
+           summary_table='robust_control_ros.barrier.report:run_summary_table'),
     System('pmsm', composed=True, loader='robust_control_ros.pmsm.scenarios:load_pmsm_scenario',
-           plant_models={'pmsm': 'robust_control_ros.ros.pmsm_plant:PmsmPlantModel'},
+           plant_models={'pmsm': 'robust_control_ros.ros.plants.pmsm:PmsmPlantModel'},
            node_defaults={'pmsm_hosm_controller': 'pmsm_s1'},
            outputs=('tracking.png', 'voltages.png', 'currents.png', 'load_torque.png'), campaign=True),
     System('ra_pkm', composed=True, loader='robust_control_ros.ra_pkm.scenarios:load_ra_pkm_scenario',
-           plant_models={'ra_pkm': 'robust_control_ros.ros.ra_pkm_plant:RaPkmPlantModel'},
-           can_model='robust_control_ros.ros.can_bridge_models:RaPkmCanModel',
+           plant_models={'ra_pkm': 'robust_control_ros.ros.plants.ra_pkm:RaPkmPlantModel'},
+           can_model='robust_control_ros.ros.plants.ra_pkm:RaPkmCanModel',
            node_defaults={'ra_pkm_controller': 'ra_pkm_s1', 'can_bridge': 'ra_pkm_s1_can',
                           'sim_drives': 'ra_pkm_s1_can_udp'},
            outputs=('torques.png', 'ee_error.png', 'prestress.png', 'ee_path.png', 'prestress_cases.png',
                     'records.npz'), campaign=True),
     System('visual_servo', composed=True,
            loader='robust_control_ros.visual_servo.scenarios:load_visual_servo_scenario',
-           plant_models={'visual_servo': 'robust_control_ros.ros.visual_servo_plant:VisualServoPlantModel'},
+           plant_models={'visual_servo': 'robust_control_ros.ros.plants.visual_servo:VisualServoPlantModel'},
            node_defaults={'feature_tracker': 'visual_servo_s1', 'visual_servo_controller': 'visual_servo_s1'},
            outputs=('image_trajectories.png', 'phi_error.png', 'torques.png', 'lyapunov.png'), campaign=True),
     System('identification', composed=True, loader='robust_control_ros.identification.scenarios:load_identification_scenario',
-           plant_models={'dc_rig': 'robust_control_ros.ros.rig_plant:RigPlantModel'},
+           plant_models={'dc_rig': 'robust_control_ros.ros.plants.identification:RigPlantModel'},
            node_defaults={'excitation_source': 'identification_locked'}),
     System('estimation', ros=False, loader='robust_control_ros.estimation.scenarios:load_estimation_scenario',
            batch_call="robust_control_ros.estimation.simulate.check('estimation_s1')", campaign=True),
@@ -170,11 +174,6 @@ def system(name):
 def ros_systems():
     """Names of the systems whose scenarios run over ROS 2."""
     return tuple(s.name for s in SYSTEMS if s.ros)
-
-
-def own_schema_systems():
-    """Names of the ROS systems whose scenario files their own ``configure`` module reads."""
-    return tuple(s.name for s in SYSTEMS if s.ros and s.own_schema)
 
 
 def composed_systems():
@@ -217,6 +216,41 @@ def run_outputs():
     for s in SYSTEMS:
         names.extend(n for n in s.outputs if n not in names)
     return tuple(names)
+
+
+#: Nodes that hold a system's plant (the simulator, the CAN bridge's simulated devices, the devices' own process):
+#: their ``plant.model`` parameter names the system.
+PLANT_NODES = ('plant_simulator', 'can_bridge', 'sim_drives')
+
+
+def node_reader(node, sections):
+    """The reader of one node's nested parameter ``sections`` (``NODE_READERS`` of the system's ``configure``), or
+    None if no system has one.  A plant node's system is the one whose record has its ``plant.model``."""
+    if node in PLANT_NODES:
+        model = (sections.get('plant') or {}).get('model')
+        owners = [s for s in SYSTEMS if model in s.plant_models]
+        node = 'plant_simulator'
+    else:
+        owners = [s for s in SYSTEMS if s.ros and node in configure(s.name).NODES]
+    if not owners:
+        return None
+    reader = getattr(configure(owners[0].name), 'NODE_READERS', {}).get(node)
+    if reader is None or node != 'plant_simulator':
+        return reader
+
+    def read_plant_node(values):        # the simulator holds every system's model; CAN nodes add a can section
+        from robust_control_ros import config_values as cv
+        cv.choice(values['plant']['model'], 'plant.model', tuple(plant_models()))
+        if 'can' in values:
+            from robust_control_ros.scenario import read_can_node_section
+            read_can_node_section(values['can'])
+        reader({key: value for key, value in values.items() if key != 'can'})
+    return read_plant_node
+
+
+def configure(name):
+    """``robust_control_ros.<name>.configure``: the module that reads system ``name``'s scenario files."""
+    return importlib.import_module(f'robust_control_ros.{name}.configure')
 
 
 def resolve(target):

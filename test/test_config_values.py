@@ -56,3 +56,11 @@ def test_merged_merges_nested_mappings_replaces_the_rest_and_shares_nothing():
     assert kept['wind'] == {'kind': 'constant'}
     assert cv.merged(base, None) == base and cv.merged(base, None) is not base
     assert cv.merged(3, {'a': 1}) == {'a': 1}
+
+
+def test_nested_recording_blocks_that_record_alike_close_in_any_order():
+    with cv.recorded_constraints() as outer:
+        with cv.recorded_constraints() as inner:      # both empty so far: equal dicts, different blocks
+            pass
+        cv.number(1.0, 'x', lo=0.0, unit='s')
+    assert 'x' in outer and inner == {}

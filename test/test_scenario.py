@@ -189,3 +189,12 @@ def test_a_file_that_is_not_a_yaml_mapping_is_refused_naming_the_file(loader, ki
     assert '\n' not in str(info.value)
     if loader == 'scenario':
         assert info.value.field == 'scenario'
+
+
+def test_barrier_sections_replaced_on_the_scenario_reach_the_node_parameters():
+    from dataclasses import replace
+    scenario = load_scenario('barrier_open')
+    plant = dict(scenario.sections['plant'], restitution=0.25)
+    changed = replace(scenario, sections=dict(scenario.sections, plant=plant))
+    assert changed.node_parameters()['plant_simulator']['plant.restitution'] == 0.25
+    assert scenario.node_parameters()['plant_simulator']['plant.restitution'] != 0.25

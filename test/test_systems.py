@@ -14,7 +14,7 @@ PACKAGE = Path(systems.__file__).resolve().parent
 
 @pytest.mark.parametrize('record', systems.SYSTEMS, ids=lambda s: s.name)
 def test_every_name_in_a_record_resolves(record):
-    targets = [record.loader, record.can_model, *record.plant_models.values()]
+    targets = [record.loader, record.can_model, record.summary_table, *record.plant_models.values()]
     for target in filter(None, targets):
         assert callable(systems.resolve(target)), target
     for node, scenario in record.node_defaults.items():
@@ -26,9 +26,8 @@ def test_every_name_in_a_record_resolves(record):
 def test_every_ros_system_keeps_the_contracts(record):
     runspec = importlib.import_module(f'robust_control_ros.{record.name}.runspec')
     assert isinstance(runspec, systems.Runspec)
-    if record.own_schema:
-        configure = importlib.import_module(f'robust_control_ros.{record.name}.configure')
-        assert isinstance(configure, systems.Configure)
+    configure = importlib.import_module(f'robust_control_ros.{record.name}.configure')
+    assert isinstance(configure, systems.Configure)
 
 
 @pytest.mark.parametrize('record', [s for s in systems.SYSTEMS if s.ros], ids=lambda s: s.name)
@@ -50,7 +49,8 @@ def test_a_run_writes_no_file_its_record_does_not_list(record):
 
 def test_the_old_registries_are_the_registry():
     from robust_control_ros import scenario
-    from robust_control_ros.ros import bringup, can_bridge_models, scenario_params
+    from robust_control_ros.ros import bringup, scenario_params
+    from robust_control_ros.ros.plants import can_common
     assert scenario.SYSTEMS == systems.ros_systems()
     assert scenario.COMPOSED_SYSTEMS == systems.composed_systems()
     assert scenario.BATCH_ONLY == systems.batch_only_systems()
@@ -59,7 +59,7 @@ def test_the_old_registries_are_the_registry():
     assert set(systems.can_models()) == {'barrier', 'ra_pkm'}
     from robust_control_ros.nodes import plant_simulator
     assert plant_simulator.MODELS == systems.plant_models()
-    assert can_bridge_models.can_model.__module__ == 'robust_control_ros.ros.can_bridge_models'
+    assert can_common.can_model.__module__ == 'robust_control_ros.ros.plants.can_common'
 
 
 def test_an_unknown_system_is_named():

@@ -9,13 +9,20 @@ import math
 from pathlib import Path
 
 from robust_control_ros import config_values as cv
-from robust_control_ros.config_values import flatten, unflatten  # noqa: F401 (re-exported for the nodes)
-from robust_control_ros.barrier.control import make_controller
+from robust_control_ros.config_values import flatten, unflatten
+from robust_control_ros.barrier.control import CONTROLLER_KINDS, make_controller
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.plant import BarrierPlant
 from robust_control_ros.barrier.reference import BarrierReference
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
+
+__all__ = ['PLANT_MODES', 'SPEED_SENSORS', 'REFERENCE_KINDS', 'FRESH_DESIGN', 'FEEDFORWARDS',
+           'FOLLOWING_ERROR_DEFAULTS', 'CONTROLLER_NODE_KEYS', 'resolve_plant', 'plant_params',
+           'FOLLOWING_ERROR_RANGES', 'resolve_controller', 'resolve_reference', 'design_path',
+           'load_reference_design', 'resolve_sections', 'build_plant', 'build_controller', 'build_reference',
+           'controller_parts', 'NODES', 'BarrierScenario', 'load_detail', 'ros_settings', 'node_parameters',
+           'NODE_READERS', 'flatten', 'unflatten']
 
 PLANT_MODES = ('switched', 'paper_avg', 'ideal_avg')
 SPEED_SENSORS = ('ideal', 'enc')
@@ -243,12 +250,95 @@ def controller_parts(params, sections, duration, design=None):
     return law, reference, design
 
 
-def node_parameters(scenario):
-    """ROS parameters of the barrier nodes for ``scenario``: ``{node: {dotted name: value}}``."""
-    sections = scenario.sections
+# -- the scenario file (the Configure contract of robust_control_ros.systems) ------------------------------------
+#: Executables of a separate run, in start order.
+NODES = ('plant_simulator', 'barrier_controller')
+_TOP_REQUIRED = ('name', 'system', 'namespace', 'duration', 'params', 'plant', 'controller', 'reference')
+_TOP_OPTIONAL = ('description', 'extends', 'ros')
+
+
+@dataclasses.dataclass(frozen=True)
+class BarrierScenario:
+    """A checked barrier scenario file.
+
+    Attributes
+    ----------
+    name, description, namespace : str
+    duration : float
+        Plant time recorded after the start request, s.
+    sections : dict
+        ``params``, ``plant``, ``controller``, ``reference``, every value resolved (:func:`resolve_sections`).
+    cases : tuple
+        Empty: a barrier scenario is one run (its plant errors are in ``plant.mismatch``).
+    """
+
+    name: str
+    description: str
+    namespace: str
+    duration: float
+    sections: dict
+    cases: tuple = ()
+
+
+def load_detail(raw, where, path):
+    """Check a barrier scenario file (``extends`` already merged) and resolve its sections.
+
+    The fields are named as in the file, from its top (``controller.k_p``), whatever ``where`` says: a barrier
+    file has one schema, the paper's (Sec. IV).  ``path`` (or None) locates design directories named relative to
+    the file.
+    """
+    cv.section(raw, '', required=_TOP_REQUIRED, optional=_TOP_OPTIONAL)
+    name = raw['name']
+    if not isinstance(name, str) or not name:
+        raise ConfigError('name', f'must be a non-empty string, got {name!r}')
+    namespace = raw['namespace']
+    if not (isinstance(namespace, str) and namespace.startswith('/') and len(namespace) > 1):
+        raise ConfigError('namespace', f'must be an absolute ROS namespace such as "/barrier", got {namespace!r}')
+    duration = cv.number(raw['duration'], 'duration', lo=0.0, hi=3600.0, lo_open=True, unit='s')
+    sections = resolve_sections(raw, duration, base_dir=Path(path).parent if path is not None else None)
+    return BarrierScenario(name=name, description=str(raw.get('description', '')), namespace=namespace,
+                           duration=duration, sections=sections)
+
+
+def ros_settings(section, detail, where='ros'):
+    """The checked ``ros:`` section: ``execution`` (``separate`` or ``composed``), and the file's namespace."""
+    from robust_control_ros.lockstep import EXECUTIONS
+    section = cv.section(section or {}, 'ros', optional=('execution',))
+    return {'namespace': detail.namespace,
+            'execution': cv.choice(section.get('execution', 'separate'), 'ros.execution', EXECUTIONS)}
+
+
+def node_parameters(detail, ros=None):
+    """ROS parameters of the barrier nodes: ``{node: {dotted name: value}}``."""
+    sections = detail.sections
     return {
         'plant_simulator': flatten({'params': sections['params'], 'plant': sections['plant']}),
         'barrier_controller': flatten({'params': sections['params'],
                                        'controller': dict(FOLLOWING_ERROR_DEFAULTS, **sections['controller']),
-                                       'reference': dict(sections['reference'], duration=scenario.duration)}),
+                                       'reference': dict(sections['reference'], duration=detail.duration)}),
     }
+
+
+def _read_plant_node(sections):
+    params = BarrierParams.from_mapping(sections['params'], where='params')
+    plant_params(params, resolve_plant(sections['plant']))
+
+
+def _read_controller_node(sections):
+    params = BarrierParams.from_mapping(sections['params'], where='params')
+    reference = dict(sections['reference'])
+    duration = cv.number(reference.pop('duration', None), 'reference.duration', lo=0.0, hi=3600.0, lo_open=True,
+                         unit='s')
+    if cv.choice(reference.get('kind'), 'reference.kind', REFERENCE_KINDS) == 'design':
+        cv.section(reference, 'reference', required=('kind', 'design'))   # the node loads and checks the design
+    else:
+        resolve_reference(reference, params, duration)
+    controller = sections['controller']
+    cv.choice(controller.get('kind'), 'controller.kind', CONTROLLER_KINDS)
+    resolve_controller(controller, params, skip_design_point=True)
+
+
+#: Node -> the reader of its nested parameter sections (a node started with a complete parameter file is checked
+#: by it alone, without the scenario file: :mod:`robust_control_ros.ros.scenario_params`); a scenario file is
+#: checked by :func:`load_detail`.
+NODE_READERS = {'plant_simulator': _read_plant_node, 'barrier_controller': _read_controller_node}

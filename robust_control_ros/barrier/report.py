@@ -13,6 +13,9 @@ from robust_control_ros.barrier.plant import Impact
 from robust_control_ros.barrier.topics import FAULT_CODES
 from robust_control_ros.records import as_table, controller_faults, last_match, stamp_keys
 
+__all__ = ['OpeningRecord', 'opening_record_from_rows', 'opening_summary', 'opening_criteria', 'plot_opening',
+           'SUMMARY_ROWS', 'run_summary_table', 'summary_table']
+
 
 @dataclass
 class OpeningRecord:
@@ -228,6 +231,12 @@ SUMMARY_ROWS = (
     ('final_angle_deg', 'final angle', 'deg', '{:.2f}'),
     ('speed_peaks', 'speed peaks (1 = no oscillation)', '', '{}'),
 )
+
+
+def run_summary_table(summary):
+    """:func:`summary_table` of a run's ``summary.json`` content, or None when it has no figures (a run that
+    stopped early)."""
+    return summary_table(summary['metrics']) if 'metrics' in summary else None
 
 
 def summary_table(metrics):

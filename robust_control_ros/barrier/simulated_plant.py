@@ -1,6 +1,6 @@
 """The simulated boom barrier as a loop drives it: driver, motor, bar, measurement and ground-truth row, no rclpy.
 
-:mod:`robust_control_ros.ros.barrier_plant` adapts it to topics; the composed loop calls it directly.  The
+:mod:`robust_control_ros.ros.plants.barrier` adapts it to topics; the composed loop calls it directly.  The
 command is the duty δ ∈ [0, 1] of the period; the safe command δ = 0 (a unidirectional driver's "off").
 """
 import math
@@ -9,8 +9,34 @@ from robust_control_ros.barrier import topics
 from robust_control_ros.barrier.configure import build_plant
 from robust_control_ros.errors import CommandError
 
+__all__ = ['SAFE', 'joint_values', 'SimulatedBarrier']
+
 #: The safe command: zero duty.
 SAFE = (0.0,)
+
+
+def joint_values(params, theta_m, omega_m, torque_m):
+    """The ``joint_states`` values of the motor shaft and, through the gear, the bar.
+
+    Parameters
+    ----------
+    params : BarrierParams
+        Gear ratio ``N_g`` and gear efficiency ``eta``.
+    theta_m, omega_m, torque_m : float
+        Motor angle (rad), speed (rad/s) and torque k_t i_a (N m).
+
+    Returns
+    -------
+    position, velocity, effort : tuple of float
+        Each (motor, bar): (θ_m, θ_m N_g) rad, (ω_m, ω_m N_g) rad/s, (τ_m, τ_m η / N_g) N m.
+
+    Notes
+    -----
+    The one place of this mapping: :meth:`SimulatedBarrier.measure` (the plant simulator, the composed loop) and
+    the CAN bridge's barrier model (:mod:`robust_control_ros.ros.plants.barrier`) both give their values by it.
+    """
+    n_g = params.N_g
+    return (theta_m, theta_m * n_g), (omega_m, omega_m * n_g), (torque_m, torque_m * params.eta / n_g)
 
 
 class SimulatedBarrier:
@@ -42,10 +68,8 @@ class SimulatedBarrier:
     def measure(self):
         """``(position, velocity, effort)`` of the joints (motor, bar): angles, rates and torques at t_k."""
         measured = self.plant.measure()
-        p = self.params
-        torque = p.k_t * self._last_record.i_mean if self._last_record is not None else 0.0
-        return ((measured.theta_m, measured.theta_m * p.N_g), (measured.omega_m, measured.omega_m * p.N_g),
-                (torque, torque * p.eta / p.N_g))
+        torque = self.params.k_t * self._last_record.i_mean if self._last_record is not None else 0.0
+        return joint_values(self.params, measured.theta_m, measured.omega_m, torque)
 
     def step(self, command, stamp_ns):
         """Drive the period with duty ``command[0]``; the period's ``plant_state`` row

@@ -4,7 +4,7 @@ An identification run (``config/scenarios/identification_*.yaml``, schema in
 :mod:`robust_control_ros.identification.scenarios`) has three nodes:
 
 * ``plant_simulator`` — the barrier's gear-motor on the identification rig (model ``dc_rig``,
-  :mod:`robust_control_ros.ros.rig_plant`, the :class:`~robust_control_ros.estimation.rig.RigPlant` at the
+  :mod:`robust_control_ros.ros.plants.identification`, the :class:`~robust_control_ros.estimation.rig.RigPlant` at the
   rig's 2 kHz), or the package's PMSM (model ``pmsm``) for the d-axis injection run;
 * ``excitation_source`` — answers each measurement with the next command of the experiment's schedule, in
   lock-step (voltage steps / staircase, or the dq current loops with the injected i_d*);
@@ -18,9 +18,13 @@ refuse their parameters fails at load, and the ranges, units and choices of thos
 parameter descriptors (:func:`robust_control_ros.config_values.recorded_constraints`).
 """
 from robust_control_ros import config_values as cv
-from robust_control_ros.config_values import flatten
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.lockstep import KEYS as LOCKSTEP_KEYS, lockstep_settings
+
+__all__ = ['NODES', 'ROS_KEYS', 'DEFAULT_VOLTAGE_LIMIT', 'PMSM_VOLTAGE_LIMIT', 'PMSM_SUBSTEP', 'PUBLISH_PERIOD',
+           'PLANT_MODELS', 'EXCITATION_KINDS', 'ESTIMATOR_RANGES', 'NOISE_UNITS', 'load_detail', 'ros_settings',
+           'node_sections', 'node_parameters', 'check_node_sections', 'NODE_READERS', 'resolve_rig', 'rig_plant',
+           'excitation_settings', 'resolve_estimator']
 
 #: Nodes of an identification scenario, in start order.
 NODES = ('plant_simulator', 'excitation_source', 'parameter_estimator')
@@ -90,15 +94,13 @@ def node_sections(scenario, ros):
 
 
 def node_parameters(scenario, ros):
-    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each node's read as the node
-    reads them (:func:`check_node_sections`)."""
-    sections = node_sections(scenario, ros)
-    check_node_sections(sections)
-    return {node: flatten(values) for node, values in sections.items()}
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each node's sections read as
+    the node reads them (:data:`NODE_READERS`)."""
+    return cv.checked_node_parameters(node_sections(scenario, ros), NODE_READERS)
 
 
 def check_node_sections(sections):
-    """Read every node's sections with the readers below, as the nodes read their parameters.
+    """Read every node's sections with :data:`NODE_READERS`, as the nodes read their parameters.
 
     The plant simulator's ``plant.model`` picks the reader of its ``params`` and ``plant`` sections (the rig's, or
     the PMSM's of :mod:`robust_control_ros.pmsm.configure`); the excitation source's ``excitation`` (and for the
@@ -109,7 +111,10 @@ def check_node_sections(sections):
     ConfigError
         Naming the parameter a node would refuse.
     """
-    plant = sections['plant_simulator']
+    cv.checked_node_parameters(sections, NODE_READERS)
+
+
+def _read_plant_node(plant):
     model = cv.choice(plant['plant'].get('model'), 'plant.model', PLANT_MODELS)
     if model == 'dc_rig':
         from robust_control_ros.barrier.params import BarrierParams
@@ -117,13 +122,23 @@ def check_node_sections(sections):
         resolve_rig(plant['plant'])
     else:
         from robust_control_ros.pmsm import configure as pmsm_configure
-        pmsm_configure.motor_params(plant['params'])
-        pmsm_configure.resolve_plant(plant['plant'])
-    source = sections['excitation_source']
+        pmsm_configure.NODE_READERS['plant_simulator'](plant)
+
+
+def _read_source_node(source):
     if excitation_settings(source['excitation'])['kind'] == 'd_injection':
         from robust_control_ros.pmsm.params import MotorParams
         MotorParams.from_mapping(source['motor'], where='motor')
-    resolve_estimator(sections['parameter_estimator']['estimator'])
+
+
+def _read_estimator_node(estimator):
+    resolve_estimator(estimator['estimator'])
+
+
+#: Node -> the reader of its nested parameter sections (a node started with a complete parameter file is checked
+#: by it alone, without the scenario file: :mod:`robust_control_ros.ros.scenario_params`).
+NODE_READERS = {'plant_simulator': _read_plant_node, 'excitation_source': _read_source_node,
+                'parameter_estimator': _read_estimator_node}
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------

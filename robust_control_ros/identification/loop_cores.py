@@ -1,6 +1,6 @@
 """The identification rig and the excitation source as a loop drives them: plain objects, no rclpy.
 
-The separate nodes (``plant_simulator`` with the ``dc_rig`` model, :mod:`robust_control_ros.ros.rig_plant`, and
+The separate nodes (``plant_simulator`` with the ``dc_rig`` model, :mod:`robust_control_ros.ros.plants.identification`, and
 ``excitation_source``, :mod:`robust_control_ros.nodes.excitation_source`) adapt these objects to topics; the composed
 loop (:mod:`robust_control_ros.ros.loop_worker`) calls them directly, built from the same node parameters, so both
 execution modes run the same objects.

@@ -26,29 +26,20 @@ duty 0 and an ERROR on /diagnostics; the controller never jumps ahead on its ref
 import time
 
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import Trigger
 
 from robust_control_ros.barrier import topics
 from robust_control_ros.barrier.configure import unflatten
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.supervised import SupervisedBarrierController
 from robust_control_ros.errors import CommandError, ConfigError
-from robust_control_ros.ros.composed import call_core
-from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import (ERROR, WARN, DiagnosticsReporter, locked_subscription,
-                                                scenario_peers)
-from robust_control_ros.ros.latency import LatencyWindow
-from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
-from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
-from robust_control_ros.ros.scenario_params import declare_scenario_parameters
-from robust_control_ros.ros.timing import LoopStats
-from robust_control_ros.ros.watchdog import InputWatchdog
+from robust_control_ros.ros.controller_node import ControllerNode
+from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns
+from robust_control_ros.ros.node_main import main_for
+
+__all__ = ['BarrierController', 'main']
 
 
-class BarrierController(Node):
+class BarrierController(ControllerNode):
     """ROS adapter of :class:`robust_control_ros.barrier.supervised.SupervisedBarrierController`.
 
     Parameters
@@ -58,53 +49,24 @@ class BarrierController(Node):
         forwards services and gain changes to it and publishes its outputs.  None (default): on topics.
     """
 
+    COMMAND_LABELS = topics.COMMAND_LABELS
+    STATE_LABELS = topics.CONTROLLER_STATE_LABELS
+    SAFE = (0.0,)
+    STATUS_EVERY = 10
+
     def __init__(self, composed=None):
-        super().__init__('barrier_controller', **DEFERRED_SERVICES)
-        scenario, values = declare_scenario_parameters(self, 'barrier_controller',
-                                                       read_only_prefixes=('params.', 'reference.'))
-        self.parameter_values = values
+        super().__init__('barrier_controller', composed, read_only_prefixes=('params.', 'reference.'))
+        values = self.parameter_values
         self.params = BarrierParams.from_mapping(unflatten(values, 'params'), where='params')
         self.period = self.tau = self.params.T
-        self.diagnostics = DiagnosticsReporter(self, 'controller')
-        self.core = SupervisedBarrierController(self.params, values, self._report_fault, log=self.get_logger().info)
-        self.composed = composed
+        self.core = SupervisedBarrierController(self.params, values, self.report_fault, log=self.get_logger().info)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-
-        self.source_lock = None
-        if composed is None:
-            self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
-            self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
-            self.source_lock = locked_subscription(self, self.diagnostics, JointState, 'joint_states',
-                                                   self.on_measurement, CONTROL_QOS, scenario_peers(self, scenario))
-        else:
-            composed.batch(self, 'commands', topics.COMMAND_LABELS)
-            composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
-            composed.attach('controller', self.diagnostics)
-
-        self.watchdog = InputWatchdog('joint_states', self.core.config['measurement_timeout'], armed=False)
-        self.stats = LoopStats(self.period) if composed is None else composed.stats
-        self.diagnostics.add_loop('loop', self.stats)
-        if composed is None:
-            self.create_timer(self.period, self.check_watchdog)
-            self.diagnostics.add_watchdog(self.watchdog)
         self._finished = 0
-        self.latency = LatencyWindow()  # joint_states stamp -> received here, one DDS hop
-        open_services(self, ((Trigger, '~/open', self.on_open),
-                             (Trigger, '~/close', self.on_close)), hold=composed is not None)
-        self.get_logger().info(f'{self.core.config["kind"]} controller ready (scenario {scenario.name})'
+        self.wire(self.core, self.period, self.core.config['measurement_timeout'], self.on_measurement,
+                  (('~/open', self.on_open), ('~/close', self.on_close)), watchdog_period=self.period)
+        self.get_logger().info(f'{self.core.config["kind"]} controller ready (scenario {self.scenario.name})'
                                + (', in a composed loop' if composed is not None else '')
                                + '; call ~/open to start an opening')
-
-    def _report_fault(self, key, text, error):
-        self.diagnostics.fault(key, text, level=ERROR if error else WARN)
-
-    def _core(self, method, *args):
-        """``method(*args)`` of the controller core: this node's, or the composed loop's between two ticks."""
-        return call_core(self.composed, self.core, 'controller', method, *args)
-
-    @property
-    def active(self):
-        return self.core.active
 
     def _on_set_parameters(self, parameters):
         """Accept a gain change only if the whole controller section still builds (names the bad field)."""
@@ -116,7 +78,7 @@ class BarrierController(Node):
         try:
             timeout = self.core.reconfigure(values)         # builds it here first: a bad field is named at once
             if self.composed is not None:
-                self._core('reconfigure', values)
+                self.call_supervisor('reconfigure', values)
         except (ConfigError, TimeoutError, RuntimeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.watchdog.timeout_s = timeout
@@ -124,24 +86,11 @@ class BarrierController(Node):
 
     # -- services -------------------------------------------------------------------------------
     def on_open(self, request, response):
-        if self.source_lock is not None:     # a new run: the measurements' publisher is chosen anew
-            self.source_lock.reset()
-        try:
-            response.success, response.message = self._core('open')
-        except (TimeoutError, RuntimeError) as exc:
-            response.success, response.message = False, str(exc)
-        return response
+        return self.start_service('open', response)
 
     def on_close(self, request, response):
-        try:
-            was_active = self._core('close')
-        except (TimeoutError, RuntimeError) as exc:
-            response.success, response.message = False, str(exc)
-            return response
-        response.success = False
-        response.message = ('opening aborted, duty 0; ' if was_active else '') + \
-            'the closing manoeuvre is not modelled (only the opening is, spec section 0)'
-        return response
+        closing = 'the closing manoeuvre is not modelled (only the opening is in scope)'
+        return self.stop_service('close', response, f'opening aborted, duty 0; {closing}', closing, success=False)
 
     # -- loop -------------------------------------------------------------------------------------
     def on_measurement(self, msg):
@@ -155,27 +104,10 @@ class BarrierController(Node):
             measurement, rejected = None, exc
         clock_ns = self.get_clock().now().nanoseconds
         answer = self.core.sample(stamp_ns, measurement, now, clock_ns, rejected=rejected)
-        if answer is None:
-            return
-        if rejected is None:
-            self.watchdog.feed(now)
-            self.latency.add(clock_ns - stamp_ns)
-        if self.core.finished > self._finished:
+        if answer is not None and self.core.finished > self._finished:
             self._finished = self.core.finished
             self.get_logger().info('opening finished: duty 0')
-        command, row = answer
-        self.command_pub.publish(to_multiarray(command, topics.COMMAND_LABELS))
-        self.state_pub.publish(to_multiarray(row, topics.CONTROLLER_STATE_LABELS))
-        if rejected is None:
-            self.stats.record(wake_ns, wake_ns, time.monotonic_ns())
-            if self.latency.count % 10 == 0:
-                for key, value in self.latency.snapshot('measurement_latency').items():
-                    self.diagnostics.set_value(key, value)
-
-    def check_watchdog(self):
-        if self.core.check_stale(time.monotonic()):
-            self.watchdog.is_stale(time.monotonic())   # count the trip
-            self.command_pub.publish(to_multiarray([0.0], topics.COMMAND_LABELS))
+        self.answer(answer, wake_ns, now, latency_ns=clock_ns - stamp_ns, rejected=rejected, record=rejected is None)
 
 
 main = main_for(BarrierController)

@@ -1,6 +1,6 @@
 """can_bridge: the controller's commands to CAN devices and their feedback back, on the plant simulator's topics.
 
-A managed (lifecycle) node around :class:`robust_control_ros.can.bridge.CanBridge` (issue 8 part 2):
+A managed (lifecycle) node around :class:`robust_control_ros.can.bridge.CanBridge`:
 
 * **configure** opens the bus of ``can.config`` (``config/can/<name>.yaml`` or a path), reads the EDS files,
   maps the PDOs and starts NMT; with ``can.simulate`` it first starts the simulated devices in this process
@@ -57,7 +57,6 @@ from std_srvs.srv import Trigger
 
 from robust_control_ros.can.bridge import CanBridge
 from robust_control_ros.errors import CommandError, ConfigError
-from robust_control_ros.ros.can_bridge_models import can_model, remember_stamp
 from robust_control_ros.can.fault_injection import FAULT_INJECTIONS, inject_fault
 from robust_control_ros.ros.can_loop import bus_config_for, configure_bridge
 from robust_control_ros.ros.composed import request_plant_reset
@@ -67,10 +66,13 @@ from robust_control_ros.ros.diagnostics import (ERROR, OK, WARN, DiagnosticsRepo
 from robust_control_ros.ros.latency import LatencyWindow
 from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.ros.parameters import ParameterSpec
+from robust_control_ros.ros.plants.can_common import can_model, remember_stamp
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
+
+__all__ = ['CanBridgeNode', 'main']
 
 
 EXTRA_SPECS = (

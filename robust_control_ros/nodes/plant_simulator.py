@@ -1,7 +1,7 @@
 """plant_simulator: a simulated plant behind the same topics as the hardware bridge.
 
-The parameter ``plant.model`` picks the plant: ``barrier`` (:mod:`robust_control_ros.ros.barrier_plant`)
-or ``pmsm`` (:mod:`robust_control_ros.ros.pmsm_plant`).  The simulator is the clock of the loop, as the
+The parameter ``plant.model`` picks the plant: ``barrier``, ``pmsm``, ``ra_pkm``, ``visual_servo`` or ``dc_rig``
+(one module per system in :mod:`robust_control_ros.ros.plants`).  The simulator is the clock of the loop, as the
 mains is on the barrier's driver and the PWM carrier on a drive: every period it publishes the
 measurement of t_k on ``joint_states`` (and what else the model measures), waits up to
 ``plant.command_wait`` for the controller's reply on ``commands``, integrates the period
@@ -42,6 +42,8 @@ from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
 from robust_control_ros.ros.watchdog import InputWatchdog
+
+__all__ = ['PlantSimulator', 'MODELS', 'COMPOSED_MODELS', 'main']
 
 
 #: ``plant.model`` -> the class behind it ("module:Class", from the registry of systems), imported only when

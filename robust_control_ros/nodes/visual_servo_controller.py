@@ -27,25 +27,19 @@ import time
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import Trigger
 
-from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros import config_values as cv
-from robust_control_ros.ros.composed import call_core
-from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns, to_multiarray
-from robust_control_ros.ros.diagnostics import (ERROR, WARN, DiagnosticsReporter, locked_subscription,
-                                                scenario_peers)
-from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
-from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
-from robust_control_ros.ros.scenario_params import declare_scenario_parameters
-from robust_control_ros.ros.timing import LoopStats
-from robust_control_ros.ros.watchdog import InputWatchdog
+from robust_control_ros.errors import CommandError, ConfigError
+from robust_control_ros.ros.controller_node import ControllerNode
+from robust_control_ros.ros.conversions import from_joint_state, stamp_to_ns
+from robust_control_ros.ros.node_main import main_for
+from robust_control_ros.ros.qos import CONTROL_QOS
 from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.configure import REFERENCE_SOURCES, checked_phi_d
 from robust_control_ros.visual_servo.supervised import BRAKED, SupervisedVisualServoController
+
+__all__ = ['VisualServoController', 'main']
 
 _NAN = float('nan')
 #: parameters that may change at run time; every other one is fixed at start-up
@@ -72,7 +66,7 @@ def phi_of(msg):
     return values[:3], float(values[3])
 
 
-class VisualServoController(Node):
+class VisualServoController(ControllerNode):
     """ROS adapter of :class:`robust_control_ros.visual_servo.supervised.SupervisedVisualServoController`.
 
     Parameters
@@ -83,49 +77,25 @@ class VisualServoController(Node):
         no ``phi`` subscription, no watchdog timer (the loop owns the timing).  None (default): on topics.
     """
 
+    INPUT = 'phi'
+    COMMAND_LABELS = topics.COMMAND_LABELS
+    STATE_LABELS = topics.CONTROLLER_STATE_LABELS
+    SAFE = BRAKED
+
     def __init__(self, composed=None):
-        super().__init__('visual_servo_controller', **DEFERRED_SERVICES)
         prefixes = ('controller.', 'reference.kind', 'reference.step', 'reference.center', 'reference.sin',
                     'reference.cos', 'reference.period')
-        scenario, values = declare_scenario_parameters(self, 'visual_servo_controller', read_only_prefixes=prefixes)
-        self.parameter_values = values
-        self.composed = composed
-        self.diagnostics = DiagnosticsReporter(self, 'controller')
-        self.supervised = SupervisedVisualServoController(values, self._report)
+        super().__init__('visual_servo_controller', composed, read_only_prefixes=prefixes)
+        self.supervised = SupervisedVisualServoController(self.parameter_values, self.report_fault)
         self.core = self.supervised.core
         self.config = self.supervised.config
         self.Ts = self.tau = self.supervised.Ts
         self.add_on_set_parameters_callback(self._on_set_parameters)
-
-        self.source_lock = None
-        if composed is None:
-            self.command_pub = self.create_publisher(Float64MultiArray, 'commands', PUBLISH_QOS)
-            self.state_pub = self.create_publisher(Float64MultiArray, 'controller_state', PUBLISH_QOS)
-            self.source_lock = locked_subscription(self, self.diagnostics, JointState, 'phi',
-                                                   self.on_phi, CONTROL_QOS, scenario_peers(self, scenario))
-        else:
-            composed.batch(self, 'commands', topics.COMMAND_LABELS)
-            composed.batch(self, 'controller_state', topics.CONTROLLER_STATE_LABELS)
-            composed.attach('controller', self.diagnostics)
+        self.wire(self.supervised, self.Ts, self.config['measurement_timeout'], self.on_phi,
+                  (('~/start', self.on_start), ('~/stop', self.on_stop)))
         self.create_subscription(JointState, 'reference', self.on_reference, CONTROL_QOS)
-
-        timeout = self.config['measurement_timeout']
-        self.watchdog = InputWatchdog('phi', timeout, armed=False)
-        self.stats = LoopStats(self.Ts) if composed is None else composed.stats
-        self.diagnostics.add_loop('loop', self.stats)
-        if composed is None:
-            self.diagnostics.add_watchdog(self.watchdog)
-            self.create_timer(timeout / 2.0, self.check_watchdog)
-        self._command_msg = to_multiarray([0.0] * len(topics.COMMAND_LABELS), topics.COMMAND_LABELS)
-        self._state_msg = to_multiarray([_NAN] * len(topics.CONTROLLER_STATE_LABELS),
-                                        topics.CONTROLLER_STATE_LABELS)
-        open_services(self, ((Trigger, '~/start', self.on_start),
-                             (Trigger, '~/stop', self.on_stop)), hold=composed is not None)
         self.get_logger().info(f'law (15) at {1.0 / self.Ts:.4g} Hz, set-point from {self.core.source}, '
-                               f'scenario {scenario.name}; call ~/start to run')
-
-    def _report(self, key, text, error):
-        self.diagnostics.fault(key, text, level=ERROR if error else WARN)
+                               f'scenario {self.scenario.name}; call ~/start to run')
 
     def _on_set_parameters(self, parameters):
         """Accept a new ``reference.source`` or ``reference.phi_d`` if it is valid (read-only ones rclpy refuses)."""
@@ -140,42 +110,25 @@ class VisualServoController(Node):
         for p in parameters:
             try:
                 if p.name == 'reference.source':
-                    self._core('set_source', p.value)
+                    self.call_supervisor('set_source', p.value)
                 elif p.name == 'reference.phi_d':
-                    self._core('set_phi_d', 'parameter', checked_phi_d(p.value).tolist())
+                    self.call_supervisor('set_phi_d', 'parameter', checked_phi_d(p.value).tolist())
             except (TimeoutError, RuntimeError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
-    def _core(self, method, *args):
-        """``method(*args)`` of the supervised controller: this node's, or the composed loop's between two ticks."""
-        return call_core(self.composed, self.supervised, 'controller', method, *args)
-
     # -- services ----------------------------------------------------------------------------------------------
     def on_start(self, request, response):
-        if self.source_lock is not None:     # a new run: the measurements' publisher is chosen anew
-            self.source_lock.reset()
-        try:
-            response.success, response.message = self._core('start')
-        except (TimeoutError, RuntimeError) as exc:
-            response.success, response.message = False, str(exc)
-        return response
+        return self.start_service('start', response)
 
     def on_stop(self, request, response):
-        try:
-            was = self._core('stop')
-        except (TimeoutError, RuntimeError) as exc:
-            response.success, response.message = False, str(exc)
-            return response
-        response.success = True
-        response.message = 'stopped: no torque is commanded' if was else 'was idle'
-        return response
+        return self.stop_service('stop', response, 'stopped: no torque is commanded', 'was idle')
 
     # -- inputs ------------------------------------------------------------------------------------------------
     def on_reference(self, msg):
         try:
             position, _, _ = from_joint_state(msg, topics.REFERENCE_NAMES, field='reference')
-            self._core('set_phi_d', 'topic', checked_phi_d(position, 'reference').tolist())
+            self.call_supervisor('set_phi_d', 'topic', checked_phi_d(position, 'reference').tolist())
         except (CommandError, ConfigError) as exc:
             self.diagnostics.fault('rejected_reference', f'{exc}; the previous set-point is kept')
         except (TimeoutError, RuntimeError) as exc:
@@ -190,26 +143,13 @@ class VisualServoController(Node):
             rejected = None
         except CommandError as exc:
             phi, status, rejected = np.full(3, _NAN), _NAN, str(exc)
-        answer = self.supervised.sample(stamp_ns, phi, status, now, self.get_clock().now().nanoseconds,
-                                        rejected=rejected)
-        if answer is None:          # a repeated, old or impossible stamp: not answered
-            return
-        if rejected is None:
-            self.watchdog.feed(now)
-        command, row = answer
-        self._command_msg.data = array.array('d', command)
-        self.command_pub.publish(self._command_msg)
-        self._state_msg.data = array.array('d', row)
-        self.state_pub.publish(self._state_msg)
-        if self.supervised.active:
-            self.stats.record(wake_ns, wake_ns, time.monotonic_ns())
+        clock_ns = self.get_clock().now().nanoseconds
+        answer = self.supervised.sample(stamp_ns, phi, status, now, clock_ns, rejected=rejected)
+        # a repeated, old or impossible stamp is not answered (None)
+        self.answer(answer, wake_ns, now, latency_ns=clock_ns - stamp_ns, rejected=rejected,
+                    record=self.supervised.active)
 
-    def check_watchdog(self):
-        if not self.supervised.check_stale(time.monotonic()):
-            return
-        self.watchdog.is_stale(time.monotonic())        # count the trip
-        self._command_msg.data = array.array('d', BRAKED)
-        self.command_pub.publish(self._command_msg)
+    def on_stale(self):
         self._state_msg.data = array.array('d', self.supervised.stale_row(self.get_clock().now().nanoseconds))
         self.state_pub.publish(self._state_msg)
 

@@ -28,7 +28,6 @@ import math
 import numpy as np
 
 from robust_control_ros import config_values as cv
-from robust_control_ros.config_values import flatten
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.lockstep import KEYS as LOCKSTEP_KEYS, lockstep_settings
 from robust_control_ros.pmsm.controller_a import SchemeAController
@@ -39,6 +38,12 @@ from robust_control_ros.pmsm.plant import PmsmPlant
 from robust_control_ros.pmsm.reference import ReferenceLimits, cos_squared_reference, reference_peaks
 from robust_control_ros.pmsm.scenarios import LOAD_KINDS, LOAD_RANGES, SCHEMES, load_value
 from robust_control_ros.pmsm.torque_estimator import CHAPTER_LAMBDAS, TorqueEstimator
+
+__all__ = ['NODES', 'ROS_KEYS', 'DEFAULT_ROS_TAU', 'DEFAULT_VOLTAGE_LIMIT', 'FOLLOWING_ERROR_WINDOW',
+           'FOLLOWING_ERROR_TIME', 'REFERENCE_SOURCES', 'PLANT_MODEL', 'load_detail', 'ros_settings', 'node_sections',
+           'node_parameters', 'check_node_sections', 'NODE_READERS', 'motor_params', 'resolve_plant', 'build_plant',
+           'resolve_controller', 'build_controller', 'needs_currents', 'resolve_reference', 'internal_reference',
+           'is_rest_point']
 
 #: Nodes of a PMSM scenario, in start order.
 NODES = ('plant_simulator', 'pmsm_hosm_controller')
@@ -116,27 +121,35 @@ def node_sections(scenario, ros):
 
 
 def node_parameters(scenario, ros):
-    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each section read as its node
-    reads it (:func:`check_node_sections`)."""
-    sections = node_sections(scenario, ros)
-    check_node_sections(sections)
-    return {node: flatten(values) for node, values in sections.items()}
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each node's sections read as
+    the node reads them (:data:`NODE_READERS`)."""
+    return cv.checked_node_parameters(node_sections(scenario, ros), NODE_READERS)
 
 
 def check_node_sections(sections):
-    """Read every node's sections with the readers below, as the nodes read their parameters.
+    """Read every node's sections with :data:`NODE_READERS`, as the nodes read their parameters.
 
     A scenario whose nodes would refuse their parameters fails here, naming the parameter, and the ranges, units and
     choices of those readers are what :func:`~robust_control_ros.config_values.recorded_constraints` records under
     the parameter names (the nodes' ROS parameter descriptors).
     """
-    plant = sections['plant_simulator']
-    motor_params(plant['params'])
-    resolve_plant(plant['plant'])
-    controller = sections['pmsm_hosm_controller']
-    motor_params(controller['params'])
-    resolve_controller(controller['controller'])
-    resolve_reference(controller['reference'])
+    cv.checked_node_parameters(sections, NODE_READERS)
+
+
+def _read_plant_node(sections):
+    motor_params(sections['params'])
+    resolve_plant(sections['plant'])
+
+
+def _read_controller_node(sections):
+    motor_params(sections['params'])
+    resolve_controller(sections['controller'])
+    resolve_reference(sections['reference'])
+
+
+#: Node -> the reader of its nested parameter sections (what it accepts; a node started with a complete parameter
+#: file is checked by it alone, without the scenario file: :mod:`robust_control_ros.ros.scenario_params`).
+NODE_READERS = {'plant_simulator': _read_plant_node, 'pmsm_hosm_controller': _read_controller_node}
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The simulated PMSM as a loop drives it: motor model, measurement, ground-truth row, no rclpy.
 
-One object per plant simulator (:mod:`robust_control_ros.ros.pmsm_plant` adapts it to topics; the composed loop
+One object per plant simulator (:mod:`robust_control_ros.ros.plants.pmsm` adapts it to topics; the composed loop
 calls it directly).  Each period the motor model of :class:`robust_control_ros.pmsm.plant.PmsmPlant` integrates
 the held voltages with ``plant.n_sub`` RK4 sub-steps.  A reset request takes effect at the next
 measurement: back to ``plant.x0`` with the plant time and the load profile at 0.  A diverged model is
@@ -11,6 +11,8 @@ import math
 from robust_control_ros.errors import CommandError
 from robust_control_ros.pmsm.configure import build_plant
 from robust_control_ros.pmsm.plant import PlantDiverged
+
+__all__ = ['SAFE', 'SimulatedPmsm']
 
 #: The safe command: zero stator voltage (u_d, u_q), V.
 SAFE = (0.0, 0.0)

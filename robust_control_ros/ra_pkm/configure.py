@@ -11,7 +11,6 @@ the case (``config/ra_pkm/controller.yaml`` merged with the scenario's overrides
 import numpy as np
 
 from robust_control_ros import config_values as cv
-from robust_control_ros.config_values import flatten
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.lockstep import lockstep_settings
 from robust_control_ros.ra_pkm.controller_config import controller_config_from_mapping, default_controller_mapping
@@ -20,6 +19,11 @@ from robust_control_ros.ra_pkm.params import load_mechanism_params
 from robust_control_ros.ra_pkm.plant import RaPkmPlant
 from robust_control_ros.ra_pkm.scenarios import MODEL_VARIANTS
 from robust_control_ros.ra_pkm.simulate import reference_of
+
+__all__ = ['NODES', 'NO_VARIANT', 'PLANT_MODEL', 'DEFAULT_DRIVE_LIMIT', 'FOLLOWING_ERROR_DEFAULTS',
+           'FOLLOWING_ERROR_LIMITS', 'load_detail', 'ros_settings', 'controller_mapping', 'node_sections',
+           'node_parameters', 'check_node_sections', 'NODE_READERS', 'model_variant', 'mechanism', 'resolve_plant',
+           'build_plant', 'resolve_controller', 'build_controller', 'resolve_watchdog', 'resolve_reference']
 
 NODES = ('plant_simulator', 'ra_pkm_controller')
 #: ``model.variant`` value meaning "the file's mechanism as it is".
@@ -105,28 +109,36 @@ def _ros_values(mapping):
 
 
 def node_parameters(scenario, ros):
-    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each section read as its node
-    reads it (:func:`check_node_sections`)."""
-    sections = node_sections(scenario, ros)
-    check_node_sections(sections)
-    return {node: flatten(values) for node, values in sections.items()}
+    """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each node's sections read as
+    the node reads them (:data:`NODE_READERS`)."""
+    return cv.checked_node_parameters(node_sections(scenario, ros), NODE_READERS)
 
 
 def check_node_sections(sections):
-    """Read every node's sections with the readers below, as the nodes read their parameters.
+    """Read every node's sections with :data:`NODE_READERS`, as the nodes read their parameters.
 
     A scenario whose nodes would refuse their parameters fails here, naming the parameter, and the ranges, units and
     choices of those readers are what :func:`~robust_control_ros.config_values.recorded_constraints` records under
     the parameter names (the nodes' ROS parameter descriptors).
     """
-    plant = sections['plant_simulator']
-    model_variant(plant['model'])
-    resolve_plant(plant['plant'])
-    controller = sections['ra_pkm_controller']
-    model_variant(controller['model'])
-    resolve_controller(controller['controller'])
-    resolve_reference(controller['reference'])
-    resolve_watchdog(controller['watchdog'])
+    cv.checked_node_parameters(sections, NODE_READERS)
+
+
+def _read_plant_node(sections):
+    model_variant(sections['model'])
+    resolve_plant(sections['plant'])
+
+
+def _read_controller_node(sections):
+    model_variant(sections['model'])
+    resolve_controller(sections['controller'])
+    resolve_reference(sections['reference'])
+    resolve_watchdog(sections['watchdog'])
+
+
+#: Node -> the reader of its nested parameter sections (a node started with a complete parameter file is checked
+#: by it alone, without the scenario file: :mod:`robust_control_ros.ros.scenario_params`).
+NODE_READERS = {'plant_simulator': _read_plant_node, 'ra_pkm_controller': _read_controller_node}
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The simulated RA-PKM as a loop drives it: mechanism, encoders, ground-truth row, no rclpy.
 
-:mod:`robust_control_ros.ros.ra_pkm_plant` adapts it to topics; the composed loop calls it directly.  The
+:mod:`robust_control_ros.ros.plants.ra_pkm` adapts it to topics; the composed loop calls it directly.  The
 mechanism of :class:`robust_control_ros.ra_pkm.plant.RaPkmPlant` integrates the held torques over each period
 (RK4, ``plant.n_sub`` steps); the encoders report the actuated angles with the scenario's offsets and
 quantisation.  A reset request puts the end-effector back to ``plant.x0`` at rest with t = 0 at the next
@@ -12,6 +12,8 @@ from robust_control_ros.errors import CommandError
 from robust_control_ros.ra_pkm import topics
 from robust_control_ros.ra_pkm.configure import build_plant
 from robust_control_ros.ra_pkm.plant import PlantLeftWorkspace
+
+__all__ = ['SAFE', 'SimulatedRaPkm']
 
 #: The safe command: zero motor torque, N m.
 SAFE = (0.0, 0.0, 0.0)

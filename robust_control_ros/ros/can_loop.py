@@ -25,9 +25,11 @@ import numpy as np
 from robust_control_ros.can.bridge import CanBridge
 from robust_control_ros.can.config import scenario_bus_config
 from robust_control_ros.errors import CommandError
-from robust_control_ros.ros.can_bridge_models import can_model, remember_stamp
 from robust_control_ros.can.fault_injection import inject_fault
+from robust_control_ros.ros.plants.can_common import can_model, remember_stamp
 from robust_control_ros.ros.timing import RunHistogram
+
+__all__ = ['bus_config_for', 'configure_bridge', 'CanLoopPlant']
 
 
 def bus_config_for(values, period):

@@ -41,6 +41,9 @@ from robust_control_ros.ros.loop_worker import samples_of
 from robust_control_ros.ros.qos import PUBLISH_QOS
 from robust_control_ros.ros.timing import LoopStats
 
+__all__ = ['MAX_MESSAGE_RATE_HZ', 'BOUNDARY_TIMEOUT_S', 'STARTUP_TIMEOUT_S', 'batch_size_for', 'SampleBatch',
+           'JointStateBatch', 'ComposedLoop', 'call_core', 'request_plant_reset', 'answer_plant_reset', 'OffTheLoopCpu']
+
 #: Messages per second and topic a composed loop aims at: above it samples travel in batches.
 MAX_MESSAGE_RATE_HZ = 100.0
 #: How long a service or parameter callback waits for the loop to answer its request, s.
@@ -420,6 +423,14 @@ def request_plant_reset(composed, core):
     except (TimeoutError, RuntimeError) as exc:
         return str(exc)
     return None
+
+
+def answer_plant_reset(response, composed, core, done):
+    """A plant model's ``~/reset`` answer (``std_srvs/Trigger``): the reset asked for at the next period
+    (:func:`request_plant_reset`), ``done`` saying what it does, or the error that kept it from being asked."""
+    error = request_plant_reset(composed, core)
+    response.success, response.message = (False, error) if error is not None else (True, done)
+    return response
 
 
 class OffTheLoopCpu:

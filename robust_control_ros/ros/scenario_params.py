@@ -4,22 +4,54 @@ Every node takes one string parameter ``scenario`` (a name in ``config/scenarios
 The node's own entries of that scenario become its declared parameters, with the scenario values
 as defaults; a ``--params-file`` or ``-p name:=value`` override wins as usual in ROS 2.  An
 override that names no parameter of the node (a typo) is refused rather than ignored.
+
+A node started with a complete parameter file (``robust-control run``, the launch files, a composed loop: every
+entry of the node plus ``scenario``) takes that file as the truth: its system's reader of that node
+(``NODE_READERS``, :func:`robust_control_ros.systems.node_reader`) checks the values and gives the ranges, units
+and choices of the descriptors, and the scenario file is not read again.  Anything less (a few ``-p`` overrides, a
+value the reader refuses) takes the scenario's values as the defaults, as above.
 """
+import array
+from dataclasses import dataclass
+from pathlib import Path
+
 from rcl_interfaces.msg import ParameterDescriptor
 
 from robust_control_ros import config_values as cv
 from robust_control_ros import systems
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters, kind_of, parameter_overrides
-from robust_control_ros.scenario import load_scenario
+from robust_control_ros.scenario import load_scenario, scenario_nodes
+
+__all__ = ['DEFAULT_SCENARIO', 'NODE_DEFAULT_SCENARIOS', 'NodeScenario', 'declare_scenario_parameters',
+           'complete_parameters', 'checked_constraint', 'scenario_spec']
 
 DEFAULT_SCENARIO = systems.DEFAULT_SCENARIO
 #: The scenario a node takes its defaults from when started without ``-p scenario:=...``.
 NODE_DEFAULT_SCENARIOS = systems.node_default_scenarios()
 
 
+@dataclass(frozen=True)
+class NodeScenario:
+    """The scenario a node started with a complete parameter file belongs to (the file is not checked again).
+
+    Attributes
+    ----------
+    name, path : str
+    nodes : tuple of str
+        The scenario's executables (:func:`~robust_control_ros.scenario.scenario_nodes`): the peers a node expects.
+    """
+
+    name: str
+    path: str
+    nodes: tuple
+
+
 def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefixes=('params.',)):
     """Declare ``scenario`` and the node's scenario parameters; return ``(scenario, values)``.
+
+    ``scenario`` is the loaded :class:`~robust_control_ros.scenario.Scenario`, or a :class:`NodeScenario` (its name
+    and path) when the node's parameter file was complete (module docstring).
 
     Parameters
     ----------
@@ -40,25 +72,59 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
         'scenario', NODE_DEFAULT_SCENARIOS.get(node_name, DEFAULT_SCENARIO),
         ParameterDescriptor(description='scenario name (config/scenarios/) or YAML path giving the defaults',
                             read_only=True)).value
-    with cv.recorded_constraints() as checked:     # what the scenario reader and the builders accept
-        scenario = load_scenario(name)
-        parameters = scenario.node_parameters()
-    if node_name not in parameters:
-        raise ConfigError('scenario', f'{scenario.name} is a {scenario.system} scenario and has no {node_name} '
-                                      f'(its nodes: {", ".join(parameters)}); pass -p scenario:=<one of yours>')
-    defaults = parameters[node_name]
+    overrides = parameter_overrides(node) or {}
+    complete = complete_parameters(node_name, overrides, {spec.name for spec in extra_specs})
+    if complete is not None:
+        defaults, checked = complete
+        scenario = NodeScenario(name=Path(name).stem, path=name, nodes=scenario_nodes(name))
+    else:
+        with cv.recorded_constraints() as checked:     # what the scenario reader and the builders accept
+            scenario = load_scenario(name)
+            parameters = scenario.node_parameters()
+        if node_name not in parameters:
+            raise ConfigError('scenario', f'{scenario.name} is a {scenario.system} scenario and has no {node_name} '
+                                          f'(its nodes: {", ".join(parameters)}); pass -p scenario:=<one of yours>')
+        defaults = parameters[node_name]
     specs = [scenario_spec(key, value, checked_constraint(checked, key, value),
                            read_only=key.startswith(read_only_prefixes))
              for key, value in defaults.items()]
     specs.extend(extra_specs)
     declared = {spec.name for spec in specs} | {'scenario', 'use_sim_time'}
-    overrides = parameter_overrides(node) or {}
     unknown = sorted(set(overrides) - declared)
     if unknown:
         raise ConfigError(unknown[0], f'is not a parameter of {node_name} '
                                       f'(scenario {scenario.name}); check the spelling')
     values = declare_parameters(node, specs)
     return scenario, values
+
+
+def complete_parameters(node_name, overrides, extra_names=()):
+    """``(values, constraints)`` when ``overrides`` (name -> rclpy Parameter) are a complete parameter file of
+    ``node_name`` (``scenario`` and every entry its system's reader needs, each accepted), else None.
+
+    ``constraints`` are what the reader recorded (:func:`~robust_control_ros.config_values.recorded_constraints`).
+    Any refusal or gap gives None: the node then reads the scenario as a node started alone does, and reports a bad
+    value from there, as ever.
+    """
+    if 'scenario' not in overrides:
+        return None
+    values = {key: _plain(p.value) for key, p in overrides.items()
+              if key not in ('scenario', 'use_sim_time') and key not in extra_names}
+    sections = cv.node_sections(values) if values else None
+    reader = systems.node_reader(node_name, sections) if sections else None
+    if reader is None:
+        return None
+    try:
+        with cv.recorded_constraints() as checked:
+            reader(sections)
+    except Exception:  # noqa: BLE001 (an incomplete or refused file: the scenario's defaults decide, see above)
+        return None
+    return values, checked
+
+
+def _plain(value):
+    """A parameter value as the scenario reader gives it (lists, not arrays)."""
+    return list(value) if isinstance(value, (array.array, tuple)) else value
 
 
 def checked_constraint(checked, key, value=None):

@@ -51,6 +51,12 @@ from robust_control_ros.visual_servo.params import (ARM_RANGES, CAMERA_RANGES, F
 from robust_control_ros.visual_servo.reconstruction import AffineCalibration, calibrate
 from robust_control_ros.visual_servo.reference import HarmonicReference, StepReference
 
+__all__ = ['NODES', 'PLANT_MODEL', 'ROS_KEYS', 'DEFAULT_NAMESPACE', 'DEFAULT_TORQUE_LIMIT', 'CAMERA_INTEGERS',
+           'MARKER_INTEGERS', 'load_detail', 'ros_settings', 'ros_run_config', 'sensor_of', 'node_sections',
+           'node_parameters', 'NODE_READERS', 'geometry_of', 'camera_of', 'markers_of', 'resolve_plant',
+           'build_plant', 'resolve_tracker', 'calibration_of', 'build_tracker', 'resolve_controller',
+           'resolve_reference', 'build_controller', 'REFERENCE_SOURCES', 'checked_phi_d']
+
 #: Nodes of a visual-servo scenario, in start order.
 NODES = ('plant_simulator', 'feature_tracker', 'visual_servo_controller')
 #: ``plant.model`` of the plant simulator: its visual-servo model (robust_control_ros.systems, ``plant_models``).
@@ -198,32 +204,40 @@ def node_sections(scenario, ros):
 
 def node_parameters(scenario, ros):
     """Flat ROS parameters ``{node: {dotted name: value}}`` of :func:`node_sections`, each node's read as the node
-    reads them (:func:`check_node_values`)."""
-    values = {node: flatten(sections) for node, sections in node_sections(scenario, ros).items()}
-    check_node_values(values)
-    return values
+    reads them (:data:`NODE_READERS`)."""
+    return cv.checked_node_parameters(node_sections(scenario, ros), NODE_READERS)
 
 
-def check_node_values(values):
-    """Read every node's parameters with the readers below, as the nodes read them.
-
-    A scenario whose nodes would refuse their parameters fails here, naming the parameter, and the ranges, units and
-    choices of those readers are what :func:`~robust_control_ros.config_values.recorded_constraints` records under
-    the parameter names (the nodes' ROS parameter descriptors).
-    """
-    plant = values['plant_simulator']
+def _read_plant_node(sections):
+    plant = flatten(sections)
     ArmParams.from_mapping(unflatten(plant, 'arm'), 'arm')
-    for node in (plant, values['feature_tracker']):
-        geometry_of(node)
-        camera_of(node)
-        markers_of(node)
+    _read_scene(plant)
     resolve_plant(unflatten(plant, 'plant'))
-    tracker = values['feature_tracker']
+
+
+def _read_scene(flat):
+    geometry_of(flat)
+    camera_of(flat)
+    markers_of(flat)
+
+
+def _read_tracker_node(sections):
+    tracker = flatten(sections)
+    _read_scene(tracker)
     calibration_of(tracker)
     resolve_tracker(unflatten(tracker, 'tracker'))
-    controller = values['visual_servo_controller']
+
+
+def _read_controller_node(sections):
+    controller = flatten(sections)
     resolve_controller(unflatten(controller, 'controller'))
     resolve_reference(unflatten(controller, 'reference'))
+
+
+#: Node -> the reader of its nested parameter sections (a node started with a complete parameter file is checked
+#: by it alone, without the scenario file: :mod:`robust_control_ros.ros.scenario_params`).
+NODE_READERS = {'plant_simulator': _read_plant_node, 'feature_tracker': _read_tracker_node,
+                'visual_servo_controller': _read_controller_node}
 
 
 # -- node parameters -> core objects -----------------------------------------------------------------------------

@@ -1,6 +1,6 @@
 """The arm and its camera as the plant simulator runs them, one camera frame per period, no rclpy.
 
-The plant simulator's ``visual_servo`` model (:mod:`robust_control_ros.ros.visual_servo_plant`) and the composed
+The plant simulator's ``visual_servo`` model (:mod:`robust_control_ros.ros.plants.visual_servo`) and the composed
 loop (:mod:`robust_control_ros.ros.loop_worker`) both drive this object: the camera's measurement of frame k,
 the check of a command (three torques and a brake flag), and the frame integrated with it.
 """
@@ -12,6 +12,8 @@ from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import CommandError
 from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.configure import build_plant, camera_of, resolve_plant
+
+__all__ = ['SAFE', 'measurement_topic', 'measurement_words', 'checked_command', 'SimulatedArmCamera']
 
 #: The safe command: brakes on, no torque (τ1, τ2, τ3 in V, brake).
 SAFE = (0.0, 0.0, 0.0, 1.0)

@@ -289,7 +289,7 @@ def test_a_stalled_plant_tick_does_not_shift_the_controllers_trajectory_time(ros
     lock-step plant still advances one period a tick and stamps its plant time, so the controller's trajectory
     time (the stamp rounded to a period) advances one period per measurement.  Stamped with the wall clock, the
     sample after a stall looked three periods younger and the law compared θ_m of t_k with θ_ref of t_k+3."""
-    env = slow_call(ros_env, 'plant_simulator', 'robust_control_ros.ros.barrier_plant:BarrierPlantModel.step',
+    env = slow_call(ros_env, 'plant_simulator', 'robust_control_ros.ros.plants.barrier:BarrierPlantModel.step',
                     100, 0.025)
     # the clock is the point here, not the watchdogs: a 25 ms stall on a loaded machine can exceed their 50 ms
     relaxed = {'controller': {'measurement_timeout': 0.5}, 'plant': {'command_timeout': 0.5}}

@@ -15,8 +15,10 @@ from robust_control_ros.config_values import unflatten
 from robust_control_ros.pmsm import topics
 from robust_control_ros.pmsm.configure import resolve_plant
 from robust_control_ros.pmsm.simulated_plant import SAFE, SimulatedPmsm
-from robust_control_ros.ros.composed import request_plant_reset
+from robust_control_ros.ros.composed import answer_plant_reset
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state, to_multiarray
+
+__all__ = ('PmsmPlantModel',)
 
 
 class PmsmPlantModel:
@@ -55,13 +57,8 @@ class PmsmPlantModel:
                 f'parameter errors {self.config["delta"]})')
 
     def on_reset(self, request, response):
-        error = request_plant_reset(self.composed, self.core)
-        if error is not None:
-            response.success, response.message = False, error
-            return response
-        response.success = True
-        response.message = f'motor back to x0 = {list(self.config["x0"])} with t = 0 at the next period'
-        return response
+        return answer_plant_reset(response, self.composed, self.core,
+                                  f'motor back to x0 = {list(self.config["x0"])} with t = 0 at the next period')
 
     def decode_command(self, msg):
         return self.core.check_command(from_multiarray(msg, len(topics.COMMAND_LABELS), field='commands'))

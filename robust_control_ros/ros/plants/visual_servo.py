@@ -22,11 +22,13 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from robust_control_ros.ros.composed import request_plant_reset
+from robust_control_ros.ros.composed import answer_plant_reset
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state, to_multiarray
 from robust_control_ros.ros.qos import PUBLISH_QOS
 from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.simulated_plant import SAFE, SimulatedArmCamera
+
+__all__ = ('camera_info', 'image_message', 'composed_outputs', 'ImageBatch', 'VisualServoPlantModel')
 
 
 def camera_info(params, stamp):
@@ -85,13 +87,8 @@ class VisualServoPlantModel:
                 f'{self.config["sensor"]}, braked at q(0) until the first frame with torques')
 
     def on_reset(self, request, response):
-        error = request_plant_reset(self.composed, self.core)
-        if error is not None:
-            response.success, response.message = False, error
-            return response
-        response.success = True
-        response.message = 'arm back to q(0), braked until the next torque, t = 0, from the next frame'
-        return response
+        return answer_plant_reset(response, self.composed, self.core,
+                                  'arm back to q(0), braked until the next torque, t = 0, from the next frame')
 
     def decode_command(self, msg):
         self._loop_closed = True

@@ -22,8 +22,10 @@ from std_srvs.srv import Trigger
 from robust_control_ros.config_values import unflatten
 from robust_control_ros.identification import topics
 from robust_control_ros.identification.loop_cores import SimulatedRig
-from robust_control_ros.ros.composed import request_plant_reset
+from robust_control_ros.ros.composed import answer_plant_reset
 from robust_control_ros.ros.conversions import from_multiarray, ns_to_stamp, to_joint_state, to_multiarray
+
+__all__ = ('MIN_TICK', 'RigPlantModel')
 
 
 #: Shortest wall-clock tick of the plant simulator's loop, s (twice FixedRateLoop's default spin guard).
@@ -75,13 +77,8 @@ class RigPlantModel:
                 f'noise {c["noise"]})')
 
     def on_reset(self, request, response):
-        error = request_plant_reset(self.composed, self.core)
-        if error is not None:
-            response.success, response.message = False, error
-            return response
-        response.success = True
-        response.message = 'rig motor back at rest with t = 0 at the next period'
-        return response
+        return answer_plant_reset(response, self.composed, self.core,
+                                  'rig motor back at rest with t = 0 at the next period')
 
     def decode_command(self, msg):
         return self.core.check_command(from_multiarray(msg, len(topics.RIG_COMMAND_LABELS), field='commands'))[0]
