@@ -21,6 +21,9 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+__all__ = ['EXIT_BAD_BAG', 'INFO_INDENT', 'add_bag_parser', 'main', 'run_info', 'format_info', 'format_size',
+           'format_time', 'run_repair', 'run_record', 'run_play']
+
 #: Exit status for a path that is not a (readable) bag, or a bad option.
 EXIT_BAD_BAG = 2
 #: Indentation of the continuation lines of ``bag info`` (as ``ros2 bag info``).

@@ -30,6 +30,11 @@ from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typest
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['TYPESTORE', 'DEFAULT_ROS_DISTRO', 'RCLPY_DISTROS', 'BagError', 'BagRecoveredWarning', 'ros_distro',
+           'BagWriter', 'read_bag', 'MULTIARRAY_TYPE', 'multiarray_from_cdr', 'RecordedBag', 'bag_topics',
+           'iter_raw_messages', 'bag_typestore', 'TopicState', 'BagState', 'inspect_bag', 'McapChannel', 'McapScan',
+           'RepairResult', 'repair_bag', 'salvage_bag']
+
 #: Message definitions come from this rosbags typestore (the ROS distribution of the wheels).
 TYPESTORE = Stores.ROS2_KILTED
 

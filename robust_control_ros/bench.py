@@ -24,6 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ['compute_times', 'pmsm_compute_times', 'ra_pkm_compute_times', 'visual_servo_frame_cost', 'batch_speed',
+           'closed_loop_latency', 'loop_timing', 'recording_throughput', 'command_flood', 'can_cycle_costs',
+           'COMPOSED_RUNS', 'startup_times', 'bench_scenario', 'run_for_summary', 'composed_runs', 'GROUPS',
+           'run_benchmarks', 'format_results']
+
 
 def _percentiles_us(samples_ns):
     values = np.asarray(samples_ns, dtype=float) * 1e-3

@@ -1,6 +1,8 @@
 """Scenarios with named cases (one closed-loop run per case), shared by the systems' own scenario schemas."""
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['NamedCases', 'load_named_scenario', 'time_window']
+
 
 class NamedCases:
     """Mixin for a scenario dataclass with a ``cases`` tuple of objects that have a ``name``."""

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = ['OPS', 'numbers', 'Style', 'Criterion', 'CriterionResult']
+
 
 def _near(v, lim, c):
     return np.abs(v - lim) <= np.asarray(c.tol, dtype=float)

@@ -4,6 +4,8 @@ Every error names the offending field so that a user can find it in the YAML fil
 or on the command line without reading a traceback.
 """
 
+__all__ = ['ConfigError', 'CommandError']
+
 
 class ConfigError(ValueError):
     """A configuration value (scenario, parameter file, node parameter) is invalid.

@@ -13,6 +13,9 @@ from pathlib import Path
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['PACKAGE_DIR', 'user_cache_dir', 'cache_dir', 'configure_cache', 'numba', 'BACKENDS', 'COMPILED', 'kernel',
+           'bound_kernel', 'checked_backend']
+
 #: The package directory, beside whose modules numba caches the kernels when it may write there.
 PACKAGE_DIR = Path(__file__).resolve().parent
 

@@ -22,6 +22,8 @@ from pathlib import Path
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['EXIT_BAD_INPUT', 'add_keystore_parser', 'main', 'run_create', 'run_enclave']
+
 #: Exit status for bad input.
 EXIT_BAD_INPUT = 2
 

@@ -9,6 +9,9 @@ instead and holds a late command for one period.
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['KEYS', 'EXECUTIONS', 'DEFAULT_COMMAND_WAIT', 'DEFAULT_TIMEOUT', 'lockstep_settings', 'ros_period',
+           'reset_start_time']
+
 KEYS = ('namespace', 'case', 'command_wait', 'command_timeout', 'measurement_timeout', 'execution')
 #: How the nodes run (docs/interfaces.md, "Execution modes"): one process each with topics in the loop, or one
 #: process with one fixed-rate loop (``robust_control_ros.nodes.control_loop``).

@@ -1,6 +1,8 @@
 """Writing a run's figures: one place for the title, layout, file and bookkeeping of every PNG."""
 from pathlib import Path
 
+__all__ = ['FigureWriter']
+
 
 class FigureWriter:
     """Saves figures into ``out_dir`` (created) with a common ``title``; :attr:`written` lists the paths."""

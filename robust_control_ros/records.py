@@ -12,6 +12,11 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+__all__ = ['SAMPLES_LABEL', 'multiarray_rows', 'multiarray_samples', 'RowView', 'SampleTable', 'SampleTableBuilder',
+           'sample_table', 'as_table', 'stamp_keys', 'last_match', 'stable_order', 'labelled_rows',
+           'node_loop_statistics', 'realtime_block', 'plant_diagnostics', 'lockstep_figures', 'missing_periods',
+           'controller_faults', 'foreign_publishers', 'latched_faults']
+
 #: Label of the outer layout dimension of a batch of samples (docs/interfaces.md, "Batched samples").
 SAMPLES_LABEL = 'samples'
 

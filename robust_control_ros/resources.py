@@ -1,6 +1,8 @@
 """Where the package's data files (config/, launch/) live, in a source tree and in a colcon install."""
 from pathlib import Path
 
+__all__ = ['PACKAGE', 'share_dir', 'config_path']
+
 PACKAGE = 'robust_control_ros'
 
 

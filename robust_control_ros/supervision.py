@@ -22,6 +22,9 @@ from typing import NamedTuple
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['STAMP_FAULTS', 'LATCHED_FAULTS', 'IDLE', 'STARTING', 'ACTIVE', 'FAULTED', 'StampGate',
+           'FollowingErrorWindow', 'Decision', 'ControlSupervisor']
+
 #: Refusals of a measurement by its stamp: the sample is dropped without an answer.
 STAMP_FAULTS = ('duplicate_stamp', 'out_of_order_stamp', 'future_stamp')
 #: Faults that end the manoeuvre: the safe output until a new start.

@@ -6,6 +6,8 @@ why in ``verdict_reason``, when the recording cannot be judged or something unsa
 interrupted, it failed (``error``), plant periods are missing from the bag, or the controller latched a fault.
 """
 
+__all__ = ['EXPECTED_FAILURE_FAULTS', 'runner_verdict', 'cases_verdict', 'verdict_table']
+
 #: The fault an expected failure raises itself (its law runs away and trips the following-error window): in a
 #: scenario with ``expect: failure`` it is listed in ``controller_faults`` but does not fail the run.
 EXPECTED_FAILURE_FAULTS = ('following_error',)

@@ -2,3 +2,5 @@
 
 Pure numpy/scipy/numba; nothing here imports rclpy.
 """
+
+__all__ = []

@@ -14,6 +14,9 @@ import numpy as np
 from robust_control_ros.barrier.evaluation import NOMINAL_SCENARIO, EvaluationController, load_case
 from robust_control_ros.barrier.metrics import OPEN_FRACTION
 
+__all__ = ['KP_GRID', 'KD_GRID', 'T99_FACTOR', 'IMPACT_LIMIT', 'CURRENT_FACTOR', 'BaselineTrial', 'BaselineTuning',
+           'reference_t99', 'rejections', 'tune_baseline']
+
 #: Position gains k_pb tried, 1/rad (motor side).
 KP_GRID = (0.0, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16)
 #: Speed gains k_db tried, s/rad.

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 from mpmath import iv, mp
 
+__all__ = ['Certificate', 'xi', 'psi_bar', 'prove_xi_bounds', 'prove_psi_bar_bounds', 'psi_bar_enclosure',
+           'prove_lemma_1']
+
 
 @dataclass(frozen=True)
 class Certificate:

@@ -12,6 +12,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.barrier import driver
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['CONTROLLER_KINDS', 'BarrierCommand', 'FeedbackLinearisingPD', 'ProductionPD', 'make_controller']
+
 CONTROLLER_KINDS = ('fl_pd', 'production_pd')
 
 

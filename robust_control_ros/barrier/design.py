@@ -29,6 +29,9 @@ from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.barrier.reference import BarrierReference
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['FORMAT_VERSION', 'REFERENCE_COLUMNS', 'params_hash', 'BarrierDesign', 'run_design', 'save_design',
+           'load_design', 'check_design_params']
+
 FORMAT_VERSION = 1
 REFERENCE_COLUMNS = ('t', 'theta_m', 'omega_m', 'u_ff', 'i_a')
 

@@ -9,6 +9,8 @@ import numpy as np
 from robust_control_ros.barrier.design import run_design, save_design
 from robust_control_ros.barrier.params import default_barrier_params, load_barrier_params
 
+__all__ = ['plot_design_reference', 'gains_table', 'run_design_command']
+
 
 def plot_design_reference(design, path):
     """The planned opening: bar angle, motor speed r = ω_m*, current i_a*, feed-forward u* (paper Fig. 8 style)."""

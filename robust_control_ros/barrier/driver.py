@@ -12,6 +12,9 @@ import numpy as np
 
 from robust_control_ros.errors import CommandError
 
+__all__ = ['E_CLAMP', 'rectified_voltage', 'averaged_voltage', 'duty_min', 'duty_max', 'voltage_min', 'voltage_max',
+           'normalised_voltage', 'psi', 'driver_bias', 'ideal_average_voltage', 'fl_inverse']
+
 #: Upper clamp of the back-EMF in the inverse, as a fraction of V̂ (package rule): keeps the range
 #: ū_a,M − ū_a,m away from zero, where float64 cancellation destroys the inverse ((15) needs e ∈ [0, V̂)).
 E_CLAMP = 1.0 - 1e-3

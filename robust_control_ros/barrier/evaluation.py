@@ -25,6 +25,11 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 from robust_control_ros.scenario import load_scenario
 
+__all__ = ['SCENARIO_IDS', 'NOMINAL_SCENARIO', 'CHECK_TOLERANCE', 'BASELINE_GAINS', 'CHECK_VALUES_FILE',
+           'EvaluationController', 'paper_controllers', 's0_check_controllers', 'ErrorSignFlip', 'EvaluationCase',
+           'scenario_file_name', 'frozen_design', 'load_case', 'EvaluationTable', 'format_cell', 'evaluate_scenarios',
+           'CheckResult', 'load_check_values', 'compare_with_check_values', 'comparison_markdown', 'impact_safety']
+
 #: Scenario ids in the row order of the scenario table of docs/evaluation.md; the files are
 #: ``config/scenarios/barrier_<id>.yaml``.
 SCENARIO_IDS = ('S0', 'S0avg', 'S1', 'S2', 'S3', 'S4', 'S5', 'S6', 'S7', 'S8', 'S10', 'S9')

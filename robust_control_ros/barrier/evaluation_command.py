@@ -13,6 +13,8 @@ from robust_control_ros.barrier.evaluation import (CHECK_TOLERANCE, NOMINAL_SCEN
                                                    load_check_values, paper_controllers, s0_check_controllers)
 from robust_control_ros.barrier.metrics import IMPACT_SPEED_LIMIT
 
+__all__ = ['run_evaluation_command', 'main']
+
 
 def run_evaluation_command(out_dir, scenarios=None, progress=True):
     """``robust-control evaluate barrier``: the NRMSE table, its comparison with the check values, S0 checks, plots.

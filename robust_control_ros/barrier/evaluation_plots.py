@@ -8,6 +8,8 @@ import numpy as np
 
 from robust_control_ros.barrier.metrics import IMPACT_SPEED_LIMIT
 
+__all__ = ['plot_run', 'plot_comparison', 'plot_sweep', 'evaluation_figures']
+
 
 def _pyplot():
     import matplotlib

@@ -27,6 +27,12 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['ROBUST_VARIANTS', 'LmiDesignError', 'ErrorModel', 'error_model', 'OperatingPoint', 'TradeoffGrid',
+           'LmiSettings', 'lmi_settings_from_mapping', 'load_lmi_settings', 'default_lmi_settings', 'Prop3Check',
+           'PdDesign', 'design_pd_gains', 'hinf_norm_closed_form', 'hinf_norm_numerical', 'operating_point_designs',
+           'tradeoff_curve', 'tradeoff_curves', 'max_feasible_alpha_decay', 'DiscreteMargins', 'discrete_margins',
+           'plot_tradeoff']
+
 #: Robust variants: ``paper`` is (38) (Remark 2), ``full`` imposes (36b)-(36e) at every vertex.
 ROBUST_VARIANTS = ('none', 'paper', 'full')
 

@@ -10,6 +10,9 @@ with the fields of :class:`~robust_control_ros.barrier.params.BarrierParams`).
 """
 import numpy as np
 
+__all__ = ['enclosed_angle', 'strut_geometry', 'strut_length', 'moment_arm', 'spring_compression', 'potential_energy',
+           'load_torque', 'load_stiffness', 'bar_damping', 'total_damping', 'motor_side_load_torque']
+
 
 def _out(x):
     """Plain float for a scalar result, the array otherwise."""

@@ -9,6 +9,9 @@ import math
 import numpy as np
 from scipy.signal import find_peaks
 
+__all__ = ['OPEN_FRACTION', 'IMPACT_SPEED_LIMIT', 'WINDOW_FRACTION', 'LITERAL_FRACTION', 'PEAK_PROMINENCE', 'nrmse',
+           'opening_metrics']
+
 #: Fraction of the open angle π/2 that counts as "open" for t99.
 OPEN_FRACTION = 0.99
 #: PROPOSED safety target on the bar speed at the open stop, rad/s (≤ 0.2 m/s at a 4 m tip).

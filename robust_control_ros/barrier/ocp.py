@@ -48,6 +48,11 @@ from robust_control_ros.barrier import driver, mechanism
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['SUCCESS_STATUSES', 'MU_STRATEGIES', 'MODEL_FIELDS', 'STATE_NAMES', 'OcpError', 'OcpSettings',
+           'load_ocp_settings', 'default_ocp_settings', 'symbolic_load_torque_and_damping', 'symbolic_voltage_limits',
+           'symbolic_state_derivative', 'initial_guess', 'OcpResult', 'ReferenceOcp', 'reference_ocp',
+           'solve_reference_ocp']
+
 #: IPOPT return statuses accepted as a solution (anything else raises :class:`OcpError`).
 SUCCESS_STATUSES = ('Solve_Succeeded', 'Solved_To_Acceptable_Level')
 MU_STRATEGIES = ('adaptive', 'monotone')

@@ -15,6 +15,8 @@ from robust_control_ros.barrier import mechanism
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['PARAMETER_RANGES', 'BarrierParams', 'load_barrier_params', 'default_barrier_params']
+
 #: Accepted range of every parameter: ``name -> (lo, hi, unit, lo_open, hi_open)``.
 #: The bounds are generous physical limits (a small 24 V gear-motor up to an industrial drive);
 #: they catch unit slips (mH typed as H, degrees typed as radians), not design choices.

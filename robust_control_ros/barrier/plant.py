@@ -21,6 +21,9 @@ from robust_control_ros.barrier.driver import rectified_voltage
 from robust_control_ros.barrier.params import BarrierParams
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['MODES', 'SPEED_SENSORS', 'DEFAULT_N_SUB', 'CONTACTS', 'KARNOPP_EPS', 'THETA_OPEN_STOP',
+           'BarrierMeasurement', 'BarrierState', 'Impact', 'PeriodRecord', 'BarrierPlant']
+
 
 MODES = ('switched', 'paper_avg', 'ideal_avg')
 SPEED_SENSORS = ('ideal', 'enc')

@@ -14,6 +14,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.barrier import driver, mechanism
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['FEEDFORWARDS', 'VOLTAGE_MARGIN', 'ReferenceSample', 'BarrierReference', 'feedforward_band_clip']
+
 FEEDFORWARDS = ('inverse_model', 'none')
 #: Margin of the voltage band of the feed-forward, as a fraction of its width (μ of (26)).
 VOLTAGE_MARGIN = 0.05

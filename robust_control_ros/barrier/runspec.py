@@ -1,6 +1,8 @@
 """How a boom-barrier scenario runs over ROS 2 (read by the runner, robust_control_ros.ros.bringup)."""
 from robust_control_ros.records import lockstep_figures
 
+__all__ = ['START_SERVICES', 'RECORDED_TOPICS', 'START_SIGNAL', 'period', 'start_time', 'progress_text', 'summarise']
+
 #: Trigger services under the namespace that start the experiment, called in order.
 START_SERVICES = ('barrier_controller/open',)
 #: Topics of the namespace that must be recorded from the first period on.

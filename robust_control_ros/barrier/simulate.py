@@ -9,6 +9,8 @@ import numpy as np
 
 from robust_control_ros.barrier.metrics import opening_metrics
 
+__all__ = ['ClosedLoopLog', 'simulate_opening']
+
 
 @dataclass(frozen=True, eq=False)
 class ClosedLoopLog:

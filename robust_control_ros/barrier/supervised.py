@@ -20,6 +20,8 @@ from robust_control_ros.config_values import unflatten
 from robust_control_ros.errors import CommandError
 from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
+__all__ = ['SupervisedBarrierController']
+
 
 class SupervisedBarrierController:
     """The law of ``controller.kind`` with its reference, behind the opening gate and the supervisor.

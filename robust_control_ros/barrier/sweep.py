@@ -21,6 +21,9 @@ from robust_control_ros.barrier.evaluation import NOMINAL_SCENARIO, load_case, p
 from robust_control_ros.barrier.metrics import IMPACT_SPEED_LIMIT
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['PARAMETER_SPREAD', 'WIND_SPREAD', 'PROPOSED', 'SUMMARY_METRICS', 'PERCENTILES', 'MAX_PLANTS', 'SweepPlant',
+           'draw_plants', 'SweepResult', 'run_sweep', 'checked_design_dir', 'run_sweep_command', 'main']
+
 #: Half-width of the uniform relative spread of J, friction, k_t and R_a.
 PARAMETER_SPREAD = 0.20
 #: Half-width of the uniform constant wind torque at the bar, N·m (positive opposes the opening).

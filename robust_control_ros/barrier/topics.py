@@ -5,6 +5,9 @@ Vectors travel as std_msgs/Float64MultiArray with one layout dimension whose lab
 entries, comma-separated, in order.
 """
 
+__all__ = ['JOINT_NAMES', 'COMMAND_LABELS', 'PLANT_STATE_LABELS', 'CONTACT_CODES', 'CONTROLLER_STATE_LABELS',
+           'FAULT_CODES']
+
 #: sensor_msgs/JointState joint names on ``<ns>/joint_states``: motor shaft (rad, rad/s, N m) and bar.
 JOINT_NAMES = ('motor', 'bar')
 

@@ -5,3 +5,5 @@ Modules: :mod:`.spec` (the campaign file), :mod:`.sampling` (distributions, draw
 :mod:`.store` (Parquet part files), :mod:`.runner` (the Dask driver), :mod:`.stats` (Wilson interval, rank
 correlation), :mod:`.report` (tables, worst samples, plots), :mod:`.replay` (re-run one sample), :mod:`.bench`.
 """
+
+__all__ = []

@@ -8,3 +8,5 @@ and master side), :mod:`.faults`, :mod:`.device`, :mod:`.bridge` (lifecycle and 
 
 Pure python-can / canopen / cantools / numpy; nothing here imports rclpy.
 """
+
+__all__ = []

@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+__all__ = ['DEFAULT_RATES', 'run_rate', 'capacity', 'sync_rate_benchmark', 'main']
+
 DEFAULT_RATES = (250, 500, 1000, 2000, 4000)
 
 

@@ -42,6 +42,8 @@ from robust_control_ros.can.dbc import DbcBoard
 from robust_control_ros.can.faults import DeviceError, LifecycleError, decode_error_frame
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['LIFECYCLE_STATES', 'DeviceStatus', 'BusStatus', 'Feedback', 'CanBridge']
+
 #: Lifecycle states of the bridge (ROS 2 managed-node names).
 LIFECYCLE_STATES = ('unconfigured', 'inactive', 'active')
 

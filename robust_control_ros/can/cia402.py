@@ -24,6 +24,10 @@ from robust_control_ros.can.faults import DeviceError
 from robust_control_ros.can.sdo_gate import SdoResponseGate
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['STATES', 'OPERATION_ENABLED', 'QUICK_STOP_ACTIVE', 'FAULT_STATES', 'CW_DISABLE_VOLTAGE', 'CW_QUICK_STOP',
+           'CW_FAULT_RESET', 'SW_TARGET_REACHED', 'INTENTS', 'state_of', 'next_controlword', 'pdo_struct',
+           'layout_struct', 'required_objects', 'Cia402Drive']
+
 #: CiA 402 states (statusword decoding of canopen's ``State402.SW_MASK``).
 STATES = tuple(State402.SW_MASK)
 OPERATION_ENABLED = 'OPERATION ENABLED'

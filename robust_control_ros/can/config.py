@@ -43,6 +43,10 @@ from robust_control_ros.can.scaling import INT16_MAX, INT32_MAX, DriveScaling
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['BITRATES', 'FAULT_REACTIONS', 'QUICK_STOP_OPTIONS', 'BusSettings', 'MasterSettings', 'DriveLimits',
+           'HeartbeatTimes', 'DriveConfig', 'BoardConfig', 'BusConfig', 'load_bus_config', 'bus_config_from_mapping',
+           'bus_load', 'bus_settings_from_mapping', 'scenario_bus_config']
+
 #: CANopen bit rates (CiA 301 §7.1): bit/s.
 BITRATES = (10000, 20000, 50000, 125000, 250000, 500000, 800000, 1000000)
 

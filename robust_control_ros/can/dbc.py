@@ -23,6 +23,9 @@ from pathlib import Path
 from robust_control_ros.can.device import Device
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['COMMAND_SIGNALS', 'FEEDBACK_SIGNALS', 'COUNTER_MODULUS', 'BoardFeedback', 'BoardCommand', 'BoardProfile',
+           'load_profile', 'DbcBoard']
+
 #: Signals the command message must have.
 COMMAND_SIGNALS = ('DUTY', 'ENABLE', 'FAULT_RESET', 'COUNTER')
 #: Signals the feedback message must have.

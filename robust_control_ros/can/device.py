@@ -6,6 +6,8 @@ Otherwise it receives its safe output every cycle.
 """
 from robust_control_ros.can.faults import SILENT_KINDS, Fault
 
+__all__ = ['Device']
+
 
 class Device:
     """Base of :class:`~robust_control_ros.can.cia402.Cia402Drive` and :class:`~robust_control_ros.can.dbc.DbcBoard`.

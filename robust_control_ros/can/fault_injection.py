@@ -10,6 +10,8 @@ from robust_control_ros.can import objects as od
 from robust_control_ros.can.faults import CAN_ERR_BUSOFF, CAN_ERR_CNT, CAN_ERR_CRTL, CAN_ERR_CRTL_TX_PASSIVE
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['FAULT_INJECTIONS', 'inject_fault']
+
 #: ``sim.fault`` values: ``"<kind> [device] [argument]"``.  What each does to the simulated devices.
 FAULT_INJECTIONS = {
     'bus_off': 'an error frame "controller bus-off" on the bus (every device faults)',

@@ -8,6 +8,10 @@ the transmit / receive error counters in bytes 6 and 7.
 """
 from dataclasses import dataclass
 
+__all__ = ['FAULT_KINDS', 'SILENT_KINDS', 'CAN_ERR_CRTL', 'CAN_ERR_BUSOFF', 'CAN_ERR_RESTARTED', 'CAN_ERR_CNT',
+           'CAN_ERR_CRTL_RX_WARNING', 'CAN_ERR_CRTL_TX_WARNING', 'CAN_ERR_CRTL_RX_PASSIVE', 'CAN_ERR_CRTL_TX_PASSIVE',
+           'DeviceError', 'LifecycleError', 'Fault', 'ErrorFrame', 'decode_error_frame']
+
 #: Fault kinds and what they mean.
 FAULT_KINDS = {
     'bus_off': 'the CAN controller went bus-off, or a frame could not be sent',

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['VELOCITY_UNITS', 'INT32_MAX', 'INT16_MAX', 'DriveScaling']
+
 #: Velocity units a drive may use for 0x606C / 0x60FF: encoder increments per second, or motor rpm.
 VELOCITY_UNITS = ('counts_per_s', 'rpm')
 

@@ -18,6 +18,10 @@ with many frames: their responses pass while the transfer runs, up to :data:`BLO
 """
 import threading
 
+__all__ = ['CCS_DOWNLOAD_SEGMENT', 'CCS_INITIATE_DOWNLOAD', 'CCS_INITIATE_UPLOAD', 'CCS_UPLOAD_SEGMENT', 'CCS_ABORT',
+           'CCS_BLOCK_UPLOAD', 'CCS_BLOCK_DOWNLOAD', 'RESPONSE_SCS', 'SCS_ABORT', 'BLOCK_QUEUE_LIMIT',
+           'SdoResponseGate']
+
 #: Client command specifiers (bits 7-5 of byte 0 of a request).
 CCS_DOWNLOAD_SEGMENT = 0
 CCS_INITIATE_DOWNLOAD = 1

@@ -17,6 +17,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.can.dbc import load_profile
 from robust_control_ros.errors import CommandError
 
+__all__ = ['DcMotor', 'BarrierPlantAdapter', 'SimulatedBoard']
+
 
 class DcMotor:
     """Permanent-magnet DC motor behind a unidirectional PWM driver, averaged over the PWM cycle.

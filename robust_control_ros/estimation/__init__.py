@@ -33,3 +33,5 @@ pmsm_experiment
 scenarios, simulate
     Scenarios S1–S5 as data (``config/scenarios/estimation_s*.yaml``) and their batch check.
 """
+
+__all__ = []

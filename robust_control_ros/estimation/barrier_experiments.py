@@ -14,6 +14,9 @@ import numpy as np
 
 from robust_control_ros.estimation.rig import RigMotor, random_steps, simulate_rig, staircase
 
+__all__ = ['SAMPLE_TIME', 'DELAY', 'NOISE', 'STAIRCASE_LEVELS', 'locked_rotor_steps', 'gearmotor_staircase',
+           'duty_staircase']
+
 #: Acquisition of [BB] §IV-B as the package assumes it (2 kHz inferred, delay its choice): sample time (s) and
 #: delay (s).
 SAMPLE_TIME = 0.5e-3

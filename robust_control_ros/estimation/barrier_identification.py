@@ -24,6 +24,9 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.barrier.params import PARAMETER_RANGES, BarrierParams
 from robust_control_ros.estimation.offline import fit_record
 
+__all__ = ['IDENTIFIED', 'BarrierIdentification', 'identify_barrier', 'write_params_yaml', 'plot_fits',
+           'validate_on_duty_staircase', 'write_identification']
+
 #: Identified barrier parameter -> (offline result key, estimate name).
 IDENTIFIED = {'R_a': ('locked_rotor', 'R_a'), 'L_a': ('locked_rotor', 'L_a'), 'k_t': ('inservice', 'k_t'),
               'b_mg': ('mechanical', 'b_mg'), 'J_mg': ('mechanical', 'J_mg'), 'tau_c': ('mechanical', 'tau_c')}

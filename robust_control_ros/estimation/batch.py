@@ -16,6 +16,8 @@ from robust_control_ros.estimation.persistency import correlation_pe, windowed_p
 from robust_control_ros.estimation.regression import (SingularRegression, instrumental_variables,
                                                       least_squares, nrmse, output_error, psd_clip)
 
+__all__ = ['BatchEstimate', 'stacked_rows', 'fit_batch']
+
 
 @dataclass(frozen=True, eq=False)
 class BatchEstimate:

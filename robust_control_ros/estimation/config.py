@@ -13,6 +13,9 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['PLANT_MODELS', 'ONLINE_ESTIMATORS', 'OFFLINE_ESTIMATORS', 'PMSM_METHODS', 'default_settings',
+           'EstimatorConfig', 'estimator_config', 'flux_gain']
+
 #: The estimation problems (``dc_motor_inservice`` is the experimental extension).
 PLANT_MODELS = ('dc_locked_rotor', 'dc_mechanical', 'dc_motor_inservice', 'pmsm_dq')
 ONLINE_ESTIMATORS = ('rls', 'riv')

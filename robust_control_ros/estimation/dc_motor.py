@@ -27,6 +27,9 @@ from scipy.signal import lfilter
 
 from robust_control_ros.estimation import codes
 
+__all__ = ['numerical_jacobian', 'LockedRotorModel', 'MechanicalModel', 'InServiceModel', 'transitions',
+           'distinct_levels']
+
 _LN_TINY = 1e-300
 
 

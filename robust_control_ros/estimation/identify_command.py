@@ -24,6 +24,9 @@ import yaml
 
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['PLANTS', 'LOCKED_SPEED_RMS', 'PRE_ROLL', 'TAIL', 'experiment_record', 'is_locked_rotor',
+           'write_pmsm_params', 'pmsm_estimator_overrides', 'fit_pmsm', 'run_identify', 'fit_experiment_bag', 'main']
+
 PLANTS = ('barrier', 'pmsm')
 #: rms speed below which a barrier record is the locked-rotor test, rad/s (speed noise of the rig: 0.5)
 LOCKED_SPEED_RMS = 2.0

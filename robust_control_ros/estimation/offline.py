@@ -22,6 +22,8 @@ from robust_control_ros.estimation.pmsm_dq import ModeBModel, algebraic_flux
 from robust_control_ros.estimation.samples import align_record
 from robust_control_ros.estimation.signals import roles_from_record
 
+__all__ = ['BATCH_MODELS', 'OfflineResult', 'fit_record', 'pmsm_params_mapping']
+
 BATCH_MODELS = {'dc_locked_rotor': LockedRotorModel, 'dc_mechanical': MechanicalModel,
                 'dc_motor_inservice': InServiceModel, 'pmsm_dq': ModeBModel}
 

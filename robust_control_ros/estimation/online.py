@@ -25,6 +25,9 @@ from robust_control_ros.estimation.regression import psd_clip
 from robust_control_ros.estimation.samples import SampleGate
 from robust_control_ros.estimation.signals import default_fields
 
+__all__ = ['DC_MODELS', 'Estimate', 'OnlineEstimator', 'OnlineDcEstimator', 'OnlinePmsmEstimator',
+           'make_online_estimator', 'run_online']
+
 DC_MODELS = {'dc_locked_rotor': LockedRotorModel, 'dc_mechanical': MechanicalModel,
              'dc_motor_inservice': InServiceModel}
 

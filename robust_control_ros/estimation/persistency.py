@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+__all__ = ['ZERO_COLUMN', 'correlation_pe', 'windowed_pe', 'SlidingMoments', 'SlidingStats']
+
 #: Relative size below which a diagonal entry of M counts as a constant-zero regressor.
 ZERO_COLUMN = 1e-12
 

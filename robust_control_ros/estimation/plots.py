@@ -1,6 +1,8 @@
 """Fit-vs-data figures of offline identifications (PNG, matplotlib with the Agg backend)."""
 from pathlib import Path
 
+__all__ = ['plot_fit']
+
 
 def plot_fit(result, path, title=''):
     """Measured output, the model's simulated output and their difference over time, for one OfflineResult.

@@ -25,6 +25,8 @@ import numpy as np
 
 from robust_control_ros.estimation.dc_motor import numerical_jacobian
 
+__all__ = ['ROLES', 'FluxObserver', 'algebraic_flux', 'ModeBModel', 'ModeAModel']
+
 ROLES = ('u_d', 'u_q', 'i_d', 'i_q', 'omega_el')
 
 

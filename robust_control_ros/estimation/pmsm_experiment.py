@@ -25,6 +25,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros import jit
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['DqMotor', 'CurrentLoop', 'injection_schedule', 'simulate_imposed_speed', 'injection_run']
+
 
 
 

@@ -25,6 +25,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['UPDATED', 'OUTLIER', 'DEGENERATE', 'RecursiveEstimator']
+
 
 #: Result codes of :meth:`RecursiveEstimator.update`.
 UPDATED, OUTLIER, DEGENERATE = 0, 1, 2

@@ -9,6 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_triangular
 
+__all__ = ['RANK_TOL', 'SingularRegression', 'LinearFit', 'least_squares', 'instrumental_variables', 'output_error',
+           'nrmse', 'psd_clip']
+
 #: Relative rank tolerance: a column whose R-diagonal is below this times the largest is rank-deficient.
 RANK_TOL = 1e-10
 

@@ -25,6 +25,9 @@ from scipy.linalg import expm
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['SETUPS', 'MODELS', 'DRIVERS', 'RigMotor', 'staircase', 'random_steps', 'RigSample', 'RigPlant',
+           'simulate_rig']
+
 SETUPS = ('locked', 'free')
 MODELS = ('full', 'first_order')
 DRIVERS = ('lab', 'unidirectional')

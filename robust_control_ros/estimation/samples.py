@@ -22,6 +22,8 @@ import numpy as np
 
 from robust_control_ros.estimation import codes
 
+__all__ = ['VOLTAGE_ROLES', 'CURRENT_ROLES', 'AlignedRecord', 'align_record', 'SampleGate']
+
 VOLTAGE_ROLES = ('voltage', 'u_d', 'u_q')
 CURRENT_ROLES = ('current', 'i_d', 'i_q')
 

@@ -40,6 +40,10 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.estimation.config import estimator_config
 from robust_control_ros.resources import config_path
 
+__all__ = ['SCENARIO_NAMES', 'EXPERIMENT_KINDS', 'RUN_KINDS', 'CORRUPT_KINDS', 'EXPERIMENT_KEYS', 'METRICS', 'RunSpec',
+           'EstimationCase', 'STYLE', 'EstimationScenario', 'estimation_scenario_from_mapping',
+           'load_estimation_scenario']
+
 SCENARIO_NAMES = ('estimation_s1', 'estimation_s2', 'estimation_s3', 'estimation_s4', 'estimation_s5')
 EXPERIMENT_KINDS = ('dc_rig', 'pmsm_imposed_speed')
 RUN_KINDS = ('batch', 'online')

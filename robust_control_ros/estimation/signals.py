@@ -18,6 +18,8 @@ from robust_control_ros.barrier.topics import PLANT_STATE_LABELS as BARRIER_LABE
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.pmsm.topics import PLANT_STATE_LABELS as PMSM_LABELS
 
+__all__ = ['BARRIER_FIELDS', 'PMSM_FIELDS', 'OPTIONAL_KEYS', 'default_fields', 'roles_from_record']
+
 #: role -> label of a barrier plant_state row (also the rig's record keys).
 BARRIER_FIELDS = {'t': 't', 'voltage': 'u_a_mean', 'current': 'i_mean', 'speed': 'omega_m'}
 #: role -> label of a PMSM plant_state row; ``omega`` is mechanical (times the pole pairs for ω_el).

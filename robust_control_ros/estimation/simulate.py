@@ -24,6 +24,9 @@ from robust_control_ros.estimation.rig import RigMotor, random_steps, simulate_r
 from robust_control_ros.estimation.scenarios import _merge, load_estimation_scenario
 from robust_control_ros.estimation.signals import default_fields, roles_from_record
 
+__all__ = ['NOISE_SEED_OFFSET', 'build_record', 'corrupt_record', 'RunResult', 'run_estimations', 'metric_value',
+           'run_case', 'check']
+
 #: Offset of the noise seed from the experiment seed (independent streams per run).
 NOISE_SEED_OFFSET = 7919
 

@@ -19,3 +19,5 @@ topics
 The offline step (``robust-control identify``) is :mod:`robust_control_ros.estimation.identify_command`.
 Nothing here imports rclpy.
 """
+
+__all__ = []

@@ -21,6 +21,8 @@ import numpy as np
 
 from robust_control_ros.errors import CommandError
 
+__all__ = ['VoltageSchedule', 'injection_references', 'InjectionLoop']
+
 
 class VoltageSchedule:
     """The rig voltage of each sample of an experiment, V.

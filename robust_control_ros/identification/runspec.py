@@ -13,6 +13,9 @@ import math
 
 from robust_control_ros.records import lockstep_figures
 
+__all__ = ['START_SERVICES', 'RECORDED_TOPICS', 'START_SIGNAL', 'READY_SIGNALS', 'period', 'start_time',
+           'progress_text', 'online_final', 'summarise', 'evaluate_criteria']
+
 START_SERVICES = ('parameter_estimator/reset', 'excitation_source/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'plant_state', 'excitation_state', 'estimates')
 #: The schedule begins with the first excitation_state row flagged active (the measurement after the request).

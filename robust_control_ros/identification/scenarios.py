@@ -41,6 +41,10 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['EXPERIMENTS', 'EXCITATION_KIND', 'ONLINE_MODELS', 'TAIL', 'SOURCES', 'RIG_DEFAULTS', 'INJECTION_DEFAULTS',
+           'Case', 'IdentificationScenario', 'IDENTIFIED', 'schedule_length', 'identification_scenario_from_mapping',
+           'load_identification_scenario', 'voltage_schedule']
+
 EXPERIMENTS = ('locked_rotor', 'staircase', 'pmsm_injection')
 #: excitation kind of each experiment
 EXCITATION_KIND = {'locked_rotor': 'random_steps', 'staircase': 'staircase', 'pmsm_injection': 'd_injection'}

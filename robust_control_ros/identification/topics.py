@@ -3,6 +3,8 @@
 Vectors travel as labelled std_msgs/Float64MultiArray, as for the other systems.
 """
 
+__all__ = ['RIG_JOINT_NAMES', 'RIG_COMMAND_LABELS', 'RIG_PLANT_STATE_LABELS', 'EXCITATION_STATE_LABELS']
+
 #: sensor_msgs/JointState on ``<ns>/joint_states`` of the rig (model ``dc_rig``): the motor shaft
 #: (position rad, velocity rad/s, effort = the measured current in A — the rig's current channel).
 RIG_JOINT_NAMES = ('motor',)

@@ -1,1 +1,3 @@
 """One module per executable; each is a thin adapter from topics and parameters to the core."""
+
+__all__ = []

@@ -35,6 +35,8 @@ from robust_control_ros.ros.bag import BagRecorder
 from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.node_main import main_for, run_node
 
+__all__ = ['BagRecorderNode', 'record', 'main']
+
 
 class BagRecorderNode(Node):
     """Node that owns one ``BagRecorder`` for its whole life.

@@ -26,6 +26,8 @@ from robust_control_ros.ros.diagnostics import DiagnosticsReporter
 from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_services
 from robust_control_ros.scenario import load_scenario
 
+__all__ = ['ControlLoop', 'main']
+
 #: Systems whose plant and controller run in a composed loop: the controller node's class ("module:Class").
 COMPOSED_CONTROLLERS = {
     'barrier': 'robust_control_ros.nodes.barrier_controller:BarrierController',

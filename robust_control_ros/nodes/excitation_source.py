@@ -35,6 +35,8 @@ from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_s
 from robust_control_ros.ros.qos import CONTROL_QOS, PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 
+__all__ = ['ExcitationSource', 'main']
+
 
 class ExcitationSource(Node):
     """ROS adapter of :class:`~robust_control_ros.identification.loop_cores.ExcitationCore` (see the module

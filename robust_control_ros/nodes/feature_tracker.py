@@ -39,6 +39,8 @@ from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.configure import build_tracker, camera_of, geometry_of, markers_of, resolve_tracker
 from robust_control_ros.visual_servo.image import MarkerRenderer
 
+__all__ = ['FeatureTracker', 'main']
+
 
 def image_array(msg, width, height):
     """The mono8 pixels of a ``sensor_msgs/Image`` as a (height, width) uint8 array (a view, no copy).

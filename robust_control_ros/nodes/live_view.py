@@ -23,6 +23,8 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.live_view import DEFAULT_PORT, LiveView
 from robust_control_ros.ros.node_main import main_for
 
+__all__ = ['LiveViewNode', 'main']
+
 
 class LiveViewNode(Node):
     """Node that owns one ``LiveView`` for its whole life.

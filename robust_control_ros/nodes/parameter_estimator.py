@@ -44,6 +44,8 @@ from robust_control_ros.ros.node_main import DEFERRED_SERVICES, main_for, open_s
 from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters
 from robust_control_ros.ros.qos import INPUT_QOS, PUBLISH_QOS
 
+__all__ = ['ParameterEstimator', 'main']
+
 PLANT_MODELS = ('dc_locked_rotor', 'dc_mechanical', 'dc_motor_inservice', 'pmsm_dq')
 
 SPECS = (

@@ -29,6 +29,8 @@ from robust_control_ros.ros.parameters import ParameterSpec
 from robust_control_ros.ros.qos import PUBLISH_QOS
 from robust_control_ros.ros.scenario_params import declare_scenario_parameters
 
+__all__ = ['SimDrives', 'main']
+
 EXTRA_SPECS = (
     ParameterSpec('publish_period', 0.01, 'how often the plant rows are published (in batches)', unit='s',
                   min=0.001, max=1.0, read_only=True),

@@ -4,3 +4,5 @@ load-torque estimator (chapter Sec. 2.2.1–2.2.3).
 
 Pure numpy/numba; nothing here imports rclpy.
 """
+
+__all__ = []

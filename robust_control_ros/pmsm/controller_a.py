@@ -20,6 +20,8 @@ from robust_control_ros.pmsm.differentiator import LevantDifferentiator
 from robust_control_ros.pmsm.params import load_gain_preset
 from robust_control_ros.pmsm.torque_estimator import CHAPTER_LAMBDAS, TorqueEstimator
 
+__all__ = ['DISCRETIZATIONS', 'SchemeASignals', 'preset_for', 'SchemeAController']
+
 DISCRETIZATIONS = ('euler', 'taylor')
 
 

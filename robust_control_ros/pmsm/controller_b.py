@@ -24,6 +24,8 @@ from robust_control_ros.pmsm.controller_a import DISCRETIZATIONS, preset_for
 from robust_control_ros.pmsm.differentiator import LevantDifferentiator
 from robust_control_ros.pmsm.observer import CurrentObserver
 
+__all__ = ['SchemeBSignals', 'SchemeBController']
+
 
 class SchemeBSignals(NamedTuple):
     """Internal signals of the last scheme-B sample, for logging.

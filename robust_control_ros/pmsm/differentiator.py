@@ -10,6 +10,8 @@ import math
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['LEVANT_2003', 'LEVANT_2005', 'DISCRETIZATIONS', 'lambdas_from_L', 'LevantDifferentiator']
+
 #: Levant's 2003 coefficients c_0 … c_5, used for the recommended gains.
 LEVANT_2003 = (1.1, 1.5, 2.0, 3.0, 5.0, 8.0)
 #: Levant's 2005 and later coefficients; they differ from 2003 from c_2 on.

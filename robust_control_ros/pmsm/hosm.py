@@ -11,6 +11,8 @@ import math
 
 from robust_control_ros.errors import CommandError, ConfigError
 
+__all__ = ['NESTED_BETAS', 'nested_surface', 'nested', 'nested_scaled', 'ScaledNestedLaw']
+
 #: Levant's β_1 … β_{r−1} of the listed controllers (chapter eq. (10)).
 NESTED_BETAS = {1: (), 2: (1.0,), 3: (1.0, 2.0), 4: (0.5, 1.0, 3.0)}
 

@@ -14,6 +14,9 @@ import math
 from robust_control_ros.errors import CommandError
 from robust_control_ros.pmsm.params import k_coeffs
 
+__all__ = ['I_D_GUARD', 'DET_MARGIN', 'coefficients', 'A1', 'A2', 'B_matrix', 'decoupled_control', 'xi_terms', 'A1p',
+           'A2p', 'Bp_matrix', 'all_finite']
+
 #: Current used in the invertibility guard of B22 (the package's rule, after (40)): the motor's current limit, A.
 I_D_GUARD = 6.0
 #: det B is refused when |k1·x3 + k2| falls below this fraction of k2 (the package's rule).

@@ -9,6 +9,8 @@ import numpy as np
 
 from robust_control_ros.criteria import CriterionResult
 
+__all__ = ['T_STEADY', 'PLATEAU', 'METRICS', 'WINDOWED_METRICS', 'metric_value', 'evaluate', 'summary']
+
 #: Start of the window of erms and of the observer errors (from 0.5 s, the package's rule), s.
 T_STEADY = 0.5
 #: Default plateau window of the torque-estimate errors (scenario S3), s.

@@ -14,6 +14,8 @@ import math
 from robust_control_ros.errors import CommandError
 from robust_control_ros.pmsm import linearization as lin
 
+__all__ = ['speed_estimate', 'acceleration_estimate', 'CurrentObserver']
+
 
 def speed_estimate(z1, theta_ref_dot):
     """x̃2 = ṡ2 + θ̇_ref (59)/(64), rad/s, with ṡ2 taken from a differentiator on s2 (z1, rad/s)."""

@@ -14,6 +14,10 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['PARAMETER_RANGES', 'RELATIVE_CHANGE_RANGE', 'SCHEME_ORDERS', 'MotorParams', 'k_coeffs', 'perturbed',
+           'load_motor_params', 'default_motor_params', 'GainPreset', 'gain_preset_from_mapping', 'gain_preset_names',
+           'load_gain_preset']
+
 #: Accepted range of every motor parameter: ``name -> (lo, hi, unit, lo_open)``.
 #: Generous physical limits (a servo motor of a few watts up to a large drive); they catch unit slips
 #: (mH typed as H, g·cm² as kg·m²), not design choices. ``B`` may be zero (frictionless variant).

@@ -15,6 +15,9 @@ from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.pmsm.params import MotorParams, k_coeffs
 
+__all__ = ['OMEGA_DIVERGED', 'CURRENT_DIVERGED', 'PlantDiverged', 'TrapezoidLoad', 'NoLoad', 'StepLoad', 'rhs',
+           'PmsmMeasurement', 'PmsmPlant']
+
 
 
 #: Divergence thresholds (the package's rule): the run is stopped when |Ω| or |i_d|, |i_q| exceed these.

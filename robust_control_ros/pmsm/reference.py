@@ -12,6 +12,8 @@ import numpy as np
 from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError
 
+__all__ = ['cos_squared_reference', 'reference_peaks', 'ReferenceLimits', 'extrapolated', 'checked_reference_sample']
+
 
 def cos_squared_reference(A=0.5 * math.pi, omega=math.pi):
     """Reference generator t ↦ (θ, θ̇, θ̈, θ⃛, θ⁽⁴⁾) of the package's scenarios.

@@ -14,6 +14,8 @@ from robust_control_ros.pmsm import metrics
 from robust_control_ros.pmsm.simulate import PmsmLog
 from robust_control_ros.records import as_table, last_match, stable_order, stamp_keys
 
+__all__ = ['PLOTS', 'log_from_rows', 'verdict', 'plot_run']
+
 #: Plots of :func:`plot_run`, after the chapter's Figs. 2–12: file -> what it shows.
 PLOTS = {
     'tracking.png': 'reference and position; tracking error',

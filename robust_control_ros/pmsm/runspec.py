@@ -6,6 +6,8 @@ next measurement (docs/interfaces.md).
 from robust_control_ros.lockstep import reset_start_time, ros_period
 from robust_control_ros.records import lockstep_figures
 
+__all__ = ['START_SERVICES', 'RECORDED_TOPICS', 'period', 'start_time', 'progress_text', 'summarise']
+
 START_SERVICES = ('plant_simulator/reset', 'pmsm_hosm_controller/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
 

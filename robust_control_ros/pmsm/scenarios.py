@@ -47,6 +47,9 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.pmsm.metrics import METRICS, WINDOWED_METRICS
 
+__all__ = ['SCENARIO_NAMES', 'LOAD_KINDS', 'SCHEMES', 'PmsmCase', 'STYLE', 'PmsmScenario', 'LOAD_RANGES', 'load_value',
+           'pmsm_scenario_from_mapping', 'load_pmsm_scenario']
+
 SCENARIO_NAMES = ('pmsm_s1', 'pmsm_s1b', 'pmsm_s2', 'pmsm_s3a', 'pmsm_s3b', 'pmsm_s3c', 'pmsm_s4',
                   'pmsm_s5', 'pmsm_s6', 'pmsm_s6c')
 LOAD_KINDS = ('none', 'trapezoid', 'step')

@@ -18,6 +18,8 @@ from robust_control_ros.pmsm.plant import NoLoad, PlantDiverged, PmsmPlant, Step
 from robust_control_ros.pmsm.reference import cos_squared_reference
 from robust_control_ros.pmsm.torque_estimator import CHAPTER_LAMBDAS, TorqueEstimator
 
+__all__ = ['PmsmLog', 'load_profile', 'build', 'simulate', 'run', 'check']
+
 _NAN = float('nan')
 
 

@@ -23,6 +23,8 @@ from robust_control_ros.pmsm.controller_b import SchemeBSignals
 from robust_control_ros.pmsm.reference import checked_reference_sample, extrapolated
 from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
+__all__ = ['SAFE', 'SupervisedPmsmController']
+
 _NAN = float('nan')
 #: The safe output: zero stator voltage (u_d, u_q), V.
 SAFE = (0.0, 0.0)

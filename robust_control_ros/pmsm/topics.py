@@ -4,6 +4,9 @@ Shared by the plant simulator, the controller and the run report, so a field is 
 Vectors travel as labelled std_msgs/Float64MultiArray (one layout dimension, comma-separated labels).
 """
 
+__all__ = ['JOINT_NAMES', 'COMMAND_LABELS', 'PLANT_STATE_LABELS', 'CONTROLLER_STATE_LABELS', 'REFERENCE_LABELS',
+           'FAULT_CODES']
+
 #: sensor_msgs/JointState on ``<ns>/joint_states``, one message per sample: the encoder angle θ of the rotor
 #: (rad, mechanical) and the two current channels i_d, i_q (A, from the phase currents) as entries of their
 #: own whose ``position`` holds the value; velocity and effort are sent empty (a position sensor only,

@@ -10,6 +10,8 @@ import math
 from robust_control_ros.errors import CommandError
 from robust_control_ros.pmsm.differentiator import LevantDifferentiator
 
+__all__ = ['CHAPTER_LAMBDAS', 'TorqueEstimator']
+
 #: Differentiator gains λ0, λ1, λ2 of (65) (chapter, sign of the last line restored).
 CHAPTER_LAMBDAS = (130.0, 150.0, 500.0)
 

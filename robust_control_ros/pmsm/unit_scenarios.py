@@ -35,6 +35,10 @@ from robust_control_ros.pmsm.differentiator import DISCRETIZATIONS, LevantDiffer
 from robust_control_ros.pmsm.hosm import nested, nested_scaled
 from robust_control_ros.verdict import verdict_table
 
+__all__ = ['UNIT_SCENARIO_NAMES', 'KINDS', 'SYSTEM', 'NOISE_REACH', 'UnitScenario', 'Verdict', 'differentiator_errors',
+           'chain_response', 'settling_time', 'unit_scenario_from_mapping', 'load_unit_scenario', 'evaluate',
+           'summary_of', 'main']
+
 #: The unit scenarios shipped in config/scenarios.
 UNIT_SCENARIO_NAMES = ('pmsm_s7', 'pmsm_s8')
 KINDS = ('differentiator', 'chain')

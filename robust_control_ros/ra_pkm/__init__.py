@@ -5,3 +5,5 @@ Modeling and Control Issues of Parallel Manipulators with Actuation Redundancy",
 
 Pure numpy/numba; nothing here imports rclpy.
 """
+
+__all__ = []

@@ -7,6 +7,8 @@ from scipy.optimize import fsolve
 
 from robust_control_ros.ra_pkm import kinematics as kin
 
+__all__ = ['af_projector', 'af_command_projector', 'literal_af_projector', 'linear_rest_prestress', 'rest_equilibrium']
+
 
 def af_projector(A):
     """R_{Aᵀ} = A(AᵀA)⁻¹Aᵀ (3×3), chapter (15); equals I − η̂η̂ᵀ. Any valid parameterization gives the same R."""

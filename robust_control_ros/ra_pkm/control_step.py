@@ -14,6 +14,10 @@ from robust_control_ros.ra_pkm import kinematics as kin
 from robust_control_ros.ra_pkm import laws
 from robust_control_ros.ra_pkm.jit import kernel
 
+__all__ = ['SIGNAL_LAYOUT', 'N_SIGNALS', 'OK', 'BAD_MEASUREMENT', 'BAD_REFERENCE', 'REFERENCE_OUT_OF_REACH',
+           'REFERENCE_SINGULAR', 'ESTIMATE_OUT_OF_REACH', 'ESTIMATE_NOT_FINITE', 'NOT_RECONCILED', 'ESTIMATE_SINGULAR',
+           'LAW_SINGULAR', 'N_BLEND', 'control_step']
+
 #: Layout of the signals vector: name -> (offset, length). Units: m, m/s, N·m, rad.
 SIGNAL_LAYOUT = {
     'x_hat': (0, 2),            # estimated EE position x̂, m

@@ -12,6 +12,9 @@ from robust_control_ros.ra_pkm.dynamics import PAIRS
 from robust_control_ros.ra_pkm.laws import MODES
 from robust_control_ros.resources import config_path
 
+__all__ = ['GAIN_SETS', 'MODE_GAINS', 'AF_FORMS', 'PINV_METHODS', 'ControllerConfig', 'controller_config_from_mapping',
+           'default_controller_mapping', 'load_controller_config']
+
 #: Gain sets: which modes use them and the units of (k_p, k_d).
 GAIN_SETS = {
     'pd': ('N m/rad', 'N m s/rad'),            # pd and pd_af (chapter (12))

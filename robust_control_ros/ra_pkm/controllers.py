@@ -24,6 +24,8 @@ from robust_control_ros.ra_pkm.control_step import N_SIGNALS, SIGNAL_LAYOUT
 from robust_control_ros.ra_pkm.controller_config import ControllerConfig, load_controller_config
 from robust_control_ros.ra_pkm.params import MechanismParams
 
+__all__ = ['RaPkmController']
+
 _MESSAGES = {
     cs.BAD_MEASUREMENT: 'measurement must be finite (got {v})',
     cs.BAD_REFERENCE: 'reference must be finite (got {v})',

@@ -19,6 +19,12 @@ from robust_control_ros.ra_pkm.jit import kernel
 from robust_control_ros.ra_pkm.params import (P_COUL, P_COUL_V, P_GX, P_GY, P_I1, P_I2, P_JM, P_L1, P_L2, P_LC1,
                                               P_LC2, P_M1, P_M2, P_ME, P_VISC)
 
+__all__ = ['PAIRS', 'PAIR_REST', 'mass_matrix_into', 'coriolis_into', 'generalized_forces_into', 'ee_acceleration',
+           'null_projector_into', 'select_pair', 'pinv_explicit_into', 'pinv_truncated_into', 'mass_matrix', 'coriolis',
+           'generalized_forces', 'null_projector', 'null_projector_rate', 'projected_control_matrix', 'pinv_explicit',
+           'pinv_truncated', 'ee_mass_matrix', 'inverse_dynamics_minimal', 'inverse_dynamics_redundant',
+           'minimal_velocity_map']
+
 #: Actuator pairs (i, j) of the pair selection and of the minimal coordinates, with the remaining index k.
 PAIRS = ((0, 1), (0, 2), (1, 2))
 PAIR_REST = (2, 1, 0)

@@ -17,6 +17,8 @@ import numpy as np
 from robust_control_ros.ra_pkm import kinematics as kin
 from robust_control_ros.ra_pkm.jit import kernel
 
+__all__ = ['OK', 'OUT_OF_REACH', 'NOT_FINITE', 'estimate_into', 'desired_motion_into', 'estimate']
+
 #: Status codes of :func:`estimate_into`.
 OK = 0
 OUT_OF_REACH = 1      # an iterate (or the warm start) is out of reach of some limb

@@ -4,6 +4,8 @@ Every compiled kernel keeps its source as ``kernel.py_func``.
 """
 from robust_control_ros import jit as _jit
 
+__all__ = ['COMPILED', 'kernel']
+
 #: True when the kernels are compiled (numba installed and not disabled by NUMBA_DISABLE_JIT).
 COMPILED = _jit.COMPILED
 

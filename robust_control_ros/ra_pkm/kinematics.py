@@ -15,6 +15,11 @@ import numpy as np
 from robust_control_ros.ra_pkm.jit import kernel
 from robust_control_ros.ra_pkm.params import P_BASE, P_L1, P_L2, P_SIGMA
 
+__all__ = ['TWO_PI', 'wrap_angle', 'reachable', 'inverse_kinematics_into', 'ee_maps_into', 'tip_acceleration_bias',
+           'acceleration_bias_into', 'convective_into', 'constraint_jacobian_into', 'null_direction_into',
+           'inverse_kinematics', 'ee_maps', 'acceleration_bias', 'convective', 'constraint_jacobian',
+           'constraint_jacobian_rate', 'null_direction', 'tip_positions', 'loop_constraints', 'pair_cross']
+
 TWO_PI = 2.0 * math.pi
 
 

@@ -21,6 +21,9 @@ from robust_control_ros.ra_pkm import dynamics as dyn
 from robust_control_ros.ra_pkm import kinematics as kin
 from robust_control_ros.ra_pkm.jit import kernel
 
+__all__ = ['MODE_PD', 'MODE_PD_AF', 'MODE_APD', 'MODE_CTC', 'MODE_CTC_MINIMAL', 'MODES', 'D_PAIR', 'D_PAIR_DET',
+           'D_COND_J1', 'D_QD_EFF', 'D_QDD_EFF', 'N_DIAG', 'OK', 'SINGULAR', 'COND_SINGULAR', 'control_torque_into']
+
 MODE_PD = 0
 MODE_PD_AF = 1
 MODE_APD = 2

@@ -14,6 +14,9 @@ import numpy as np
 
 from robust_control_ros.criteria import CriterionResult
 
+__all__ = ['MOTION', 'REST', 'START', 'ALL', 'SWITCH_THRESHOLD', 'METRICS', 'COMPARISONS', 'VECTOR_METRICS',
+           'metric_value', 'comparison_value', 'evaluate', 'summary']
+
 #: Default windows [t0, t1) in s.
 MOTION = (1.0, 6.0)
 REST = (7.5, math.inf)

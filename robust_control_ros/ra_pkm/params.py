@@ -15,6 +15,10 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['P_BASE', 'P_L1', 'P_L2', 'P_M1', 'P_M2', 'P_LC1', 'P_LC2', 'P_I1', 'P_I2', 'P_ME', 'P_JM', 'P_SIGMA',
+           'P_VISC', 'P_COUL', 'P_COUL_V', 'P_GX', 'P_GY', 'N_PARAMS', 'SCALAR_RANGES', 'TRIPLE_RANGES', 'MOTOR_RANGES',
+           'MechanismParams', 'MotorConstants', 'load_mechanism_params', 'load_motor_constants']
+
 # ------------------------------------------------------------------ layout of the kernel parameter vector
 #: B_i = (p[P_BASE + 2 i], p[P_BASE + 2 i + 1]), i = 0, 1, 2 (m)
 P_BASE = 0

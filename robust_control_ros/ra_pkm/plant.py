@@ -16,6 +16,9 @@ from robust_control_ros.ra_pkm import kinematics as kin
 from robust_control_ros.ra_pkm.jit import kernel
 from robust_control_ros.ra_pkm.params import MechanismParams
 
+__all__ = ['MIN_LIMB_SINE', 'PlantLeftWorkspace', 'rk4_step', 'joint_state_into', 'STEP_OK', 'STEP_BAD_COMMAND',
+           'STEP_LEFT_WORKSPACE', 'plant_step', 'measure_into', 'RaPkmPlant']
+
 #: The plant stops (raises :class:`PlantLeftWorkspace`) when some |sin q^{i+3}| falls below this.
 MIN_LIMB_SINE = 1e-6
 

@@ -16,6 +16,8 @@ from robust_control_ros.ra_pkm.params import load_motor_constants
 from robust_control_ros.ra_pkm.simulate import WIDTH, build, log_from_array, record_row
 from robust_control_ros.records import as_table, last_match, stable_order, stamp_keys
 
+__all__ = ['records_from_rows', 'log_from_records', 'verdict', 'headline', 'plot_run']
+
 _SIG = topics.SIGNAL_LABELS
 
 

@@ -11,6 +11,9 @@ import numpy as np
 from robust_control_ros.lockstep import reset_start_time, ros_period
 from robust_control_ros.records import lockstep_figures
 
+__all__ = ['START_SERVICES', 'RECORDED_TOPICS', 'RECORDS', 'period', 'start_time', 'progress_text', 'summarise',
+           'aggregate']
+
 START_SERVICES = ('plant_simulator/reset', 'ra_pkm_controller/start')
 RECORDED_TOPICS = ('joint_states', 'commands', 'controller_state', 'plant_state')
 RECORDS = 'records.npz'

@@ -47,6 +47,9 @@ from robust_control_ros.ra_pkm.controller_config import load_controller_config
 from robust_control_ros.ra_pkm.laws import MODES
 from robust_control_ros.ra_pkm.metrics import COMPARISONS, METRICS, VECTOR_METRICS
 
+__all__ = ['SCENARIO_NAMES', 'MODEL_VARIANTS', 'RaPkmCase', 'STYLE', 'RaPkmScenario', 'ra_pkm_scenario_from_mapping',
+           'load_ra_pkm_scenario', 'describe']
+
 SCENARIO_NAMES = tuple(f'ra_pkm_s{i}' for i in range(1, 11))
 _TOP_REQUIRED = ('system', 'name', 'expect', 'duration', 'reference', 'cases', 'criteria')
 _TOP_OPTIONAL = ('description', 'spec', 'model', 'initial', 'plant', 'controller', 'ros')

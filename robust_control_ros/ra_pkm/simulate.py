@@ -20,6 +20,11 @@ from robust_control_ros.ra_pkm.params import load_mechanism_params, load_motor_c
 from robust_control_ros.ra_pkm.plant import PlantLeftWorkspace, RaPkmPlant
 from robust_control_ros.ra_pkm.trajectory import SetpointReference, TriangleReference
 
+__all__ = ['C_T', 'C_QM', 'C_Q', 'C_QD', 'C_S', 'C_REF', 'C_QDES', 'C_XHAT', 'C_C', 'C_CRAW', 'C_NULL', 'C_NULL_EST',
+           'C_PAIR', 'C_PAIR_DET', 'C_COND', 'C_MODE', 'C_ETA', 'WIDTH', 'S_XHAT', 'S_CRAW', 'S_NULL', 'S_PAIR',
+           'S_PAIR_DET', 'S_COND', 'S_MODE', 'RaPkmLog', 'simulate', 'record_row', 'log_from_array', 'reference_of',
+           'build', 'run', 'check']
+
 
 # Column offsets of the per-sample record row (widths in the comments).
 C_T = 0           # 1: t

@@ -20,6 +20,8 @@ from robust_control_ros.ra_pkm.configure import build_controller, resolve_watchd
 from robust_control_ros.ra_pkm.control_step import N_SIGNALS, SIGNAL_LAYOUT
 from robust_control_ros.supervision import ControlSupervisor, FollowingErrorWindow
 
+__all__ = ['SAFE', 'SupervisedRaPkmController']
+
 #: The safe output: zero motor torque, N m.
 SAFE = (0.0, 0.0, 0.0)
 _NAN6 = (math.nan,) * 6

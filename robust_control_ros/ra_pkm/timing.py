@@ -16,6 +16,8 @@ from robust_control_ros.ra_pkm.controllers import RaPkmController
 from robust_control_ros.ra_pkm.params import load_mechanism_params
 from robust_control_ros.ra_pkm.trajectory import TriangleReference
 
+__all__ = ['T_SAMPLE', 'update_callable']
+
 #: A sample in the middle of the first segment of the reference triangle, s (in motion, away from rest).
 T_SAMPLE = 1.8
 

@@ -1,6 +1,9 @@
 """Message layouts of the RA-PKM topics under ``/ra_pkm`` (see docs/interfaces.md)."""
 from robust_control_ros.ra_pkm.control_step import SIGNAL_LAYOUT
 
+__all__ = ['JOINT_NAMES', 'COMMAND_LABELS', 'SIGNAL_LABELS', 'CONTROLLER_STATE_LABELS', 'PLANT_STATE_LABELS',
+           'FAULT_CODES']
+
 #: sensor_msgs/JointState on ``<ns>/joint_states``: the three actuated joints, encoder angles q̃_a (rad,
 #: offsets and quantisation of the scenario applied), rates (rad/s), the torque applied over the last
 #: period (N·m).

@@ -10,6 +10,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ra_pkm.jit import kernel
 
+__all__ = ['triangle_vertices', 'triangle_into', 'TriangleReference', 'SetpointReference']
+
 
 def triangle_vertices(radius=0.14):
     """V1 = (0, −ρ), V2 = ρ e(30°), V3 = ρ e(150°): equilateral, centred at the origin (the package's vertices; the

@@ -37,6 +37,9 @@ from rosbags.typesys import TypesysError, get_types_from_msg, get_typestore
 from robust_control_ros.bags import TYPESTORE, BagWriter
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['DEFAULT_EXCLUDE', 'SHARED_TOPICS', 'DEFAULT_QOS_DEPTH', 'default_bag_path', 'subscription_qos', 'bag_qos',
+           'BagRecorder']
+
 #: Topics every ROS 2 node publishes for its own plumbing; not recorded unless named explicitly.
 DEFAULT_EXCLUDE = ('/rosout', '/parameter_events')
 #: Topics outside a namespace that a recorder limited to one (``within``) still records.

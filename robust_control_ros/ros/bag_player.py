@@ -27,6 +27,8 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.bag import DEFAULT_QOS_DEPTH, _message_class
 from robust_control_ros.ros.node_main import run_node
 
+__all__ = ['PlayOptions', 'playback_qos', 'header_stamp_reader', 'BagPlayerNode', 'play']
+
 #: An offered duration this long (``RMW_DURATION_INFINITE`` as rosbag2 stores it) means "no limit".
 _INFINITE = (9223372036, 854775807)
 

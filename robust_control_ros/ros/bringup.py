@@ -43,6 +43,12 @@ from robust_control_ros.ros.qos import ROWS_QOS
 from robust_control_ros.scenario import composed_parameters
 from robust_control_ros.verdict import cases_verdict, runner_verdict
 
+__all__ = ['STARTUP_TIMEOUT_S', 'START_TIMEOUT_S', 'END_GRACE_S', 'STOP_TIMEOUT_S', 'RUN_OUTPUTS', 'OUTPUT_MANIFEST',
+           'OUTPUT_TOOL', 'RunError', 'ros_environment', 'with_fresh_design', 'COMPOSED_NODE', 'write_params_files',
+           'prepare_output', 'write_output_manifest', 'node_command', 'scenario_processes', 'NodeProcess',
+           'run_scenario', 'ReadySignals', 'runspec', 'check_alive', 'NAMESPACE_LOOK_S', 'refuse_a_held_namespace',
+           'refuse_a_shared_namespace', 'summarise_run', 'aborted_summary', 'run_cases']
+
 #: Seconds allowed for the nodes to come up (the plant compiles its integrator on first start).
 STARTUP_TIMEOUT_S = 90.0
 #: Seconds after the accepted start requests within which the experiment must show that it began.

@@ -20,6 +20,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from robust_control_ros.errors import CommandError
 
+__all__ = ['to_multiarray', 'labels_of', 'from_multiarray', 'stamp_to_ns', 'ns_to_stamp', 'to_joint_state',
+           'from_joint_state']
+
 _NS_PER_S = 1_000_000_000
 
 

@@ -13,6 +13,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.source_lock import SourceLock
 
+__all__ = ['OK', 'WARN', 'ERROR', 'LEVEL_BYTES', 'DIAGNOSTICS_TOPIC', 'UNKNOWN_NODE_NAME', 'format_value',
+           'DiagnosticsReporter', 'message_gid', 'scenario_peers', 'locked_subscription']
+
 OK = 0
 WARN = 1
 ERROR = 2

@@ -14,6 +14,8 @@ import os
 
 from rclpy.executors import SingleThreadedExecutor
 
+__all__ = ['EXECUTOR_ENV', 'executor_kind', 'make_executor']
+
 #: Environment variable that selects the executor: ``events`` (default where available) or ``single``.
 EXECUTOR_ENV = 'ROBUST_CONTROL_EXECUTOR'
 

@@ -18,6 +18,8 @@ import subprocess
 import sys
 import time
 
+__all__ = ['STARTUP_TIMEOUT_S', 'SETTLE_S', 'measure_flood', 'main']
+
 #: Seconds allowed for the plant to start (numba kernels, DDS matching): its first joint_states.
 STARTUP_TIMEOUT_S = 90.0
 #: Seconds after the first joint_states before the quiet window (the plant's start-up work settles).

@@ -1,6 +1,8 @@
 """Rolling statistics of a message latency, for ``/diagnostics`` and the benchmark."""
 import numpy as np
 
+__all__ = ['LatencyWindow']
+
 
 class LatencyWindow:
     """The last ``window`` latency samples and their median, p99 and maximum.

@@ -12,6 +12,8 @@ import yaml
 
 from robust_control_ros.scenario import composed_parameters, load_scenario
 
+__all__ = ['scenario_nodes', 'scenario_launch_description']
+
 
 def scenario_nodes(context):
     """The ``launch_ros`` Node(s) of the scenario named by the ``scenario`` launch argument."""

@@ -25,6 +25,8 @@ import sys
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.timing import monotonic_ns
 
+__all__ = ['KINDS', 'WARMUP_S', 'measure_loop', 'format_table', 'main']
+
 KINDS = ('fixed', 'timer', 'bare')
 #: Start-up time excluded from the statistics (DDS discovery, first allocations), s.
 WARMUP_S = 1.5

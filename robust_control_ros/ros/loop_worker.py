@@ -34,6 +34,10 @@ import time
 from robust_control_ros.errors import CommandError
 from robust_control_ros.ros.timing import FixedRateLoop, LoopStats
 
+__all__ = ['REQUEST_POLL_TICKS', 'TIMING_EVERY_S', 'SAMPLES_HEADER', 'FRAME_LENGTH', 'PIPE_BYTES', 'widen_pipe',
+           'FrameWriter', 'read_frames', 'samples_of', 'topic_samples', 'SteppedClock', 'run_stepped', 'build_cores',
+           'LoopWorker', 'worker_main']
+
 #: The loop looks for requests every this many ticks (1 ms at 8 kHz): a request takes effect at a period boundary.
 REQUEST_POLL_TICKS = 8
 #: Tick timing is sent this often, s.

@@ -28,6 +28,9 @@ from rclpy.signals import SignalHandlerOptions
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.executors import make_executor
 
+__all__ = ['EXIT_CONFIG_ERROR', 'StopToken', 'HOST_ONLY_RANGES', 'open_discovery_warning', 'warn_open_discovery',
+           'DEFERRED_SERVICES', 'open_services', 'run_node', 'main_for']
+
 EXIT_CONFIG_ERROR = 2
 
 

@@ -18,6 +18,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['EDGE_REL_TOL', 'kind_of', 'ParameterSpec', 'parameter_overrides', 'ParameterSet', 'declare_parameters']
+
 #: Relative tolerance at range edges, the same as rclpy's (``Node.PARAM_REL_TOL``), so a value
 #: rclpy's descriptor check accepts is never refused here.
 EDGE_REL_TOL = 1e-6

@@ -19,6 +19,8 @@ The recorder matches what each topic offers instead (``robust_control_ros.ros.ba
 """
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+__all__ = ['PUBLISH_QOS', 'CONTROL_QOS', 'INPUT_QOS', 'ROWS_QOS']
+
 
 def _reliable(depth):
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)

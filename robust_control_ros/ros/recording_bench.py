@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+__all__ = ['MESSAGE_SIZE', 'SETTLE_S', 'publish', 'measure_recording', 'main']
+
 #: Doubles per message: an RA-PKM plant_state row.
 MESSAGE_SIZE = 30
 #: Seconds the publisher waits for the recorder to subscribe before it starts sending.

@@ -24,6 +24,10 @@ import tempfile
 import time
 from pathlib import Path
 
+__all__ = ['STARTUP_SCENARIOS', 'FIRST_DOMAIN_ID', 'RESEND_S', 'TIMEOUT_S', 'STOP_TIMEOUT_S', 'numba_cache_files',
+           'clear_numba_cache', 'node_command', 'measure_startup', 'startup_times', 'format_startup', 'WARM_NODES',
+           'warm_kernels', 'main']
+
 #: Executable -> the shipped scenario it starts with (one that has that node).
 STARTUP_SCENARIOS = {
     'plant_simulator': 'ra_pkm_s1',

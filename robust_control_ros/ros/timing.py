@@ -21,6 +21,9 @@ import numpy as np
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['DEFAULT_WINDOW', 'monotonic_ns', 'LoopStats', 'RunHistogram', 'sleep_until', 'MAX_BUSY_WAIT_S',
+           'MAX_BUSY_SHARE', 'SPIN_BELOW_S', 'wait_policy', 'FixedRateLoop', 'TimerLoop']
+
 _NS_PER_S = 1_000_000_000
 _NS_PER_US = 1_000.0
 

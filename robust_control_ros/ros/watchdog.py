@@ -11,6 +11,8 @@ import time
 
 from robust_control_ros.errors import ConfigError
 
+__all__ = ['InputWatchdog']
+
 
 class InputWatchdog:
     """Staleness of one input stream.

@@ -6,3 +6,5 @@ law (15)–(18), its Lyapunov function, batch scenarios S0–S11, N1, N2, T1.
 
 Pure numpy/scipy/numba; nothing here imports rclpy.
 """
+
+__all__ = []

@@ -17,6 +17,8 @@ import numpy as np
 from robust_control_ros.visual_servo.kinematics import feature_points
 from robust_control_ros.visual_servo.params import CameraParams
 
+__all__ = ['R_CR', 'PinholeCamera']
+
 #: Camera axes in robot coordinates, rows c1, c2, c3 (R_CR).
 R_CR = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 

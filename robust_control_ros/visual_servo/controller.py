@@ -18,6 +18,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError
 from robust_control_ros.visual_servo.params import ControllerGains
 
+__all__ = ['sigmoid', 'gravity_compensation', 'torque_bound', 'continuous_law', 'ImageSpaceController']
+
 _DEG = 180.0 / math.pi
 
 

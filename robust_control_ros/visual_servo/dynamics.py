@@ -10,6 +10,10 @@ import math
 
 import numpy as np
 
+__all__ = ['mass_matrix', 'coriolis_matrix', 'gravity', 'gravity_jacobian', 'potential', 'kinetic_energy',
+           'gravity_gradient_bound', 'gravity_gradient_closed_form', 'inverse_dynamics', 'forward_dynamics',
+           'regressor', 'full_regressor']
+
 
 def mass_matrix(q, arm):
     """Inertia matrix M(q) with the rotor inertias, V·s²/rad (M12 = M13 = 0).

@@ -8,6 +8,8 @@ import numpy as np
 from robust_control_ros.visual_servo import topics
 from robust_control_ros.visual_servo.configure import build_controller, build_plant, build_tracker, ros_run_config
 
+__all__ = ['run_in_process', 'frame_cost']
+
 
 def run_in_process(scenario, duration=None, timing=None):
     """The lock-step loop the three nodes run over ROS 2, in one process, with the same objects and messages'

@@ -22,6 +22,9 @@ from robust_control_ros.visual_servo.plant import ArmPlant, PlantDiverged
 from robust_control_ros.visual_servo.reconstruction import AffineReconstruction, ExactReconstruction, IdealReconstruction
 from robust_control_ros.visual_servo.tracking import FeatureLost, MarkerTracker
 
+__all__ = ['SENSORS', 'REFERENCE_SOURCES', 'checked_phi_d', 'ArmCamera', 'FrameResult', 'FrameTracker', 'Answer',
+           'controller_potential', 'FrameController']
+
 #: What the plant's camera delivers (see the module docstring).
 SENSORS = ('image', 'features', 'joints')
 

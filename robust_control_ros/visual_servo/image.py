@@ -14,6 +14,8 @@ import numpy as np
 
 from robust_control_ros.visual_servo.kinematics import feature_points
 
+__all__ = ['ENCODING', 'render_discs', 'MarkerRenderer', 'image_message_fields']
+
 ENCODING = 'mono8'
 
 

@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+__all__ = ['shoulder', 'base_point', 'feature_points', 'feature_jacobians']
+
 
 def shoulder(geometry):
     """S = (0, 0, d1), m."""

@@ -16,6 +16,9 @@ from scipy.optimize import fsolve
 from robust_control_ros.visual_servo import dynamics
 from robust_control_ros.visual_servo.controller import gravity_compensation, sigmoid
 
+__all__ = ['sigmoid_integral', 'closed_loop_potential', 'lyapunov', 'lyapunov_trajectory', 'hessian_p1',
+           'model_gravity_bound', 'global_conditions', 'static_offset', 'offset_bound']
+
 _DEG = 180.0 / math.pi
 
 

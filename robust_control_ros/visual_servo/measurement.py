@@ -16,6 +16,8 @@ import numpy as np
 
 from robust_control_ros import config_values as cv
 
+__all__ = ['FeatureImperfections', 'Latency']
+
 
 class FeatureImperfections:
     """Noise then quantisation on a feature vector [y_E, z_E, y_T, z_T] (px).

@@ -15,6 +15,8 @@ import numpy as np
 
 from robust_control_ros.criteria import CriterionResult
 
+__all__ = ['METRICS', 'OPS', 'metric_value', 'criterion_value', 'evaluate', 'summary']
+
 _DEG = 180.0 / math.pi
 
 #: Metric name -> (unit, per-joint (3 values) or scalar, required parameter or None).

@@ -16,6 +16,10 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
+__all__ = ['ARM_RANGES', 'GEOMETRY_RANGES', 'CAMERA_RANGES', 'MARKER_RANGES', 'PSI_UNITS', 'FILTERS', 'N_BASE',
+           'ArmParams', 'ArmGeometry', 'CameraParams', 'MarkerParams', 'SystemParams', 'load_system_params',
+           'default_system_params', 'ControllerGains', 'gain_preset_names', 'load_gains']
+
 #: Ranges of the V-unit plant parameters, ``name -> (lo, hi, unit, lo_open)``. π2, π3, π4 may be negative
 #: for unusual mass distributions; positive definiteness of M is checked separately.
 ARM_RANGES = {

@@ -14,6 +14,8 @@ from robust_control_ros import jit
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.visual_servo.params import ArmParams
 
+__all__ = ['SPEED_DIVERGED', 'PlantDiverged', 'accel', 'compiled_accel', 'ArmPlant']
+
 
 #: A speed above this (rad/s) or a non-finite state stops the run: no arm of ``params.py`` gets there under |τ| < 16 V.
 SPEED_DIVERGED = 1.0e3

@@ -18,6 +18,9 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.errors import CommandError, ConfigError
 from robust_control_ros.visual_servo.kinematics import base_point, feature_points, shoulder
 
+__all__ = ['MODES', 'CALIBRATION_POSE', 'ELBOW_PRIOR', 'ELBOW_RATE_DECAY', 'unwrapped', 'IdealReconstruction',
+           'ExactReconstruction', 'AffineCalibration', 'calibrate', 'AffineReconstruction', 'make_reconstruction']
+
 MODES = ('ideal', 'exact', 'affine')
 #: Pose imaged for the calibration of the ``affine`` mode: arm plane parallel to the image, links horizontal.
 CALIBRATION_POSE = (math.pi / 2, 0.0, 0.0)

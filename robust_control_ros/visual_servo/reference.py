@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+__all__ = ['StepReference', 'HarmonicReference']
+
 _EPS = 1e-9
 
 

@@ -15,6 +15,8 @@ from robust_control_ros.plots import FigureWriter
 from robust_control_ros.visual_servo import metrics, topics
 from robust_control_ros.visual_servo.simulate import VisualServoLog
 
+__all__ = ['PLOTS', 'log_from_rows', 'measured_pixels', 'jsonable', 'verdict', 'plot_run']
+
 #: Plots of :func:`plot_run`: file -> what it shows.
 PLOTS = {
     'image_trajectories.png': 'marker trajectories (true and measured) drawn over a camera frame',

@@ -4,6 +4,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ['LOST_POLICIES', 'RunConfig']
+
 #: What a frame without both markers does (:mod:`robust_control_ros.visual_servo.simulate`).
 LOST_POLICIES = ('hold', 'safe')
 

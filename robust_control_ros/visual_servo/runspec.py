@@ -11,6 +11,8 @@ import numpy as np
 from robust_control_ros.lockstep import reset_start_time
 from robust_control_ros.records import lockstep_figures
 
+__all__ = ['START_SERVICES', 'RECORDED_TOPICS', 'period', 'start_time', 'progress_text', 'summarise']
+
 START_SERVICES = ('plant_simulator/reset', 'feature_tracker/reset', 'visual_servo_controller/start')
 #: Topics of every measurement mode (``image`` and ``camera_info`` only with the image path: the recorder records
 #: them as soon as it discovers their publisher).  ``commands`` flowing before the start (brakes on) also means the

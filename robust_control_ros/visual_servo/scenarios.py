@@ -69,6 +69,9 @@ from robust_control_ros.visual_servo.reconstruction import MODES
 from robust_control_ros.visual_servo.reference import HarmonicReference, StepReference
 from robust_control_ros.visual_servo.run_config import LOST_POLICIES, RunConfig
 
+__all__ = ['SCENARIO_NAMES', 'EXPECT', 'LINK_SCALE_RANGE', 'STYLE', 'VisualServoCase', 'VisualServoScenario',
+           'visual_servo_scenario_from_mapping', 'load_visual_servo_scenario', 'run_config']
+
 SCENARIO_NAMES = ('visual_servo_s0', 'visual_servo_s1', 'visual_servo_s1_image', 'visual_servo_s2',
                   'visual_servo_s3', 'visual_servo_s4a', 'visual_servo_s4b', 'visual_servo_s5a', 'visual_servo_s5b',
                   'visual_servo_s6', 'visual_servo_s7', 'visual_servo_s8', 'visual_servo_s9', 'visual_servo_s10',

@@ -38,6 +38,9 @@ from robust_control_ros.visual_servo.run_config import RunConfig
 from robust_control_ros.visual_servo.scenarios import load_visual_servo_scenario, run_config
 from robust_control_ros.visual_servo.tracking import FeatureLost, MarkerTracker
 
+__all__ = ['VisualServoLog', 'simulate', 'run', 'check', 'check_all']
+
+
 @dataclass(frozen=True, eq=False)
 class VisualServoLog:
     """Per-frame record of a run; arrays have one row per frame k (continuous runs: per grid point).

@@ -26,6 +26,8 @@ from robust_control_ros import config_values as cv
 from robust_control_ros.visual_servo.configure import build_controller, build_tracker, resolve_controller
 from robust_control_ros.visual_servo.frames import REFERENCE_SOURCES, checked_phi_d
 
+__all__ = ['BRAKED', 'FAULT_KEYS', 'SupervisedVisualServoController', 'TrackedController']
+
 _NAN = float('nan')
 #: The command of an idle or faulted controller: no torque, brakes on.
 BRAKED = (0.0, 0.0, 0.0, 1.0)

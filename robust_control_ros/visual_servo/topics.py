@@ -6,6 +6,10 @@ Pixel coordinates (u, v) are array coordinates of the 320×240 image: u the colu
 centres at integer (u, v), the principal point at (160, 120) (the package's grid convention).
 """
 
+__all__ = ['IMAGE_ENCODING', 'CAMERA_FRAME', 'JOINT_NAMES', 'CAMERA_FEATURE_LABELS', 'PHI_NAMES', 'STATUS_NAME',
+           'FEATURE_STATUS', 'FEATURE_LABELS', 'LOST_REASONS', 'COMMAND_LABELS', 'TORQUE_LABELS', 'REFERENCE_NAMES',
+           'CONTROLLER_STATE_LABELS', 'FAULT_CODES', 'PLANT_STATE_LABELS']
+
 #: ``image`` (sensor_msgs/Image) and ``camera_info`` (sensor_msgs/CameraInfo): the camera of the plant simulator.
 IMAGE_ENCODING = 'mono8'
 #: ``header.frame_id`` of ``image``, ``camera_info`` and ``camera_features``.

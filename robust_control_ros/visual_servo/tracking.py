@@ -20,6 +20,8 @@ from scipy import ndimage
 
 from robust_control_ros.errors import CommandError
 
+__all__ = ['REASONS', 'FeatureLost', 'MarkerTracker']
+
 REASONS = ('no_marker', 'merged', 'border', 'ambiguous')
 _EIGHT = np.ones((3, 3), dtype=bool)
 
