@@ -1,7 +1,7 @@
 # Two commands do everything on a fresh Debian 12 machine with Python 3.11:
 #   make run    set up .venv if needed, run the boom-barrier demo scenario, print where the results are
 #   make test   set up .venv if needed, run the test suite
-#   make fast   the in-process tests only (no DDS, no closed-loop runs): under 3 minutes, for the edit-test loop
+#   make fast   the in-process tests only (no DDS, no closed-loop runs, nothing marked slow): under 3 minutes, for the edit-test loop
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python

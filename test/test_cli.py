@@ -40,6 +40,7 @@ def test_unknown_scenario_name_lists_the_known_ones():
     assert result.returncode == 2 and 'barrier_open' in result.stderr
 
 
+@pytest.mark.slow
 def test_bench_runs_only_the_groups_asked_for_and_refuses_an_unknown_one():
     result = _cli('bench', '--only', 'batch', '--only', 'nosuch')
     assert result.returncode == 2 and "'nosuch'" in result.stderr and 'composed' in result.stderr
@@ -50,12 +51,14 @@ def test_bench_runs_only_the_groups_asked_for_and_refuses_an_unknown_one():
     assert set(results) == {'machine', 'batch'} and results['batch']['realtime_factor'] > 1.0
 
 
+@pytest.mark.slow
 def test_scenarios_lists_the_demo():
     result = _cli('scenarios')
     assert result.returncode == 0
     assert 'barrier_open' in result.stdout and 'barrier' in result.stdout
 
 
+@pytest.mark.slow
 def test_batch_only_unit_scenarios_are_listed_and_run_says_how_to_run_them(tmp_path):
     """S7 and S8 (the PMSM differentiator and nested laws alone) live with the other scenarios, marked batch;
     ``run`` refuses them with the command that runs them, and starts nothing."""
@@ -163,6 +166,7 @@ def test_design_with_a_binary_parameter_file_exits_2_naming_it(tmp_path):
     assert not (tmp_path / 'out').exists()
 
 
+@pytest.mark.slow
 def test_sweep_with_a_missing_design_directory_names_it_and_the_command_that_makes_it(tmp_path):
     missing = tmp_path / 'designs' / 'mine'
     result = _cli('sweep', 'barrier', '--n', '1', '--design', str(missing), '--out', str(tmp_path / 'out'))

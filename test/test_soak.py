@@ -155,6 +155,7 @@ time.sleep(60)
 '''
 
 
+@pytest.mark.slow
 def test_sampler_measures_a_growing_child_and_finds_its_children():
     child = subprocess.Popen([sys.executable, '-c', GROWING_CHILD], stdout=subprocess.PIPE, text=True)
     try:

@@ -17,6 +17,8 @@ from robust_control_ros.records import (SAMPLES_LABEL, SampleTable, as_table, co
                                         missing_periods, node_loop_statistics, sample_table)
 from robust_control_ros.scenario import load_scenario
 
+pytestmark = pytest.mark.slow
+
 STORE = get_typestore(Stores.ROS2_KILTED)
 ARRAY = 'std_msgs/msg/Float64MultiArray'
 Array = STORE.types[ARRAY]

@@ -6,6 +6,8 @@ from robust_control_ros.barrier.design import load_design
 from robust_control_ros.barrier.design_command import run_design_command
 from robust_control_ros.resources import config_path
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope='module')
 def designed(tmp_path_factory):

@@ -199,6 +199,7 @@ def test_comparison_reports_relative_error_and_the_15_percent_boundary():
     assert not tighter['nrmse_window'].passed and not tighter['t_stop'].passed
 
 
+@pytest.mark.slow
 def test_evaluation_command_writes_table_comparison_and_figures(tmp_path, capsys):
     status = run_evaluation_command(tmp_path, scenarios=['S0', 'S9'], progress=False)
     assert status == 0

@@ -14,6 +14,8 @@ import pytest
 from robust_control_ros.barrier import ocp
 from robust_control_ros.barrier.params import default_barrier_params
 
+pytestmark = pytest.mark.slow
+
 N_SHORT = 20
 
 

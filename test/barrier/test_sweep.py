@@ -10,6 +10,8 @@ from robust_control_ros.barrier.sweep import (PARAMETER_SPREAD, WIND_SPREAD, Swe
                                               run_sweep_command)
 from robust_control_ros.errors import ConfigError
 
+pytestmark = pytest.mark.slow
+
 
 N_PLANTS = 40        # the first 40 plants of the seed-0 sweep (about 5 s); they include fast-impact cases
 

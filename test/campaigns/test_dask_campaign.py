@@ -18,6 +18,8 @@ from robust_control_ros.campaigns import store
 from robust_control_ros.campaigns.spec import load_campaign
 from robust_control_ros.criteria import Criterion
 
+pytestmark = pytest.mark.slow
+
 N = 12
 CHUNK = 3
 IMPACT_LIMIT = 0.05

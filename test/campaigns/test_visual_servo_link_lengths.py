@@ -10,6 +10,8 @@ from robust_control_ros.campaigns import store
 from robust_control_ros.campaigns.spec import load_campaign
 from robust_control_ros.resources import config_path
 
+pytestmark = pytest.mark.slow
+
 N = 4
 LINK_KEYS = ('plant.link_scale_l2', 'plant.link_scale_l3')
 

@@ -211,6 +211,7 @@ def test_configure_succeeds_while_stray_sdo_responses_keep_arriving(channel):
 
 
 # ------------------------------------------------------------------ random frames at full bus load
+@pytest.mark.slow
 def test_random_frames_at_full_bus_load_are_survived_reported_and_recovered(channel):
     bitrate = 250000
     with FloodRig(flood_config(channel, bitrate)) as rig:

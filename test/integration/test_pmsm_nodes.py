@@ -212,8 +212,14 @@ def test_pmsm_plant_refuses_bad_voltages_and_resets(start_node, probe):
     n = len(states)         # before the call: the reset's first period may come before its answer
     future = reset.call_async(Trigger.Request())
     assert probe.spin_until(future.done, timeout=10.0) and future.result().success
-    assert probe.spin_until(lambda: any(r['t'] == 0.0 for r in _rows(states[n:])), timeout=5.0)
-    row = next(r for r in _rows(states[n:]) if r['t'] == 0.0)
+    zero, read = [], [n]
+
+    def reset_row():        # each row read once: at 1 kHz a busy probe must not fall behind its own check
+        zero.extend(r for r in _rows(states[read[0]:]) if r['t'] == 0.0)
+        read[0] = len(states)
+        return bool(zero)
+    assert probe.spin_until(reset_row, timeout=10.0)
+    row = zero[0]
     assert row['theta'] == 0.0 and row['omega'] == 0.0 and row['T_l'] == 0.0
     code, _, err = plant.stop(signal.SIGTERM)
     assert code == 0

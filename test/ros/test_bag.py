@@ -253,6 +253,7 @@ def test_counts_follow_received_messages_and_close_is_idempotent(tmp_path, monke
         assert reader.ros_distro == os.environ.get('ROS_DISTRO', 'kilted')   # not rosbags'
 
 
+@pytest.mark.slow
 def test_recorded_contents_equal_published_for_three_message_types(tmp_path):
     bag, marker = tmp_path / 'bag', tmp_path / 'published'
     recorder = _recorder(bag, 70, f"exclude:=['{IGNORED}']")
@@ -294,6 +295,7 @@ def test_recorded_contents_equal_published_for_three_message_types(tmp_path):
     assert [q.reliability for q in offered[ARRAY]] == [QosReliability.RELIABLE]
 
 
+@pytest.mark.slow
 def test_sigint_keeps_every_message_published_before_the_signal(tmp_path):
     bag, marker = tmp_path / 'bag', tmp_path / 'acked'
     recorder = _recorder(bag, 71, f"topics:=['{COUNT}']")
@@ -328,6 +330,7 @@ def test_existing_output_directory_is_refused(tmp_path):
     assert (existing / 'keep.txt').read_text() == 'previous run'
 
 
+@pytest.mark.slow
 def test_data_flushed_before_sigkill_is_salvaged(tmp_path):
     bag, marker = tmp_path / 'bag', tmp_path / 'acked'
     recorder = _recorder(bag, 73, f"topics:=['{COUNT}']", 'chunk_flush_period_s:=0.1')

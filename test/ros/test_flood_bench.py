@@ -1,7 +1,11 @@
 """The command-flood benchmark: a plant simulator process flooded from here, its CPU share measured."""
 import math
 
+import pytest
+
 from robust_control_ros.ros.flood_bench import measure_flood
+
+pytestmark = pytest.mark.slow
 
 DOMAIN_ID = 66
 

@@ -4,6 +4,8 @@ import pytest
 from robust_control_ros.ros.executors import executor_kind, make_executor
 from robust_control_ros.ros.recording_bench import measure_recording
 
+pytestmark = pytest.mark.slow
+
 DOMAIN_ID = 64
 
 
