@@ -350,7 +350,10 @@ def test_s0_runs_the_design_artifact_over_dds(ros_env, tmp_path):
     metrics = summary['metrics']
     plant = next(v for k, v in summary['loop_statistics'].items() if 'plant_simulator' in k)
     late = plant.get('late_commands', 0)  # each late reply is one period of delay: say so if NRMSE misses
-    assert metrics['nrmse_window'] == pytest.approx(0.0092, rel=0.15), f'{late} late replies'
+    controller = next((v for k, v in summary['loop_statistics'].items() if 'barrier_controller' in k), {})
+    assert metrics['nrmse_window'] == pytest.approx(0.0092, rel=0.15), (
+        f'{late} late replies; plant {plant}; controller {controller}; criteria {summary.get("criteria")}; '
+        f'metrics {metrics}')
     assert metrics['nrmse_literal'] == pytest.approx(0.0062, rel=0.15)
     assert metrics['t99'] == pytest.approx(2.24, abs=0.03)
     assert metrics['impact_speed_bar'] is None or metrics['impact_speed_bar'] <= 0.003
