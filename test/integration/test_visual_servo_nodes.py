@@ -416,7 +416,11 @@ def test_plant_renders_the_camera_is_braked_until_a_torque_and_refuses_bad_ones(
     image = images[-1]
     assert (image.encoding, image.width, image.height) == ('mono8', 320, 240)
     assert np.array_equal(np.frombuffer(image.data, dtype=np.uint8).reshape(240, 320), GOOD), 'arm not at q(0)'
-    info = next(i for i in infos if i.header.stamp == images[0].header.stamp)     # one per frame, same stamp
+    # one camera_info per frame with the frame's stamp (the two readers match at their own moments: the first
+    # image's info may have come before this probe heard camera_info, so any received image is paired)
+    frames = {(i.header.stamp.sec, i.header.stamp.nanosec) for i in images}
+    info = next((i for i in infos if (i.header.stamp.sec, i.header.stamp.nanosec) in frames), None)
+    assert info is not None, f'no camera_info with the stamp of one of the {len(images)} images received'
     assert (info.width, info.height, info.k[2], info.k[5], info.header.frame_id) == (320, 240, 160.0, 120.0,
                                                                                      topics.CAMERA_FRAME)
     row = _rows(states[-1:])[0]
