@@ -16,7 +16,7 @@ from robust_control_ros.errors import ConfigError
 from robust_control_ros.resources import config_path
 
 __all__ = ['SYSTEMS', 'COMPOSED_SYSTEMS', 'BATCH_ONLY', 'Scenario', 'composed_parameters', 'scenario_path',
-           'load_scenario', 'read_can_node_section', 'scenario_nodes', 'scenario_from_mapping']
+           'load_scenario', 'read_can_node_section', 'scenario_outline', 'scenario_from_mapping']
 
 #: Systems whose scenarios run over ROS 2 (from the registry, :mod:`robust_control_ros.systems`).
 SYSTEMS = systems.ros_systems()
@@ -346,14 +346,15 @@ def _nodes_with_can(nodes, simulate):
     return nodes + ('sim_drives',) if simulate == 'process' else nodes
 
 
-def scenario_nodes(name_or_path):
-    """The executables of a scenario (:attr:`Scenario.nodes`) from its file's ``system`` and ``can`` entries alone,
-    without checking the rest: for a node that took its parameter file as the truth."""
+def scenario_outline(name_or_path):
+    """``(system, nodes)`` of a scenario (:attr:`Scenario.system`, :attr:`Scenario.nodes`) from its file's
+    ``system`` and ``can`` entries alone, without checking the rest: for a node that takes its parameter file as
+    the truth."""
     raw = _read_with_bases(scenario_path(name_or_path))
     system = cv.choice(raw.get('system'), 'system', SYSTEMS)
     nodes = tuple(systems.configure(system).NODES)
     can = raw.get('can')
-    return _nodes_with_can(nodes, can.get('simulate', True)) if isinstance(can, dict) else nodes
+    return system, (_nodes_with_can(nodes, can.get('simulate', True)) if isinstance(can, dict) else nodes)
 
 
 def _system_scenario(raw, system, path):

@@ -223,19 +223,13 @@ def run_outputs():
 PLANT_NODES = ('plant_simulator', 'can_bridge', 'sim_drives')
 
 
-def node_reader(node, sections):
-    """The reader of one node's nested parameter ``sections`` (``NODE_READERS`` of the system's ``configure``), or
-    None if no system has one.  A plant node's system is the one whose record has its ``plant.model``."""
-    if node in PLANT_NODES:
-        model = (sections.get('plant') or {}).get('model')
-        owners = [s for s in SYSTEMS if model in s.plant_models]
-        node = 'plant_simulator'
-    else:
-        owners = [s for s in SYSTEMS if s.ros and node in configure(s.name).NODES]
-    if not owners:
-        return None
-    reader = getattr(configure(owners[0].name), 'NODE_READERS', {}).get(node)
-    if reader is None or node != 'plant_simulator':
+def node_reader(node, system):
+    """The reader of one node's nested parameter sections in a scenario of ``system`` (``NODE_READERS`` of that
+    system's ``configure``: only that module is imported), or None if it has none.  The plant nodes take the plant
+    simulator's reader, after the ``plant.model`` check over every system's models and, on a CAN node, the ``can``
+    section's."""
+    reader = getattr(configure(system), 'NODE_READERS', {}).get('plant_simulator' if node in PLANT_NODES else node)
+    if reader is None or node not in PLANT_NODES:
         return reader
 
     def read_plant_node(values):        # the simulator holds every system's model; CAN nodes add a can section

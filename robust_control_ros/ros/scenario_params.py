@@ -21,7 +21,7 @@ from robust_control_ros import config_values as cv
 from robust_control_ros import systems
 from robust_control_ros.errors import ConfigError
 from robust_control_ros.ros.parameters import ParameterSpec, declare_parameters, kind_of, parameter_overrides
-from robust_control_ros.scenario import load_scenario, scenario_nodes
+from robust_control_ros.scenario import load_scenario, scenario_outline
 
 __all__ = ['DEFAULT_SCENARIO', 'NODE_DEFAULT_SCENARIOS', 'NodeScenario', 'declare_scenario_parameters',
            'complete_parameters', 'checked_constraint', 'scenario_spec']
@@ -39,7 +39,7 @@ class NodeScenario:
     ----------
     name, path : str
     nodes : tuple of str
-        The scenario's executables (:func:`~robust_control_ros.scenario.scenario_nodes`): the peers a node expects.
+        The scenario's executables (:func:`~robust_control_ros.scenario.scenario_outline`): the peers a node expects.
     """
 
     name: str
@@ -73,10 +73,11 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
         ParameterDescriptor(description='scenario name (config/scenarios/) or YAML path giving the defaults',
                             read_only=True)).value
     overrides = parameter_overrides(node) or {}
-    complete = complete_parameters(node_name, overrides, {spec.name for spec in extra_specs})
+    outline = _outline(name) if 'scenario' in overrides else None
+    complete = complete_parameters(node_name, overrides, {spec.name for spec in extra_specs}, outline)
     if complete is not None:
         defaults, checked = complete
-        scenario = NodeScenario(name=Path(name).stem, path=name, nodes=scenario_nodes(name))
+        scenario = NodeScenario(name=Path(name).stem, path=name, nodes=outline[1])
     else:
         with cv.recorded_constraints() as checked:     # what the scenario reader and the builders accept
             scenario = load_scenario(name)
@@ -98,20 +99,22 @@ def declare_scenario_parameters(node, node_name, extra_specs=(), read_only_prefi
     return scenario, values
 
 
-def complete_parameters(node_name, overrides, extra_names=()):
+def complete_parameters(node_name, overrides, extra_names=(), outline=None):
     """``(values, constraints)`` when ``overrides`` (name -> rclpy Parameter) are a complete parameter file of
     ``node_name`` (``scenario`` and every entry its system's reader needs, each accepted), else None.
 
     ``constraints`` are what the reader recorded (:func:`~robust_control_ros.config_values.recorded_constraints`).
-    Any refusal or gap gives None: the node then reads the scenario as a node started alone does, and reports a bad
-    value from there, as ever.
+    ``outline`` is :func:`~robust_control_ros.scenario.scenario_outline` of the file's scenario (read here if not
+    given).  Any refusal or gap gives None: the node then reads the scenario as a node started alone does, and
+    reports a bad value from there, as ever.
     """
     if 'scenario' not in overrides:
         return None
+    outline = outline or _outline(overrides['scenario'].value)
     values = {key: _plain(p.value) for key, p in overrides.items()
               if key not in ('scenario', 'use_sim_time') and key not in extra_names}
     sections = cv.node_sections(values) if values else None
-    reader = systems.node_reader(node_name, sections) if sections else None
+    reader = systems.node_reader(node_name, outline[0]) if sections and outline else None
     if reader is None:
         return None
     try:
@@ -120,6 +123,15 @@ def complete_parameters(node_name, overrides, extra_names=()):
     except Exception:  # noqa: BLE001 (an incomplete or refused file: the scenario's defaults decide, see above)
         return None
     return values, checked
+
+
+def _outline(name):
+    """:func:`~robust_control_ros.scenario.scenario_outline` of ``name``, or None if the file cannot say (the
+    scenario reader then reports why)."""
+    try:
+        return scenario_outline(name)
+    except ConfigError:
+        return None
 
 
 def _plain(value):

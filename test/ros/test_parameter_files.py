@@ -73,9 +73,10 @@ def test_every_ros_system_has_a_reader_for_each_of_its_nodes():
 
 def test_the_nodes_of_a_scenario_read_from_its_file_alone_are_the_loaded_scenarios():
     from robust_control_ros.resources import config_path
-    from robust_control_ros.scenario import BATCH_ONLY, scenario_nodes
+    from robust_control_ros.scenario import BATCH_ONLY, scenario_outline
     from robust_control_ros import config_values as values
     for path in sorted(config_path('scenarios').glob('*.yaml')):
         if values.read_yaml_file(path, 'scenario').get('system') in BATCH_ONLY:
             continue
-        assert scenario_nodes(path) == load_scenario(path).nodes, path.stem
+        loaded = load_scenario(path)
+        assert scenario_outline(path) == (loaded.system, loaded.nodes), path.stem
